@@ -1,0 +1,309 @@
+//! A motion: one pose per frame at a fixed frame time.
+
+use glam::DVec3;
+use quatmap::{Pose, make_hemisphere_continuous};
+
+use crate::{Error, Skeleton};
+
+/// A motion of a [`Skeleton`]: one [`Pose`] per frame, frames
+/// `frame_time` seconds apart.
+///
+/// Every joint's quaternion track is hemisphere-continuous
+/// (`q[f-1]·q[f] ≥ 0`), so interpolating and fitting never cross between
+/// `q` and `−q`. Joints listed in [`Skeleton::translated_joints`] also
+/// carry a per-frame local translation (BVH position channels on a
+/// non-root joint), stored frame-major in [`Motion::translations`].
+///
+/// Validated on construction: at least one frame, a finite positive frame
+/// time, poses of the skeleton's joint count with finite values, unit
+/// quaternions (within 1e-6; they are renormalised).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Motion {
+    frame_time: f64,
+    poses: Vec<Pose>,
+    translations: Vec<DVec3>,
+    translations_per_frame: usize,
+}
+
+impl Motion {
+    /// A motion from poses (and, for rigs with translated non-root joints,
+    /// `translations`: `poses.len() × skeleton.translated_joints().len()`
+    /// local translations, frame-major).
+    ///
+    /// # Errors
+    /// [`Error::InvalidMotion`] naming the first bad frame.
+    pub fn new(
+        skeleton: &Skeleton,
+        frame_time: f64,
+        mut poses: Vec<Pose>,
+        translations: Vec<DVec3>,
+    ) -> Result<Self, Error> {
+        if !(frame_time.is_finite() && frame_time > 0.0) {
+            return Err(Error::InvalidMotion {
+                frame: 0,
+                what: format!("frame time {frame_time} is not a positive number of seconds"),
+            });
+        }
+        if poses.is_empty() {
+            return Err(Error::InvalidMotion {
+                frame: 0,
+                what: "a motion needs at least one frame".into(),
+            });
+        }
+        let k = skeleton.translated_joints().len();
+        if translations.len() != poses.len() * k {
+            return Err(Error::InvalidMotion {
+                frame: 0,
+                what: format!(
+                    "{} translations given, {} frames × {k} translated joints need {}",
+                    translations.len(),
+                    poses.len(),
+                    poses.len() * k
+                ),
+            });
+        }
+        for (f, p) in poses.iter_mut().enumerate() {
+            if p.len() != skeleton.len() {
+                return Err(Error::InvalidMotion {
+                    frame: f,
+                    what: format!("pose has {} rotations, skeleton {} joints", p.len(), skeleton.len()),
+                });
+            }
+            if !p.is_finite() {
+                return Err(Error::InvalidMotion {
+                    frame: f,
+                    what: "non-finite value in pose".into(),
+                });
+            }
+            for (j, q) in p.rotations.iter_mut().enumerate() {
+                let n = q.length();
+                if (n - 1.0).abs() > 1e-6 {
+                    return Err(Error::InvalidMotion {
+                        frame: f,
+                        what: format!(
+                            "joint '{}' rotation is not a unit quaternion (norm {n})",
+                            skeleton.joint(j).name
+                        ),
+                    });
+                }
+                *q = *q / n;
+            }
+        }
+        if let Some(f) = translations.iter().position(|t| !t.is_finite()) {
+            return Err(Error::InvalidMotion {
+                frame: f / k.max(1),
+                what: "non-finite joint translation".into(),
+            });
+        }
+        let mut m = Self {
+            frame_time,
+            poses,
+            translations,
+            translations_per_frame: k,
+        };
+        m.make_hemisphere_continuous();
+        Ok(m)
+    }
+
+    fn make_hemisphere_continuous(&mut self) {
+        let n = self.poses[0].len();
+        let mut track = Vec::with_capacity(self.poses.len());
+        for j in 0..n {
+            track.clear();
+            track.extend(self.poses.iter().map(|p| p.rotations[j]));
+            if make_hemisphere_continuous(&mut track) > 0 {
+                for (p, q) in self.poses.iter_mut().zip(&track) {
+                    p.rotations[j] = *q;
+                }
+            }
+        }
+    }
+
+    /// Seconds between frames.
+    #[must_use]
+    pub fn frame_time(&self) -> f64 {
+        self.frame_time
+    }
+
+    /// Frames per second, `1 / frame_time`.
+    #[must_use]
+    pub fn fps(&self) -> f64 {
+        1.0 / self.frame_time
+    }
+
+    /// The number of frames (at least 1).
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// Always `false`: a motion has at least one frame.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The duration in seconds, `(frames − 1) · frame_time`.
+    #[must_use]
+    pub fn duration(&self) -> f64 {
+        (self.poses.len() - 1) as f64 * self.frame_time
+    }
+
+    /// All poses.
+    #[must_use]
+    pub fn poses(&self) -> &[Pose] {
+        &self.poses
+    }
+
+    /// The pose of frame `f`.
+    ///
+    /// # Panics
+    /// If `f >= self.len()`.
+    #[must_use]
+    pub fn pose(&self, f: usize) -> &Pose {
+        &self.poses[f]
+    }
+
+    /// All per-frame translations of translated joints, frame-major.
+    #[must_use]
+    pub fn translations(&self) -> &[DVec3] {
+        &self.translations
+    }
+
+    /// The translations of the translated joints at frame `f` (empty for
+    /// rigs without any).
+    #[must_use]
+    pub fn frame_translations(&self, f: usize) -> &[DVec3] {
+        let k = self.translations_per_frame;
+        &self.translations[f * k..(f + 1) * k]
+    }
+
+    /// Replaces every pose, keeping the translations and frame time, and
+    /// restores hemisphere continuity. For editors that produce new poses.
+    ///
+    /// # Errors
+    /// As [`Motion::new`], when the poses do not fit the skeleton.
+    pub fn with_poses(&self, skeleton: &Skeleton, poses: Vec<Pose>) -> Result<Motion, Error> {
+        if poses.len() != self.len() {
+            return Err(Error::InvalidMotion {
+                frame: 0,
+                what: format!("{} poses given for {} frames", poses.len(), self.len()),
+            });
+        }
+        Motion::new(skeleton, self.frame_time, poses, self.translations.clone())
+    }
+
+    /// The pose at the fractional frame `t` (clamped to `[0, len − 1]`):
+    /// root position interpolated linearly, joint rotations by slerp
+    /// between the neighbouring frames.
+    #[must_use]
+    pub fn sample(&self, t: f64) -> Pose {
+        let last = self.poses.len() - 1;
+        let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, last as f64) };
+        let f0 = (t.floor() as usize).min(last);
+        let f1 = (f0 + 1).min(last);
+        let u = t - f0 as f64;
+        let (a, b) = (&self.poses[f0], &self.poses[f1]);
+        if u == 0.0 || f0 == f1 {
+            return a.clone();
+        }
+        Pose::new(
+            a.root_position.lerp(b.root_position, u),
+            a.rotations
+                .iter()
+                .zip(&b.rotations)
+                .map(|(qa, qb)| qa.slerp(*qb, u).normalize())
+                .collect(),
+        )
+    }
+
+    /// The translations of the translated joints at fractional frame `t`,
+    /// interpolated linearly (clamped like [`Motion::sample`]).
+    #[must_use]
+    pub fn sample_translations(&self, t: f64) -> Vec<DVec3> {
+        let k = self.translations_per_frame;
+        if k == 0 {
+            return Vec::new();
+        }
+        let last = self.poses.len() - 1;
+        let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, last as f64) };
+        let f0 = (t.floor() as usize).min(last);
+        let f1 = (f0 + 1).min(last);
+        let u = t - f0 as f64;
+        self.frame_translations(f0)
+            .iter()
+            .zip(self.frame_translations(f1))
+            .map(|(a, b)| a.lerp(*b, u))
+            .collect()
+    }
+
+    /// Frames `range` (end exclusive) as a new motion.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] when the range is empty or outside the
+    /// motion.
+    pub fn slice(&self, range: std::ops::Range<usize>) -> Result<Motion, Error> {
+        if range.start >= range.end || range.end > self.len() {
+            return Err(Error::InvalidArgument(format!(
+                "frame range {}..{} is empty or outside the clip's frames 0..{}",
+                range.start,
+                range.end,
+                self.len()
+            )));
+        }
+        let k = self.translations_per_frame;
+        Ok(Motion {
+            frame_time: self.frame_time,
+            poses: self.poses[range.clone()].to_vec(),
+            translations: self.translations[range.start * k..range.end * k].to_vec(),
+            translations_per_frame: k,
+        })
+    }
+
+    /// The motion resampled to `fps` frames per second over the same
+    /// duration (the last frame is the last source frame or earlier).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] when `fps` is not a positive finite
+    /// number or the result would exceed 10⁸ frames.
+    pub fn resample(&self, fps: f64) -> Result<Motion, Error> {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "fps {fps} is not a positive number"
+            )));
+        }
+        let new_dt = 1.0 / fps;
+        let frames = (self.duration() / new_dt + 1e-9).floor() + 1.0;
+        if frames > 1e8 {
+            return Err(Error::InvalidArgument(format!(
+                "resampling to {fps} fps would give {frames} frames"
+            )));
+        }
+        let frames = frames as usize;
+        let scale = new_dt / self.frame_time;
+        let mut poses = Vec::with_capacity(frames);
+        let mut translations = Vec::with_capacity(frames * self.translations_per_frame);
+        for f in 0..frames {
+            let t = f as f64 * scale;
+            poses.push(self.sample(t));
+            translations.extend(self.sample_translations(t));
+        }
+        let mut m = Motion {
+            frame_time: new_dt,
+            poses,
+            translations,
+            translations_per_frame: self.translations_per_frame,
+        };
+        m.make_hemisphere_continuous();
+        Ok(m)
+    }
+}
+
+/// A skeleton with a motion of it: what a BVH file holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Clip {
+    /// The figure.
+    pub skeleton: Skeleton,
+    /// Its motion.
+    pub motion: Motion,
+}

@@ -1,0 +1,278 @@
+//! The articulated figure: joints in depth-first order with parent
+//! indices, rest offsets and the BVH channel layout.
+
+use glam::DVec3;
+
+use crate::Error;
+
+/// One channel of a BVH joint: a translation or rotation about a parent-
+/// frame axis. Rotation channels are in degrees in BVH files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Channel {
+    /// Translation along X.
+    Xposition,
+    /// Translation along Y.
+    Yposition,
+    /// Translation along Z.
+    Zposition,
+    /// Rotation about X.
+    Xrotation,
+    /// Rotation about Y.
+    Yrotation,
+    /// Rotation about Z.
+    Zrotation,
+}
+
+impl Channel {
+    /// The BVH keyword (`"Xposition"`, …).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::Xposition => "Xposition",
+            Channel::Yposition => "Yposition",
+            Channel::Zposition => "Zposition",
+            Channel::Xrotation => "Xrotation",
+            Channel::Yrotation => "Yrotation",
+            Channel::Zrotation => "Zrotation",
+        }
+    }
+
+    /// Parses a BVH channel keyword, case-insensitively (some exporters
+    /// write `XPOSITION` or `xrotation`).
+    #[must_use]
+    pub fn from_name(s: &str) -> Option<Channel> {
+        const ALL: [Channel; 6] = [
+            Channel::Xposition,
+            Channel::Yposition,
+            Channel::Zposition,
+            Channel::Xrotation,
+            Channel::Yrotation,
+            Channel::Zrotation,
+        ];
+        ALL.into_iter().find(|c| c.name().eq_ignore_ascii_case(s))
+    }
+
+    /// Whether this is a rotation channel.
+    #[must_use]
+    pub fn is_rotation(self) -> bool {
+        matches!(
+            self,
+            Channel::Xrotation | Channel::Yrotation | Channel::Zrotation
+        )
+    }
+
+    /// The axis index, 0 = X, 1 = Y, 2 = Z.
+    #[must_use]
+    pub fn axis(self) -> usize {
+        match self {
+            Channel::Xposition | Channel::Xrotation => 0,
+            Channel::Yposition | Channel::Yrotation => 1,
+            Channel::Zposition | Channel::Zrotation => 2,
+        }
+    }
+}
+
+/// One joint of a [`Skeleton`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    /// The joint's name, unique in its skeleton.
+    pub name: String,
+    /// The parent joint's index, `None` for the root (index 0). Always
+    /// smaller than this joint's own index.
+    pub parent: Option<usize>,
+    /// The joint's position in its parent's frame in the rest pose, in the
+    /// clip's length units. For the root, its rest position in world
+    /// coordinates.
+    pub offset: DVec3,
+    /// The BVH channels of this joint, in file order.
+    pub channels: Vec<Channel>,
+    /// The `End Site` offset in this joint's frame, when it has one (the
+    /// tip of a toe, hand or head).
+    pub end_site: Option<DVec3>,
+}
+
+impl Joint {
+    /// Whether the joint has at least one position channel.
+    #[must_use]
+    pub fn has_position_channels(&self) -> bool {
+        self.channels.iter().any(|c| !c.is_rotation())
+    }
+
+    /// The rotation channels, in file order.
+    pub fn rotation_channels(&self) -> impl Iterator<Item = Channel> + '_ {
+        self.channels.iter().copied().filter(|c| c.is_rotation())
+    }
+}
+
+/// An articulated figure: a tree of joints stored flat in depth-first
+/// order (every parent before its children, the root at index 0), the
+/// layout of a BVH `HIERARCHY` section.
+///
+/// Validated on construction, so code that walks it never re-checks: at
+/// least one joint; `parent[i] < i`; unique, non-empty names; finite
+/// offsets; no channel listed twice in a joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skeleton {
+    joints: Vec<Joint>,
+    children: Vec<Vec<usize>>,
+    /// Non-root joints with position channels, in joint order.
+    translated: Vec<usize>,
+}
+
+impl Skeleton {
+    /// A skeleton from joints in depth-first order.
+    ///
+    /// # Errors
+    /// [`Error::InvalidSkeleton`] naming the joint when the order, a name,
+    /// an offset or a channel list is invalid.
+    pub fn new(joints: Vec<Joint>) -> Result<Self, Error> {
+        let bad = |joint: &str, what: String| Error::InvalidSkeleton {
+            joint: joint.to_owned(),
+            what,
+        };
+        if joints.is_empty() {
+            return Err(bad("", "a skeleton needs at least one joint".into()));
+        }
+        let mut names = std::collections::HashSet::new();
+        for (i, j) in joints.iter().enumerate() {
+            if j.name.trim().is_empty() {
+                return Err(bad(&j.name, format!("joint {i} has an empty name")));
+            }
+            if !names.insert(j.name.as_str()) {
+                return Err(bad(&j.name, "the name is used by two joints".into()));
+            }
+            match (i, j.parent) {
+                (0, None) => {}
+                (0, Some(_)) => return Err(bad(&j.name, "the root (joint 0) has a parent".into())),
+                (_, None) => return Err(bad(&j.name, "a second root".into())),
+                (_, Some(p)) if p >= i => {
+                    return Err(bad(
+                        &j.name,
+                        format!("parent index {p} is not before the joint's own index {i}"),
+                    ));
+                }
+                _ => {}
+            }
+            if !j.offset.is_finite() || !j.end_site.is_none_or(|e| e.is_finite()) {
+                return Err(bad(&j.name, "non-finite OFFSET".into()));
+            }
+            for (k, c) in j.channels.iter().enumerate() {
+                if j.channels[..k].contains(c) {
+                    return Err(bad(&j.name, format!("channel {} listed twice", c.name())));
+                }
+            }
+        }
+        let mut children = vec![Vec::new(); joints.len()];
+        for (i, j) in joints.iter().enumerate() {
+            if let Some(p) = j.parent {
+                children[p].push(i);
+            }
+        }
+        let translated = (1..joints.len())
+            .filter(|&i| joints[i].has_position_channels())
+            .collect();
+        Ok(Self {
+            joints,
+            children,
+            translated,
+        })
+    }
+
+    /// The joints, in depth-first order.
+    #[must_use]
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+
+    /// The number of joints.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Always `false`: a skeleton has at least its root.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Joint `i`.
+    ///
+    /// # Panics
+    /// If `i >= self.len()`.
+    #[must_use]
+    pub fn joint(&self, i: usize) -> &Joint {
+        &self.joints[i]
+    }
+
+    /// The parent of joint `i`, `None` for the root.
+    #[must_use]
+    pub fn parent(&self, i: usize) -> Option<usize> {
+        self.joints[i].parent
+    }
+
+    /// The children of joint `i`, in order.
+    #[must_use]
+    pub fn children(&self, i: usize) -> &[usize] {
+        &self.children[i]
+    }
+
+    /// The index of the joint named `name` (exact match).
+    #[must_use]
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The non-root joints that have position channels (their per-frame
+    /// translation replaces the OFFSET), in joint order.
+    #[must_use]
+    pub fn translated_joints(&self) -> &[usize] {
+        &self.translated
+    }
+
+    /// The total number of channels of one frame line.
+    #[must_use]
+    pub fn channel_count(&self) -> usize {
+        self.joints.iter().map(|j| j.channels.len()).sum()
+    }
+
+    /// Whether `a` is `b` or one of its ancestors.
+    #[must_use]
+    pub fn is_ancestor_or_self(&self, a: usize, mut b: usize) -> bool {
+        loop {
+            if a == b {
+                return true;
+            }
+            match self.joints[b].parent {
+                Some(p) => b = p,
+                None => return false,
+            }
+        }
+    }
+
+    /// A copy with every offset (and End Site) multiplied by `s`.
+    #[must_use]
+    pub fn scaled(&self, s: f64) -> Skeleton {
+        let mut out = self.clone();
+        for j in &mut out.joints {
+            j.offset *= s;
+            j.end_site = j.end_site.map(|e| e * s);
+        }
+        out
+    }
+
+    /// Replaces joint `i`'s rest offset (for retargeting and morphing).
+    ///
+    /// # Errors
+    /// [`Error::InvalidSkeleton`] when the offset is not finite.
+    pub fn set_offset(&mut self, i: usize, offset: DVec3) -> Result<(), Error> {
+        if !offset.is_finite() {
+            return Err(Error::InvalidSkeleton {
+                joint: self.joints[i].name.clone(),
+                what: "non-finite OFFSET".into(),
+            });
+        }
+        self.joints[i].offset = offset;
+        Ok(())
+    }
+}
