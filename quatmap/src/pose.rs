@@ -16,7 +16,8 @@ use crate::{exp, log};
 /// There is deliberately no `Pose + Pose`: poses are points of a curved
 /// space, not vectors. Differences of poses are [`Displacement`]s
 /// (`m ⊖ m0`), and a displacement is applied with `m ⊕ d`.
-#[derive(Clone, Debug, PartialEq)]
+/// The default is the empty pose (no rotations), a buffer to fill.
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct Pose {
     /// Root position `p`, in world units.
     pub root_position: DVec3,
@@ -33,7 +34,8 @@ pub struct Pose {
 /// *different* levels must not be summed: `exp(v1)·exp(v2) ≠ exp(v1 + v2)`
 /// (the paper's "very frequent mistake"); compose the levels with repeated
 /// `⊕` instead. For that reason `Displacement` implements no `Add`.
-#[derive(Clone, Debug, PartialEq)]
+/// The default is the empty displacement, a buffer to fill.
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct Displacement {
     /// `[v0, v1, …, vn]`; `vectors.len()` is one more than the number of
     /// rotations of the poses it applies to.

@@ -1,0 +1,263 @@
+//! Kinematic constraints of one frame (paper Sec. 4.2, 5.1).
+
+use std::sync::Arc;
+
+use glam::{DQuat, DVec3};
+
+use crate::Error;
+
+/// A ground surface `y = h(x, z)` that a point may be kept on or above.
+///
+/// Law: `gradient` is the derivative of `height` (`(∂h/∂x, ∂h/∂z)`), so
+/// IK gradients through the surface are exact.
+pub trait HeightField: Send + Sync + std::fmt::Debug {
+    /// The surface height at `(x, z)`, world units.
+    fn height(&self, x: f64, z: f64) -> f64;
+    /// `(∂h/∂x, ∂h/∂z)` at `(x, z)`.
+    fn gradient(&self, x: f64, z: f64) -> (f64, f64);
+}
+
+/// The flat ground `y = height`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlatGround {
+    /// Its height, world units.
+    pub height: f64,
+}
+
+impl HeightField for FlatGround {
+    fn height(&self, _x: f64, _z: f64) -> f64 {
+        self.height
+    }
+    fn gradient(&self, _x: f64, _z: f64) -> (f64, f64) {
+        (0.0, 0.0)
+    }
+}
+
+/// A point of the figure: a joint, or a point fixed in a joint's frame
+/// (a heel, a toe tip, a hand's palm).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyPoint {
+    /// The joint index.
+    pub joint: usize,
+    /// The point in the joint's local frame (zero: the joint itself).
+    pub offset_local: DVec3,
+}
+
+impl BodyPoint {
+    /// The joint itself.
+    #[must_use]
+    pub fn joint(joint: usize) -> Self {
+        Self {
+            joint,
+            offset_local: DVec3::ZERO,
+        }
+    }
+
+    /// A point fixed in the joint's frame.
+    #[must_use]
+    pub fn at(joint: usize, offset_local: DVec3) -> Self {
+        Self {
+            joint,
+            offset_local,
+        }
+    }
+}
+
+/// What a [`Constraint`] asks of the pose.
+#[derive(Clone, Debug)]
+pub enum ConstraintKind {
+    /// Equality: the point is at `target_world`.
+    Position {
+        /// The constrained point.
+        point: BodyPoint,
+        /// Its goal, world coordinates.
+        target_world: DVec3,
+    },
+    /// Equality: the joint's world orientation is `target_world`.
+    Orientation {
+        /// The joint.
+        joint: usize,
+        /// Its goal frame, local to world.
+        target_world: DQuat,
+    },
+    /// Inequality: `n · p ≥ d` — the point on or above the plane with unit
+    /// normal `normal` at signed distance `distance` from the origin.
+    AbovePlane {
+        /// The point.
+        point: BodyPoint,
+        /// The plane's unit normal (world).
+        normal: DVec3,
+        /// `d` in `n · p ≥ d`, world units.
+        distance: f64,
+    },
+    /// Inequality: `p.y ≥ h(p.x, p.z)` — on or above a height field
+    /// (a foot on terrain).
+    AboveSurface {
+        /// The point.
+        point: BodyPoint,
+        /// The surface.
+        surface: Arc<dyn HeightField>,
+    },
+    /// Inequality: `p.y ≤ max_height` — below a height (a head under a
+    /// doorway).
+    BelowHeight {
+        /// The point.
+        point: BodyPoint,
+        /// The ceiling, world units.
+        max_height: f64,
+    },
+}
+
+/// One weighted constraint: its kind and the weight `ω_i` of its penalty
+/// in Eq. 6.
+#[derive(Clone, Debug)]
+pub struct Constraint {
+    kind: ConstraintKind,
+    weight: f64,
+}
+
+/// The default penalty weight `ω`. Residuals are measured in units of the
+/// character's height (radians for orientations), and the default
+/// rigidity is about 1, so the penalty leaves a violation of about
+/// `|x|/ω ≈ 1e-7` of the height.
+pub const DEFAULT_CONSTRAINT_WEIGHT: f64 = 1e6;
+
+impl Constraint {
+    /// A constraint with the default weight.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a non-finite target, a zero plane
+    /// normal, or a joint index that the caller will find out of range
+    /// (checked by the solvers against their skeleton).
+    pub fn new(kind: ConstraintKind) -> Result<Self, Error> {
+        Self::with_weight(kind, DEFAULT_CONSTRAINT_WEIGHT)
+    }
+
+    /// A constraint with weight `ω > 0`.
+    ///
+    /// # Errors
+    /// As [`Constraint::new`], and for a weight that is not positive and
+    /// finite.
+    pub fn with_weight(kind: ConstraintKind, weight: f64) -> Result<Self, Error> {
+        if !(weight.is_finite() && weight > 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "constraint weight {weight} is not a positive number"
+            )));
+        }
+        let finite_point = |p: &BodyPoint| p.offset_local.is_finite();
+        let ok = match &kind {
+            ConstraintKind::Position {
+                point,
+                target_world,
+            } => finite_point(point) && target_world.is_finite(),
+            ConstraintKind::Orientation { target_world, .. } => {
+                target_world.is_finite() && target_world.length() > 1e-9
+            }
+            ConstraintKind::AbovePlane {
+                point,
+                normal,
+                distance,
+            } => {
+                finite_point(point)
+                    && normal.is_finite()
+                    && normal.length() > 1e-12
+                    && distance.is_finite()
+            }
+            ConstraintKind::AboveSurface { point, .. } => finite_point(point),
+            ConstraintKind::BelowHeight { point, max_height } => {
+                finite_point(point) && max_height.is_finite()
+            }
+        };
+        if !ok {
+            return Err(Error::InvalidArgument(format!(
+                "constraint {kind:?} has a non-finite or degenerate target"
+            )));
+        }
+        let kind = match kind {
+            ConstraintKind::AbovePlane {
+                point,
+                normal,
+                distance,
+            } => {
+                let n = normal.length();
+                ConstraintKind::AbovePlane {
+                    point,
+                    normal: normal / n,
+                    distance: distance / n,
+                }
+            }
+            ConstraintKind::Orientation {
+                joint,
+                target_world,
+            } => ConstraintKind::Orientation {
+                joint,
+                target_world: target_world.normalize(),
+            },
+            k => k,
+        };
+        Ok(Self { kind, weight })
+    }
+
+    /// A position constraint on a point, with the default weight.
+    ///
+    /// # Errors
+    /// When the target is not finite.
+    pub fn position(point: BodyPoint, target_world: DVec3) -> Result<Self, Error> {
+        Self::new(ConstraintKind::Position {
+            point,
+            target_world,
+        })
+    }
+
+    /// An orientation constraint on a joint, with the default weight.
+    ///
+    /// # Errors
+    /// When the target is not finite or is the zero quaternion.
+    pub fn orientation(joint: usize, target_world: DQuat) -> Result<Self, Error> {
+        Self::new(ConstraintKind::Orientation {
+            joint,
+            target_world,
+        })
+    }
+
+    /// What the constraint asks.
+    #[must_use]
+    pub fn kind(&self) -> &ConstraintKind {
+        &self.kind
+    }
+
+    /// Its penalty weight `ω`.
+    #[must_use]
+    pub fn weight(&self) -> f64 {
+        self.weight
+    }
+
+    /// The joint it acts on.
+    #[must_use]
+    pub fn joint(&self) -> usize {
+        match &self.kind {
+            ConstraintKind::Position { point, .. }
+            | ConstraintKind::AbovePlane { point, .. }
+            | ConstraintKind::AboveSurface { point, .. }
+            | ConstraintKind::BelowHeight { point, .. } => point.joint,
+            ConstraintKind::Orientation { joint, .. } => *joint,
+        }
+    }
+
+    /// Whether it is an equality (position, orientation) rather than an
+    /// inequality.
+    #[must_use]
+    pub fn is_equality(&self) -> bool {
+        matches!(
+            self.kind,
+            ConstraintKind::Position { .. } | ConstraintKind::Orientation { .. }
+        )
+    }
+
+    /// The number of residual components (3 for position and orientation,
+    /// 1 for the inequalities).
+    #[must_use]
+    pub fn residual_len(&self) -> usize {
+        if self.is_equality() { 3 } else { 1 }
+    }
+}

@@ -1,0 +1,201 @@
+//! Joint limits as inequality penalties (Eq. 6) on a joint's local
+//! rotation.
+
+use glam::{DQuat, DVec3};
+
+use crate::Error;
+
+/// A range of motion for one joint, on its local rotation `q` (relative
+/// to the parent).
+///
+/// The *twist* of `q` about a unit axis `a` (in the joint's frame) is the
+/// angle of the twist factor of the swing–twist decomposition,
+/// `τ(q) = 2·atan2(a · q.xyz, q.w)` (in `(−π, π]` for `w ≥ 0`); the
+/// *swing* is the angle between `a` and `q·a`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum JointLimitKind {
+    /// A hinge range: `min ≤ τ(q) ≤ max` about `axis_local` (radians).
+    /// For elbows and knees.
+    Hinge {
+        /// The hinge axis in the joint's local frame (unit).
+        axis_local: DVec3,
+        /// The lower limit, radians.
+        min: f64,
+        /// The upper limit, radians.
+        max: f64,
+    },
+    /// A ball joint's swing cone about `axis_local` (the bone direction):
+    /// `swing(q) ≤ max_swing`, plus the twist range `twist_min ≤ τ(q) ≤
+    /// twist_max` about the same axis.
+    Cone {
+        /// The cone axis in the joint's local frame (unit).
+        axis_local: DVec3,
+        /// The largest swing, radians, in `[0, π]`.
+        max_swing: f64,
+        /// The lower twist limit, radians.
+        twist_min: f64,
+        /// The upper twist limit, radians.
+        twist_max: f64,
+    },
+}
+
+/// A validated joint limit on one joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimit {
+    joint: usize,
+    kind: JointLimitKind,
+    weight: f64,
+}
+
+impl JointLimit {
+    /// A limit on `joint`, with the default constraint weight.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a zero or non-finite axis, a range
+    /// with `min > max`, or non-finite bounds.
+    pub fn new(joint: usize, kind: JointLimitKind) -> Result<Self, Error> {
+        let bad = |what: &str| {
+            Err(Error::InvalidArgument(format!(
+                "joint limit on joint {joint}: {what}"
+            )))
+        };
+        let kind = match kind {
+            JointLimitKind::Hinge {
+                axis_local,
+                min,
+                max,
+            } => {
+                if !(axis_local.is_finite() && axis_local.length() > 1e-12) {
+                    return bad("hinge axis is zero or not finite");
+                }
+                if !(min.is_finite() && max.is_finite() && min <= max) {
+                    return bad("hinge range must be finite with min <= max");
+                }
+                JointLimitKind::Hinge {
+                    axis_local: axis_local.normalize(),
+                    min,
+                    max,
+                }
+            }
+            JointLimitKind::Cone {
+                axis_local,
+                max_swing,
+                twist_min,
+                twist_max,
+            } => {
+                if !(axis_local.is_finite() && axis_local.length() > 1e-12) {
+                    return bad("cone axis is zero or not finite");
+                }
+                if !(max_swing.is_finite() && (0.0..=std::f64::consts::PI).contains(&max_swing)) {
+                    return bad("max swing must be in [0, pi]");
+                }
+                if !(twist_min.is_finite() && twist_max.is_finite() && twist_min <= twist_max) {
+                    return bad("twist range must be finite with min <= max");
+                }
+                JointLimitKind::Cone {
+                    axis_local: axis_local.normalize(),
+                    max_swing,
+                    twist_min,
+                    twist_max,
+                }
+            }
+        };
+        Ok(Self {
+            joint,
+            kind,
+            weight: super::DEFAULT_CONSTRAINT_WEIGHT,
+        })
+    }
+
+    /// The same limit with penalty weight `weight`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] unless `weight` is positive and finite.
+    pub fn with_weight(mut self, weight: f64) -> Result<Self, Error> {
+        if !(weight.is_finite() && weight > 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "limit weight {weight} is not positive"
+            )));
+        }
+        self.weight = weight;
+        Ok(self)
+    }
+
+    /// The limited joint.
+    #[must_use]
+    pub fn joint(&self) -> usize {
+        self.joint
+    }
+
+    /// The limit.
+    #[must_use]
+    pub fn kind(&self) -> &JointLimitKind {
+        &self.kind
+    }
+
+    /// The penalty weight.
+    #[must_use]
+    pub fn weight(&self) -> f64 {
+        self.weight
+    }
+
+    /// The constraint values `c ≥ 0` of this limit for the local rotation
+    /// `q` (one for a hinge, two for a cone: swing, then twist), each with
+    /// its gradient with respect to a local rotation `ω` applied on the
+    /// right (`q·exp(ω)`). A value below zero is a violation, in radians
+    /// (swing: in `cos` units).
+    pub(crate) fn evaluate(&self, q: DQuat, out: &mut [(f64, DVec3); 2]) -> usize {
+        match self.kind {
+            JointLimitKind::Hinge {
+                axis_local,
+                min,
+                max,
+            } => {
+                let (t, g) = twist(q, axis_local);
+                out[0] = range_value(t, g, min, max);
+                1
+            }
+            JointLimitKind::Cone {
+                axis_local,
+                max_swing,
+                twist_min,
+                twist_max,
+            } => {
+                // c = cos(swing) − cos(max_swing) = a·(q a) − cos(max_swing).
+                // d(a·R a) for R → R·exp(ω): a·R(ω × a) = ω·(a × Rᵀa).
+                let ra = q * axis_local;
+                let rta = q.conjugate() * axis_local;
+                out[0] = (axis_local.dot(ra) - max_swing.cos(), axis_local.cross(rta));
+                let (t, g) = twist(q, axis_local);
+                out[1] = range_value(t, g, twist_min, twist_max);
+                2
+            }
+        }
+    }
+}
+
+/// The twist angle `τ = 2·atan2(a·v, w)` of `q = (v, w)` about unit `a`,
+/// and its gradient with respect to a right-applied local rotation `ω`:
+/// with `dq = ½·q·(ω, 0)`, `dτ = ω · (w·(w·a + a × v) + s·v) / (s² + w²)`,
+/// `s = a·v`.
+fn twist(q: DQuat, a: DVec3) -> (f64, DVec3) {
+    let q = if q.w < 0.0 { -q } else { q };
+    let v = DVec3::new(q.x, q.y, q.z);
+    let w = q.w;
+    let s = a.dot(v);
+    let den = s * s + w * w;
+    let t = 2.0 * s.atan2(w);
+    if den < 1e-300 {
+        // Half turn about an axis perpendicular to `a`: twist undefined.
+        return (0.0, DVec3::ZERO);
+    }
+    let g = (w * (a * w + a.cross(v)) + v * s) / den;
+    (t, g)
+}
+
+/// The active side of `min ≤ t ≤ max` as one value `c ≥ 0` with gradient.
+fn range_value(t: f64, g: DVec3, min: f64, max: f64) -> (f64, DVec3) {
+    let lo = t - min;
+    let hi = max - t;
+    if lo < hi { (lo, g) } else { (hi, -g) }
+}

@@ -1,0 +1,35 @@
+//! Inverse kinematics for one frame (paper Sec. 5): constraints, joint
+//! limits and rigidity; the numerical penalty-method solver for any tree
+//! (Sec. 5.1).
+
+mod constraint;
+mod limits;
+mod numerical;
+mod objective;
+mod problem;
+mod rigidity;
+
+pub use constraint::{
+    BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, FlatGround, HeightField,
+};
+pub use limits::{JointLimit, JointLimitKind};
+pub use numerical::{Backend, NumericalOptions, NumericalSolver};
+pub(crate) use problem::constraint_violation;
+pub use problem::{IkProblem, IkSolution, IkStatus};
+pub use rigidity::Rigidity;
+
+/// Test support: `g(x)` and its analytic gradient for `problem` at the
+/// first `n` numbers of `x` (`n` the number of active unknowns). Not part
+/// of the stable API.
+#[doc(hidden)]
+#[must_use]
+pub fn debug_gradient(problem: &IkProblem<'_>, x: &[f64]) -> (f64, Vec<f64>, Vec<f64>) {
+    let mut obj = objective::Objective::default();
+    obj.prepare(problem);
+    let n = obj.n();
+    let x: Vec<f64> = x.iter().copied().cycle().take(n).collect();
+    let g = obj.evaluate(problem, &x, true);
+    let mut grad = vec![0.0; n];
+    obj.gradient(&x, &mut grad);
+    (g, grad, x)
+}
