@@ -1,0 +1,216 @@
+//! Malformed BVH input: every error names the line and column and what was
+//! expected; quirky but valid input is accepted.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use spacetime::{Error, read_bvh_str};
+
+/// A valid two-joint file; tests break one thing in it.
+const GOOD: &str = "HIERARCHY
+ROOT Hips
+{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+\tJOINT Chest
+\t{
+\t\tOFFSET 0 10 0
+\t\tCHANNELS 3 Zrotation Xrotation Yrotation
+\t\tEnd Site
+\t\t{
+\t\t\tOFFSET 0 5 0
+\t\t}
+\t}
+}
+MOTION
+Frames: 2
+Frame Time: 0.0333333
+1 2 3 10 20 30 1 2 3
+1 2 3 10 20 30 1 2 3
+";
+
+/// The parse error of `text`, as (line, column, message).
+fn parse_error(text: &str) -> (usize, usize, String) {
+    match read_bvh_str(text) {
+        Ok(r) => panic!(
+            "expected an error, got a clip of {} frames",
+            r.clip.motion.len()
+        ),
+        Err(Error::Parse {
+            file,
+            line,
+            column,
+            what,
+        }) => {
+            assert_eq!(file, "<input>");
+            let shown = Error::Parse {
+                file,
+                line,
+                column,
+                what: what.clone(),
+            }
+            .to_string();
+            assert!(
+                shown.starts_with(&format!("<input>:{line}:{column}: ")),
+                "{shown}"
+            );
+            (line, column, what)
+        }
+        Err(e) => panic!("expected a parse error, got {e}"),
+    }
+}
+
+fn assert_error(text: &str, line: usize, column: usize, needle: &str) {
+    let (l, c, what) = parse_error(text);
+    assert_eq!((l, c), (line, column), "position of: {what}");
+    assert!(what.contains(needle), "message '{what}' lacks '{needle}'");
+}
+
+#[test]
+fn the_good_file_parses() {
+    let r = read_bvh_str(GOOD).unwrap();
+    assert_eq!(r.clip.motion.len(), 2);
+    assert!(r.warnings.is_empty());
+}
+
+#[test]
+fn quirks_are_accepted() {
+    // CRLF, tabs and runs of spaces, trailing whitespace, exponents, no
+    // leading zero, integers, -0.0000, lower-case keywords, a missing final
+    // newline, blank lines, `Frames:` glued to its number, a BOM.
+    let text = "\u{feff}HIERARCHY\r\nroot Hips\r\n{\r\n  OFFSET   0 0 0  \r\n\t\tCHANNELS 6 \
+                Xposition\tYposition Zposition Zrotation Yrotation Xrotation\r\n\tJOINT Chest {\r\n\
+                \t\tOFFSET 0 1e1 0\r\n\t\tCHANNELS 3 Zrotation Xrotation Yrotation\r\n\t\tend site\r\n\
+                \t\t{\r\n\t\t\tOFFSET 0 5 0\r\n\t\t}\r\n\t}\r\n}\r\nMOTION\r\nFrames:2\r\n\
+                Frame Time: .0333333\r\n\r\n1.2e-05 2 -0.0000\t10 20 30 1 2 3 \r\n\r\n\
+                1E1  2  3  10 20 30 1 2 3";
+    let r = read_bvh_str(text).unwrap();
+    let m = &r.clip.motion;
+    assert_eq!(m.len(), 2);
+    assert!((m.frame_time() - 0.0333333).abs() < 1e-15);
+    assert!((m.pose(0).root_position.x - 1.2e-5).abs() < 1e-18);
+    assert_eq!(m.pose(1).root_position.x, 10.0);
+    assert_eq!(r.clip.skeleton.joint(1).offset.y, 10.0);
+}
+
+#[test]
+fn joint_names_may_hold_spaces() {
+    let text = GOOD.replace("JOINT Chest", "JOINT Bip01 L Thigh");
+    let r = read_bvh_str(&text).unwrap();
+    assert_eq!(r.clip.skeleton.joint(1).name, "Bip01 L Thigh");
+}
+
+#[test]
+fn extra_data_lines_warn_but_do_not_fail() {
+    let text = format!("{GOOD}1 2 3 10 20 30 1 2 3\n");
+    let r = read_bvh_str(&text).unwrap();
+    assert_eq!(r.clip.motion.len(), 2);
+    assert_eq!(r.warnings.len(), 1);
+    let w = &r.warnings[0];
+    assert_eq!((w.line, w.column), (21, 1));
+    assert!(w.to_string().starts_with("<input>:21:1: warning: "), "{w}");
+}
+
+#[test]
+fn wrong_channel_count_on_a_frame_line() {
+    // Too few: the column is one past the end of the line.
+    let text = GOOD.replacen("1 2 3 10 20 30 1 2 3\n", "1 2 3 10 20 30 1 2\n", 1);
+    assert_error(&text, 19, 19, "has 8 values, expected 9");
+    // Too many: the column of the first extra value.
+    let text = GOOD.replacen("1 2 3 10 20 30 1 2 3\n", "1 2 3 10 20 30 1 2 3 4\n", 1);
+    assert_error(&text, 19, 22, "more than the 9 values");
+}
+
+#[test]
+fn unknown_keyword() {
+    let text = GOOD.replace("\t\tCHANNELS 3", "\t\tCHANNEL 3");
+    assert_error(&text, 9, 3, "unknown keyword 'CHANNEL'");
+    let text = GOOD.replace("HIERARCHY", "HIERARCHIE");
+    assert_error(&text, 1, 1, "expected 'HIERARCHY'");
+    let text = GOOD.replace("MOTION", "MOTON");
+    assert_error(&text, 16, 1, "expected 'MOTION'");
+    let text = GOOD.replace("Zrotation Xrotation", "Zrotation Wrotation");
+    assert_error(&text, 9, 24, "expected a channel name");
+}
+
+#[test]
+fn non_numeric_value() {
+    let text = GOOD.replacen("1 2 3 10 20 30 1 2 3\n", "1 2 3 10 2O 30 1 2 3\n", 1);
+    assert_error(&text, 19, 10, "expected a number");
+    let text = GOOD.replace("OFFSET 0 10 0", "OFFSET 0 ten 0");
+    assert_error(&text, 8, 12, "y of the OFFSET of 'Chest'");
+    let text = GOOD.replace("Frame Time: 0.0333333", "Frame Time: fast");
+    assert_error(&text, 18, 13, "the frame time");
+    let text = GOOD.replace("Frames: 2", "Frames: two");
+    assert_error(&text, 17, 9, "frame count");
+    let text = GOOD.replace("CHANNELS 3", "CHANNELS x");
+    assert_error(&text, 9, 12, "channel count");
+}
+
+#[test]
+fn nan_and_infinite_values() {
+    for bad in ["nan", "NaN", "inf", "-infinity", "1e400"] {
+        let text = GOOD.replacen(
+            "1 2 3 10 20 30 1 2 3\n",
+            &format!("1 2 3 10 20 30 1 {bad} 3\n"),
+            1,
+        );
+        assert_error(&text, 19, 18, "finite");
+    }
+    let text = GOOD.replace("OFFSET 0 5 0", "OFFSET 0 NaN 0");
+    assert_error(&text, 12, 13, "finite");
+    let text = GOOD.replacen("1 2 3 10 20 30 1 2 3\n", "1 2 3 10 20 30 1 2e13 3\n", 1);
+    assert_error(&text, 19, 18, "out of range");
+}
+
+#[test]
+fn frame_count_mismatch_and_truncation() {
+    // Declared 3, two data lines: a truncated file is an error at its end.
+    let text = GOOD.replace("Frames: 2", "Frames: 3");
+    assert_error(&text, 21, 1, "ends after 2 of the 3 frames");
+    // Cut in the middle of a frame line (no final newline).
+    let cut = GOOD.rfind(" 1 2 3").unwrap();
+    assert_error(&GOOD[..cut], 20, 15, "has 6 values, expected 9");
+    // Cut inside the hierarchy.
+    let cut = GOOD.find("\t\tEnd Site").unwrap();
+    let (l, _, what) = parse_error(&GOOD[..cut]);
+    assert_eq!(l, 10, "{what}");
+    assert!(what.contains("unexpected end of file"), "{what}");
+    // Cut after MOTION.
+    let cut = GOOD.find("Frames").unwrap();
+    assert_error(&GOOD[..cut], 17, 1, "expected 'Frames:'");
+    // Zero frames.
+    let text = GOOD.replace("Frames: 2", "Frames: 0");
+    assert_error(&text, 17, 9, "at least one frame");
+    // An empty file.
+    assert_error("", 1, 1, "expected 'HIERARCHY'");
+}
+
+#[test]
+fn a_joint_with_no_name() {
+    let text = GOOD.replace("JOINT Chest", "JOINT");
+    assert_error(&text, 6, 7, "expected a joint name after JOINT");
+    let text = GOOD.replace("JOINT Chest", "JOINT {");
+    assert_error(&text, 6, 7, "expected a joint name after JOINT");
+    let text = GOOD.replace("ROOT Hips", "ROOT   ");
+    assert_error(&text, 2, 5, "expected a joint name after ROOT");
+}
+
+#[test]
+fn structural_errors() {
+    let text = GOOD.replace("JOINT Chest", "JOINT Hips");
+    assert_error(&text, 6, 2, "'Hips' is used twice");
+    let text = GOOD.replace(
+        "Zrotation Xrotation Yrotation",
+        "Zrotation Xrotation Zrotation",
+    );
+    assert_error(&text, 9, 34, "listed twice");
+    let text = GOOD.replace("CHANNELS 3", "CHANNELS 7");
+    assert_error(&text, 9, 12, "at most 6");
+    let text = GOOD.replace("\t\tOFFSET 0 10 0\n", "");
+    assert_error(&text, 13, 2, "closes without an OFFSET");
+    let text = GOOD.replace("Frame Time: 0.0333333", "Frame Time: 0");
+    assert_error(&text, 18, 13, "positive");
+    let text = GOOD.replace("\t\t\tOFFSET 0 5 0\n", "");
+    assert_error(&text, 12, 3, "expected 'OFFSET' in the End Site of 'Chest'");
+    let text = GOOD.replace("\tJOINT Chest\n\t{", "\tJOINT Chest\n\t(");
+    assert_error(&text, 7, 2, "expected '{' to open joint 'Chest'");
+}
