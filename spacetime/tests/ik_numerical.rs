@@ -1,6 +1,7 @@
 //! The numerical IK solver: analytic gradient vs finite differences,
 //! exactness without constraints, reaching reachable goals, compromise on
 //! unreachable ones, and joint limits.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
 use std::sync::Arc;
 

@@ -1,6 +1,7 @@
 //! IK on real skeletons and poses: perturb a captured pose, take the
 //! perturbed pose's own hand and foot positions and orientations as goals
 //! (reachable by construction) and solve from the unperturbed pose.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
 use glam::DVec3;
 use quatmap::{Displacement, Pose};
@@ -14,7 +15,10 @@ use spacetime::{HumanoidMap, LimbId, character_height, forward_kinematics, read_
 struct Rng(u64);
 impl Rng {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     fn vec(&mut self, r: f64) -> DVec3 {
@@ -39,8 +43,18 @@ fn numerical_solvers_reach_perturbed_goals_on_real_clips() {
         let map = HumanoidMap::detect(sk);
         let h = character_height(sk, Some(m));
         let rig = Rigidity::for_skeleton(sk);
-        let ends: Vec<usize> = LimbId::ALL.iter().filter_map(|&id| map.limb(id)).map(|l| l.lower()).collect();
-        assert_eq!(ends.len(), 4, "{}: limbs {:?}", path.display(), map.missing());
+        let ends: Vec<usize> = LimbId::ALL
+            .iter()
+            .filter_map(|&id| map.limb(id))
+            .map(|l| l.lower())
+            .collect();
+        assert_eq!(
+            ends.len(),
+            4,
+            "{}: limbs {:?}",
+            path.display(),
+            map.missing()
+        );
         for trial in 0..3 {
             let f = (m.len() / 2 + 17 * trial).min(m.len() - 1);
             let reference = m.pose(f).clone();
@@ -56,23 +70,43 @@ fn numerical_solvers_reach_perturbed_goals_on_real_clips() {
                     cs.push(Constraint::orientation(j, w[j].rotation_world).unwrap());
                 }
             }
-            let p = IkProblem { skeleton: sk, reference: &reference, translations: tr, constraints: &cs, limits: &[], rigidity: &rig, length_scale: h };
+            let p = IkProblem {
+                skeleton: sk,
+                reference: &reference,
+                translations: tr,
+                constraints: &cs,
+                limits: &[],
+                rigidity: &rig,
+                length_scale: h,
+            };
             for backend in [Backend::LevenbergMarquardt, Backend::ConjugateGradient] {
                 let mut solver = NumericalSolver::new(NumericalOptions::default().backend(backend));
                 let mut out = IkSolution::new();
                 solver.solve(&p, &mut out).unwrap();
                 // Independent check: FK of the returned pose against the goals.
                 let wo = forward_kinematics(sk, &out.pose, tr);
-                let worst = ends.iter().map(|&j| (wo[j].position_world - w[j].position_world).length()).fold(0.0, f64::max);
+                let worst = ends
+                    .iter()
+                    .map(|&j| (wo[j].position_world - w[j].position_world).length())
+                    .fold(0.0, f64::max);
                 assert!(
                     worst < 1e-4 * h,
                     "{} frame {f} {backend:?}: worst end-effector error {worst} ({}% of height {h}), {:?} after {} iterations",
-                    path.display(), 100.0 * worst / h, out.status, out.iterations
+                    path.display(),
+                    100.0 * worst / h,
+                    out.status,
+                    out.iterations
                 );
                 // CG on the stiff penalty converges slowly (the reason LM is
                 // the default); only LM must also report convergence.
                 if backend == Backend::LevenbergMarquardt {
-                    assert_ne!(out.status, IkStatus::NotConverged, "{} {backend:?}: {} iterations, worst {worst}", path.display(), out.iterations);
+                    assert_ne!(
+                        out.status,
+                        IkStatus::NotConverged,
+                        "{} {backend:?}: {} iterations, worst {worst}",
+                        path.display(),
+                        out.iterations
+                    );
                 }
                 assert!(out.pose.is_finite());
                 let _: &Pose = &out.pose;

@@ -2,16 +2,19 @@
 //! limits and rigidity; the numerical penalty-method solver for any tree
 //! (Sec. 5.1).
 
+pub(crate) mod cg;
 mod constraint;
+mod hybrid;
 mod limits;
 mod numerical;
-mod objective;
+pub(crate) mod objective;
 mod problem;
 mod rigidity;
 
 pub use constraint::{
     BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, FlatGround, HeightField,
 };
+pub use hybrid::{HybridOptions, HybridSolver, SpineMode};
 pub use limits::{JointLimit, JointLimitKind};
 pub use numerical::{Backend, NumericalOptions, NumericalSolver};
 pub(crate) use problem::constraint_violation;

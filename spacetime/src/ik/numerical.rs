@@ -4,6 +4,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::cg::{Cg, CgFunction, CgOptions};
 use super::objective::Objective;
 use super::{IkProblem, IkSolution, IkStatus};
 use crate::Error;
@@ -82,11 +83,9 @@ pub struct NumericalSolver {
     options: NumericalOptions,
     obj: Objective,
     x: Vec<f64>,
-    x_trial: Vec<f64>,
     grad: Vec<f64>,
-    grad_trial: Vec<f64>,
-    dir: Vec<f64>,
-    precond: Vec<f64>,
+    x_trial: Vec<f64>,
+    cg: Cg,
     h: DMatrix<f64>,
     m: DMatrix<f64>,
     rhs: DVector<f64>,
@@ -250,8 +249,8 @@ impl NumericalSolver {
             for a in 0..n {
                 let ja = jrow[a];
                 if ja != 0.0 {
-                    for b in a..n {
-                        self.h[(a, b)] += ja * jrow[b];
+                    for (b, jb) in jrow.iter().enumerate().skip(a) {
+                        self.h[(a, b)] += ja * jb;
                     }
                 }
             }
@@ -264,215 +263,54 @@ impl NumericalSolver {
         }
     }
 
-    /// The Jacobi preconditioner `P = diag(reg²) + diag(JᵀJ)` at the
-    /// current Jacobian, stored as `1/P`.
-    fn update_preconditioner(&mut self) {
+    fn run_cg(&mut self, problem: &IkProblem<'_>) -> usize {
+        let limit = self.options.iteration_limit();
+        let mut f = ObjectiveCg {
+            obj: &mut self.obj,
+            problem,
+        };
+        let it = self.cg.minimize(
+            &mut f,
+            &mut self.x,
+            &CgOptions {
+                max_iterations: limit,
+                gradient_tolerance: self.options.gradient_tolerance,
+                relative_tolerance: self.options.relative_tolerance,
+            },
+        );
+        // Leave the objective at the answer.
+        self.obj.evaluate(problem, &self.x, true);
+        it
+    }
+}
+
+/// Eq. 6 as a [`CgFunction`], with the Jacobi preconditioner
+/// `P = diag(reg²) + diag(JᵀJ)` at the last evaluated point.
+struct ObjectiveCg<'a, 'p> {
+    obj: &'a mut Objective,
+    problem: &'a IkProblem<'p>,
+}
+
+impl CgFunction for ObjectiveCg<'_, '_> {
+    fn value_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        let g = self.obj.evaluate(self.problem, x, true);
+        self.obj.gradient(x, grad);
+        g
+    }
+
+    fn inverse_preconditioner(&mut self, out: &mut [f64]) {
         let n = self.obj.n();
-        self.precond.clear();
-        self.precond
-            .extend(self.obj.reg.iter().map(|r| r * r));
+        for (p, r) in out.iter_mut().zip(&self.obj.reg) {
+            *p = r * r;
+        }
         for row in 0..self.obj.rows() {
             let jrow = &self.obj.jac[row * n..(row + 1) * n];
-            for (p, j) in self.precond.iter_mut().zip(jrow) {
+            for (p, j) in out.iter_mut().zip(jrow) {
                 *p += j * j;
             }
         }
-        for p in &mut self.precond {
+        for p in out.iter_mut() {
             *p = if *p > 0.0 { 1.0 / *p } else { 1.0 };
         }
     }
-
-    fn run_cg(&mut self, problem: &IkProblem<'_>) -> usize {
-        let n = self.obj.n();
-        let limit = self.options.iteration_limit();
-        self.grad.resize(n, 0.0);
-        self.grad_trial.resize(n, 0.0);
-        self.dir.resize(n, 0.0);
-        self.x_trial.resize(n, 0.0);
-        let mut g = self.obj.evaluate(problem, &self.x, true);
-        self.obj.gradient(&self.x, &mut self.grad);
-        self.update_preconditioner();
-        for i in 0..n {
-            self.dir[i] = -self.precond[i] * self.grad[i];
-        }
-        let mut alpha_prev = 1.0;
-        let mut small_steps = 0;
-        let mut it = 0;
-        while it < limit {
-            it += 1;
-            if self.grad.iter().all(|v| v.abs() < self.options.gradient_tolerance) {
-                return it;
-            }
-            let mut slope = dot(&self.grad, &self.dir);
-            if slope >= 0.0 {
-                // Not a descent direction: restart along −P⁻¹∇g.
-                for i in 0..n {
-                    self.dir[i] = -self.precond[i] * self.grad[i];
-                }
-                slope = dot(&self.grad, &self.dir);
-            }
-            let Some((alpha, g_new)) = self.line_search(problem, g, slope, alpha_prev) else {
-                // No decrease along the direction: converged at machine
-                // precision.
-                self.obj.evaluate(problem, &self.x, true);
-                return it;
-            };
-            // x_trial and grad_trial hold the accepted point.
-            std::mem::swap(&mut self.x, &mut self.x_trial);
-            let dec = g - g_new;
-            g = g_new;
-            alpha_prev = alpha;
-            // Preconditioned Polak–Ribière+ with the old preconditioner
-            // for both terms: β = max(0, g₁ᵀP⁻¹(g₁ − g₀) / g₀ᵀP⁻¹g₀).
-            let mut g0g0 = 0.0;
-            let mut num = 0.0;
-            for i in 0..n {
-                g0g0 += self.grad[i] * self.precond[i] * self.grad[i];
-                num += self.grad_trial[i] * self.precond[i] * (self.grad_trial[i] - self.grad[i]);
-            }
-            let restart = it % n.max(1) == 0;
-            let beta = if restart || g0g0 == 0.0 {
-                0.0
-            } else {
-                (num / g0g0).max(0.0)
-            };
-            std::mem::swap(&mut self.grad, &mut self.grad_trial);
-            if beta == 0.0 {
-                // A restart may refresh the preconditioner.
-                self.update_preconditioner();
-            }
-            for i in 0..n {
-                self.dir[i] = -self.precond[i] * self.grad[i] + beta * self.dir[i];
-            }
-            if dec <= self.options.relative_tolerance * g.max(1e-300) {
-                small_steps += 1;
-                if small_steps >= 2 {
-                    return it;
-                }
-            } else {
-                small_steps = 0;
-            }
-        }
-        it
-    }
-
-    /// Strong-Wolfe line search along `self.dir` from `self.x` (Nocedal &
-    /// Wright, Alg. 3.5–3.6, with cubic interpolation). On success
-    /// `x_trial`/`grad_trial` hold the new point and the result is
-    /// `(α, g(x + α·d))`.
-    fn line_search(
-        &mut self,
-        problem: &IkProblem<'_>,
-        g0: f64,
-        slope0: f64,
-        alpha_guess: f64,
-    ) -> Option<(f64, f64)> {
-        const C1: f64 = 1e-4;
-        const C2: f64 = 0.1;
-        let mut a_prev = 0.0;
-        let mut g_prev = g0;
-        let mut s_prev = slope0;
-        let mut a = alpha_guess.clamp(1e-12, 1e6);
-        for i in 0..30 {
-            let (ga, sa) = self.eval_along(problem, a);
-            if !ga.is_finite() || ga > g0 + C1 * a * slope0 || (i > 0 && ga >= g_prev) {
-                return self.zoom(problem, g0, slope0, a_prev, g_prev, s_prev, a, ga, sa);
-            }
-            if sa.abs() <= -C2 * slope0 {
-                return Some((a, ga));
-            }
-            if sa >= 0.0 {
-                return self.zoom(problem, g0, slope0, a, ga, sa, a_prev, g_prev, s_prev);
-            }
-            a_prev = a;
-            g_prev = ga;
-            s_prev = sa;
-            a *= 2.0;
-        }
-        None
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn zoom(
-        &mut self,
-        problem: &IkProblem<'_>,
-        g0: f64,
-        slope0: f64,
-        mut lo: f64,
-        mut g_lo: f64,
-        mut s_lo: f64,
-        mut hi: f64,
-        mut g_hi: f64,
-        mut s_hi: f64,
-    ) -> Option<(f64, f64)> {
-        const C1: f64 = 1e-4;
-        const C2: f64 = 0.1;
-        for _ in 0..40 {
-            let a = cubic_min(lo, g_lo, s_lo, hi, g_hi, s_hi);
-            let (ga, sa) = self.eval_along(problem, a);
-            if !ga.is_finite() || ga > g0 + C1 * a * slope0 || ga >= g_lo {
-                hi = a;
-                g_hi = ga;
-                s_hi = sa;
-            } else {
-                if sa.abs() <= -C2 * slope0 {
-                    return Some((a, ga));
-                }
-                if sa * (hi - lo) >= 0.0 {
-                    hi = lo;
-                    g_hi = g_lo;
-                    s_hi = s_lo;
-                }
-                lo = a;
-                g_lo = ga;
-                s_lo = sa;
-            }
-            if (hi - lo).abs() < 1e-16 * lo.abs().max(1e-300) {
-                break;
-            }
-        }
-        if g_lo < g0 {
-            let (ga, _) = self.eval_along(problem, lo);
-            Some((lo, ga))
-        } else {
-            None
-        }
-    }
-
-    /// `g` and its slope along `dir` at `x + a·dir`; leaves the point and
-    /// gradient in `x_trial`, `grad_trial`.
-    fn eval_along(&mut self, problem: &IkProblem<'_>, a: f64) -> (f64, f64) {
-        for i in 0..self.x.len() {
-            self.x_trial[i] = self.x[i] + a * self.dir[i];
-        }
-        let g = self.obj.evaluate(problem, &self.x_trial, true);
-        self.obj.gradient(&self.x_trial, &mut self.grad_trial);
-        (g, dot(&self.grad_trial, &self.dir))
-    }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// The minimiser of the cubic through `(a, fa, sa)` and `(b, fb, sb)`,
-/// safeguarded into the middle 80 % of the interval (bisection when the
-/// cubic has no minimum there).
-fn cubic_min(a: f64, fa: f64, sa: f64, b: f64, fb: f64, sb: f64) -> f64 {
-    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-    let d1 = sa + sb - 3.0 * (fa - fb) / (a - b);
-    let disc = d1 * d1 - sa * sb;
-    let mut t = 0.5 * (a + b);
-    if disc >= 0.0 && fb.is_finite() && sb.is_finite() {
-        let d2 = (b - a).signum() * disc.sqrt();
-        let den = sb - sa + 2.0 * d2;
-        if den != 0.0 {
-            let c = b - (b - a) * (sb + d2 - d1) / den;
-            if c.is_finite() {
-                t = c;
-            }
-        }
-    }
-    let margin = 0.1 * (hi - lo);
-    t.clamp(lo + margin, hi - margin)
 }

@@ -1,0 +1,799 @@
+//! The hybrid IK solver of Sec. 5.2: every limb whose wrist or ankle has a
+//! position goal (and optionally an orientation goal) is replaced by its
+//! swivel angle and solved in closed form by [`limb_ik`] inside each
+//! evaluation of the objective; the root, the spine and the other joints
+//! stay numerical unknowns.
+//!
+//! The objective is the numerical solver's Eq. 6, evaluated with the full
+//! displacement of every joint (a closed-form limb joint's displacement is
+//! `log(q_ref⁻¹·q)`), so objective values of the two solvers compare
+//! directly. It is minimised over the reduced unknowns by
+//! Levenberg–Marquardt with a central finite-difference Jacobian of the
+//! residual vector.
+
+use glam::{DQuat, DVec3};
+use limb_ik::{LimbBuilder, LimbGoal, ReferencePose, SolveOptions};
+use nalgebra::{DMatrix, DVector};
+use quatmap::{Pose, exp, log};
+
+use super::objective::Objective;
+use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
+use crate::fk::{WorldTransform, forward_kinematics_into};
+use crate::{Error, HumanoidMap, LimbId};
+
+const NONE: usize = usize::MAX;
+/// Longest upper → lower joint chain handled in closed form.
+const MAX_CHAIN: usize = 8;
+
+/// How the hybrid solver treats the joints between the pelvis and the
+/// limbs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SpineMode {
+    /// Every ancestor joint of a constrained limb (spine, clavicles, hip
+    /// joints) is its own 3-DOF unknown.
+    #[default]
+    Free,
+    /// The spine is one 3-DOF unknown applied to every spine joint; the
+    /// other ancestors of closed-form limbs (clavicles, hip joints) keep
+    /// their reference rotations. With the root this gives at most
+    /// 6 + 3 + 4 = 13 unknowns (the paper's figure). Joints that a
+    /// numerical constraint depends on stay free.
+    Shared,
+}
+
+/// Options of [`HybridSolver`]; defaults in parentheses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HybridOptions {
+    /// How spine joints are parametrised ([`SpineMode::Free`]).
+    pub spine: SpineMode,
+    /// Levenberg–Marquardt iteration limit (100).
+    pub max_iterations: usize,
+    /// Stop when an iteration lowers `g` by less than this fraction of
+    /// `g` (1e-10).
+    pub relative_tolerance: f64,
+    /// Stop when the gradient's largest component is below this (1e-12).
+    pub gradient_tolerance: f64,
+    /// A constraint counts as met when its violation is below this
+    /// fraction of the length scale (1e-5; radians for orientations).
+    pub reached_tolerance: f64,
+    /// Answer without iterating when the closed-form limbs meet every
+    /// constraint with the reference torso (true). When false the torso
+    /// is always optimised too, which lowers the objective further.
+    pub skip_iterations_when_reached: bool,
+    /// Per limb (in [`LimbId::ALL`] order), a hinge axis in the upper
+    /// segment's frame for a reference limb that is straight (`None`: the
+    /// axis of the elbow's own rotation).
+    pub fallback_hinge_axes: [Option<DVec3>; 4],
+    /// Options of the numerical solver used when no limb can be solved
+    /// in closed form.
+    pub numerical: NumericalOptions,
+}
+
+impl Default for HybridOptions {
+    fn default() -> Self {
+        Self {
+            spine: SpineMode::default(),
+            max_iterations: 100,
+            relative_tolerance: 1e-10,
+            gradient_tolerance: 1e-12,
+            reached_tolerance: 1e-5,
+            skip_iterations_when_reached: true,
+            fallback_hinge_axes: [None; 4],
+            numerical: NumericalOptions::default(),
+        }
+    }
+}
+
+impl HybridOptions {
+    /// Sets the spine mode.
+    #[must_use]
+    pub fn spine(mut self, spine: SpineMode) -> Self {
+        self.spine = spine;
+        self
+    }
+
+    /// Sets whether a reachable problem is answered without iterating.
+    #[must_use]
+    pub fn skip_iterations_when_reached(mut self, skip: bool) -> Self {
+        self.skip_iterations_when_reached = skip;
+        self
+    }
+}
+
+/// One closed-form limb of the current solve.
+#[derive(Clone, Copy, Debug)]
+struct LimbPlan {
+    limb: limb_ik::Limb,
+    options: SolveOptions,
+    upper: usize,
+    middle: usize,
+    lower: usize,
+    /// The upper joint's parent.
+    parent: usize,
+    /// Joints from `upper` down to `lower`'s parent, top-down.
+    chain: [usize; MAX_CHAIN],
+    chain_len: usize,
+    /// Wrist (lower joint) goal position, world.
+    wrist_target: DVec3,
+    /// Wrist goal orientation, world.
+    wrist_rotation: Option<DQuat>,
+    /// The reference pose's own swivel.
+    swivel0: f64,
+    /// The swivel that puts the elbow nearest the reference elbow.
+    swivel_toward: f64,
+}
+
+/// The limb of a reference pose, its hinge limited to the reference's
+/// side of straight (elbows and knees bend one way), so a solve never
+/// picks the mirrored bend (the same elbow point at swivel `θ + π`).
+fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkError> {
+    let builder = LimbBuilder::from_reference_pose(rp)?;
+    let limb = builder.build()?;
+    let a = limb.hinge_axis_upper();
+    let e = limb.elbow_upper();
+    let w = limb.elbow_rest_local() * limb.wrist_lower();
+    let e_perp = e - e.dot(a) * a;
+    let w_perp = w - w.dot(a) * a;
+    // The straight angle turns w⊥ onto e⊥ about a.
+    let straight = a.dot(w_perp.cross(e_perp)).atan2(w_perp.dot(e_perp));
+    let side = (limb.reference_hinge_angle() - straight + std::f64::consts::PI)
+        .rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    let pi = std::f64::consts::PI;
+    let limits = if side >= 0.0 {
+        limb_ik::HingeLimits::new(straight, straight + pi)?
+    } else {
+        limb_ik::HingeLimits::new(straight - pi, straight)?
+    };
+    builder.hinge_limits(limits).build()
+}
+
+/// Evaluation state: the map from reduced unknowns to the full
+/// displacement, and Eq. 6.
+#[derive(Clone, Debug, Default)]
+struct Model {
+    obj: Objective,
+    /// Joint → active slot of `obj`, or NONE (index 1 + joint; 0 the root
+    /// translation).
+    slot_of: Vec<usize>,
+    /// Slots that are free 3-vectors of the reduced unknowns.
+    free: Vec<usize>,
+    /// Slots that take the shared spine vector.
+    shared: Vec<usize>,
+    plans: Vec<LimbPlan>,
+    /// The full displacement, in `obj`'s slot layout.
+    xfull: Vec<f64>,
+    pose: Pose,
+    world: Vec<WorldTransform>,
+    /// Per joint: part of a closed-form limb chain.
+    in_chain: Vec<bool>,
+    /// Per joint: needed by a constraint that is not solved in closed form.
+    needed: Vec<bool>,
+    /// Per constraint: consumed by a closed-form limb.
+    consumed: Vec<bool>,
+}
+
+impl Model {
+    fn n(&self) -> usize {
+        3 * self.free.len() + if self.shared.is_empty() { 0 } else { 3 } + self.plans.len()
+    }
+
+    fn shared_offset(&self) -> usize {
+        3 * self.free.len()
+    }
+
+    fn swivel_offset(&self) -> usize {
+        self.shared_offset() + if self.shared.is_empty() { 0 } else { 3 }
+    }
+
+    /// Residual vector length: regularisation rows then constraint rows.
+    fn m(&self) -> usize {
+        self.obj.n() + self.obj.rows()
+    }
+
+    /// Writes the pose for reduced unknowns `y`, evaluates Eq. 6 and fills
+    /// `res` (when given). Returns `g` (∞ when a limb solve fails).
+    fn eval(&mut self, problem: &IkProblem<'_>, y: &[f64], res: Option<&mut [f64]>) -> f64 {
+        if !self.displace(problem, y) {
+            return f64::INFINITY;
+        }
+        let g = self.obj.evaluate(problem, &self.xfull, false);
+        if let Some(res) = res {
+            let n = self.obj.n();
+            for ((r, a), x) in res[..n].iter_mut().zip(&self.obj.reg).zip(&self.xfull) {
+                *r = a * x;
+            }
+            res[n..].copy_from_slice(&self.obj.r);
+        }
+        g
+    }
+
+    /// Writes the full displacement `self.xfull` (and the pose) for reduced
+    /// unknowns `y`, solving the limbs in closed form. False when a limb
+    /// solve fails.
+    fn displace(&mut self, problem: &IkProblem<'_>, y: &[f64]) -> bool {
+        let r = problem.reference;
+        self.pose.clone_from(r);
+        self.xfull.iter_mut().for_each(|v| *v = 0.0);
+        let slots = &self.obj.slots;
+        let set = |pose: &mut Pose, xfull: &mut [f64], s: usize, v: DVec3| {
+            let d = slots[s];
+            if d == 0 {
+                pose.root_position = r.root_position + v;
+            } else if v != DVec3::ZERO {
+                pose.rotations[d - 1] = (r.rotations[d - 1] * exp(v)).normalize();
+            }
+            xfull[3 * s..3 * s + 3].copy_from_slice(&v.to_array());
+        };
+        for (i, &s) in self.free.iter().enumerate() {
+            let v = DVec3::new(y[3 * i], y[3 * i + 1], y[3 * i + 2]);
+            set(&mut self.pose, &mut self.xfull, s, v);
+        }
+        if !self.shared.is_empty() {
+            let o = 3 * self.free.len();
+            let v = DVec3::new(y[o], y[o + 1], y[o + 2]);
+            for &s in &self.shared {
+                set(&mut self.pose, &mut self.xfull, s, v);
+            }
+        }
+        if !self.plans.is_empty() {
+            forward_kinematics_into(
+                problem.skeleton,
+                &self.pose,
+                problem.translations,
+                &mut self.world,
+            );
+            let so = self.swivel_offset();
+            for (k, plan) in self.plans.iter().enumerate() {
+                let mut goal = LimbGoal::new(
+                    self.world[plan.upper].position_world,
+                    self.world[plan.parent].rotation_world,
+                    plan.wrist_target,
+                );
+                if let Some(q) = plan.wrist_rotation {
+                    goal = goal.with_wrist_rotation_world(q);
+                }
+                let Ok(sol) = plan.limb.solve(&goal, y[so + k], &plan.options) else {
+                    return false;
+                };
+                self.pose.rotations[plan.upper] = sol.shoulder_local;
+                self.pose.rotations[plan.middle] = sol.elbow_local;
+                if let Some(q) = plan.wrist_rotation {
+                    let mut rw = self.world[plan.parent].rotation_world;
+                    for &j in &plan.chain[..plan.chain_len] {
+                        rw *= self.pose.rotations[j];
+                    }
+                    self.pose.rotations[plan.lower] = (rw.conjugate() * q).normalize();
+                }
+                for j in [plan.upper, plan.middle, plan.lower] {
+                    let s = self.slot_of[1 + j];
+                    if s != NONE {
+                        let v = log(r.rotations[j].conjugate() * self.pose.rotations[j]);
+                        self.xfull[3 * s..3 * s + 3].copy_from_slice(&v.to_array());
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Sets up the reduced unknowns. Returns false when no limb can be
+    /// solved in closed form (the caller then solves numerically).
+    fn prepare(
+        &mut self,
+        problem: &IkProblem<'_>,
+        map: &HumanoidMap,
+        options: &HybridOptions,
+    ) -> bool {
+        let sk = problem.skeleton;
+        let nj = sk.len();
+        self.obj.prepare(problem);
+        self.slot_of.clear();
+        self.slot_of.resize(nj + 1, NONE);
+        for (s, &d) in self.obj.slots.iter().enumerate() {
+            self.slot_of[d] = s;
+        }
+        self.plans.clear();
+        self.consumed.clear();
+        self.consumed.resize(problem.constraints.len(), false);
+        forward_kinematics_into(sk, problem.reference, problem.translations, &mut self.world);
+        let cs = problem.constraints;
+        for (li, id) in LimbId::ALL.into_iter().enumerate() {
+            let Some(limb) = map.limb(id) else { continue };
+            let (upper, middle, lower) = (limb.upper(), limb.middle(), limb.lower());
+            if upper >= nj || middle >= nj || lower >= nj {
+                continue;
+            }
+            let Some(parent) = sk.parent(upper) else {
+                continue;
+            };
+            if sk.parent(middle) != Some(upper) {
+                continue;
+            }
+            // The constraints on the limb or below it.
+            let mut pos = None;
+            let mut ori = None;
+            let mut ok = true;
+            let mut below = false;
+            for (i, c) in cs.iter().enumerate() {
+                let j = c.joint();
+                if !sk.is_ancestor_or_self(upper, j) {
+                    continue;
+                }
+                match c.kind() {
+                    ConstraintKind::Position { .. } if j == lower && pos.is_none() => {
+                        pos = Some(i);
+                    }
+                    ConstraintKind::Orientation { .. } if j == lower && ori.is_none() => {
+                        ori = Some(i);
+                    }
+                    _ if j != lower && sk.is_ancestor_or_self(lower, j) => below = true,
+                    _ => ok = false,
+                }
+            }
+            let Some(pi) = pos else { continue };
+            let ConstraintKind::Position {
+                point,
+                target_world,
+            } = cs[pi].kind()
+            else {
+                continue;
+            };
+            let wrist_rotation = match ori.map(|i| cs[i].kind()) {
+                Some(ConstraintKind::Orientation { target_world, .. }) => Some(*target_world),
+                _ => None,
+            };
+            if !ok || (below && wrist_rotation.is_none()) {
+                continue;
+            }
+            let wrist_target = match wrist_rotation {
+                Some(q) => *target_world - q * point.offset_local,
+                None if point.offset_local == DVec3::ZERO => *target_world,
+                None => continue,
+            };
+            // The chain upper → parent(lower).
+            let mut chain = [0usize; MAX_CHAIN];
+            let mut len = 0;
+            let mut j = sk.parent(lower);
+            let mut fits = true;
+            while let Some(a) = j {
+                if len == MAX_CHAIN {
+                    fits = false;
+                    break;
+                }
+                chain[len] = a;
+                len += 1;
+                if a == upper {
+                    break;
+                }
+                j = sk.parent(a);
+            }
+            if !fits || len == 0 || chain[len - 1] != upper {
+                continue;
+            }
+            chain[..len].reverse();
+            let w = &self.world;
+            let rp = ReferencePose {
+                parent_rotation_world: w[parent].rotation_world,
+                shoulder_position_world: w[upper].position_world,
+                elbow_position_world: w[middle].position_world,
+                wrist_position_world: w[lower].position_world,
+                shoulder_local: problem.reference.rotations[upper],
+                elbow_local: problem.reference.rotations[middle],
+                wrist_local: problem.reference.rotations[lower],
+                fallback_hinge_axis_upper: options.fallback_hinge_axes[li],
+            };
+            let Ok(limb) = build_one_sided(&rp) else {
+                continue;
+            };
+            let preferred = limb
+                .hinge_limits()
+                .wrap_inside(limb.reference_hinge_angle())
+                .unwrap_or(limb.reference_hinge_angle());
+            let opts = SolveOptions::default().preferred_hinge_angle(preferred);
+            let mut goal = LimbGoal::new(
+                w[upper].position_world,
+                w[parent].rotation_world,
+                wrist_target,
+            );
+            if let Some(q) = wrist_rotation {
+                goal = goal.with_wrist_rotation_world(q);
+            }
+            let swivel0 = limb
+                .swivel_of(
+                    problem.reference.rotations[upper],
+                    limb.reference_hinge_angle(),
+                )
+                .unwrap_or(0.0);
+            let swivel_toward = limb
+                .swivel_toward_elbow(&goal, w[middle].position_world, &opts)
+                .unwrap_or(swivel0);
+            self.consumed[pi] = true;
+            if let Some(oi) = ori {
+                self.consumed[oi] = true;
+            }
+            self.plans.push(LimbPlan {
+                limb,
+                options: opts,
+                upper,
+                middle,
+                lower,
+                parent,
+                chain,
+                chain_len: len,
+                wrist_target,
+                wrist_rotation,
+                swivel0,
+                swivel_toward,
+            });
+        }
+        if self.plans.is_empty() {
+            return false;
+        }
+        self.in_chain.clear();
+        self.in_chain.resize(nj, false);
+        for p in &self.plans {
+            for &j in &p.chain[..p.chain_len] {
+                self.in_chain[j] = true;
+            }
+            self.in_chain[p.lower] = true;
+        }
+        // Joints a numerical constraint depends on.
+        self.needed.clear();
+        self.needed.resize(nj, false);
+        for (c, &used) in cs.iter().zip(&self.consumed) {
+            if used {
+                continue;
+            }
+            let mut k = Some(c.joint());
+            while let Some(a) = k {
+                self.needed[a] = true;
+                k = sk.parent(a);
+            }
+        }
+        self.free.clear();
+        self.shared.clear();
+        for (s, &d) in self.obj.slots.iter().enumerate() {
+            if d == 0 {
+                self.free.push(s);
+                continue;
+            }
+            let j = d - 1;
+            if self.in_chain[j] {
+                continue;
+            }
+            match options.spine {
+                SpineMode::Free => self.free.push(s),
+                SpineMode::Shared => {
+                    if j == 0 || self.needed[j] {
+                        self.free.push(s);
+                    } else if map.spine().contains(&j) {
+                        self.shared.push(s);
+                    }
+                }
+            }
+        }
+        self.xfull.clear();
+        self.xfull.resize(self.obj.n(), 0.0);
+        true
+    }
+}
+
+/// The hybrid IK solver (Sec. 5.2): closed-form limbs inside a numerical
+/// solve over the root, the spine and the swivel angles. Reusable scratch
+/// space: after the first solve of a given size it allocates nothing.
+///
+/// Falls back to [`NumericalSolver`] (with
+/// [`HybridOptions::numerical`]) when no limb can be solved in closed
+/// form — no constraints, a rig whose humanoid map lacks the limb, or
+/// limbs with constraints other than a wrist/ankle position and
+/// orientation.
+#[derive(Clone, Debug, Default)]
+pub struct HybridSolver {
+    options: HybridOptions,
+    numerical: NumericalSolver,
+    model: Model,
+    y: Vec<f64>,
+    y_trial: Vec<f64>,
+    x_start: Vec<f64>,
+    res: Vec<f64>,
+    /// Column-major m × n Jacobian of the residuals.
+    jac: Vec<f64>,
+    /// Column-major Jacobian of the full displacement over the unknowns.
+    dx: Vec<f64>,
+    grad: Vec<f64>,
+    h: DMatrix<f64>,
+    m: DMatrix<f64>,
+    rhs: DVector<f64>,
+}
+
+impl HybridSolver {
+    /// A solver with the given options.
+    #[must_use]
+    pub fn new(options: HybridOptions) -> Self {
+        Self {
+            options,
+            numerical: NumericalSolver::new(options.numerical),
+            ..Self::default()
+        }
+    }
+
+    /// The options.
+    #[must_use]
+    pub fn options(&self) -> &HybridOptions {
+        &self.options
+    }
+
+    /// The number of reduced unknowns of the last hybrid solve (0 after a
+    /// numerical fallback).
+    #[must_use]
+    pub fn unknowns(&self) -> usize {
+        if self.model.plans.is_empty() {
+            0
+        } else {
+            self.model.n()
+        }
+    }
+
+    /// The number of limbs solved in closed form by the last solve.
+    #[must_use]
+    pub fn closed_form_limbs(&self) -> usize {
+        self.model.plans.len()
+    }
+
+    /// Solves `problem` for the humanoid `map` of its skeleton, writing
+    /// the answer into `out` (filled as [`NumericalSolver::solve`] does;
+    /// `iterations` is 0 when the closed-form limbs alone meet the goals).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] when the problem does not fit its
+    /// skeleton (see [`IkProblem::validate`]).
+    pub fn solve(
+        &mut self,
+        problem: &IkProblem<'_>,
+        map: &HumanoidMap,
+        out: &mut IkSolution,
+    ) -> Result<(), Error> {
+        problem.validate()?;
+        if !self.model.prepare(problem, map, &self.options) {
+            return self.numerical.solve(problem, out);
+        }
+        let n = self.model.n();
+        let m = self.model.m();
+        self.y.clear();
+        self.y.resize(n, 0.0);
+        let so = self.model.swivel_offset();
+        for (k, p) in self.model.plans.iter().enumerate() {
+            self.y[so + k] = p.swivel0;
+        }
+        self.res.resize(m, 0.0);
+        // Start each limb at the better of its reference swivel and the
+        // swivel nearest the reference elbow (limbs are independent at the
+        // reference torso).
+        let mut g0 = self.model.eval(problem, &self.y, None);
+        for k in 0..self.model.plans.len() {
+            let (a, b) = (
+                self.model.plans[k].swivel0,
+                self.model.plans[k].swivel_toward,
+            );
+            if a == b {
+                continue;
+            }
+            self.y[so + k] = b;
+            let gb = self.model.eval(problem, &self.y, None);
+            if gb < g0 {
+                g0 = gb;
+            } else {
+                self.y[so + k] = a;
+            }
+        }
+        self.model.eval(problem, &self.y, None);
+        let mut iterations = 0;
+        let limit = self.options.max_iterations.max(1);
+
+        let reached_at_start = g0.is_finite()
+            && self.fill_violations(problem, out)
+            && self.options.skip_iterations_when_reached;
+        if !reached_at_start {
+            if self.options.spine == SpineMode::Free && !map.spine().is_empty() {
+                // Warm start: the shared-spine solve (fewer unknowns, a
+                // smoother path), then every ancestor joint free from there.
+                let mut shared = self.options;
+                shared.spine = SpineMode::Shared;
+                let swivels = self.y.len() - self.model.plans.len();
+                self.y_trial.clear();
+                self.y_trial.extend_from_slice(&self.y[swivels..]);
+                self.model.prepare(problem, map, &shared);
+                let (n, so) = (self.model.n(), self.model.swivel_offset());
+                self.y.clear();
+                self.y.resize(n, 0.0);
+                self.y[so..].copy_from_slice(&self.y_trial);
+                iterations = self.run_lm(problem, limit);
+                self.model.eval(problem, &self.y, None);
+                self.x_start.clone_from(&self.model.xfull);
+                self.model.prepare(problem, map, &self.options);
+                let (n, so) = (self.model.n(), self.model.swivel_offset());
+                let swivels = self.y.len() - self.model.plans.len();
+                self.y_trial.clear();
+                self.y_trial.extend_from_slice(&self.y[swivels..]);
+                self.y.clear();
+                self.y.resize(n, 0.0);
+                for (i, &slot) in self.model.free.iter().enumerate() {
+                    self.y[3 * i..3 * i + 3].copy_from_slice(&self.x_start[3 * slot..3 * slot + 3]);
+                }
+                self.y[so..].copy_from_slice(&self.y_trial);
+                self.res.resize(self.model.m(), 0.0);
+                iterations += self.run_lm(problem, limit.saturating_sub(iterations).max(1));
+            } else {
+                iterations = self.run_lm(problem, limit);
+            }
+        }
+        let g = self.model.eval(problem, &self.y, None);
+        out.pose.clone_from(&self.model.obj.pose);
+        let met = self.fill_violations(problem, out);
+        out.objective = g;
+        out.iterations = iterations;
+        out.status = if iterations >= limit {
+            IkStatus::NotConverged
+        } else if met {
+            IkStatus::Reached
+        } else {
+            IkStatus::Compromise
+        };
+        Ok(())
+    }
+
+    /// Writes the constraint violations at the model's current pose into
+    /// `out.residuals`; returns whether all are met.
+    fn fill_violations(&self, problem: &IkProblem<'_>, out: &mut IkSolution) -> bool {
+        self.model.obj.violations(problem, &mut out.residuals);
+        let tol = self.options.reached_tolerance;
+        problem
+            .constraints
+            .iter()
+            .zip(&out.residuals)
+            .all(|(c, &r)| {
+                let scale = match c.kind() {
+                    ConstraintKind::Orientation { .. } => 1.0,
+                    _ => problem.length_scale,
+                };
+                r <= tol * scale
+            })
+    }
+
+    /// Jacobian of the residuals at `self.y`: the analytic Jacobian of
+    /// Eq. 6 over the full displacement times the central-difference
+    /// Jacobian of the full displacement over the reduced unknowns (only
+    /// the torso's forward kinematics and the closed-form limbs are
+    /// differenced).
+    fn jacobian(&mut self, problem: &IkProblem<'_>) {
+        let n = self.y.len();
+        let nf = self.model.obj.n();
+        let rows = self.model.obj.rows();
+        let m = nf + rows;
+        self.jac.resize(m * n, 0.0);
+        self.dx.resize(nf * n, 0.0);
+        let translation = self
+            .model
+            .free
+            .iter()
+            .position(|&s| self.model.obj.slots[s] == 0)
+            .map(|k| 3 * k);
+        for i in 0..n {
+            let step = if translation.is_some_and(|t| (t..t + 3).contains(&i)) {
+                1e-6 * problem.length_scale
+            } else {
+                1e-6
+            };
+            let yi = self.y[i];
+            self.y[i] = yi + step;
+            self.model.displace(problem, &self.y);
+            self.x_start.clone_from(&self.model.xfull);
+            self.y[i] = yi - step;
+            self.model.displace(problem, &self.y);
+            self.y[i] = yi;
+            let col = &mut self.dx[i * nf..(i + 1) * nf];
+            for ((d, a), b) in col.iter_mut().zip(&self.x_start).zip(&self.model.xfull) {
+                *d = (a - b) / (2.0 * step);
+            }
+        }
+        self.model.displace(problem, &self.y);
+        self.model.obj.evaluate(problem, &self.model.xfull, true);
+        let obj = &self.model.obj;
+        for i in 0..n {
+            let dcol = &self.dx[i * nf..(i + 1) * nf];
+            let col = &mut self.jac[i * m..(i + 1) * m];
+            for ((c, a), d) in col[..nf].iter_mut().zip(&obj.reg).zip(dcol) {
+                *c = a * d;
+            }
+            for (r, c) in col[nf..].iter_mut().enumerate() {
+                let jr = &obj.jac[r * nf..(r + 1) * nf];
+                *c = jr.iter().zip(dcol).map(|(a, b)| a * b).sum();
+            }
+        }
+    }
+
+    fn run_lm(&mut self, problem: &IkProblem<'_>, limit: usize) -> usize {
+        let n = self.y.len();
+        let m = self.res.len();
+        if self.h.nrows() != n {
+            self.h = DMatrix::zeros(n, n);
+            self.m = DMatrix::zeros(n, n);
+            self.rhs = DVector::zeros(n);
+        }
+        self.grad.resize(n, 0.0);
+        self.y_trial.resize(n, 0.0);
+        let mut g = self.model.eval(problem, &self.y, Some(&mut self.res));
+        if !g.is_finite() {
+            return 1;
+        }
+        let mut lambda = 1e-3;
+        let mut it = 0;
+        while it < limit {
+            it += 1;
+            self.jacobian(problem);
+            for a in 0..n {
+                let ca = &self.jac[a * m..(a + 1) * m];
+                self.grad[a] = ca.iter().zip(&self.res).map(|(j, r)| j * r).sum();
+                for b in 0..=a {
+                    let cb = &self.jac[b * m..(b + 1) * m];
+                    let v: f64 = ca.iter().zip(cb).map(|(x, y)| x * y).sum();
+                    self.h[(a, b)] = v;
+                    self.h[(b, a)] = v;
+                }
+            }
+            if self
+                .grad
+                .iter()
+                .all(|v| v.abs() < self.options.gradient_tolerance)
+            {
+                return it;
+            }
+            loop {
+                self.m.copy_from(&self.h);
+                for a in 0..n {
+                    let d = self.h[(a, a)].max(1e-12);
+                    self.m[(a, a)] = d * (1.0 + lambda);
+                    self.rhs[a] = -self.grad[a];
+                }
+                let mm = std::mem::replace(&mut self.m, DMatrix::zeros(0, 0));
+                let ok = match mm.cholesky() {
+                    Some(c) => {
+                        c.solve_mut(&mut self.rhs);
+                        self.m = c.unpack();
+                        true
+                    }
+                    None => {
+                        self.m = DMatrix::zeros(n, n);
+                        false
+                    }
+                };
+                if ok {
+                    for a in 0..n {
+                        self.y_trial[a] = self.y[a] + self.rhs[a];
+                    }
+                    let gt = self.model.eval(problem, &self.y_trial, None);
+                    if gt.is_finite() && gt < g {
+                        let dec = g - gt;
+                        let step = self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                        let size = self.y.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+                        std::mem::swap(&mut self.y, &mut self.y_trial);
+                        g = self.model.eval(problem, &self.y, Some(&mut self.res));
+                        lambda = (lambda * 0.3).max(1e-12);
+                        if dec <= self.options.relative_tolerance * g.max(1e-300)
+                            || step <= 1e-13 * size
+                        {
+                            return it;
+                        }
+                        break;
+                    }
+                }
+                lambda *= 10.0;
+                if lambda > 1e12 {
+                    return it;
+                }
+            }
+        }
+        it
+    }
+}
