@@ -28,10 +28,49 @@ pub fn cubic_basis(u: f64) -> [f64; 4] {
     ]
 }
 
+/// The derivatives `dB_k/du` of the four basis functions at `u ∈ [0, 1]`
+/// (per unit of the spline's own parameter; divide by the knot spacing
+/// for a derivative per frame):
+///
+/// ```text
+/// B0' = −(1 − u)²/2          B1' = (9u² − 12u)/6
+/// B2' = (−9u² + 6u + 3)/6    B3' = u²/2
+/// ```
+#[must_use]
+#[inline]
+pub fn cubic_basis_derivative(u: f64) -> [f64; 4] {
+    let u2 = u * u;
+    let v = 1.0 - u;
+    [
+        -0.5 * v * v,
+        (9.0 * u2 - 12.0 * u) / 6.0,
+        (-9.0 * u2 + 6.0 * u + 3.0) / 6.0,
+        0.5 * u2,
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn derivative_matches_central_differences() {
+        for i in 1..100 {
+            let u = f64::from(i) / 100.0;
+            let h = 1e-6;
+            let (a, b) = (cubic_basis(u + h), cubic_basis(u - h));
+            let d = cubic_basis_derivative(u);
+            for k in 0..4 {
+                let fd = (a[k] - b[k]) / (2.0 * h);
+                assert!((fd - d[k]).abs() < 1e-8, "u {u} k {k}: fd {fd} vs {}", d[k]);
+            }
+            assert!(
+                d.iter().sum::<f64>().abs() < 1e-14,
+                "derivatives of a partition of unity sum to 0"
+            );
+        }
+    }
 
     #[test]
     fn closed_form_values() {

@@ -10,7 +10,7 @@ mod spline;
 mod uniform;
 mod value;
 
-pub use basis::cubic_basis;
+pub use basis::{cubic_basis, cubic_basis_derivative};
 pub use error::Error;
 pub use fit::FitScratch;
 pub use knots::{Domain, KnotSpacing, Knots};

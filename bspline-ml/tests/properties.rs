@@ -433,16 +433,12 @@ fn split(points: &[(f64, [f64; 2])]) -> (Vec<f64>, Vec<f64>) {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(512))]
 
-    #[test]
-    fn squared_residuals_never_increase((len, s, points) in data_strategy(), levels in 1usize..8) {
-        let (params, values) = split(&points);
-        let opts = MultilevelOptions::default().levels(levels).coarsest_spacing(s * 8.0);
-        let fit = Multilevel::fit(Domain::new(0.0, len).unwrap(), 2, &params, &values, &opts).unwrap();
-        let sq = squared_residual_history(&fit, &params, &values);
-        for w in sq.windows(2) {
-            prop_assert!(w[1] <= w[0] * (1.0 + 1e-12) + 1e-300, "squared residual rose from {} to {}", w[0], w[1]);
-        }
-    }
+    // No property of the form "residuals never rise level by level" is
+    // tested on arbitrary data: Eq. 2 is a quasi-interpolant, not a
+    // projection, and proptest found data where both the max and the sum of
+    // squared residuals rise at a level (see
+    // `max_residual_is_not_monotone_in_general`). Smooth data is checked in
+    // the fixed cases above.
 
     #[test]
     fn interpolates_when_sparse(s in 0.2f64..5.0, gaps in prop::collection::vec(4.0f64..9.0, 1..40), x in prop::collection::vec(-10.0f64..10.0, 40)) {

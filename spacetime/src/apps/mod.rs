@@ -1,0 +1,3 @@
+//! The applications of Sec. 6, as library functions.
+
+pub mod terrain;

@@ -1,0 +1,206 @@
+//! The Table 1 benchmark (paper Sec. 6): scenarios timed level by level,
+//! with the baselines the paper argues against.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::apps::terrain::contacts_on_surface;
+use crate::fit::{FitOptions, LevelReport, fit_motion};
+use crate::fit_global::fit_motion_global;
+use crate::{
+    Clip, ContactOptions, Error, HumanoidMap, Terrain, TerrainOptions, character_height,
+    detect_contacts_with_height,
+};
+
+/// Options of the benchmark.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Timed runs per scenario; the median time of each level is reported
+    /// (5).
+    pub runs: usize,
+    /// Terrain amplitude as a fraction of the character height (0.1).
+    pub terrain_amplitude: f64,
+    /// The terrain seed (1).
+    pub seed: u64,
+    /// The fitter options (the paper's: 16 frames per knot, 4 levels),
+    /// run single-threaded unless `parallel` is set.
+    pub fit: FitOptions,
+    /// Also run the single large optimisation baseline (on).
+    pub baseline: bool,
+    /// Time limit of the baseline, seconds (120).
+    pub baseline_seconds: f64,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self {
+            runs: 5,
+            terrain_amplitude: 0.1,
+            seed: 1,
+            fit: FitOptions::default().parallel(false),
+            baseline: true,
+            baseline_seconds: 120.0,
+        }
+    }
+}
+
+/// One baseline's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct BaselineReport {
+    /// What it is.
+    pub name: String,
+    /// Wall time, seconds.
+    pub seconds: f64,
+    /// Its max error at the end, % of height.
+    pub max_error_percent: f64,
+    /// Unknowns it optimised.
+    pub unknowns: usize,
+    /// Iterations it ran.
+    pub iterations: usize,
+    /// Whether it reached the hierarchical fit's final max error.
+    pub reached_target: bool,
+}
+
+/// One column group of the table.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScenarioReport {
+    /// Scenario name.
+    pub name: String,
+    /// The clip it ran on.
+    pub clip: String,
+    /// Frames of the clip.
+    pub frames: usize,
+    /// Constraints (one per constrained quantity and frame).
+    pub constraints: usize,
+    /// Constrained frames.
+    pub constrained_frames: usize,
+    /// IK parameters of the full figure, `3·(joints + 1)`.
+    pub parameters: usize,
+    /// IK unknowns after the reduction of the solver in use.
+    pub reduced_parameters: usize,
+    /// Median preprocessing time (validation, initial guess), seconds.
+    pub preprocessing_seconds: f64,
+    /// Median total fit time, seconds.
+    pub total_seconds: f64,
+    /// Per level, with median times.
+    pub levels: Vec<LevelReport>,
+    /// The baselines.
+    pub baselines: Vec<BaselineReport>,
+}
+
+/// The whole table.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    /// One entry per scenario.
+    pub scenarios: Vec<ScenarioReport>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { 0.0 } else { v[v.len() / 2] }
+}
+
+/// Walking on rough terrain: the clip's detected foot contacts moved onto
+/// a seeded bicubic B-spline terrain (control points every 80 % of the
+/// height), feet constrained in position and orientation through every
+/// contact.
+///
+/// # Errors
+/// When the clip has no legs for contacts, or the fit fails.
+pub fn terrain_walk(
+    clip: &Clip,
+    clip_name: &str,
+    options: &BenchOptions,
+) -> Result<ScenarioReport, Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let map = HumanoidMap::detect(sk);
+    let h = character_height(sk, Some(m));
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
+    // The terrain spans the walk.
+    let (mut lo, mut hi) = (
+        glam::DVec2::splat(f64::INFINITY),
+        glam::DVec2::splat(f64::NEG_INFINITY),
+    );
+    for p in m.poses() {
+        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let ground = contacts.ground_toe.min(contacts.ground_heel);
+    let terrain = Terrain::random(
+        lo.x - h,
+        hi.x + h,
+        lo.y - h,
+        hi.y + h,
+        &TerrainOptions::for_height(h, options.terrain_amplitude, ground, options.seed),
+    )?;
+    let (constraints, _) = contacts_on_surface(sk, m, &contacts, &terrain, ground)?;
+    let mut times: Vec<Vec<f64>> = Vec::new();
+    let mut pre = Vec::new();
+    let mut total = Vec::new();
+    let mut last = None;
+    for _ in 0..options.runs.max(1) {
+        let t = Instant::now();
+        let (_, report) = fit_motion(sk, m, &constraints, &[], h, &options.fit)?;
+        total.push(t.elapsed().as_secs_f64());
+        pre.push(report.preprocessing_seconds);
+        for (k, l) in report.levels.iter().enumerate() {
+            if times.len() <= k {
+                times.push(Vec::new());
+            }
+            times[k].push(l.seconds);
+        }
+        last = Some(report);
+    }
+    let Some(report) = last else {
+        return Err(Error::InvalidArgument("no run".into()));
+    };
+    let levels: Vec<LevelReport> = report
+        .levels
+        .iter()
+        .enumerate()
+        .map(|(k, l)| LevelReport {
+            seconds: median(times[k].clone()),
+            ..l.clone()
+        })
+        .collect();
+    let final_error = report.final_max_error_percent();
+    let mut baselines = Vec::new();
+    if options.baseline {
+        let finest = options.fit.coarsest_spacing
+            / f64::from(1u32 << (options.fit.levels.max(1) - 1).min(20));
+        let (_, g) = fit_motion_global(
+            sk,
+            m,
+            &constraints,
+            h,
+            finest,
+            final_error,
+            usize::MAX,
+            options.baseline_seconds,
+        )?;
+        baselines.push(BaselineReport {
+            name: format!("single-level spacetime optimisation ({finest} frames/knot, CG, all constraints as penalties)"),
+            seconds: g.seconds,
+            max_error_percent: g.max_error_percent,
+            unknowns: g.unknowns,
+            iterations: g.iterations,
+            reached_target: g.reached_target,
+        });
+    }
+    let parameters = 3 * (sk.len() + 1);
+    Ok(ScenarioReport {
+        name: "walk on rough terrain".into(),
+        clip: clip_name.into(),
+        frames: m.len(),
+        constraints: constraints.len(),
+        constrained_frames: constraints.frame_count(),
+        parameters,
+        reduced_parameters: parameters,
+        preprocessing_seconds: median(pre),
+        total_seconds: median(total),
+        levels,
+        baselines,
+    })
+}

@@ -1,0 +1,638 @@
+//! Hierarchical motion fitting (paper Sec. 4): per-frame IK answers fitted
+//! coarse to fine by multilevel B-spline displacement maps, each level
+//! composed onto the motion with `⊕`.
+//!
+//! For level `k = 1..h` with knot spacing `s_k = s_0 / 2^(k−1)` frames:
+//!
+//! 1. at every constrained frame `t_j`, IK from the reference
+//!    `m_{k−1}(t_j)` gives `m^{t_j}`;
+//! 2. `d^{t_j} = m^{t_j} ⊖ m_{k−1}(t_j)`;
+//! 3. one uniform cubic B-spline `d_k` at spacing `s_k` is fitted to all
+//!    `d^{t_j}` at once (Eq. 2, every component in one pass);
+//! 4. `m_k(t) = m_{k−1}(t) ⊕ d_k(t)` at **every** frame.
+//!
+//! Levels compose by `⊕`; their displacements are never summed. The IK
+//! calls of one level are independent and run in parallel, with results
+//! identical to a serial run.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use bspline_ml::{
+    Domain, FitScratch, KnotSpacing, Knots, Multilevel, MultilevelOptions, UniformSpline,
+};
+use glam::DVec3;
+use quatmap::{Displacement, Pose};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::fk::{WorldTransform, forward_kinematics_into};
+use crate::ik::{
+    Constraint, ConstraintKind, IkProblem, IkSolution, JointLimit, NumericalOptions,
+    NumericalSolver, Rigidity, constraint_violation,
+};
+use crate::{Error, Motion, Skeleton};
+
+/// Constraints keyed by frame: what the edited motion must meet.
+///
+/// An interval constraint (a foot planted from frame `a` to `b`) is one
+/// constraint per frame of the interval ([`FrameConstraints::add_interval`]).
+#[derive(Clone, Debug, Default)]
+pub struct FrameConstraints {
+    by_frame: BTreeMap<usize, Vec<Constraint>>,
+}
+
+impl FrameConstraints {
+    /// No constraints.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds `c` at `frame`.
+    pub fn add(&mut self, frame: usize, c: Constraint) {
+        self.by_frame.entry(frame).or_default().push(c);
+    }
+
+    /// Adds one constraint per frame of `frames` (end exclusive), made by
+    /// `make(frame)`.
+    ///
+    /// # Errors
+    /// The first error `make` returns.
+    pub fn add_interval(
+        &mut self,
+        frames: std::ops::Range<usize>,
+        mut make: impl FnMut(usize) -> Result<Constraint, Error>,
+    ) -> Result<(), Error> {
+        for f in frames {
+            self.add(f, make(f)?);
+        }
+        Ok(())
+    }
+
+    /// Removes every constraint at `frame`.
+    pub fn clear_frame(&mut self, frame: usize) {
+        self.by_frame.remove(&frame);
+    }
+
+    /// The constrained frames, ascending.
+    pub fn frames(&self) -> impl Iterator<Item = usize> + '_ {
+        self.by_frame.keys().copied()
+    }
+
+    /// The constraints at `frame` (empty when none).
+    #[must_use]
+    pub fn at(&self, frame: usize) -> &[Constraint] {
+        self.by_frame.get(&frame).map_or(&[], Vec::as_slice)
+    }
+
+    /// The number of constrained frames.
+    #[must_use]
+    pub fn frame_count(&self) -> usize {
+        self.by_frame.len()
+    }
+
+    /// The total number of constraints.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.by_frame.values().map(Vec::len).sum()
+    }
+
+    /// Whether there is no constraint.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.by_frame.is_empty()
+    }
+
+    /// Iterates `(frame, constraints)` ascending.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, &[Constraint])> + '_ {
+        self.by_frame.iter().map(|(f, c)| (*f, c.as_slice()))
+    }
+}
+
+/// Which IK solver runs at the constrained frames.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum IkBackend {
+    /// The numerical penalty-method solver of Sec. 5.1.
+    Numerical(NumericalOptions),
+}
+
+impl Default for IkBackend {
+    fn default() -> Self {
+        IkBackend::Numerical(NumericalOptions::default())
+    }
+}
+
+/// Options of [`fit_motion`]; the defaults are the paper's Table 1 setup.
+#[derive(Clone, Debug)]
+pub struct FitOptions {
+    /// Frames per knot at the coarsest level (16). It sets how far in time
+    /// an edit spreads (Figure 2).
+    pub coarsest_spacing: f64,
+    /// The number of levels (4: 16, 8, 4, 2 frames per knot).
+    pub levels: usize,
+    /// Stop early once the max constraint error is at most this percentage
+    /// of the character's height (0: run every level).
+    pub tolerance_percent: f64,
+    /// The IK solver.
+    pub ik: IkBackend,
+    /// Per-joint rigidity (default: [`Rigidity::for_skeleton`] with the
+    /// root translation stiffened from 4 to 40).
+    pub rigidity: Option<Rigidity>,
+    /// Shift the root by the average shift of the position constraints
+    /// before level 1 (Sec. 4.5), propagated smoothly by one B-spline at
+    /// the coarsest spacing (on). It does not depend on `levels`, so the
+    /// first `k` levels of any run are the same.
+    pub initial_guess: bool,
+    /// After the last level, one more level fine enough (¼ frame per knot)
+    /// to interpolate the IK answers, so every constraint is met at its
+    /// frame; the map stays C² (off).
+    pub exact_finish: bool,
+    /// Run the per-frame IK calls on all cores (on). Results are identical
+    /// either way.
+    pub parallel: bool,
+    /// Keep each level's displacement map `d_k` in
+    /// [`FitReport::level_maps`] (off).
+    pub keep_levels: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            coarsest_spacing: 16.0,
+            levels: 4,
+            tolerance_percent: 0.0,
+            ik: IkBackend::default(),
+            rigidity: None,
+            initial_guess: true,
+            exact_finish: false,
+            parallel: true,
+            keep_levels: false,
+        }
+    }
+}
+
+impl FitOptions {
+    /// Sets the coarsest spacing, frames per knot.
+    #[must_use]
+    pub fn coarsest_spacing(mut self, frames: f64) -> Self {
+        self.coarsest_spacing = frames;
+        self
+    }
+    /// Sets the number of levels.
+    #[must_use]
+    pub fn levels(mut self, levels: usize) -> Self {
+        self.levels = levels;
+        self
+    }
+    /// Sets the early-stop tolerance, percent of height.
+    #[must_use]
+    pub fn tolerance_percent(mut self, p: f64) -> Self {
+        self.tolerance_percent = p;
+        self
+    }
+    /// Sets the IK backend.
+    #[must_use]
+    pub fn ik(mut self, ik: IkBackend) -> Self {
+        self.ik = ik;
+        self
+    }
+    /// Turns the initial guess on or off.
+    #[must_use]
+    pub fn initial_guess(mut self, on: bool) -> Self {
+        self.initial_guess = on;
+        self
+    }
+    /// Turns the exact finish on or off.
+    #[must_use]
+    pub fn exact_finish(mut self, on: bool) -> Self {
+        self.exact_finish = on;
+        self
+    }
+    /// Turns parallel IK on or off.
+    #[must_use]
+    pub fn parallel(mut self, on: bool) -> Self {
+        self.parallel = on;
+        self
+    }
+    /// Keeps (or not) the per-level displacement maps in the report.
+    #[must_use]
+    pub fn keep_levels(mut self, on: bool) -> Self {
+        self.keep_levels = on;
+        self
+    }
+    /// Sets the rigidity.
+    #[must_use]
+    pub fn rigidity(mut self, r: Rigidity) -> Self {
+        self.rigidity = Some(r);
+        self
+    }
+}
+
+/// What one level did.
+#[derive(Clone, Debug, Serialize)]
+pub struct LevelReport {
+    /// Knot spacing of this level, frames per knot.
+    pub frames_per_knot: f64,
+    /// Wall time of the level (IK, fit, composition), seconds.
+    pub seconds: f64,
+    /// IK iterations summed over the constrained frames.
+    pub ik_iterations: usize,
+    /// The largest constraint violation after the level, % of height
+    /// (positions and heights; orientations below).
+    pub max_error_percent: f64,
+    /// The mean violation over the length-type constraints, % of height.
+    pub mean_error_percent: f64,
+    /// The largest orientation violation after the level, degrees.
+    pub max_orientation_error_degrees: f64,
+}
+
+/// What [`fit_motion`] did.
+#[derive(Clone, Debug, Serialize)]
+pub struct FitReport {
+    /// The character height the errors are relative to.
+    pub height: f64,
+    /// The number of constrained frames.
+    pub constrained_frames: usize,
+    /// The number of constraints.
+    pub constraints: usize,
+    /// The max error before any level (after the initial guess), % height.
+    pub initial_max_error_percent: f64,
+    /// Time for validation and the initial guess, seconds.
+    pub preprocessing_seconds: f64,
+    /// One entry per level run.
+    pub levels: Vec<LevelReport>,
+    /// With [`FitOptions::keep_levels`], level `k`'s map `d_k` (rows of
+    /// `3·(joints + 1)`: root translation, then each joint's rotation
+    /// vector): the result is `m_0 ⊕ d_1 ⊕ … ⊕ d_h`, where `m_0` is the clip
+    /// after the initial guess. Empty otherwise.
+    #[serde(skip)]
+    pub level_maps: Vec<UniformSpline>,
+}
+
+impl FitReport {
+    /// The max error after the last level (or before any), % of height.
+    #[must_use]
+    pub fn final_max_error_percent(&self) -> f64 {
+        self.levels
+            .last()
+            .map_or(self.initial_max_error_percent, |l| l.max_error_percent)
+    }
+}
+
+/// Edits `motion` to meet `constraints` by hierarchical displacement
+/// mapping (Sec. 4). Returns the new motion and a per-level report.
+///
+/// `height` is the character height the errors and IK residuals are
+/// measured against (see [`crate::character_height`]).
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a constrained frame outside the motion, a
+/// constraint naming a joint outside the skeleton, or bad options;
+/// [`Error::Spline`] for a spacing the spline cannot use.
+pub fn fit_motion(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    constraints: &FrameConstraints,
+    limits: &[JointLimit],
+    height: f64,
+    options: &FitOptions,
+) -> Result<(Motion, FitReport), Error> {
+    let t_start = Instant::now();
+    validate(skeleton, motion, constraints, height, options)?;
+    let rigidity = options
+        .rigidity
+        .clone()
+        .unwrap_or_else(|| default_rigidity(skeleton));
+    let frames: Vec<usize> = constraints.frames().collect();
+    let nj = skeleton.len();
+    let dim = 3 * (nj + 1);
+    let len = motion.len();
+    let mut poses: Vec<Pose> = motion.poses().to_vec();
+
+    if options.initial_guess {
+        shift_root(skeleton, motion, &mut poses, constraints, &frames, options)?;
+    }
+    let mut report = FitReport {
+        height,
+        constrained_frames: frames.len(),
+        constraints: constraints.len(),
+        initial_max_error_percent: 0.0,
+        preprocessing_seconds: 0.0,
+        levels: Vec::new(),
+        level_maps: Vec::new(),
+    };
+    let (e0, _, _) = errors(skeleton, motion, &poses, constraints, &frames, height);
+    report.initial_max_error_percent = e0;
+    report.preprocessing_seconds = t_start.elapsed().as_secs_f64();
+
+    let domain = Domain::frames(len);
+    let mut rows = vec![0.0; frames.len() * dim];
+    let mut params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
+    let mut field = vec![0.0; len * dim];
+    let mut scratch = FitScratch::new();
+    let mut spacing = options.coarsest_spacing;
+    let total_levels = options.levels + usize::from(options.exact_finish);
+    for level in 0..total_levels {
+        if frames.is_empty() {
+            break;
+        }
+        if level == options.levels {
+            // The exact finish: ¼ frame per knot interpolates data at
+            // distinct integer frames.
+            spacing = 0.25;
+        }
+        let t_level = Instant::now();
+        let iterations = solve_frames(
+            skeleton,
+            motion,
+            &poses,
+            constraints,
+            limits,
+            &rigidity,
+            height,
+            &frames,
+            &mut rows,
+            options,
+        )?;
+        params.clear();
+        params.extend(frames.iter().map(|&f| f as f64));
+        let knots = Knots::new(domain, KnotSpacing::new(spacing)?)?;
+        let spline = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch)?;
+        spline.eval_frames_into(0..len, &mut field);
+        compose(&mut poses, &field, dim, options.parallel);
+        let (max_e, mean_e, max_o) = errors(skeleton, motion, &poses, constraints, &frames, height);
+        report.levels.push(LevelReport {
+            frames_per_knot: spacing,
+            seconds: t_level.elapsed().as_secs_f64(),
+            ik_iterations: iterations,
+            max_error_percent: max_e,
+            mean_error_percent: mean_e,
+            max_orientation_error_degrees: max_o,
+        });
+        if options.keep_levels {
+            report.level_maps.push(spline);
+        }
+        if options.tolerance_percent > 0.0 && max_e <= options.tolerance_percent {
+            break;
+        }
+        spacing *= 0.5;
+    }
+    let out = motion.with_poses(skeleton, poses)?;
+    Ok((out, report))
+}
+
+/// The root translation's rigidity in the fitter's default [`Rigidity`]
+/// (per unit of character height; [`Rigidity::for_skeleton`] gives 4).
+///
+/// With the root cheap, the per-frame IK fixes whichever foot is
+/// constrained by moving the whole body, so its answers jump in the root
+/// component where the constrained foot changes (frames 1–2 apart at a
+/// step); no spline of 2 frames per knot follows that, and the max error
+/// sits at those frames. Stiffer, each foot is met mostly by its own leg,
+/// whose components do not conflict between the feet.
+const FIT_ROOT_RIGIDITY: f64 = 40.0;
+
+fn default_rigidity(skeleton: &Skeleton) -> Rigidity {
+    let mut r = Rigidity::for_skeleton(skeleton);
+    // Index 0 (the root translation) always exists and 40 is positive.
+    let _ = r.set(0, FIT_ROOT_RIGIDITY);
+    r
+}
+
+fn validate(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    constraints: &FrameConstraints,
+    height: f64,
+    options: &FitOptions,
+) -> Result<(), Error> {
+    let bad = |s: String| Err(Error::InvalidArgument(s));
+    if !(height.is_finite() && height > 0.0) {
+        return bad(format!("character height {height} is not positive"));
+    }
+    if !(options.coarsest_spacing.is_finite() && options.coarsest_spacing > 0.0) {
+        return bad(format!(
+            "coarsest knot spacing {} is not a positive number of frames",
+            options.coarsest_spacing
+        ));
+    }
+    if options.levels == 0 || options.levels > 30 {
+        return bad(format!("{} levels; use 1 to 30", options.levels));
+    }
+    if !(options.tolerance_percent.is_finite() && options.tolerance_percent >= 0.0) {
+        return bad(format!(
+            "tolerance {}% is not a non-negative number",
+            options.tolerance_percent
+        ));
+    }
+    for (f, cs) in constraints.iter() {
+        if f >= motion.len() {
+            return bad(format!(
+                "a constraint at frame {f} is outside the clip's frames 0..{}",
+                motion.len()
+            ));
+        }
+        for c in cs {
+            if c.joint() >= skeleton.len() {
+                return bad(format!(
+                    "a constraint at frame {f} names joint {} but the skeleton has {} joints",
+                    c.joint(),
+                    skeleton.len()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// IK at every constrained frame from the current poses; row `i` of
+/// `rows` gets `m^{t_i} ⊖ m(t_i)`. Returns the summed iterations.
+#[allow(clippy::too_many_arguments)]
+fn solve_frames(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    poses: &[Pose],
+    constraints: &FrameConstraints,
+    limits: &[JointLimit],
+    rigidity: &Rigidity,
+    height: f64,
+    frames: &[usize],
+    rows: &mut [f64],
+    options: &FitOptions,
+) -> Result<usize, Error> {
+    let dim = 3 * (skeleton.len() + 1);
+    let IkBackend::Numerical(ik_options) = options.ik;
+    let solve_one = |state: &mut (NumericalSolver, IkSolution, Displacement),
+                     (&f, row): (&usize, &mut [f64])|
+     -> Result<usize, Error> {
+        let (solver, sol, d) = state;
+        let problem = IkProblem {
+            skeleton,
+            reference: &poses[f],
+            translations: motion.frame_translations(f),
+            constraints: constraints.at(f),
+            limits,
+            rigidity,
+            length_scale: height,
+        };
+        solver.solve(&problem, sol)?;
+        sol.pose.ominus_into(&poses[f], d);
+        d.write_flat(row);
+        Ok(sol.iterations)
+    };
+    let init = || {
+        (
+            NumericalSolver::new(ik_options),
+            IkSolution::new(),
+            Displacement::default(),
+        )
+    };
+    if options.parallel {
+        frames
+            .par_iter()
+            .zip(rows.par_chunks_mut(dim))
+            .map_init(init, solve_one)
+            .try_reduce(|| 0, |a, b| Ok(a + b))
+    } else {
+        let mut state = init();
+        let mut total = 0;
+        for item in frames.iter().zip(rows.chunks_mut(dim)) {
+            total += solve_one(&mut state, item)?;
+        }
+        Ok(total)
+    }
+}
+
+/// `m(t) ← m(t) ⊕ d(t)` at every frame, `d` given as flat rows.
+pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: bool) {
+    let apply = |(pose, row): (&mut Pose, &[f64])| {
+        pose.root_position += DVec3::new(row[0], row[1], row[2]);
+        for (q, v) in pose.rotations.iter_mut().zip(row[3..].chunks_exact(3)) {
+            let v = DVec3::new(v[0], v[1], v[2]);
+            if v != DVec3::ZERO {
+                *q = (*q * quatmap::exp(v)).normalize();
+            }
+        }
+    };
+    if parallel {
+        poses
+            .par_iter_mut()
+            .zip(field.par_chunks(dim))
+            .for_each(apply);
+    } else {
+        poses.iter_mut().zip(field.chunks(dim)).for_each(apply);
+    }
+}
+
+/// Max and mean length violation (% of height) and max orientation
+/// violation (degrees) over every constraint.
+fn errors(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    poses: &[Pose],
+    constraints: &FrameConstraints,
+    frames: &[usize],
+    height: f64,
+) -> (f64, f64, f64) {
+    let per_frame: Vec<(f64, f64, usize, f64)> = frames
+        .par_iter()
+        .map_init(Vec::<WorldTransform>::new, |world, &f| {
+            forward_kinematics_into(skeleton, &poses[f], motion.frame_translations(f), world);
+            let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
+            for c in constraints.at(f) {
+                let v = constraint_violation(
+                    c,
+                    |j, off| world[j].position_world + world[j].rotation_world * off,
+                    |j| world[j].rotation_world,
+                );
+                if matches!(c.kind(), ConstraintKind::Orientation { .. }) {
+                    max_o = max_o.max(v);
+                } else {
+                    max_l = max_l.max(v);
+                    sum_l += v;
+                    n_l += 1;
+                }
+            }
+            (max_l, sum_l, n_l, max_o)
+        })
+        .collect();
+    let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
+    for (a, b, c, d) in per_frame {
+        max_l = max_l.max(a);
+        sum_l += b;
+        n_l += c;
+        max_o = max_o.max(d);
+    }
+    let pct = 100.0 / height;
+    (
+        max_l * pct,
+        if n_l > 0 {
+            sum_l / n_l as f64 * pct
+        } else {
+            0.0
+        },
+        max_o.to_degrees(),
+    )
+}
+
+/// Sec. 4.5: shift the root at each constrained frame by the average shift
+/// of its position constraints' targets from where the points are, and
+/// propagate the shifts to every frame smoothly: one Eq. 2 B-spline at the
+/// coarsest spacing. (A fit down to the finest level follows the average's
+/// jumps where a foot's contact starts or ends, which makes the later
+/// levels' errors rise and the pelvis jerk.)
+fn shift_root(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    poses: &mut [Pose],
+    constraints: &FrameConstraints,
+    frames: &[usize],
+    options: &FitOptions,
+) -> Result<(), Error> {
+    let mut params = Vec::new();
+    let mut values = Vec::new();
+    let mut world = Vec::new();
+    for &f in frames {
+        forward_kinematics_into(
+            skeleton,
+            &poses[f],
+            motion.frame_translations(f),
+            &mut world,
+        );
+        let (mut sum, mut n) = (DVec3::ZERO, 0);
+        for c in constraints.at(f) {
+            if let ConstraintKind::Position {
+                point,
+                target_world,
+            } = c.kind()
+            {
+                let w = world[point.joint];
+                sum += *target_world - (w.position_world + w.rotation_world * point.offset_local);
+                n += 1;
+            }
+        }
+        if n > 0 {
+            params.push(f as f64);
+            values.extend((sum / n as f64).to_array());
+        }
+    }
+    if params.is_empty() {
+        return Ok(());
+    }
+    let ml = Multilevel::fit(
+        Domain::frames(motion.len()),
+        3,
+        &params,
+        &values,
+        &MultilevelOptions::default()
+            .levels(1)
+            .coarsest_spacing(options.coarsest_spacing),
+    )?;
+    let mut shift = vec![0.0; 3 * motion.len()];
+    ml.eval_frames_into(0..motion.len(), &mut shift);
+    for (p, s) in poses.iter_mut().zip(shift.chunks_exact(3)) {
+        p.root_position += DVec3::new(s[0], s[1], s[2]);
+    }
+    Ok(())
+}
