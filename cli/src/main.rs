@@ -1,11 +1,52 @@
-//! `spacetime`: the command-line tool.
-use clap::Parser;
+//! `spacetime`: the command-line tool over the `spacetime` library.
+//!
+//! Thin by design: argument parsing and dispatch, one file per
+//! subcommand under `commands/`, no algorithms.
 
-/// Hierarchical motion editing of motion-capture clips.
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+mod frames;
+
+/// Hierarchical motion editing of motion-capture (BVH) clips, after Lee &
+/// Shin, SIGGRAPH 99.
 #[derive(Parser)]
-#[command(version, about)]
-struct Cli {}
+#[command(name = "spacetime", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
 
-fn main() {
-    let _ = Cli::parse();
+#[derive(Subcommand)]
+enum Command {
+    /// Write the built-in example: a procedurally generated walk.
+    Example(commands::example::Args),
+    /// Describe a clip: joints, frames, height, humanoid map, foot contacts.
+    Info(commands::info::Args),
+    /// World positions of every joint (CSV by default, or JSON).
+    Positions(commands::positions::Args),
+    /// Rewrite a clip, optionally resampled or cut to a frame range.
+    Convert(commands::convert::Args),
+    /// The Table 1 benchmark: per-level times and errors, with baselines.
+    Bench(commands::bench::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Example(a) => commands::example::run(a),
+        Command::Info(a) => commands::info::run(a),
+        Command::Positions(a) => commands::positions::run(a),
+        Command::Convert(a) => commands::convert::run(a),
+        Command::Bench(a) => commands::bench::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

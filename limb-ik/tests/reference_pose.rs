@@ -1,4 +1,5 @@
 //! Limbs built from a captured reference pose (ball-jointed elbows).
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
 mod common;
 

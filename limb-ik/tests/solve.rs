@@ -1,5 +1,6 @@
 //! Property tests of the closed-form solve against an independent forward
 //! kinematics.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
 mod common;
 

@@ -38,6 +38,10 @@ pub enum Error {
     /// An invalid argument (frame range, fps, option value).
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
+    /// A displacement spline could not be fitted (bad knot spacing or
+    /// level count).
+    #[error("spline fit: {0}")]
+    Spline(#[from] bspline_ml::Error),
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {

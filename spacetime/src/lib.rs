@@ -1,13 +1,39 @@
 //! Hierarchical motion editing of motion-capture clips (Lee & Shin,
 //! SIGGRAPH 99): skeletons, motions, BVH files, forward kinematics.
 
+pub mod apps;
+mod bench;
+mod bvh;
+mod contacts;
 mod error;
+mod example;
+mod fit;
+mod fit_global;
 mod fk;
+mod height;
+mod humanoid;
+pub mod ik;
 mod motion;
 mod skeleton;
+mod terrain;
 
+pub use bench::{BaselineReport, BenchOptions, BenchReport, ScenarioReport, terrain_walk};
+pub use bvh::{
+    BvhRead, Warning, is_same_file, read_bvh, read_bvh_file, read_bvh_str, write_bvh,
+    write_bvh_file_atomic,
+};
+pub use contacts::{
+    ContactOptions, Contacts, Foot, FootContacts, ToePoint, detect_contacts,
+    detect_contacts_with_height,
+};
 pub use error::Error;
+pub use example::{ExampleWalkOptions, example_skeleton, example_walk, example_walk_with};
+pub use fit::{FitOptions, FitReport, FrameConstraints, IkBackend, LevelReport, fit_motion};
+pub use fit_global::{GlobalFitReport, fit_motion_global};
 pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinematics_into};
+pub use height::{Height, HeightSource, character_height, measure_height};
+pub use humanoid::{HumanoidMap, HumanoidNames, Limb, LimbId};
 pub use motion::{Clip, Motion};
-pub use skeleton::{Channel, Joint, Skeleton};
 pub use quatmap::{Displacement, Pose};
+pub use skeleton::{Channel, Joint, Skeleton};
+pub use terrain::{Terrain, TerrainOptions};

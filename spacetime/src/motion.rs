@@ -66,7 +66,11 @@ impl Motion {
             if p.len() != skeleton.len() {
                 return Err(Error::InvalidMotion {
                     frame: f,
-                    what: format!("pose has {} rotations, skeleton {} joints", p.len(), skeleton.len()),
+                    what: format!(
+                        "pose has {} rotations, skeleton {} joints",
+                        p.len(),
+                        skeleton.len()
+                    ),
                 });
             }
             if !p.is_finite() {
@@ -86,7 +90,7 @@ impl Motion {
                         ),
                     });
                 }
-                *q = *q / n;
+                *q /= n;
             }
         }
         if let Some(f) = translations.iter().position(|t| !t.is_finite()) {
@@ -199,7 +203,11 @@ impl Motion {
     #[must_use]
     pub fn sample(&self, t: f64) -> Pose {
         let last = self.poses.len() - 1;
-        let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, last as f64) };
+        let t = if t.is_nan() {
+            0.0
+        } else {
+            t.clamp(0.0, last as f64)
+        };
         let f0 = (t.floor() as usize).min(last);
         let f1 = (f0 + 1).min(last);
         let u = t - f0 as f64;
@@ -226,7 +234,11 @@ impl Motion {
             return Vec::new();
         }
         let last = self.poses.len() - 1;
-        let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, last as f64) };
+        let t = if t.is_nan() {
+            0.0
+        } else {
+            t.clamp(0.0, last as f64)
+        };
         let f0 = (t.floor() as usize).min(last);
         let f1 = (f0 + 1).min(last);
         let u = t - f0 as f64;

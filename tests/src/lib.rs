@@ -51,10 +51,7 @@ pub fn mocap_clips() -> Vec<PathBuf> {
         .map(|rd| {
             rd.filter_map(Result::ok)
                 .map(|e| e.path())
-                .filter(|p| {
-                    p.extension()
-                        .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
-                })
+                .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")))
                 .collect()
         })
         .unwrap_or_default();
@@ -75,6 +72,10 @@ pub fn mocap_clips() -> Vec<PathBuf> {
 #[must_use]
 pub fn mocap_clip(name: &str) -> Option<PathBuf> {
     let p = mocap_dir()?.join(name);
-    assert!(p.is_file(), "clip {} missing from the mocap folder", p.display());
+    assert!(
+        p.is_file(),
+        "clip {} missing from the mocap folder",
+        p.display()
+    );
     Some(p)
 }

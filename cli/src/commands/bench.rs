@@ -1,0 +1,128 @@
+//! `spacetime bench [--clip WALK.bvh] [--json]`: the Table 1 benchmark.
+
+use std::path::PathBuf;
+
+use spacetime::{BenchOptions, BenchReport, ExampleWalkOptions, example_walk_with, terrain_walk};
+
+use super::output::read_clip;
+
+/// Arguments of `spacetime bench`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// A walk to run on (default: the built-in example walk, 14 steps).
+    #[arg(long, value_name = "WALK.bvh")]
+    clip: Option<PathBuf>,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Timed runs per scenario (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Terrain amplitude, fraction of the character height.
+    #[arg(long, default_value_t = 0.1)]
+    amplitude: f64,
+    /// Terrain seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Skip the single large optimisation baseline (slow).
+    #[arg(long)]
+    no_baseline: bool,
+    /// Time limit of the baseline, seconds.
+    #[arg(long, default_value_t = 120.0)]
+    baseline_seconds: f64,
+    /// Run the per-frame IK on all cores (the table's times are single-threaded by default).
+    #[arg(long)]
+    parallel: bool,
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let (clip, name) = match &args.clip {
+        Some(p) => (read_clip(p)?, p.display().to_string()),
+        None => (
+            example_walk_with(&ExampleWalkOptions::default().steps(14))
+                .map_err(|e| e.to_string())?,
+            "built-in example walk (14 steps)".to_string(),
+        ),
+    };
+    if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
+        return Err(format!(
+            "--amplitude {} must be a non-negative number",
+            args.amplitude
+        ));
+    }
+    let mut options = BenchOptions {
+        runs: args.runs.max(1),
+        terrain_amplitude: args.amplitude,
+        seed: args.seed,
+        baseline: !args.no_baseline,
+        baseline_seconds: args.baseline_seconds,
+        ..BenchOptions::default()
+    };
+    options.fit = options.fit.parallel(args.parallel);
+    let scenario = terrain_walk(&clip, &name, &options).map_err(|e| e.to_string())?;
+    let report = BenchReport {
+        scenarios: vec![scenario],
+    };
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
+        );
+    } else {
+        print_table(&report);
+    }
+    Ok(())
+}
+
+fn print_table(report: &BenchReport) {
+    for s in &report.scenarios {
+        println!("{} — {}", s.name, s.clip);
+        println!(
+            "  # of parameters (reduced)   {} ({})",
+            s.parameters, s.reduced_parameters
+        );
+        println!("  # of frames                 {}", s.frames);
+        println!(
+            "  # of constraints            {} on {} frames",
+            s.constraints, s.constrained_frames
+        );
+        println!(
+            "  preprocessing               {:.3} ms",
+            1e3 * s.preprocessing_seconds
+        );
+        println!(
+            "  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)"
+        );
+        for (k, l) in s.levels.iter().enumerate() {
+            println!(
+                "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>14.4}  {:>17.3}",
+                k + 1,
+                l.frames_per_knot,
+                1e3 * l.seconds,
+                l.max_error_percent,
+                l.mean_error_percent,
+                l.max_orientation_error_degrees
+            );
+        }
+        println!(
+            "  total (median of runs)      {:.3} ms",
+            1e3 * s.total_seconds
+        );
+        for b in &s.baselines {
+            println!(
+                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.0}x the hierarchical fit",
+                b.name,
+                b.seconds,
+                b.unknowns,
+                b.iterations,
+                b.max_error_percent,
+                if b.reached_target {
+                    "reached the hierarchical fit's error"
+                } else {
+                    "did NOT reach the hierarchical fit's error"
+                },
+                b.seconds / s.total_seconds.max(1e-12)
+            );
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! `spacetime info CLIP.bvh [--json] [--humanoid MAP.json]`
+
+use std::path::PathBuf;
+
+use serde_json::json;
+use spacetime::{
+    ContactOptions, Foot, HumanoidMap, LimbId, detect_contacts_with_height, measure_height,
+};
+
+use super::output::read_clip;
+
+/// Arguments of `spacetime info`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// The clip.
+    input: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// A humanoid-map override file (JSON) for rigs whose joint names match no convention.
+    #[arg(long, value_name = "MAP.json")]
+    humanoid: Option<PathBuf>,
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let clip = read_clip(&args.input)?;
+    let (sk, motion) = (&clip.skeleton, &clip.motion);
+    let map = match &args.humanoid {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            HumanoidMap::from_json_str(sk, &text).map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        None => HumanoidMap::detect(sk),
+    };
+    let height = measure_height(sk, Some(motion));
+    let contacts = if map.limb(LimbId::LeftLeg).is_some() && map.limb(LimbId::RightLeg).is_some() {
+        Some(
+            detect_contacts_with_height(sk, motion, &map, height.value, &ContactOptions::default())
+                .map_err(|e| e.to_string())?,
+        )
+    } else {
+        None
+    };
+    let name = |i: usize| sk.joint(i).name.clone();
+    if args.json {
+        let limbs: serde_json::Map<String, serde_json::Value> = LimbId::ALL
+            .iter()
+            .map(|&id| {
+                let v = map.limb(id).map_or(serde_json::Value::Null, |l| {
+                    json!(l.joints().into_iter().map(name).collect::<Vec<_>>())
+                });
+                (id.name().to_string(), v)
+            })
+            .collect();
+        let contacts_json = contacts.as_ref().map(|c| {
+            let foot = |f: Foot| {
+                let fc = c.foot(f);
+                json!({
+                    "foot": fc.foot.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
+                    "heel": fc.heel.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
+                    "toe": fc.toe_intervals.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
+                })
+            };
+            json!({"left": foot(Foot::Left), "right": foot(Foot::Right),
+                   "ground_heel": c.ground_heel, "ground_toe": c.ground_toe})
+        });
+        let out = json!({
+            "file": args.input.display().to_string(),
+            "joints": sk.joints().iter().map(|j| json!({
+                "name": j.name,
+                "parent": j.parent.map(name),
+                "offset": j.offset.to_array(),
+                "channels": j.channels.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                "end_site": j.end_site.map(|e| e.to_array()),
+            })).collect::<Vec<_>>(),
+            "frames": motion.len(),
+            "frame_time": motion.frame_time(),
+            "fps": motion.fps(),
+            "duration_seconds": motion.duration(),
+            "height": height.value,
+            "height_source": height.source,
+            "humanoid": {
+                "pelvis": name(map.pelvis()),
+                "spine": map.spine().iter().map(|&i| name(i)).collect::<Vec<_>>(),
+                "neck": map.neck().map(name),
+                "head": map.head().map(name),
+                "limbs": limbs,
+                "missing": map.missing(),
+            },
+            "contacts": contacts_json,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!("file:      {}", args.input.display());
+    println!(
+        "joints:    {} ({} channels per frame, {} End Sites)",
+        sk.len(),
+        sk.channel_count(),
+        sk.joints().iter().filter(|j| j.end_site.is_some()).count()
+    );
+    println!(
+        "frames:    {} at {:.4} fps (frame time {} s), duration {:.3} s",
+        motion.len(),
+        motion.fps(),
+        motion.frame_time(),
+        motion.duration()
+    );
+    println!("height:    {:.4} units ({:?})", height.value, height.source);
+    println!("pelvis:    {}", name(map.pelvis()));
+    println!(
+        "spine:     {}",
+        map.spine()
+            .iter()
+            .map(|&i| name(i))
+            .collect::<Vec<_>>()
+            .join(" > ")
+    );
+    println!("head:      {}", map.head().map_or("(missing)".into(), name));
+    for id in LimbId::ALL {
+        match map.limb(id) {
+            Some(l) => println!(
+                "{:<10} {}",
+                format!("{}:", id.name()),
+                l.joints()
+                    .into_iter()
+                    .map(name)
+                    .collect::<Vec<_>>()
+                    .join(" > ")
+            ),
+            None => println!("{:<10} (missing)", format!("{}:", id.name())),
+        }
+    }
+    let missing = map.missing();
+    if !missing.is_empty() {
+        println!("missing:   {}", missing.join(", "));
+    }
+    match &contacts {
+        Some(c) => {
+            for f in Foot::BOTH {
+                let iv = &c.foot(f).foot;
+                println!(
+                    "{:<10} {} contacts: {}",
+                    format!("{} foot:", f.name()),
+                    iv.len(),
+                    iv.iter()
+                        .map(|r| format!("{}..{}", r.start, r.end))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
+            }
+        }
+        None => println!("contacts:  not detected (a leg chain is missing)"),
+    }
+    Ok(())
+}
