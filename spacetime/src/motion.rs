@@ -319,3 +319,113 @@ pub struct Clip {
     /// Its motion.
     pub motion: Motion,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::example::example_walk;
+    use glam::DQuat;
+
+    fn same_pose(a: &Pose, b: &Pose, tol: f64) -> bool {
+        quatmap::pose_distance(a, b) <= tol
+    }
+
+    #[test]
+    fn sample_at_integer_frames_is_the_frame_and_between_is_slerp() {
+        let clip = example_walk();
+        let m = &clip.motion;
+        for f in [0, 1, 17, m.len() - 1] {
+            assert_eq!(&m.sample(f as f64), m.pose(f));
+        }
+        let (a, b) = (m.pose(10), m.pose(11));
+        let mid = m.sample(10.5);
+        assert!((mid.root_position - (a.root_position + b.root_position) * 0.5).length() < 1e-12);
+        for ((qa, qb), qm) in a.rotations.iter().zip(&b.rotations).zip(&mid.rotations) {
+            // The midpoint of a slerp is equally far from both ends.
+            let da = quatmap::log(qa.conjugate() * *qm).length();
+            let db = quatmap::log(qb.conjugate() * *qm).length();
+            assert!((da - db).abs() < 1e-9, "{da} vs {db}");
+        }
+        // Clamped outside the clip.
+        assert_eq!(&m.sample(-3.0), m.pose(0));
+        assert_eq!(&m.sample(1e9), m.pose(m.len() - 1));
+        assert_eq!(&m.sample(f64::NAN), m.pose(0));
+    }
+
+    #[test]
+    fn slice_keeps_frames_and_rejects_bad_ranges() {
+        let clip = example_walk();
+        let m = &clip.motion;
+        let s = m.slice(5..25).unwrap();
+        assert_eq!(s.len(), 20);
+        assert_eq!(s.pose(0), m.pose(5));
+        assert_eq!(s.pose(19), m.pose(24));
+        assert_eq!(s.frame_time(), m.frame_time());
+        for bad in [3..3, 10..5, 0..m.len() + 1] {
+            let e = m.slice(bad.clone()).unwrap_err().to_string();
+            assert!(e.contains(&format!("{}..{}", bad.start, bad.end)), "{e}");
+        }
+    }
+
+    #[test]
+    fn resample_to_a_divisor_rate_picks_frames_and_same_rate_is_identity() {
+        let clip = example_walk();
+        let m = &clip.motion; // 60 fps
+        let same = m.resample(m.fps()).unwrap();
+        assert_eq!(same.len(), m.len());
+        for f in 0..m.len() {
+            assert!(same_pose(same.pose(f), m.pose(f), 1e-12), "frame {f}");
+        }
+        let half = m.resample(m.fps() / 2.0).unwrap();
+        assert!((half.frame_time() - 2.0 * m.frame_time()).abs() < 1e-15);
+        assert_eq!(half.len(), (m.len() - 1) / 2 + 1);
+        for f in 0..half.len() {
+            assert!(same_pose(half.pose(f), m.pose(2 * f), 1e-9), "frame {f}");
+        }
+        // Upsampling puts the old frames on every other new frame.
+        let double = m.resample(2.0 * m.fps()).unwrap();
+        assert_eq!(double.len(), 2 * (m.len() - 1) + 1);
+        for f in 0..m.len() {
+            assert!(same_pose(double.pose(2 * f), m.pose(f), 1e-9), "frame {f}");
+        }
+        for bad in [0.0, -30.0, f64::NAN, f64::INFINITY, 1e9] {
+            assert!(m.resample(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn new_validates_and_makes_tracks_hemisphere_continuous() {
+        let clip = example_walk();
+        let sk = &clip.skeleton;
+        let mut poses: Vec<Pose> = clip.motion.poses()[..4].to_vec();
+        poses[2].rotations[3] = -poses[2].rotations[3];
+        let m = Motion::new(sk, 1.0 / 30.0, poses.clone(), vec![]).unwrap();
+        for f in 1..m.len() {
+            for j in 0..sk.len() {
+                assert!(m.pose(f - 1).rotations[j].dot(m.pose(f).rotations[j]) >= 0.0);
+            }
+        }
+        assert!(Motion::new(sk, 0.0, poses.clone(), vec![]).is_err());
+        assert!(Motion::new(sk, 1.0 / 30.0, vec![], vec![]).is_err());
+        let mut bad = poses.clone();
+        bad[1].rotations[2] = DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0);
+        let e = Motion::new(sk, 1.0 / 30.0, bad, vec![])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("frame 1") && e.contains("unit quaternion"),
+            "{e}"
+        );
+        let mut bad = poses.clone();
+        bad[3].root_position.x = f64::NAN;
+        assert!(
+            Motion::new(sk, 1.0 / 30.0, bad, vec![])
+                .unwrap_err()
+                .to_string()
+                .contains("frame 3")
+        );
+        let mut bad = poses;
+        bad[0].rotations.pop();
+        assert!(Motion::new(sk, 1.0 / 30.0, bad, vec![]).is_err());
+    }
+}

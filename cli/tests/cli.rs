@@ -1,0 +1,199 @@
+//! The `spacetime` binary as a user runs it: outputs, refusals, errors.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_spacetime"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn text(o: &[u8]) -> String {
+    String::from_utf8_lossy(o).into_owned()
+}
+
+/// A fresh folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spacetime-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn example_refuses_to_overwrite_without_force() {
+    let d = scratch("example");
+    let out = d.join("walk.bvh");
+    let o = run(&["example", "-o", s(&out)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let before = std::fs::read(&out).unwrap();
+    std::fs::write(&out, b"not a bvh").unwrap();
+    let o = run(&["example", "-o", s(&out)]);
+    assert!(!o.status.success());
+    let err = text(&o.stderr);
+    assert!(err.contains("walk.bvh") && err.contains("--force"), "{err}");
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        b"not a bvh",
+        "refused write changed the file"
+    );
+    let o = run(&["example", "-o", s(&out), "--force"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the example is deterministic"
+    );
+    // No temporary files are left behind.
+    assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+}
+
+#[test]
+fn info_json_describes_the_example() {
+    let d = scratch("info");
+    let walk = d.join("walk.bvh");
+    assert!(run(&["example", "-o", s(&walk)]).status.success());
+    let o = run(&["info", s(&walk), "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let clip = spacetime::read_bvh_file(&walk).unwrap().clip;
+    assert_eq!(v["frames"].as_u64().unwrap() as usize, clip.motion.len());
+    assert_eq!(v["joints"].as_array().unwrap().len(), clip.skeleton.len());
+    assert!(
+        v["humanoid"]["missing"].as_array().unwrap().is_empty(),
+        "{}",
+        v["humanoid"]
+    );
+    let h = v["height"].as_f64().unwrap();
+    assert!((h - spacetime::character_height(&clip.skeleton, Some(&clip.motion))).abs() < 1e-9);
+    for foot in ["left", "right"] {
+        assert!(
+            v["contacts"][foot]["foot"].as_array().unwrap().len() >= 3,
+            "{foot}: {}",
+            v["contacts"]
+        );
+    }
+}
+
+#[test]
+fn positions_json_matches_library_forward_kinematics() {
+    let d = scratch("positions");
+    let walk = d.join("walk.bvh");
+    assert!(run(&["example", "-o", s(&walk)]).status.success());
+    let o = run(&["positions", s(&walk), "--frames", "0,-1,5..7", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let clip = spacetime::read_bvh_file(&walk).unwrap().clip;
+    let last = clip.motion.len() - 1;
+    let frames = v["positions"].as_object().unwrap();
+    let mut keys: Vec<usize> = frames.keys().map(|k| k.parse().unwrap()).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, vec![0, 5, 6, last]);
+    for f in keys {
+        let w = spacetime::forward_kinematics(
+            &clip.skeleton,
+            clip.motion.pose(f),
+            clip.motion.frame_translations(f),
+        );
+        for (i, j) in clip.skeleton.joints().iter().enumerate() {
+            let p = &frames[&f.to_string()][&j.name];
+            for (k, c) in w[i].position_world.to_array().iter().enumerate() {
+                assert!(
+                    (p[k].as_f64().unwrap() - c).abs() < 1e-9,
+                    "frame {f} joint {}",
+                    j.name
+                );
+            }
+            if j.end_site.is_some() {
+                assert!(
+                    frames[&f.to_string()]
+                        .get(format!("{}_end", j.name))
+                        .is_some()
+                );
+            }
+        }
+    }
+    // CSV: a header and one row per frame, 3 numbers per column.
+    let o = run(&["positions", s(&walk), "--frames", "2..4"]);
+    let csv = text(&o.stdout);
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "{csv}");
+    assert_eq!(lines[0].split(',').count(), lines[1].split(',').count());
+    assert!(lines[1].starts_with("2,"));
+    let o = run(&["positions", s(&walk), "--frames", "0,99999"]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("99999"), "{}", text(&o.stderr));
+}
+
+#[test]
+fn convert_cuts_resamples_and_never_writes_onto_its_input() {
+    let d = scratch("convert");
+    let walk = d.join("walk.bvh");
+    assert!(run(&["example", "-o", s(&walk)]).status.success());
+    let original = std::fs::read(&walk).unwrap();
+    let o = run(&["convert", s(&walk), s(&walk), "--force"]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("input"), "{}", text(&o.stderr));
+    assert_eq!(std::fs::read(&walk).unwrap(), original);
+
+    let cut = d.join("cut.bvh");
+    let o = run(&[
+        "convert",
+        s(&walk),
+        s(&cut),
+        "--frames",
+        "10..30",
+        "--fps",
+        "30",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let src = spacetime::read_bvh_file(&walk).unwrap().clip;
+    let c = spacetime::read_bvh_file(&cut).unwrap().clip;
+    assert_eq!(c.motion.len(), 10, "20 frames at 60 fps become 10 at 30");
+    assert!((c.motion.fps() - 30.0).abs() < 1e-3);
+    let ws = spacetime::forward_kinematics(&src.skeleton, src.motion.pose(12), &[]);
+    let wc = spacetime::forward_kinematics(&c.skeleton, c.motion.pose(1), &[]);
+    let h = spacetime::character_height(&src.skeleton, None);
+    for (a, b) in ws.iter().zip(&wc) {
+        assert!((a.position_world - b.position_world).length() < 1e-6 * h);
+    }
+    for (args, needle) in [
+        (vec!["--frames", "30..10"], "30..10"),
+        (vec!["--frames", "0..100000"], "100000"),
+        (vec!["--fps", "-5"], "-5"),
+    ] {
+        let out = d.join("bad.bvh");
+        let mut a = vec!["convert", s(&walk), s(&out)];
+        a.extend(args);
+        let o = run(&a);
+        assert!(!o.status.success());
+        assert!(text(&o.stderr).contains(needle), "{}", text(&o.stderr));
+        assert!(!out.exists(), "no output on error");
+    }
+}
+
+#[test]
+fn bad_input_names_file_and_line_and_writes_nothing() {
+    let d = scratch("bad");
+    let bad = d.join("broken.bvh");
+    std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 zero\n}\n").unwrap();
+    let out = d.join("out.bvh");
+    for cmd in [vec!["info", s(&bad)], vec!["convert", s(&bad), s(&out)]] {
+        let o = run(&cmd);
+        assert!(!o.status.success());
+        let e = text(&o.stderr);
+        assert!(e.contains("broken.bvh:4:"), "{e}");
+        assert!(!out.exists());
+    }
+    let o = run(&["info", s(&d.join("missing.bvh"))]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("missing.bvh"));
+}
