@@ -28,10 +28,10 @@ use serde::Serialize;
 
 use crate::fk::{WorldTransform, forward_kinematics_into};
 use crate::ik::{
-    Constraint, ConstraintKind, IkProblem, IkSolution, JointLimit, NumericalOptions,
-    NumericalSolver, Rigidity, constraint_violation,
+    Constraint, ConstraintKind, HybridOptions, HybridSolver, IkProblem, IkSolution, JointLimit,
+    NumericalOptions, NumericalSolver, Rigidity, constraint_violation,
 };
-use crate::{Error, Motion, Skeleton};
+use crate::{Error, HumanoidMap, Motion, Skeleton};
 
 /// Constraints keyed by frame: what the edited motion must meet.
 ///
@@ -115,6 +115,12 @@ impl FrameConstraints {
 pub enum IkBackend {
     /// The numerical penalty-method solver of Sec. 5.1.
     Numerical(NumericalOptions),
+    /// The hybrid solver of Sec. 5.2: closed-form limbs on the elbow
+    /// circle, numerical root and spine. Uses the humanoid map of
+    /// [`FitOptions::humanoid`] (detected from the skeleton when unset);
+    /// frames whose constraints it cannot reduce fall back to the
+    /// numerical solver.
+    Hybrid(HybridOptions),
 }
 
 impl Default for IkBackend {
@@ -136,6 +142,8 @@ pub struct FitOptions {
     pub tolerance_percent: f64,
     /// The IK solver.
     pub ik: IkBackend,
+    /// The humanoid map for the hybrid solver (default: detected).
+    pub humanoid: Option<HumanoidMap>,
     /// Per-joint rigidity (default: [`Rigidity::for_skeleton`] with the
     /// root translation stiffened from 4 to 40).
     pub rigidity: Option<Rigidity>,
@@ -163,6 +171,7 @@ impl Default for FitOptions {
             levels: 4,
             tolerance_percent: 0.0,
             ik: IkBackend::default(),
+            humanoid: None,
             rigidity: None,
             initial_guess: true,
             exact_finish: false,
@@ -219,6 +228,12 @@ impl FitOptions {
     #[must_use]
     pub fn keep_levels(mut self, on: bool) -> Self {
         self.keep_levels = on;
+        self
+    }
+    /// Sets the humanoid map the hybrid solver uses.
+    #[must_use]
+    pub fn humanoid(mut self, map: HumanoidMap) -> Self {
+        self.humanoid = Some(map);
         self
     }
     /// Sets the rigidity.
@@ -462,8 +477,16 @@ fn solve_frames(
     options: &FitOptions,
 ) -> Result<usize, Error> {
     let dim = 3 * (skeleton.len() + 1);
-    let IkBackend::Numerical(ik_options) = options.ik;
-    let solve_one = |state: &mut (NumericalSolver, IkSolution, Displacement),
+    let detected;
+    let map = match (&options.ik, &options.humanoid) {
+        (IkBackend::Hybrid(_), Some(m)) => Some(m),
+        (IkBackend::Hybrid(_), None) => {
+            detected = HumanoidMap::detect(skeleton);
+            Some(&detected)
+        }
+        (IkBackend::Numerical(_), _) => None,
+    };
+    let solve_one = |state: &mut (FrameSolver, IkSolution, Displacement),
                      (&f, row): (&usize, &mut [f64])|
      -> Result<usize, Error> {
         let (solver, sol, d) = state;
@@ -476,17 +499,21 @@ fn solve_frames(
             rigidity,
             length_scale: height,
         };
-        solver.solve(&problem, sol)?;
+        match (solver, map) {
+            (FrameSolver::Hybrid(s), Some(map)) => s.solve(&problem, map, sol)?,
+            (FrameSolver::Hybrid(_), None) => unreachable_backend()?,
+            (FrameSolver::Numerical(s), _) => s.solve(&problem, sol)?,
+        }
         sol.pose.ominus_into(&poses[f], d);
         d.write_flat(row);
         Ok(sol.iterations)
     };
     let init = || {
-        (
-            NumericalSolver::new(ik_options),
-            IkSolution::new(),
-            Displacement::default(),
-        )
+        let solver = match options.ik {
+            IkBackend::Numerical(o) => FrameSolver::Numerical(Box::new(NumericalSolver::new(o))),
+            IkBackend::Hybrid(o) => FrameSolver::Hybrid(Box::new(HybridSolver::new(o))),
+        };
+        (solver, IkSolution::new(), Displacement::default())
     };
     if options.parallel {
         frames
@@ -502,6 +529,19 @@ fn solve_frames(
         }
         Ok(total)
     }
+}
+
+/// One worker's IK solver.
+enum FrameSolver {
+    Numerical(Box<NumericalSolver>),
+    Hybrid(Box<HybridSolver>),
+}
+
+/// The hybrid solver always has a map (detected when not given).
+fn unreachable_backend() -> Result<(), Error> {
+    Err(Error::InvalidArgument(
+        "the hybrid IK backend needs a humanoid map".into(),
+    ))
 }
 
 /// `m(t) ← m(t) ⊕ d(t)` at every frame, `d` given as flat rows.

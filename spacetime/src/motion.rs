@@ -361,7 +361,8 @@ mod tests {
         assert_eq!(s.pose(0), m.pose(5));
         assert_eq!(s.pose(19), m.pose(24));
         assert_eq!(s.frame_time(), m.frame_time());
-        for bad in [3..3, 10..5, 0..m.len() + 1] {
+        let reversed = std::ops::Range { start: 10, end: 5 };
+        for bad in [3..3, reversed, 0..m.len() + 1] {
             let e = m.slice(bad.clone()).unwrap_err().to_string();
             assert!(e.contains(&format!("{}..{}", bad.start, bad.end)), "{e}");
         }

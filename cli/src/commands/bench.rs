@@ -2,7 +2,10 @@
 
 use std::path::PathBuf;
 
-use spacetime::{BenchOptions, BenchReport, ExampleWalkOptions, example_walk_with, terrain_walk};
+use spacetime::ik::{Backend, HybridOptions, NumericalOptions};
+use spacetime::{
+    BenchOptions, BenchReport, ExampleWalkOptions, IkBackend, example_walk_with, terrain_walk,
+};
 
 use super::output::read_clip;
 
@@ -33,6 +36,20 @@ pub(crate) struct Args {
     /// Run the per-frame IK on all cores (the table's times are single-threaded by default).
     #[arg(long)]
     parallel: bool,
+    /// The IK solver at the constrained frames.
+    #[arg(long, value_enum, default_value_t = IkChoice::Lm)]
+    ik: IkChoice,
+}
+
+/// `--ik`: which solver the fitter calls.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum IkChoice {
+    /// Numerical, Levenberg–Marquardt.
+    Lm,
+    /// Numerical, conjugate gradients (the paper's).
+    Cg,
+    /// Hybrid: closed-form limbs, numerical torso.
+    Hybrid,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -58,7 +75,16 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         baseline_seconds: args.baseline_seconds,
         ..BenchOptions::default()
     };
-    options.fit = options.fit.parallel(args.parallel);
+    let ik = match args.ik {
+        IkChoice::Lm => {
+            IkBackend::Numerical(NumericalOptions::default().backend(Backend::LevenbergMarquardt))
+        }
+        IkChoice::Cg => {
+            IkBackend::Numerical(NumericalOptions::default().backend(Backend::ConjugateGradient))
+        }
+        IkChoice::Hybrid => IkBackend::Hybrid(HybridOptions::default()),
+    };
+    options.fit = options.fit.parallel(args.parallel).ik(ik);
     let scenario = terrain_walk(&clip, &name, &options).map_err(|e| e.to_string())?;
     let report = BenchReport {
         scenarios: vec![scenario],
