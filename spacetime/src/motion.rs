@@ -90,7 +90,11 @@ impl Motion {
                         ),
                     });
                 }
-                *q /= n;
+                // Renormalise, but leave already-unit quaternions bit for bit
+                // (an edit that does not touch a frame must not change it).
+                if (n - 1.0).abs() > 4.0 * f64::EPSILON {
+                    *q /= n;
+                }
             }
         }
         if let Some(f) = translations.iter().position(|t| !t.is_finite()) {

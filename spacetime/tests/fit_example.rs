@@ -1,0 +1,148 @@
+//! The fitter on the built-in example walk (no external data): exact
+//! finish, early stop, no-op without constraints, bad input.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use glam::DVec3;
+use spacetime::ik::{BodyPoint, Constraint, HybridOptions};
+use spacetime::{
+    ContactOptions, FitOptions, FrameConstraints, HumanoidMap, IkBackend, Terrain, TerrainOptions,
+    apps, character_height, detect_contacts_with_height, example_walk,
+};
+
+fn terrain_problem() -> (spacetime::Clip, FrameConstraints, f64) {
+    let clip = example_walk();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let h = character_height(sk, Some(m));
+    let map = HumanoidMap::detect(sk);
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default()).unwrap();
+    let terrain = Terrain::random(
+        -200.0,
+        200.0,
+        -100.0,
+        700.0,
+        &TerrainOptions::for_height(h, 0.1, 0.0, 5),
+    )
+    .unwrap();
+    let (fc, lifts) = apps::terrain::contacts_on_surface(sk, m, &contacts, &terrain, 0.0).unwrap();
+    assert!(
+        lifts.iter().any(|l| l.lift.abs() > 0.01 * h),
+        "the terrain should move some contact"
+    );
+    (clip, fc, h)
+}
+
+#[test]
+fn exact_finish_meets_every_constraint() {
+    let (clip, fc, h) = terrain_problem();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    for ik in [
+        IkBackend::default(),
+        IkBackend::Hybrid(HybridOptions::default()),
+    ] {
+        let (_, plain) =
+            spacetime::fit_motion(sk, m, &fc, &[], h, &FitOptions::default().ik(ik)).unwrap();
+        let (_, exact) = spacetime::fit_motion(
+            sk,
+            m,
+            &fc,
+            &[],
+            h,
+            &FitOptions::default().ik(ik).exact_finish(true),
+        )
+        .unwrap();
+        assert_eq!(exact.levels.len(), plain.levels.len() + 1);
+        let last = exact.levels.last().unwrap();
+        assert_eq!(last.frames_per_knot, 0.25);
+        assert!(
+            last.max_error_percent < 1e-3
+                && last.max_error_percent < 0.05 * plain.final_max_error_percent(),
+            "{ik:?}: exact finish left {}% (4 levels: {}%)",
+            last.max_error_percent,
+            plain.final_max_error_percent()
+        );
+    }
+}
+
+#[test]
+fn tolerance_stops_early() {
+    let (clip, fc, h) = terrain_problem();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let (_, full) =
+        spacetime::fit_motion(sk, m, &fc, &[], h, &FitOptions::default().levels(6)).unwrap();
+    assert_eq!(full.levels.len(), 6);
+    let tol = full.levels[2].max_error_percent * 1.0001;
+    let (_, early) = spacetime::fit_motion(
+        sk,
+        m,
+        &fc,
+        &[],
+        h,
+        &FitOptions::default().levels(6).tolerance_percent(tol),
+    )
+    .unwrap();
+    assert!(
+        early.levels.len() <= 3,
+        "stopped after {} levels",
+        early.levels.len()
+    );
+    assert!(early.final_max_error_percent() <= tol);
+}
+
+#[test]
+fn no_constraints_leave_the_motion_unchanged() {
+    let clip = example_walk();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let (out, rep) = spacetime::fit_motion(
+        sk,
+        m,
+        &FrameConstraints::new(),
+        &[],
+        170.0,
+        &FitOptions::default(),
+    )
+    .unwrap();
+    assert!(out == *m, "the motion changed without constraints");
+    assert!(rep.levels.is_empty());
+}
+
+#[test]
+fn bad_input_is_an_error_naming_it() {
+    let clip = example_walk();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let mut fc = FrameConstraints::new();
+    fc.add(
+        m.len() + 5,
+        Constraint::position(BodyPoint::joint(1), DVec3::ZERO).unwrap(),
+    );
+    let e = spacetime::fit_motion(sk, m, &fc, &[], 170.0, &FitOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&format!("frame {}", m.len() + 5)), "{e}");
+    let mut fc = FrameConstraints::new();
+    fc.add(
+        3,
+        Constraint::position(BodyPoint::joint(999), DVec3::ZERO).unwrap(),
+    );
+    let e = spacetime::fit_motion(sk, m, &fc, &[], 170.0, &FitOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("joint 999"), "{e}");
+    for bad in [
+        FitOptions::default().levels(0),
+        FitOptions::default().coarsest_spacing(0.0),
+        FitOptions::default().tolerance_percent(f64::NAN),
+    ] {
+        assert!(spacetime::fit_motion(sk, m, &FrameConstraints::new(), &[], 170.0, &bad).is_err());
+    }
+    assert!(
+        spacetime::fit_motion(
+            sk,
+            m,
+            &FrameConstraints::new(),
+            &[],
+            0.0,
+            &FitOptions::default()
+        )
+        .is_err()
+    );
+}
