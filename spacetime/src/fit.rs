@@ -37,9 +37,18 @@ use crate::{Error, HumanoidMap, Motion, Skeleton};
 ///
 /// An interval constraint (a foot planted from frame `a` to `b`) is one
 /// constraint per frame of the interval ([`FrameConstraints::add_interval`]).
+/// Every change to a frame's constraints gives that frame a new *stamp*,
+/// which lets [`IncrementalFitter`] reuse the IK answers of untouched
+/// frames.
 #[derive(Clone, Debug, Default)]
 pub struct FrameConstraints {
-    by_frame: BTreeMap<usize, Vec<Constraint>>,
+    by_frame: BTreeMap<usize, (u64, Vec<Constraint>)>,
+}
+
+/// Stamps are unique across every `FrameConstraints` of the process.
+fn next_stamp() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }
 
 impl FrameConstraints {
@@ -51,7 +60,9 @@ impl FrameConstraints {
 
     /// Adds `c` at `frame`.
     pub fn add(&mut self, frame: usize, c: Constraint) {
-        self.by_frame.entry(frame).or_default().push(c);
+        let e = self.by_frame.entry(frame).or_default();
+        e.0 = next_stamp();
+        e.1.push(c);
     }
 
     /// Adds one constraint per frame of `frames` (end exclusive), made by
@@ -75,6 +86,16 @@ impl FrameConstraints {
         self.by_frame.remove(&frame);
     }
 
+    /// Replaces the constraints at `frame` (none: the frame is
+    /// unconstrained).
+    pub fn set_frame(&mut self, frame: usize, constraints: Vec<Constraint>) {
+        if constraints.is_empty() {
+            self.by_frame.remove(&frame);
+        } else {
+            self.by_frame.insert(frame, (next_stamp(), constraints));
+        }
+    }
+
     /// The constrained frames, ascending.
     pub fn frames(&self) -> impl Iterator<Item = usize> + '_ {
         self.by_frame.keys().copied()
@@ -83,7 +104,14 @@ impl FrameConstraints {
     /// The constraints at `frame` (empty when none).
     #[must_use]
     pub fn at(&self, frame: usize) -> &[Constraint] {
-        self.by_frame.get(&frame).map_or(&[], Vec::as_slice)
+        self.by_frame.get(&frame).map_or(&[], |e| e.1.as_slice())
+    }
+
+    /// The stamp of `frame`'s constraints: it changes whenever they do
+    /// (0 for an unconstrained frame).
+    #[must_use]
+    pub fn stamp(&self, frame: usize) -> u64 {
+        self.by_frame.get(&frame).map_or(0, |e| e.0)
     }
 
     /// The number of constrained frames.
@@ -95,7 +123,7 @@ impl FrameConstraints {
     /// The total number of constraints.
     #[must_use]
     pub fn len(&self) -> usize {
-        self.by_frame.values().map(Vec::len).sum()
+        self.by_frame.values().map(|e| e.1.len()).sum()
     }
 
     /// Whether there is no constraint.
@@ -106,7 +134,7 @@ impl FrameConstraints {
 
     /// Iterates `(frame, constraints)` ascending.
     pub fn iter(&self) -> impl Iterator<Item = (usize, &[Constraint])> + '_ {
-        self.by_frame.iter().map(|(f, c)| (*f, c.as_slice()))
+        self.by_frame.iter().map(|(f, e)| (*f, e.1.as_slice()))
     }
 }
 
@@ -148,7 +176,8 @@ pub struct FitOptions {
     /// root translation stiffened from 4 to 40).
     pub rigidity: Option<Rigidity>,
     /// Shift the root by the average shift of the position constraints
-    /// before level 1 (Sec. 4.5), propagated smoothly by one B-spline at
+    /// marked as contacts ([`Constraint::as_contact`]) before level 1
+    /// (Sec. 4.5), propagated smoothly by one B-spline at
     /// the coarsest spacing (on). It does not depend on `levels`, so the
     /// first `k` levels of any run are the same.
     pub initial_guess: bool,
@@ -253,6 +282,9 @@ pub struct LevelReport {
     pub seconds: f64,
     /// IK iterations summed over the constrained frames.
     pub ik_iterations: usize,
+    /// Constrained frames whose IK answer was reused from the previous fit
+    /// ([`IncrementalFitter`]); 0 for a fresh fit.
+    pub reused_frames: usize,
     /// The largest constraint violation after the level, % of height
     /// (positions and heights; orientations below).
     pub max_error_percent: f64,
@@ -313,6 +345,30 @@ pub fn fit_motion(
     height: f64,
     options: &FitOptions,
 ) -> Result<(Motion, FitReport), Error> {
+    fit_motion_cached(skeleton, motion, constraints, limits, height, options, None)
+}
+
+/// The IK answers of one level's constrained frames, kept between fits so
+/// that an edit re-solves only the frames whose reference pose or
+/// constraints changed.
+#[derive(Clone, Debug, Default)]
+struct LevelCache {
+    frames: Vec<usize>,
+    stamps: Vec<u64>,
+    refs: Vec<Pose>,
+    rows: Vec<f64>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn fit_motion_cached(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    constraints: &FrameConstraints,
+    limits: &[JointLimit],
+    height: f64,
+    options: &FitOptions,
+    mut cache: Option<&mut Vec<LevelCache>>,
+) -> Result<(Motion, FitReport), Error> {
     let t_start = Instant::now();
     validate(skeleton, motion, constraints, height, options)?;
     let rigidity = options
@@ -346,6 +402,7 @@ pub fn fit_motion(
     let mut params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
     let mut field = vec![0.0; len * dim];
     let mut scratch = FitScratch::new();
+    let (mut todo, mut todo_frames, mut todo_rows) = (Vec::new(), Vec::new(), Vec::new());
     let mut spacing = options.coarsest_spacing;
     let total_levels = options.levels + usize::from(options.exact_finish);
     for level in 0..total_levels {
@@ -358,6 +415,32 @@ pub fn fit_motion(
             spacing = 0.25;
         }
         let t_level = Instant::now();
+        // Frames whose reference pose and constraints are those of the
+        // cached fit reuse its IK answer (bit for bit the same result).
+        todo.clear();
+        let mut reused = 0;
+        match cache.as_deref().and_then(|c| c.get(level)) {
+            Some(c) => {
+                for (j, &f) in frames.iter().enumerate() {
+                    let hit =
+                        c.frames.binary_search(&f).ok().filter(|&i| {
+                            c.stamps[i] == constraints.stamp(f) && c.refs[i] == poses[f]
+                        });
+                    match hit {
+                        Some(i) => {
+                            rows[j * dim..(j + 1) * dim]
+                                .copy_from_slice(&c.rows[i * dim..(i + 1) * dim]);
+                            reused += 1;
+                        }
+                        None => todo.push(j),
+                    }
+                }
+            }
+            None => todo.extend(0..frames.len()),
+        }
+        todo_frames.clear();
+        todo_frames.extend(todo.iter().map(|&j| frames[j]));
+        todo_rows.resize(todo.len() * dim, 0.0);
         let iterations = solve_frames(
             skeleton,
             motion,
@@ -366,10 +449,26 @@ pub fn fit_motion(
             limits,
             &rigidity,
             height,
-            &frames,
-            &mut rows,
+            &todo_frames,
+            &mut todo_rows,
             options,
         )?;
+        for (k, &j) in todo.iter().enumerate() {
+            rows[j * dim..(j + 1) * dim].copy_from_slice(&todo_rows[k * dim..(k + 1) * dim]);
+        }
+        if let Some(c) = cache.as_deref_mut() {
+            if c.len() <= level {
+                c.resize_with(level + 1, LevelCache::default);
+            }
+            let lc = &mut c[level];
+            lc.frames.clone_from(&frames);
+            lc.stamps.clear();
+            lc.stamps
+                .extend(frames.iter().map(|&f| constraints.stamp(f)));
+            lc.refs.clear();
+            lc.refs.extend(frames.iter().map(|&f| poses[f].clone()));
+            lc.rows.clone_from(&rows);
+        }
         params.clear();
         params.extend(frames.iter().map(|&f| f as f64));
         let knots = Knots::new(domain, KnotSpacing::new(spacing)?)?;
@@ -381,6 +480,7 @@ pub fn fit_motion(
             frames_per_knot: spacing,
             seconds: t_level.elapsed().as_secs_f64(),
             ik_iterations: iterations,
+            reused_frames: reused,
             max_error_percent: max_e,
             mean_error_percent: mean_e,
             max_orientation_error_degrees: max_o,
@@ -641,7 +741,7 @@ fn shift_root(
             &mut world,
         );
         let (mut sum, mut n) = (DVec3::ZERO, 0);
-        for c in constraints.at(f) {
+        for c in constraints.at(f).iter().filter(|c| c.is_contact()) {
             if let ConstraintKind::Position {
                 point,
                 target_world,
@@ -675,4 +775,145 @@ fn shift_root(
         p.root_position += DVec3::new(s[0], s[1], s[2]);
     }
     Ok(())
+}
+
+/// Direct manipulation (Sec. 4.4, Figure 2): a fit that is edited one
+/// constraint at a time and refitted, reusing the previous solution.
+///
+/// The fitted motion is always `fit_motion` of the original motion and the
+/// current constraints, bit for bit; what is reused are the IK answers of
+/// constrained frames whose reference pose and constraints did not change
+/// since the last fit (an edit at frame `t` changes level `k` only within
+/// about four knot spacings of `t`, so the frames farther away keep their
+/// answers). [`FitOptions::coarsest_spacing`] sets how far in time an edit
+/// spreads.
+#[derive(Clone, Debug)]
+pub struct IncrementalFitter {
+    skeleton: Skeleton,
+    original: Motion,
+    constraints: FrameConstraints,
+    limits: Vec<JointLimit>,
+    height: f64,
+    options: FitOptions,
+    cache: Vec<LevelCache>,
+    result: Option<(Motion, FitReport)>,
+}
+
+impl IncrementalFitter {
+    /// A fitter of `original` with no constraints yet.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a height that is not positive or bad
+    /// options.
+    pub fn new(
+        skeleton: Skeleton,
+        original: Motion,
+        height: f64,
+        options: FitOptions,
+    ) -> Result<Self, Error> {
+        validate(
+            &skeleton,
+            &original,
+            &FrameConstraints::new(),
+            height,
+            &options,
+        )?;
+        Ok(Self {
+            skeleton,
+            original,
+            constraints: FrameConstraints::new(),
+            limits: Vec::new(),
+            height,
+            options,
+            cache: Vec::new(),
+            result: None,
+        })
+    }
+
+    /// The constraints, to read.
+    #[must_use]
+    pub fn constraints(&self) -> &FrameConstraints {
+        &self.constraints
+    }
+
+    /// The constraints, to edit (add, move or remove); call
+    /// [`IncrementalFitter::refit`] afterwards.
+    pub fn constraints_mut(&mut self) -> &mut FrameConstraints {
+        self.result = None;
+        &mut self.constraints
+    }
+
+    /// Replaces the joint limits (the cache is dropped).
+    pub fn set_limits(&mut self, limits: Vec<JointLimit>) {
+        self.limits = limits;
+        self.cache.clear();
+        self.result = None;
+    }
+
+    /// The options.
+    #[must_use]
+    pub fn options(&self) -> &FitOptions {
+        &self.options
+    }
+
+    /// Replaces the options (the cache is dropped, as every level changes).
+    ///
+    /// # Errors
+    /// When the new options are invalid; the old ones stay.
+    pub fn set_options(&mut self, options: FitOptions) -> Result<(), Error> {
+        validate(
+            &self.skeleton,
+            &self.original,
+            &FrameConstraints::new(),
+            self.height,
+            &options,
+        )?;
+        self.options = options;
+        self.cache.clear();
+        self.result = None;
+        Ok(())
+    }
+
+    /// The skeleton.
+    #[must_use]
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.skeleton
+    }
+
+    /// The unedited motion.
+    #[must_use]
+    pub fn original(&self) -> &Motion {
+        &self.original
+    }
+
+    /// The character height errors are measured against.
+    #[must_use]
+    pub fn height(&self) -> f64 {
+        self.height
+    }
+
+    /// Fits the motion to the current constraints, reusing what the last
+    /// fit computed, and returns it with its report.
+    ///
+    /// # Errors
+    /// As [`fit_motion`].
+    pub fn refit(&mut self) -> Result<(&Motion, &FitReport), Error> {
+        let out = fit_motion_cached(
+            &self.skeleton,
+            &self.original,
+            &self.constraints,
+            &self.limits,
+            self.height,
+            &self.options,
+            Some(&mut self.cache),
+        )?;
+        let (m, r) = self.result.insert(out);
+        Ok((m, r))
+    }
+
+    /// The last fitted motion, if the constraints have not changed since.
+    #[must_use]
+    pub fn current(&self) -> Option<(&Motion, &FitReport)> {
+        self.result.as_ref().map(|(m, r)| (m, r))
+    }
 }

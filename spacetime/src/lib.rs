@@ -28,7 +28,9 @@ pub use contacts::{
 };
 pub use error::Error;
 pub use example::{ExampleWalkOptions, example_skeleton, example_walk, example_walk_with};
-pub use fit::{FitOptions, FitReport, FrameConstraints, IkBackend, LevelReport, fit_motion};
+pub use fit::{
+    FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, LevelReport, fit_motion,
+};
 pub use fit_global::{GlobalFitReport, fit_motion_global};
 pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinematics_into};
 pub use height::{Height, HeightSource, character_height, measure_height};

@@ -146,3 +146,70 @@ fn bad_input_is_an_error_naming_it() {
         .is_err()
     );
 }
+
+#[test]
+fn incremental_refits_equal_fresh_fits_and_reuse_untouched_frames() {
+    let (clip, fc, h) = terrain_problem();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let opts = FitOptions::default().coarsest_spacing(8.0);
+    let mut inc =
+        spacetime::IncrementalFitter::new(sk.clone(), m.clone(), h, opts.clone()).unwrap();
+    *inc.constraints_mut() = fc.clone();
+    let (first, r0) = inc.refit().unwrap();
+    let first = first.clone();
+    assert!(r0.levels.iter().all(|l| l.reused_frames == 0));
+    // Drag the right hand at one frame.
+    let hand = sk.find("RightHand").unwrap();
+    let f = 120;
+    let w = spacetime::forward_kinematics(sk, first.pose(f), &[]);
+    let pin = Constraint::position(
+        BodyPoint::joint(hand),
+        w[hand].position_world + DVec3::new(0.0, 0.1 * h, 0.05 * h),
+    )
+    .unwrap();
+    inc.constraints_mut().add(f, pin.clone());
+    let (edited, r1) = inc.refit().unwrap();
+    let edited = edited.clone();
+    let r1 = r1.clone();
+    let mut fresh_c = fc.clone();
+    fresh_c.add(f, pin);
+    let (fresh, _) = spacetime::fit_motion(sk, m, &fresh_c, &[], h, &opts).unwrap();
+    assert!(
+        edited == fresh,
+        "an incremental refit must equal a fresh fit"
+    );
+    for l in &r1.levels {
+        assert!(
+            l.reused_frames > 0,
+            "level at {} frames/knot reused nothing",
+            l.frames_per_knot
+        );
+    }
+    // The edit moved the motion near frame f, not far from it.
+    let moved = |a: &spacetime::Motion, b: &spacetime::Motion, g: usize| {
+        quatmap::pose_distance(a.pose(g), b.pose(g))
+    };
+    assert!(moved(&first, &edited, f) > 1e-3);
+    // Bitwise: pose_distance(q, q) can be ~1e-18 from rounding in q⁻¹·q.
+    let changed: Vec<usize> = (0..m.len())
+        .filter(|&g| first.pose(g) != edited.pose(g))
+        .collect();
+    // Level k (spacing s/2^k) moves frames within 4 of its spacings of a
+    // changed IK answer, and changed references feed the next level:
+    // the edit reaches at most 4·s·(1 + ½ + ¼ + ⅛) < 8·s frames.
+    let reach = 4.0 * opts.coarsest_spacing * (1.0 + 0.5 + 0.25 + 0.125);
+    assert!(
+        changed.iter().all(|&g| (g as f64 - f as f64).abs() < reach),
+        "frames changed farther than {reach} from the edit at {f}: {:?}..{:?}",
+        changed.first(),
+        changed.last()
+    );
+    // Removing the pin gives the first fit back.
+    inc.constraints_mut().set_frame(f, fc.at(f).to_vec());
+    let (back, r2) = inc.refit().unwrap();
+    assert!(
+        *back == first,
+        "removing the edit must restore the first fit"
+    );
+    assert!(r2.levels[0].reused_frames > 0);
+}

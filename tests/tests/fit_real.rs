@@ -84,12 +84,14 @@ fn terrain_constraints(w: &Walk, orient: bool) -> FrameConstraints {
             let target = p + DVec3::new(0.0, hill(p, 0.05 * w.h, w.stride), 0.0);
             let rot = world[ankle].rotation_world;
             fc.add_interval(r.clone(), |_| {
-                Constraint::position(BodyPoint::joint(ankle), target)
+                Ok(Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true))
             })
             .expect("position constraint");
             if orient {
-                fc.add_interval(r.clone(), |_| Constraint::orientation(ankle, rot))
-                    .expect("orientation constraint");
+                fc.add_interval(r.clone(), |_| {
+                    Ok(Constraint::orientation(ankle, rot)?.as_contact(true))
+                })
+                .expect("orientation constraint");
             }
         }
     }

@@ -87,7 +87,10 @@ pub fn contacts_on_surface(
                         w.position_world + DVec3::new(0.0, lift, 0.0),
                     )?,
                 );
-                out.add(f, Constraint::orientation(ankle, w.rotation_world)?);
+                out.add(
+                    f,
+                    Constraint::orientation(ankle, w.rotation_world)?.as_contact(true),
+                );
             }
             lifts.push(LiftedContact {
                 foot,

@@ -114,6 +114,7 @@ pub enum ConstraintKind {
 pub struct Constraint {
     kind: ConstraintKind,
     weight: f64,
+    contact: bool,
 }
 
 /// The default penalty weight `ω`. Residuals are measured in units of the
@@ -195,7 +196,11 @@ impl Constraint {
             },
             k => k,
         };
-        Ok(Self { kind, weight })
+        Ok(Self {
+            kind,
+            weight,
+            contact: false,
+        })
     }
 
     /// A position constraint on a point, with the default weight.
@@ -218,6 +223,22 @@ impl Constraint {
             joint,
             target_world,
         })
+    }
+
+    /// The same constraint marked as a ground contact (a planted foot)
+    /// or not. The fitter's initial guess (Sec. 4.5) shifts the root by
+    /// the average shift of the contact constraints only, so a dragged
+    /// hand does not move the whole body.
+    #[must_use]
+    pub fn as_contact(mut self, contact: bool) -> Self {
+        self.contact = contact;
+        self
+    }
+
+    /// Whether this is a ground-contact constraint.
+    #[must_use]
+    pub fn is_contact(&self) -> bool {
+        self.contact
     }
 
     /// What the constraint asks.
