@@ -393,7 +393,15 @@ fn fit_motion_cached(
         levels: Vec::new(),
         level_maps: Vec::new(),
     };
-    let (e0, _, _) = errors(skeleton, motion, &poses, constraints, &frames, height);
+    let (e0, _, _) = errors(
+        skeleton,
+        motion,
+        &poses,
+        constraints,
+        &frames,
+        height,
+        options.parallel,
+    );
     report.initial_max_error_percent = e0;
     report.preprocessing_seconds = t_start.elapsed().as_secs_f64();
 
@@ -475,7 +483,15 @@ fn fit_motion_cached(
         let spline = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch)?;
         spline.eval_frames_into(0..len, &mut field);
         compose(&mut poses, &field, dim, options.parallel);
-        let (max_e, mean_e, max_o) = errors(skeleton, motion, &poses, constraints, &frames, height);
+        let (max_e, mean_e, max_o) = errors(
+            skeleton,
+            motion,
+            &poses,
+            constraints,
+            &frames,
+            height,
+            options.parallel,
+        );
         report.levels.push(LevelReport {
             frames_per_knot: spacing,
             seconds: t_level.elapsed().as_secs_f64(),
@@ -674,29 +690,36 @@ fn errors(
     constraints: &FrameConstraints,
     frames: &[usize],
     height: f64,
+    parallel: bool,
 ) -> (f64, f64, f64) {
-    let per_frame: Vec<(f64, f64, usize, f64)> = frames
-        .par_iter()
-        .map_init(Vec::<WorldTransform>::new, |world, &f| {
-            forward_kinematics_into(skeleton, &poses[f], motion.frame_translations(f), world);
-            let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
-            for c in constraints.at(f) {
-                let v = constraint_violation(
-                    c,
-                    |j, off| world[j].position_world + world[j].rotation_world * off,
-                    |j| world[j].rotation_world,
-                );
-                if matches!(c.kind(), ConstraintKind::Orientation { .. }) {
-                    max_o = max_o.max(v);
-                } else {
-                    max_l = max_l.max(v);
-                    sum_l += v;
-                    n_l += 1;
-                }
+    let one = |world: &mut Vec<WorldTransform>, &f: &usize| {
+        forward_kinematics_into(skeleton, &poses[f], motion.frame_translations(f), world);
+        let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
+        for c in constraints.at(f) {
+            let v = constraint_violation(
+                c,
+                |j, off| world[j].position_world + world[j].rotation_world * off,
+                |j| world[j].rotation_world,
+            );
+            if matches!(c.kind(), ConstraintKind::Orientation { .. }) {
+                max_o = max_o.max(v);
+            } else {
+                max_l = max_l.max(v);
+                sum_l += v;
+                n_l += 1;
             }
-            (max_l, sum_l, n_l, max_o)
-        })
-        .collect();
+        }
+        (max_l, sum_l, n_l, max_o)
+    };
+    let per_frame: Vec<(f64, f64, usize, f64)> = if parallel {
+        frames
+            .par_iter()
+            .map_init(Vec::<WorldTransform>::new, one)
+            .collect()
+    } else {
+        let mut world = Vec::new();
+        frames.iter().map(|f| one(&mut world, f)).collect()
+    };
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
     for (a, b, c, d) in per_frame {
         max_l = max_l.max(a);
