@@ -45,8 +45,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rigidity: &rig,
         length_scale: h,
     };
-    let runs = 50;
     let mut out = IkSolution::new();
+    if std::env::args().nth(2).as_deref() == Some("no-iterate") {
+        // Only the no-iterate path, for profiling (callgrind).
+        let mut s = HybridSolver::new(HybridOptions::default());
+        let runs = 20_000;
+        s.solve(&p, &map, &mut out)?;
+        let t = Instant::now();
+        for _ in 0..runs {
+            s.solve(&p, &map, &mut out)?;
+        }
+        println!(
+            "hybrid, no-iterate path: {:.2} us/solve, {} iterations",
+            t.elapsed().as_secs_f64() * 1e6 / runs as f64,
+            out.iterations
+        );
+        return Ok(());
+    }
+    let runs = 50;
     for (label, opts) in [
         (
             "hybrid, free spine",

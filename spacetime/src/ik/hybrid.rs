@@ -12,7 +12,7 @@
 //! residual vector.
 
 use glam::{DQuat, DVec3};
-use limb_ik::{LimbBuilder, LimbGoal, ReferencePose, SolveOptions};
+use limb_ik::{HingeLimits, LimbBuilder, LimbGoal, LimbSolution, ReferencePose, SolveOptions};
 use nalgebra::{DMatrix, DVector};
 use quatmap::{Pose, exp, log};
 
@@ -113,6 +113,10 @@ struct LimbPlan {
     /// Joints from `upper` down to `lower`'s parent, top-down.
     chain: [usize; MAX_CHAIN],
     chain_len: usize,
+    /// The position constraint (index in the problem) the limb meets.
+    position: usize,
+    /// Some constraint below `lower` is left to the numerical solve.
+    below: bool,
     /// Wrist (lower joint) goal position, world.
     wrist_target: DVec3,
     /// Wrist goal orientation, world.
@@ -128,6 +132,11 @@ struct LimbPlan {
 /// picks the mirrored bend (the same elbow point at swivel `θ + π`).
 fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkError> {
     let builder = LimbBuilder::from_reference_pose(rp)?;
+    if let Some(limits) = one_sided_limits(rp) {
+        if let Ok(limb) = builder.hinge_limits(limits).build() {
+            return Ok(limb);
+        }
+    }
     let limb = builder.build()?;
     let a = limb.hinge_axis_upper();
     let e = limb.elbow_upper();
@@ -148,6 +157,69 @@ fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkE
     builder.hinge_limits(limits).build()
 }
 
+/// The one-sided hinge limits of [`build_one_sided`] straight from the
+/// reference pose, so the limb is built once: when the reference limb is
+/// bent, the hinge axis is the normal `a ∝ (E − S) × (W − E)` of its plane
+/// (as [`LimbBuilder::from_reference_pose`] takes it), the reference hinge
+/// angle is the twist of the elbow rotation about `a`, and the limb is
+/// straight `∠(E − S, W − E)` below it. `None` for a (nearly) straight
+/// reference limb, where the builder picks another axis.
+fn one_sided_limits(rp: &ReferencePose) -> Option<HingeLimits> {
+    let pi = std::f64::consts::PI;
+    let u = rp.elbow_position_world - rp.shoulder_position_world;
+    let l = rp.wrist_position_world - rp.elbow_position_world;
+    let n = u.cross(l);
+    let (ul, ll, nl) = (u.length(), l.length(), n.length());
+    // The builder uses the plane normal when the sine exceeds 1e-6; stay
+    // clear of that threshold.
+    if !(ul > 0.0 && ll > 0.0 && nl > 1e-5 * ul * ll && nl.is_finite()) {
+        return None;
+    }
+    let upper_world = (rp.parent_rotation_world * rp.shoulder_local).normalize();
+    let a = upper_world.inverse() * (n / nl);
+    let q = rp.elbow_local.normalize();
+    let beta = 2.0 * q.xyz().dot(a).atan2(q.w);
+    let beta = (beta + pi).rem_euclid(std::f64::consts::TAU) - pi;
+    let straight = beta - nl.atan2(u.dot(l));
+    HingeLimits::new(straight, straight + pi).ok()
+}
+
+/// Copies `src` into `dst` without reallocating.
+fn copy_pose(dst: &mut Pose, src: &Pose) {
+    dst.root_position = src.root_position;
+    dst.rotations.clear();
+    dst.rotations.extend_from_slice(&src.rotations);
+}
+
+/// The local rotations of a plan's upper, middle and lower joints for the
+/// limb solution `sol`: the lower joint turned to its goal orientation
+/// (if any) given the rotations of the chain (`rotations` for the chain's
+/// joints other than upper and middle).
+fn limb_rotations(
+    plan: &LimbPlan,
+    sol: &LimbSolution,
+    parent_world: DQuat,
+    rotations: &[DQuat],
+) -> [DQuat; 3] {
+    let lower = match plan.wrist_rotation {
+        Some(q) => {
+            let mut rw = parent_world;
+            for &j in &plan.chain[..plan.chain_len] {
+                rw *= if j == plan.upper {
+                    sol.shoulder_local
+                } else if j == plan.middle {
+                    sol.elbow_local
+                } else {
+                    rotations[j]
+                };
+            }
+            (rw.conjugate() * q).normalize()
+        }
+        None => rotations[plan.lower],
+    };
+    [sol.shoulder_local, sol.elbow_local, lower]
+}
+
 /// Evaluation state: the map from reduced unknowns to the full
 /// displacement, and Eq. 6.
 #[derive(Clone, Debug, Default)]
@@ -163,7 +235,6 @@ struct Model {
     plans: Vec<LimbPlan>,
     /// The full displacement, in `obj`'s slot layout.
     xfull: Vec<f64>,
-    pose: Pose,
     world: Vec<WorldTransform>,
     /// Per joint: part of a closed-form limb chain.
     in_chain: Vec<bool>,
@@ -197,7 +268,7 @@ impl Model {
         if !self.displace(problem, y) {
             return f64::INFINITY;
         }
-        let g = self.obj.evaluate(problem, &self.xfull, false);
+        let g = self.obj.evaluate_posed(problem, &self.xfull, false);
         if let Some(res) = res {
             let n = self.obj.n();
             for ((r, a), x) in res[..n].iter_mut().zip(&self.obj.reg).zip(&self.xfull) {
@@ -213,9 +284,10 @@ impl Model {
     /// solve fails.
     fn displace(&mut self, problem: &IkProblem<'_>, y: &[f64]) -> bool {
         let r = problem.reference;
-        self.pose.clone_from(r);
+        copy_pose(&mut self.obj.pose, r);
         self.xfull.iter_mut().for_each(|v| *v = 0.0);
         let slots = &self.obj.slots;
+        let pose = &mut self.obj.pose;
         let set = |pose: &mut Pose, xfull: &mut [f64], s: usize, v: DVec3| {
             let d = slots[s];
             if d == 0 {
@@ -227,24 +299,25 @@ impl Model {
         };
         for (i, &s) in self.free.iter().enumerate() {
             let v = DVec3::new(y[3 * i], y[3 * i + 1], y[3 * i + 2]);
-            set(&mut self.pose, &mut self.xfull, s, v);
+            set(pose, &mut self.xfull, s, v);
         }
         if !self.shared.is_empty() {
             let o = 3 * self.free.len();
             let v = DVec3::new(y[o], y[o + 1], y[o + 2]);
             for &s in &self.shared {
-                set(&mut self.pose, &mut self.xfull, s, v);
+                set(pose, &mut self.xfull, s, v);
             }
         }
         if !self.plans.is_empty() {
             forward_kinematics_into(
                 problem.skeleton,
-                &self.pose,
+                &self.obj.pose,
                 problem.translations,
                 &mut self.world,
             );
             let so = self.swivel_offset();
-            for (k, plan) in self.plans.iter().enumerate() {
+            for k in 0..self.plans.len() {
+                let plan = &self.plans[k];
                 let mut goal = LimbGoal::new(
                     self.world[plan.upper].position_world,
                     self.world[plan.parent].rotation_world,
@@ -256,25 +329,150 @@ impl Model {
                 let Ok(sol) = plan.limb.solve(&goal, y[so + k], &plan.options) else {
                     return false;
                 };
-                self.pose.rotations[plan.upper] = sol.shoulder_local;
-                self.pose.rotations[plan.middle] = sol.elbow_local;
-                if let Some(q) = plan.wrist_rotation {
-                    let mut rw = self.world[plan.parent].rotation_world;
-                    for &j in &plan.chain[..plan.chain_len] {
-                        rw *= self.pose.rotations[j];
-                    }
-                    self.pose.rotations[plan.lower] = (rw.conjugate() * q).normalize();
-                }
-                for j in [plan.upper, plan.middle, plan.lower] {
-                    let s = self.slot_of[1 + j];
-                    if s != NONE {
-                        let v = log(r.rotations[j].conjugate() * self.pose.rotations[j]);
-                        self.xfull[3 * s..3 * s + 3].copy_from_slice(&v.to_array());
+                let rots = limb_rotations(
+                    plan,
+                    &sol,
+                    self.world[plan.parent].rotation_world,
+                    &self.obj.pose.rotations,
+                );
+                self.write_limb(problem, k, &rots);
+            }
+        }
+        true
+    }
+
+    /// Writes limb `k`'s joint rotations into the pose and their
+    /// displacements into `self.xfull`.
+    fn write_limb(&mut self, problem: &IkProblem<'_>, k: usize, rots: &[DQuat; 3]) {
+        let plan = &self.plans[k];
+        let r = problem.reference;
+        for (j, &q) in [plan.upper, plan.middle, plan.lower].into_iter().zip(rots) {
+            self.obj.pose.rotations[j] = q;
+            let s = self.slot_of[1 + j];
+            if s != NONE {
+                let v = log(r.rotations[j].conjugate() * q);
+                self.xfull[3 * s..3 * s + 3].copy_from_slice(&v.to_array());
+            }
+        }
+    }
+
+    /// The part of Eq. 6 that limb `k` changes at a fixed torso: its
+    /// joints' regularisation and limits and its position constraint (its
+    /// orientation constraint is met exactly by any solution). Constraints
+    /// below the limb are not included (see [`LimbPlan::below`]).
+    fn limb_cost(
+        &self,
+        problem: &IkProblem<'_>,
+        k: usize,
+        rots: &[DQuat; 3],
+        sol: &LimbSolution,
+    ) -> f64 {
+        let plan = &self.plans[k];
+        let r = problem.reference;
+        let mut cost = 0.0;
+        let mut vals = [(0.0, DVec3::ZERO); 2];
+        for (j, &q) in [plan.upper, plan.middle, plan.lower].into_iter().zip(rots) {
+            let s = self.slot_of[1 + j];
+            if s == NONE {
+                continue;
+            }
+            let a = self.obj.reg[3 * s];
+            cost += 0.5 * a * a * log(r.rotations[j].conjugate() * q).length_squared();
+            for l in problem.limits.iter().filter(|l| l.joint() == j) {
+                let count = l.evaluate(q, &mut vals);
+                for &(c, _) in &vals[..count] {
+                    if c < 0.0 {
+                        cost += l.weight() * c * c;
                     }
                 }
             }
         }
-        true
+        let c = &problem.constraints[plan.position];
+        if let ConstraintKind::Position {
+            point,
+            target_world,
+        } = c.kind()
+        {
+            let p = sol.wrist_position_world
+                + plan
+                    .wrist_rotation
+                    .map_or(DVec3::ZERO, |q| q * point.offset_local);
+            cost += c.weight() * ((p - *target_world) / problem.length_scale).length_squared();
+        }
+        cost
+    }
+
+    /// Starts every limb at the reference torso (where limbs are
+    /// independent) at the better of its reference swivel and the swivel
+    /// nearest the reference elbow, writing the swivels into `y` (whose
+    /// torso unknowns are 0), the pose into `self.obj.pose` and returning
+    /// Eq. 6 there (∞ when a limb cannot be solved). Uses the reference
+    /// forward kinematics left in `self.world` by [`Model::prepare`].
+    fn start(&mut self, problem: &IkProblem<'_>, y: &mut [f64]) -> f64 {
+        let so = self.swivel_offset();
+        copy_pose(&mut self.obj.pose, problem.reference);
+        self.xfull.iter_mut().for_each(|v| *v = 0.0);
+        let mut compare_fully = false;
+        for k in 0..self.plans.len() {
+            let plan = self.plans[k];
+            y[so + k] = plan.swivel0;
+            let parent_world = self.world[plan.parent].rotation_world;
+            let mut goal = LimbGoal::new(
+                self.world[plan.upper].position_world,
+                parent_world,
+                plan.wrist_target,
+            );
+            if let Some(q) = plan.wrist_rotation {
+                goal = goal.with_wrist_rotation_world(q);
+            }
+            let two = plan.swivel_toward != plan.swivel0;
+            let mut best: Option<(f64, f64, [DQuat; 3])> = None;
+            for swivel in
+                [plan.swivel0, plan.swivel_toward]
+                    .into_iter()
+                    .take(if two { 2 } else { 1 })
+            {
+                let Ok(sol) = plan.limb.solve(&goal, swivel, &plan.options) else {
+                    continue;
+                };
+                let rots = limb_rotations(&plan, &sol, parent_world, &problem.reference.rotations);
+                let cost = self.limb_cost(problem, k, &rots, &sol);
+                if best.is_none_or(|b| cost < b.0) {
+                    best = Some((cost, swivel, rots));
+                }
+            }
+            let Some((_, swivel, rots)) = best else {
+                return f64::INFINITY;
+            };
+            y[so + k] = swivel;
+            self.write_limb(problem, k, &rots);
+            compare_fully |= two && plan.below;
+        }
+        if !compare_fully {
+            return self.obj.evaluate_posed(problem, &self.xfull, false);
+        }
+        // Constraints below a limb depend on its swivel too: compare those
+        // limbs' candidates on the whole objective.
+        let mut g = self.eval(problem, y, None);
+        for k in 0..self.plans.len() {
+            let plan = self.plans[k];
+            if !plan.below || plan.swivel_toward == plan.swivel0 {
+                continue;
+            }
+            let keep = y[so + k];
+            y[so + k] = if keep == plan.swivel0 {
+                plan.swivel_toward
+            } else {
+                plan.swivel0
+            };
+            let gb = self.eval(problem, y, None);
+            if gb < g {
+                g = gb;
+            } else {
+                y[so + k] = keep;
+            }
+        }
+        self.eval(problem, y, None)
     }
 
     /// Sets up the reduced unknowns. Returns false when no limb can be
@@ -415,6 +613,8 @@ impl Model {
             self.plans.push(LimbPlan {
                 limb,
                 options: opts,
+                position: pi,
+                below,
                 upper,
                 middle,
                 lower,
@@ -562,74 +762,56 @@ impl HybridSolver {
         let m = self.model.m();
         self.y.clear();
         self.y.resize(n, 0.0);
-        let so = self.model.swivel_offset();
-        for (k, p) in self.model.plans.iter().enumerate() {
-            self.y[so + k] = p.swivel0;
-        }
         self.res.resize(m, 0.0);
-        // Start each limb at the better of its reference swivel and the
-        // swivel nearest the reference elbow (limbs are independent at the
-        // reference torso).
-        let mut g0 = self.model.eval(problem, &self.y, None);
-        for k in 0..self.model.plans.len() {
-            let (a, b) = (
-                self.model.plans[k].swivel0,
-                self.model.plans[k].swivel_toward,
-            );
-            if a == b {
-                continue;
-            }
-            self.y[so + k] = b;
-            let gb = self.model.eval(problem, &self.y, None);
-            if gb < g0 {
-                g0 = gb;
-            } else {
-                self.y[so + k] = a;
-            }
-        }
-        self.model.eval(problem, &self.y, None);
-        let mut iterations = 0;
+        let g0 = self.model.start(problem, &mut self.y);
         let limit = self.options.max_iterations.max(1);
-
-        let reached_at_start = g0.is_finite()
+        if self.options.skip_iterations_when_reached
+            && g0.is_finite()
             && self.fill_violations(problem, out)
-            && self.options.skip_iterations_when_reached;
-        if !reached_at_start {
-            if self.options.spine == SpineMode::Free && !map.spine().is_empty() {
-                // Warm start: the shared-spine solve (fewer unknowns, a
-                // smoother path), then every ancestor joint free from there.
-                let mut shared = self.options;
-                shared.spine = SpineMode::Shared;
-                let swivels = self.y.len() - self.model.plans.len();
-                self.y_trial.clear();
-                self.y_trial.extend_from_slice(&self.y[swivels..]);
-                self.model.prepare(problem, map, &shared);
-                let (n, so) = (self.model.n(), self.model.swivel_offset());
-                self.y.clear();
-                self.y.resize(n, 0.0);
-                self.y[so..].copy_from_slice(&self.y_trial);
-                iterations = self.run_lm(problem, limit);
-                self.model.eval(problem, &self.y, None);
-                self.x_start.clone_from(&self.model.xfull);
-                self.model.prepare(problem, map, &self.options);
-                let (n, so) = (self.model.n(), self.model.swivel_offset());
-                let swivels = self.y.len() - self.model.plans.len();
-                self.y_trial.clear();
-                self.y_trial.extend_from_slice(&self.y[swivels..]);
-                self.y.clear();
-                self.y.resize(n, 0.0);
-                for (i, &slot) in self.model.free.iter().enumerate() {
-                    self.y[3 * i..3 * i + 3].copy_from_slice(&self.x_start[3 * slot..3 * slot + 3]);
-                }
-                self.y[so..].copy_from_slice(&self.y_trial);
-                self.res.resize(self.model.m(), 0.0);
-                iterations += self.run_lm(problem, limit.saturating_sub(iterations).max(1));
-            } else {
-                iterations = self.run_lm(problem, limit);
-            }
+        {
+            // The closed-form limbs meet every goal with the reference
+            // torso: answer without iterating.
+            copy_pose(&mut out.pose, &self.model.obj.pose);
+            out.objective = g0;
+            out.iterations = 0;
+            out.status = IkStatus::Reached;
+            return Ok(());
         }
+        let iterations = if self.options.spine == SpineMode::Free && !map.spine().is_empty() {
+            // Warm start: the shared-spine solve (fewer unknowns, a
+            // smoother path), then every ancestor joint free from there.
+            let mut shared = self.options;
+            shared.spine = SpineMode::Shared;
+            let swivels = self.y.len() - self.model.plans.len();
+            self.y_trial.clear();
+            self.y_trial.extend_from_slice(&self.y[swivels..]);
+            self.model.prepare(problem, map, &shared);
+            let (n, so) = (self.model.n(), self.model.swivel_offset());
+            self.y.clear();
+            self.y.resize(n, 0.0);
+            self.y[so..].copy_from_slice(&self.y_trial);
+            let mut iterations = self.run_lm(problem, limit);
+            self.model.eval(problem, &self.y, None);
+            self.x_start.clone_from(&self.model.xfull);
+            self.model.prepare(problem, map, &self.options);
+            let (n, so) = (self.model.n(), self.model.swivel_offset());
+            let swivels = self.y.len() - self.model.plans.len();
+            self.y_trial.clear();
+            self.y_trial.extend_from_slice(&self.y[swivels..]);
+            self.y.clear();
+            self.y.resize(n, 0.0);
+            for (i, &slot) in self.model.free.iter().enumerate() {
+                self.y[3 * i..3 * i + 3].copy_from_slice(&self.x_start[3 * slot..3 * slot + 3]);
+            }
+            self.y[so..].copy_from_slice(&self.y_trial);
+            self.res.resize(self.model.m(), 0.0);
+            iterations += self.run_lm(problem, limit.saturating_sub(iterations).max(1));
+            iterations
+        } else {
+            self.run_lm(problem, limit)
+        };
         let g = self.model.eval(problem, &self.y, None);
-        out.pose.clone_from(&self.model.obj.pose);
+        copy_pose(&mut out.pose, &self.model.obj.pose);
         let met = self.fill_violations(problem, out);
         out.objective = g;
         out.iterations = iterations;
@@ -698,7 +880,9 @@ impl HybridSolver {
             }
         }
         self.model.displace(problem, &self.y);
-        self.model.obj.evaluate(problem, &self.model.xfull, true);
+        self.model
+            .obj
+            .evaluate_posed(problem, &self.model.xfull, true);
         let obj = &self.model.obj;
         for i in 0..n {
             let dcol = &self.dx[i * nf..(i + 1) * nf];

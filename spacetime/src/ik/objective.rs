@@ -126,6 +126,12 @@ impl Objective {
     /// Writes `m0 ⊕ x` into `self.pose` (joints with `vᵢ = 0` keep their
     /// reference rotation bit for bit) and runs forward kinematics.
     pub(crate) fn set_pose(&mut self, problem: &IkProblem<'_>, x: &[f64]) {
+        self.write_pose(problem, x);
+        self.forward_kinematics(problem);
+    }
+
+    /// Writes `m0 ⊕ x` into `self.pose` without forward kinematics.
+    fn write_pose(&mut self, problem: &IkProblem<'_>, x: &[f64]) {
         let r = problem.reference;
         for (s, &d) in self.slots.iter().enumerate() {
             let v = DVec3::new(x[3 * s], x[3 * s + 1], x[3 * s + 2]);
@@ -137,6 +143,10 @@ impl Objective {
                 self.pose.rotations[d - 1] = (r.rotations[d - 1] * exp(v)).normalize();
             }
         }
+    }
+
+    /// Forward kinematics of `self.pose`.
+    fn forward_kinematics(&mut self, problem: &IkProblem<'_>) {
         forward_kinematics_into(
             problem.skeleton,
             &self.pose,
@@ -148,7 +158,20 @@ impl Objective {
     /// Evaluates `g(x)` and, when `jacobian`, the constraint Jacobian.
     /// Returns `g`.
     pub(crate) fn evaluate(&mut self, problem: &IkProblem<'_>, x: &[f64], jacobian: bool) -> f64 {
-        self.set_pose(problem, x);
+        self.write_pose(problem, x);
+        self.evaluate_posed(problem, x, jacobian)
+    }
+
+    /// [`Objective::evaluate`] for a caller that has already written the
+    /// pose `m0 ⊕ x` into `self.pose` (e.g. from closed-form joint
+    /// rotations): runs forward kinematics and evaluates `g(x)`.
+    pub(crate) fn evaluate_posed(
+        &mut self,
+        problem: &IkProblem<'_>,
+        x: &[f64],
+        jacobian: bool,
+    ) -> f64 {
+        self.forward_kinematics(problem);
         let n = self.n();
         let h = problem.length_scale;
         let sk = problem.skeleton;
