@@ -54,7 +54,27 @@ pub(crate) fn parse_frame_range(spec: &str, len: usize) -> Result<std::ops::Rang
     Ok(start..end)
 }
 
-/// One index; `end_ok` allows `len` itself (a range's exclusive end).
+/// The bounds of an `A..B` item (either side may be empty), or `None` when
+/// `spec` is not a range.
+fn bounds(spec: &str, len: usize) -> Result<Option<(usize, usize)>, String> {
+    let Some((a, b)) = spec.split_once("..") else {
+        return Ok(None);
+    };
+    let start = if a.trim().is_empty() {
+        0
+    } else {
+        index(a, len, true)?
+    };
+    let end = if b.trim().is_empty() {
+        len
+    } else {
+        index(b, len, false)?
+    };
+    Ok(Some((start, end)))
+}
+
+/// One index; `must_be_frame` excludes `len` itself (allowed as a range's
+/// exclusive end).
 fn index(s: &str, len: usize, must_be_frame: bool) -> Result<usize, String> {
     let s = s.trim();
     let v: i64 = s

@@ -206,15 +206,7 @@ impl Motion {
     /// between the neighbouring frames.
     #[must_use]
     pub fn sample(&self, t: f64) -> Pose {
-        let last = self.poses.len() - 1;
-        let t = if t.is_nan() {
-            0.0
-        } else {
-            t.clamp(0.0, last as f64)
-        };
-        let f0 = (t.floor() as usize).min(last);
-        let f1 = (f0 + 1).min(last);
-        let u = t - f0 as f64;
+        let (f0, f1, u) = self.bracket(t);
         let (a, b) = (&self.poses[f0], &self.poses[f1]);
         if u == 0.0 || f0 == f1 {
             return a.clone();
@@ -233,10 +225,20 @@ impl Motion {
     /// interpolated linearly (clamped like [`Motion::sample`]).
     #[must_use]
     pub fn sample_translations(&self, t: f64) -> Vec<DVec3> {
-        let k = self.translations_per_frame;
-        if k == 0 {
+        if self.translations_per_frame == 0 {
             return Vec::new();
         }
+        let (f0, f1, u) = self.bracket(t);
+        self.frame_translations(f0)
+            .iter()
+            .zip(self.frame_translations(f1))
+            .map(|(a, b)| a.lerp(*b, u))
+            .collect()
+    }
+
+    /// The frames around fractional frame `t` (clamped to the clip, NaN
+    /// as 0) and the weight of the second.
+    fn bracket(&self, t: f64) -> (usize, usize, f64) {
         let last = self.poses.len() - 1;
         let t = if t.is_nan() {
             0.0
@@ -244,13 +246,7 @@ impl Motion {
             t.clamp(0.0, last as f64)
         };
         let f0 = (t.floor() as usize).min(last);
-        let f1 = (f0 + 1).min(last);
-        let u = t - f0 as f64;
-        self.frame_translations(f0)
-            .iter()
-            .zip(self.frame_translations(f1))
-            .map(|(a, b)| a.lerp(*b, u))
-            .collect()
+        (f0, (f0 + 1).min(last), t - f0 as f64)
     }
 
     /// Frames `range` (end exclusive) as a new motion.

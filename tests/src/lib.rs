@@ -79,3 +79,61 @@ pub fn mocap_clip(name: &str) -> Option<PathBuf> {
     );
     Some(p)
 }
+
+/// Deterministic pseudo-random numbers (a 64-bit LCG), for reproducible
+/// perturbations in tests.
+#[derive(Clone, Debug)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next number, uniform in `[-1, 1)`.
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// A vector with components uniform in `[-r, r)`.
+    pub fn vec3(&mut self, r: f64) -> glam::DVec3 {
+        glam::DVec3::new(self.next_f64(), self.next_f64(), self.next_f64()) * r
+    }
+}
+
+/// Reachable IK goals on a real pose: the pose perturbed randomly (root by
+/// up to 2 % of `height`, every joint by up to 0.15 rad per axis), and the
+/// perturbed pose's own positions of `ends` (hands then feet) as goals,
+/// plus orientations for `ends[2..]` (the feet). Returns the goals and the
+/// perturbed pose's world transforms.
+#[must_use]
+pub fn perturbed_goals(
+    skeleton: &spacetime::Skeleton,
+    reference: &spacetime::Pose,
+    translations: &[glam::DVec3],
+    ends: &[usize],
+    height: f64,
+    rng: &mut Rng,
+) -> (
+    Vec<spacetime::ik::Constraint>,
+    Vec<spacetime::WorldTransform>,
+) {
+    use spacetime::ik::{BodyPoint, Constraint};
+    let mut d = vec![rng.vec3(0.02 * height)];
+    d.extend((0..skeleton.len()).map(|_| rng.vec3(0.15)));
+    let target = reference.oplus(&spacetime::Displacement::new(d));
+    let w = spacetime::forward_kinematics(skeleton, &target, translations);
+    let mut cs = Vec::new();
+    for (k, &j) in ends.iter().enumerate() {
+        // Goals taken from forward kinematics are finite, so these succeed.
+        if let Ok(c) = Constraint::position(BodyPoint::joint(j), w[j].position_world) {
+            cs.push(c);
+        }
+        if k >= 2 {
+            if let Ok(c) = Constraint::orientation(j, w[j].rotation_world) {
+                cs.push(c);
+            }
+        }
+    }
+    (cs, w)
+}

@@ -8,28 +8,11 @@
 // Unwrapping in the helpers is as fine as in the tests themselves.
 #![allow(clippy::unwrap_used)]
 
-use glam::DVec3;
-use quatmap::Displacement;
 use spacetime::ik::{
-    BodyPoint, Constraint, HybridOptions, HybridSolver, IkProblem, IkSolution, IkStatus,
-    NumericalOptions, NumericalSolver, Rigidity, SpineMode,
+    HybridOptions, HybridSolver, IkProblem, IkSolution, IkStatus, NumericalOptions,
+    NumericalSolver, Rigidity, SpineMode,
 };
 use spacetime::{HumanoidMap, LimbId, character_height, forward_kinematics, read_bvh_file};
-
-/// Deterministic pseudo-random numbers in [-1, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-    fn vec(&mut self, r: f64) -> DVec3 {
-        DVec3::new(self.next(), self.next(), self.next()) * r
-    }
-}
 
 /// Objective ratios hybrid / numerical and the worst goal error (fraction
 /// of the height) for one hybrid configuration over the perturbed poses.
@@ -38,7 +21,7 @@ fn run(options: HybridOptions, label: &str, trials: usize) -> Option<(Vec<f64>, 
     if clips.is_empty() {
         return None;
     }
-    let mut rng = Rng(7);
+    let mut rng = tests::Rng(7);
     let mut ratios = Vec::new();
     let mut worst_rel = 0.0f64;
     let mut zero_iter = 0;
@@ -64,17 +47,7 @@ fn run(options: HybridOptions, label: &str, trials: usize) -> Option<(Vec<f64>, 
             let f = (m.len() / 3 + 23 * trial) % m.len();
             let reference = m.pose(f).clone();
             let tr = m.frame_translations(f);
-            let mut d = vec![rng.vec(0.02 * h)];
-            d.extend((0..sk.len()).map(|_| rng.vec(0.15)));
-            let target = reference.oplus(&Displacement::new(d));
-            let w = forward_kinematics(sk, &target, tr);
-            let mut cs = Vec::new();
-            for (k, &j) in ends.iter().enumerate() {
-                cs.push(Constraint::position(BodyPoint::joint(j), w[j].position_world).unwrap());
-                if k >= 2 {
-                    cs.push(Constraint::orientation(j, w[j].rotation_world).unwrap());
-                }
-            }
+            let (cs, w) = tests::perturbed_goals(sk, &reference, tr, &ends, h, &mut rng);
             let p = IkProblem {
                 skeleton: sk,
                 reference: &reference,

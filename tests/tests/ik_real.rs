@@ -3,28 +3,11 @@
 //! (reachable by construction) and solve from the unperturbed pose.
 #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
-use glam::DVec3;
-use quatmap::{Displacement, Pose};
+use quatmap::Pose;
 use spacetime::ik::{
-    Backend, BodyPoint, Constraint, IkProblem, IkSolution, IkStatus, NumericalOptions,
-    NumericalSolver, Rigidity,
+    Backend, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver, Rigidity,
 };
 use spacetime::{HumanoidMap, LimbId, character_height, forward_kinematics, read_bvh_file};
-
-/// Deterministic pseudo-random numbers in [-1, 1).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-    fn vec(&mut self, r: f64) -> DVec3 {
-        DVec3::new(self.next(), self.next(), self.next()) * r
-    }
-}
 
 #[test]
 fn numerical_solvers_reach_perturbed_goals_on_real_clips() {
@@ -32,7 +15,7 @@ fn numerical_solvers_reach_perturbed_goals_on_real_clips() {
     if clips.is_empty() {
         return;
     }
-    let mut rng = Rng(42);
+    let mut rng = tests::Rng(42);
     let mut checked = 0;
     for path in clips.iter().filter(|p| {
         let n = p.file_name().unwrap().to_string_lossy().to_string();
@@ -59,17 +42,7 @@ fn numerical_solvers_reach_perturbed_goals_on_real_clips() {
             let f = (m.len() / 2 + 17 * trial).min(m.len() - 1);
             let reference = m.pose(f).clone();
             let tr = m.frame_translations(f);
-            let mut d = vec![rng.vec(0.02 * h)];
-            d.extend((0..sk.len()).map(|_| rng.vec(0.15)));
-            let target = reference.oplus(&Displacement::new(d));
-            let w = forward_kinematics(sk, &target, tr);
-            let mut cs = Vec::new();
-            for (k, &j) in ends.iter().enumerate() {
-                cs.push(Constraint::position(BodyPoint::joint(j), w[j].position_world).unwrap());
-                if k >= 2 {
-                    cs.push(Constraint::orientation(j, w[j].rotation_world).unwrap());
-                }
-            }
+            let (cs, w) = tests::perturbed_goals(sk, &reference, tr, &ends, h, &mut rng);
             let p = IkProblem {
                 skeleton: sk,
                 reference: &reference,

@@ -16,6 +16,7 @@ use limb_ik::{HingeLimits, LimbBuilder, LimbGoal, LimbSolution, ReferencePose, S
 use nalgebra::{DMatrix, DVector};
 use quatmap::{Pose, exp, log};
 
+use super::lm::damped_solve;
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
 use crate::fk::{WorldTransform, forward_kinematics_into};
@@ -934,24 +935,7 @@ impl HybridSolver {
                 return it;
             }
             loop {
-                self.m.copy_from(&self.h);
-                for a in 0..n {
-                    let d = self.h[(a, a)].max(1e-12);
-                    self.m[(a, a)] = d * (1.0 + lambda);
-                    self.rhs[a] = -self.grad[a];
-                }
-                let mm = std::mem::replace(&mut self.m, DMatrix::zeros(0, 0));
-                let ok = match mm.cholesky() {
-                    Some(c) => {
-                        c.solve_mut(&mut self.rhs);
-                        self.m = c.unpack();
-                        true
-                    }
-                    None => {
-                        self.m = DMatrix::zeros(n, n);
-                        false
-                    }
-                };
+                let ok = damped_solve(&self.h, &self.grad, lambda, &mut self.m, &mut self.rhs);
                 if ok {
                     for a in 0..n {
                         self.y_trial[a] = self.y[a] + self.rhs[a];

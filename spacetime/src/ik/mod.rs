@@ -6,6 +6,7 @@ pub(crate) mod cg;
 mod constraint;
 mod hybrid;
 mod limits;
+mod lm;
 mod numerical;
 pub(crate) mod objective;
 mod problem;

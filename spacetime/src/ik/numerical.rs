@@ -5,6 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::cg::{Cg, CgFunction, CgOptions};
+use super::lm::damped_solve;
 use super::objective::Objective;
 use super::{IkProblem, IkSolution, IkStatus};
 use crate::Error;
@@ -185,23 +186,7 @@ impl NumericalSolver {
             self.build_normal_matrix(n);
             // Raise λ until the step lowers g.
             loop {
-                self.m.copy_from(&self.h);
-                for a in 0..n {
-                    self.m[(a, a)] *= 1.0 + lambda;
-                    self.rhs[a] = -self.grad[a];
-                }
-                let m = std::mem::replace(&mut self.m, DMatrix::zeros(0, 0));
-                let ok = match m.cholesky() {
-                    Some(c) => {
-                        c.solve_mut(&mut self.rhs);
-                        self.m = c.unpack();
-                        true
-                    }
-                    None => {
-                        self.m = DMatrix::zeros(n, n);
-                        false
-                    }
-                };
+                let ok = damped_solve(&self.h, &self.grad, lambda, &mut self.m, &mut self.rhs);
                 if ok {
                     for a in 0..n {
                         self.x_trial[a] = self.x[a] + self.rhs[a];
