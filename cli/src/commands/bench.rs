@@ -136,7 +136,7 @@ fn print_table(report: &BenchReport) {
         );
         for b in &s.baselines {
             println!(
-                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.0}x the hierarchical fit",
+                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.2}x the time of the hierarchical fit",
                 b.name,
                 b.seconds,
                 b.unknowns,
