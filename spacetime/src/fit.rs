@@ -157,6 +157,21 @@ impl Default for IkBackend {
     }
 }
 
+/// How the initial guess (Sec. 4.5) measures the root shift at a frame
+/// from the shifts `dᵢ = target − current` of its contact constraints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
+pub enum InitialGuess {
+    /// The average of the `dᵢ` (the paper's rule).
+    #[default]
+    Average,
+    /// The average horizontally, the lowest `dᵢ.y` vertically: the pelvis
+    /// drops far enough for the lowest planted foot, so every leg can reach
+    /// its target with the torso as it is (a raised foot bends its knee).
+    /// With the hybrid solver more frames are then solved in closed form
+    /// without iterating.
+    LowestContact,
+}
+
 /// Options of [`fit_motion`]; the defaults are the paper's Table 1 setup.
 #[derive(Clone, Debug)]
 pub struct FitOptions {
@@ -185,6 +200,9 @@ pub struct FitOptions {
     /// to interpolate the IK answers, so every constraint is met at its
     /// frame; the map stays C² (off).
     pub exact_finish: bool,
+    /// How the initial root shift is measured when `initial_guess` is on
+    /// ([`InitialGuess::Average`], the paper's).
+    pub initial_guess_mode: InitialGuess,
     /// Run the per-frame IK calls on all cores (on). Results are identical
     /// either way.
     pub parallel: bool,
@@ -203,6 +221,7 @@ impl Default for FitOptions {
             humanoid: None,
             rigidity: None,
             initial_guess: true,
+            initial_guess_mode: InitialGuess::Average,
             exact_finish: false,
             parallel: true,
             keep_levels: false,
@@ -239,6 +258,13 @@ impl FitOptions {
     #[must_use]
     pub fn initial_guess(mut self, on: bool) -> Self {
         self.initial_guess = on;
+        self
+    }
+    /// Sets how the initial root shift is measured (and turns it on).
+    #[must_use]
+    pub fn initial_guess_mode(mut self, mode: InitialGuess) -> Self {
+        self.initial_guess = true;
+        self.initial_guess_mode = mode;
         self
     }
     /// Turns the exact finish on or off.
@@ -763,7 +789,7 @@ fn shift_root(
             motion.frame_translations(f),
             &mut world,
         );
-        let (mut sum, mut n) = (DVec3::ZERO, 0);
+        let (mut sum, mut n, mut low) = (DVec3::ZERO, 0, f64::INFINITY);
         for c in constraints.at(f).iter().filter(|c| c.is_contact()) {
             if let ConstraintKind::Position {
                 point,
@@ -771,13 +797,19 @@ fn shift_root(
             } = c.kind()
             {
                 let w = world[point.joint];
-                sum += *target_world - (w.position_world + w.rotation_world * point.offset_local);
+                let d = *target_world - (w.position_world + w.rotation_world * point.offset_local);
+                sum += d;
+                low = low.min(d.y);
                 n += 1;
             }
         }
         if n > 0 {
             params.push(f as f64);
-            values.extend((sum / n as f64).to_array());
+            let mut s = sum / n as f64;
+            if options.initial_guess_mode == InitialGuess::LowestContact {
+                s.y = low;
+            }
+            values.extend(s.to_array());
         }
     }
     if params.is_empty() {

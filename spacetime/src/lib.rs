@@ -29,7 +29,8 @@ pub use contacts::{
 pub use error::Error;
 pub use example::{ExampleWalkOptions, example_skeleton, example_walk, example_walk_with};
 pub use fit::{
-    FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, LevelReport, fit_motion,
+    FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, InitialGuess,
+    LevelReport, fit_motion,
 };
 pub use fit_global::{GlobalFitReport, fit_motion_global};
 pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinematics_into};

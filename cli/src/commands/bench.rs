@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use spacetime::ik::{Backend, HybridOptions, NumericalOptions};
 use spacetime::{
-    BenchOptions, BenchReport, ExampleWalkOptions, IkBackend, example_walk_with, terrain_walk,
+    BenchOptions, BenchReport, ExampleWalkOptions, IkBackend, InitialGuess, example_walk_with,
+    terrain_walk,
 };
 
 use super::output::read_clip;
@@ -39,6 +40,20 @@ pub(crate) struct Args {
     /// The IK solver at the constrained frames.
     #[arg(long, value_enum, default_value_t = IkChoice::Lm)]
     ik: IkChoice,
+    /// The initial root shift (Sec. 4.5): the paper's average of the contact shifts, the lowest one vertically, or none.
+    #[arg(long, value_enum, default_value_t = GuessChoice::Average)]
+    guess: GuessChoice,
+}
+
+/// `--guess`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum GuessChoice {
+    /// Average of the contact shifts.
+    Average,
+    /// Average horizontally, lowest vertically.
+    Lowest,
+    /// No initial shift.
+    Off,
 }
 
 /// `--ik`: which solver the fitter calls.
@@ -50,6 +65,8 @@ pub(crate) enum IkChoice {
     Cg,
     /// Hybrid: closed-form limbs, numerical torso.
     Hybrid,
+    /// Hybrid closed form where the torso need not move, else numerical LM.
+    HybridLm,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -83,8 +100,14 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             IkBackend::Numerical(NumericalOptions::default().backend(Backend::ConjugateGradient))
         }
         IkChoice::Hybrid => IkBackend::Hybrid(HybridOptions::default()),
+        IkChoice::HybridLm => IkBackend::Hybrid(HybridOptions::default().iterate_numerically(true)),
     };
     options.fit = options.fit.parallel(args.parallel).ik(ik);
+    options.fit = match args.guess {
+        GuessChoice::Average => options.fit.initial_guess_mode(InitialGuess::Average),
+        GuessChoice::Lowest => options.fit.initial_guess_mode(InitialGuess::LowestContact),
+        GuessChoice::Off => options.fit.initial_guess(false),
+    };
     let scenario = terrain_walk(&clip, &name, &options).map_err(|e| e.to_string())?;
     let report = BenchReport {
         scenarios: vec![scenario],

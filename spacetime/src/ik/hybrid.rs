@@ -68,6 +68,12 @@ pub struct HybridOptions {
     /// Options of the numerical solver used when no limb can be solved
     /// in closed form.
     pub numerical: NumericalOptions,
+    /// When the closed-form limbs cannot meet the goals with the reference
+    /// torso, hand the whole problem to the numerical solver instead of
+    /// iterating over the reduced unknowns (false). The numerical
+    /// Levenberg–Marquardt solver is currently faster than the hybrid's
+    /// finite-difference iterations, so the fitter may prefer this.
+    pub iterate_numerically: bool,
 }
 
 impl Default for HybridOptions {
@@ -81,6 +87,7 @@ impl Default for HybridOptions {
             skip_iterations_when_reached: true,
             fallback_hinge_axes: [None; 4],
             numerical: NumericalOptions::default(),
+            iterate_numerically: false,
         }
     }
 }
@@ -90,6 +97,14 @@ impl HybridOptions {
     #[must_use]
     pub fn spine(mut self, spine: SpineMode) -> Self {
         self.spine = spine;
+        self
+    }
+
+    /// Sets whether problems that need the torso to move go to the
+    /// numerical solver.
+    #[must_use]
+    pub fn iterate_numerically(mut self, on: bool) -> Self {
+        self.iterate_numerically = on;
         self
     }
 
@@ -777,6 +792,9 @@ impl HybridSolver {
             out.iterations = 0;
             out.status = IkStatus::Reached;
             return Ok(());
+        }
+        if self.options.iterate_numerically {
+            return self.numerical.solve(problem, out);
         }
         let iterations = if self.options.spine == SpineMode::Free && !map.spine().is_empty() {
             // Warm start: the shared-spine solve (fewer unknowns, a
