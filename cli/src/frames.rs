@@ -11,17 +11,7 @@ pub(crate) fn parse_frame_list(spec: &str, len: usize) -> Result<Vec<usize>, Str
         if part.is_empty() {
             return Err(format!("empty item in frame list '{spec}'"));
         }
-        if let Some((a, b)) = part.split_once("..") {
-            let start = if a.trim().is_empty() {
-                0
-            } else {
-                index(a, len, true)?
-            };
-            let end = if b.trim().is_empty() {
-                len
-            } else {
-                index(b, len, false)?
-            };
+        if let Some((start, end)) = bounds(part, len)? {
             if start > end {
                 return Err(format!("range '{part}' is reversed ({start} > {end})"));
             }
@@ -35,18 +25,8 @@ pub(crate) fn parse_frame_list(spec: &str, len: usize) -> Result<Vec<usize>, Str
 
 /// Parses one `A..B` range (B exclusive) against `len` frames.
 pub(crate) fn parse_frame_range(spec: &str, len: usize) -> Result<std::ops::Range<usize>, String> {
-    let Some((a, b)) = spec.split_once("..") else {
+    let Some((start, end)) = bounds(spec, len)? else {
         return Err(format!("frame range '{spec}' is not of the form A..B"));
-    };
-    let start = if a.trim().is_empty() {
-        0
-    } else {
-        index(a, len, true)?
-    };
-    let end = if b.trim().is_empty() {
-        len
-    } else {
-        index(b, len, false)?
     };
     if start >= end {
         return Err(format!("frame range '{spec}' is empty ({start}..{end})"));
