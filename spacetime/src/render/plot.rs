@@ -1,0 +1,288 @@
+//! The per-level error plot of a fit report: max and mean constraint
+//! error (% of height) per level, log scale.
+
+use serde_json::Value;
+
+use crate::Error;
+use crate::render::draw::EDIT_COLORS;
+use crate::render::font::text_width;
+use crate::render::{Figure, Rgba, Role, Shape};
+
+/// One fit's levels: `(frames_per_knot, max %, mean %)` per level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ErrorSeries {
+    /// The scenario's name (empty for a lone fit report).
+    pub name: String,
+    /// Per level: frames per knot, max and mean error (% of height).
+    pub levels: Vec<(f64, f64, f64)>,
+}
+
+/// Reads the series of a fit report (`{"levels": [{"frames_per_knot",
+/// "max_error_percent", "mean_error_percent", …}]}`, the `--json` output
+/// of the fit commands) or of a benchmark (`{"scenarios": [{"name",
+/// "levels": […]}]}`). `file` names the source in errors.
+///
+/// # Errors
+/// [`Error::Parse`] for malformed JSON; [`Error::InvalidArgument`] for
+/// another shape, a missing or non-finite field (naming it), or no
+/// levels at all.
+pub fn error_series_from_json(json: &str, file: &str) -> Result<Vec<ErrorSeries>, Error> {
+    let v: Value = serde_json::from_str(json).map_err(|e| Error::Parse {
+        file: file.to_owned(),
+        line: e.line(),
+        column: e.column(),
+        what: e.to_string(),
+    })?;
+    let bad = |what: String| Error::InvalidArgument(format!("{file}: {what}"));
+    let levels = |v: &Value, at: &str| -> Result<Vec<(f64, f64, f64)>, Error> {
+        let list = v
+            .get("levels")
+            .and_then(Value::as_array)
+            .ok_or_else(|| bad(format!("{at}levels is missing or not an array")))?;
+        list.iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let num = |k: &str| {
+                    l.get(k)
+                        .and_then(Value::as_f64)
+                        .filter(|x| x.is_finite() && *x >= 0.0)
+                        .ok_or_else(|| {
+                            bad(format!(
+                                "{at}levels[{i}].{k} is missing or not a non-negative number"
+                            ))
+                        })
+                };
+                Ok((
+                    num("frames_per_knot")?,
+                    num("max_error_percent")?,
+                    num("mean_error_percent")?,
+                ))
+            })
+            .collect()
+    };
+    let series = if let Some(sc) = v.get("scenarios") {
+        let list = sc
+            .as_array()
+            .ok_or_else(|| bad("scenarios is not an array".into()))?;
+        list.iter()
+            .enumerate()
+            .map(|(i, s)| {
+                Ok(ErrorSeries {
+                    name: s
+                        .get("name")
+                        .and_then(Value::as_str)
+                        .map_or_else(|| format!("scenario {i}"), str::to_owned),
+                    levels: levels(s, &format!("scenarios[{i}]."))?,
+                })
+            })
+            .collect::<Result<Vec<_>, Error>>()?
+    } else if v.get("levels").is_some() {
+        vec![ErrorSeries {
+            name: String::new(),
+            levels: levels(&v, "")?,
+        }]
+    } else {
+        return Err(bad(
+            "neither a fit report ({\"levels\": [...]}) nor a benchmark ({\"scenarios\": [...]})"
+                .into(),
+        ));
+    };
+    if series.iter().all(|s| s.levels.is_empty()) {
+        return Err(bad("the report has no levels".into()));
+    }
+    Ok(series)
+}
+
+const AXIS: Rgba = Rgba::rgb(51, 51, 51);
+const GRID: Rgba = Rgba::rgb(221, 221, 221);
+
+fn fmt_value(v: f64) -> String {
+    if v >= 1.0 {
+        format!("{v:.0}")
+    } else {
+        let digits = (-v.log10()).ceil().max(0.0) as usize;
+        format!("{v:.digits$}")
+    }
+}
+
+/// The log-scale plot of `series`: level on the horizontal axis (ticks
+/// labelled with frames per knot), error in % of the character height
+/// on a log vertical axis; per series its max error solid with dots and
+/// its mean error dashed. Zero errors are drawn at the axis floor.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a size outside 64..=8192 pixels or no
+/// levels.
+pub fn render_error_plot(series: &[ErrorSeries], width: u32, height: u32) -> Result<Figure, Error> {
+    if !(64..=8192).contains(&width) || !(64..=8192).contains(&height) {
+        return Err(Error::InvalidArgument(format!(
+            "plot size {width}×{height} is outside 64..=8192 pixels per side"
+        )));
+    }
+    let n_levels = series.iter().map(|s| s.levels.len()).max().unwrap_or(0);
+    if n_levels == 0 {
+        return Err(Error::InvalidArgument("the report has no levels".into()));
+    }
+    let positive = series
+        .iter()
+        .flat_map(|s| s.levels.iter().flat_map(|l| [l.1, l.2]))
+        .filter(|v| *v > 0.0);
+    let (mut lo, mut hi) = positive.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        (lo, hi) = (0.01, 1.0);
+    }
+    let (dlo, dhi) = (
+        lo.log10().floor(),
+        hi.log10().ceil().max(lo.log10().floor() + 1.0),
+    );
+    let floor = 10f64.powf(dlo);
+    let (w, h) = (f64::from(width), f64::from(height));
+    let text = (h / 40.0).clamp(7.0, 20.0) as f32;
+    let (left, right, top, bottom) = (
+        f64::from(text) * 7.0,
+        f64::from(text) * 2.0,
+        f64::from(text) * 2.5,
+        f64::from(text) * 5.0,
+    );
+    let (pw, ph) = ((w - left - right).max(10.0), (h - top - bottom).max(10.0));
+    let x_of = |i: usize| {
+        if n_levels == 1 {
+            left + 0.5 * pw
+        } else {
+            left + pw * i as f64 / (n_levels - 1) as f64
+        }
+    };
+    let y_of = |v: f64| {
+        let l = v.max(floor).log10();
+        top + ph * (1.0 - (l - dlo) / (dhi - dlo))
+    };
+    let mut fig = Figure::new(width, height, Rgba::rgb(255, 255, 255));
+    let lw = (h / 300.0).clamp(1.0, 4.0) as f32;
+    let px = |x: f64, y: f64| (x as f32, y as f32);
+    // Decades and their labels.
+    let mut d = dlo;
+    while d <= dhi + 1e-9 {
+        let v = 10f64.powf(d);
+        let y = y_of(v);
+        fig.shapes.push(Shape::Line {
+            a: px(left, y),
+            b: px(left + pw, y),
+            color: GRID,
+            width: lw,
+            dash: None,
+            role: Role::Axis,
+        });
+        let label = fmt_value(v);
+        fig.shapes.push(Shape::Text {
+            at: px(
+                left - f64::from(text_width(&label, text)) - f64::from(text),
+                y + f64::from(text) / 2.0,
+            ),
+            text: label,
+            size: text,
+            color: AXIS,
+        });
+        d += 1.0;
+    }
+    // Level ticks labelled with frames per knot (of the first series that has the level).
+    for i in 0..n_levels {
+        let x = x_of(i);
+        fig.shapes.push(Shape::Line {
+            a: px(x, top),
+            b: px(x, top + ph),
+            color: GRID,
+            width: lw,
+            dash: None,
+            role: Role::Axis,
+        });
+        if let Some(fpk) = series.iter().find_map(|s| s.levels.get(i).map(|l| l.0)) {
+            let label = fmt_value(fpk);
+            fig.shapes.push(Shape::Text {
+                at: px(
+                    x - f64::from(text_width(&label, text)) / 2.0,
+                    top + ph + 2.0 * f64::from(text),
+                ),
+                text: label,
+                size: text,
+                color: AXIS,
+            });
+        }
+    }
+    fig.shapes.push(Shape::Polyline {
+        points: vec![px(left, top), px(left, top + ph), px(left + pw, top + ph)],
+        color: AXIS,
+        width: lw,
+        dash: None,
+        role: Role::Axis,
+    });
+    let xlabel = "frames per knot (level)";
+    fig.shapes.push(Shape::Text {
+        at: px(
+            left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
+            h - f64::from(text),
+        ),
+        text: xlabel.into(),
+        size: text,
+        color: AXIS,
+    });
+    fig.shapes.push(Shape::Text {
+        at: px(f64::from(text), top - f64::from(text)),
+        text: "error % of height (log)".into(),
+        size: text,
+        color: AXIS,
+    });
+    // Series.
+    let mut legend_y = top + f64::from(text) * 1.5;
+    for (k, s) in series.iter().enumerate() {
+        let color = EDIT_COLORS[k % EDIT_COLORS.len()];
+        for (which, dash) in [(1usize, None), (2usize, Some(4.0 * lw))] {
+            let pts: Vec<(f32, f32)> = s
+                .levels
+                .iter()
+                .enumerate()
+                .map(|(i, l)| px(x_of(i), y_of(if which == 1 { l.1 } else { l.2 })))
+                .collect();
+            for &c in &pts {
+                fig.shapes.push(Shape::Dot {
+                    c,
+                    r: 2.0 * lw,
+                    color,
+                    role: Role::Series,
+                });
+            }
+            fig.shapes.push(Shape::Polyline {
+                points: pts,
+                color,
+                width: 1.5 * lw,
+                dash,
+                role: Role::Series,
+            });
+            let name = if s.name.is_empty() {
+                if which == 1 {
+                    "max".to_owned()
+                } else {
+                    "mean".to_owned()
+                }
+            } else {
+                format!("{} {}", s.name, if which == 1 { "max" } else { "mean" })
+            };
+            let lx = left + pw - f64::from(text_width(&name, text)) - 4.0 * f64::from(text);
+            fig.shapes.push(Shape::Line {
+                a: px(lx, legend_y - f64::from(text) / 2.0),
+                b: px(lx + 2.5 * f64::from(text), legend_y - f64::from(text) / 2.0),
+                color,
+                width: 1.5 * lw,
+                dash,
+                role: Role::Series,
+            });
+            fig.shapes.push(Shape::Text {
+                at: px(lx + 3.0 * f64::from(text), legend_y),
+                text: name,
+                size: text,
+                color: AXIS,
+            });
+            legend_y += f64::from(text) * 1.6;
+        }
+    }
+    Ok(fig)
+}

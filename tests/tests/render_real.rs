@@ -1,0 +1,379 @@
+//! Rendering real clips and their edits to PNG, SVG and GIF, and the
+//! per-level error plot; every output is decoded and checked.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use spacetime::render::{
+    EDIT_COLORS, FrameSelection, GHOST, Layout, RenderOptions, Role, Scene, Shape, View,
+    decode_png, error_series_from_json, read_gif_info, render_error_plot, to_png, write_render,
+};
+use spacetime::{Clip, Terrain, TerrainOptions, character_height, read_bvh_file};
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spacetime-render-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The clip with its root moved by `shift` at every frame.
+fn shifted(clip: &Clip, shift: DVec3) -> Clip {
+    let poses = clip
+        .motion
+        .poses()
+        .iter()
+        .map(|p| {
+            let mut p = p.clone();
+            p.root_position += shift;
+            p
+        })
+        .collect();
+    Clip {
+        skeleton: clip.skeleton.clone(),
+        motion: clip.motion.with_poses(&clip.skeleton, poses).unwrap(),
+    }
+}
+
+/// The bones drawn per frame, counted from the rest offsets: every
+/// joint–parent link and End Site of non-zero length (the walk has no
+/// translated non-root joints, so these lengths hold at every frame).
+fn bone_count(clip: &Clip) -> usize {
+    let sk = &clip.skeleton;
+    let eps = 1e-9 * character_height(sk, Some(&clip.motion));
+    assert!(sk.translated_joints().is_empty());
+    let links = (1..sk.len())
+        .filter(|&i| sk.joint(i).offset.length() > eps)
+        .count();
+    let ends = sk
+        .joints()
+        .iter()
+        .filter(|j| j.end_site.is_some_and(|e| e.length() > eps))
+        .count();
+    links + ends
+}
+
+fn walk() -> Option<Clip> {
+    let path = tests::mocap_clip("cmu_mb_02_01_walk.bvh")?;
+    let clip = read_bvh_file(&path).unwrap().clip;
+    // Drop cgspeed's T-pose frame 0.
+    let motion = clip.motion.slice(1..clip.motion.len()).unwrap();
+    Some(Clip {
+        skeleton: clip.skeleton,
+        motion,
+    })
+}
+
+fn non_background(img: &spacetime::render::Image) -> usize {
+    img.rgba
+        .chunks_exact(4)
+        .filter(|p| p[..3] != [255, 255, 255])
+        .count()
+}
+
+#[test]
+fn real_walk_and_edit_render_to_png_svg_gif() {
+    let Some(clip) = walk() else { return };
+    let h = character_height(&clip.skeleton, Some(&clip.motion));
+    let edited = shifted(&clip, DVec3::new(0.3 * h, 0.0, 0.0));
+    let scene = Scene::new(clip.clone()).with_edited(edited);
+    let dir = scratch("formats");
+    let frames = vec![10, 80, 150, 220, 290];
+    let opts = RenderOptions::default()
+        .size(640, 360)
+        .frames(FrameSelection::List(frames.clone()));
+
+    // PNG: decodes at the size asked for, not blank, edit colour present.
+    let png = dir.join("walk.png");
+    write_render(&png, &scene, &opts, false).unwrap();
+    let img = decode_png(&std::fs::read(&png).unwrap()).unwrap();
+    assert_eq!((img.width, img.height), (640, 360));
+    let drawn = non_background(&img);
+    assert!(
+        drawn > 640 * 360 / 100,
+        "only {drawn} non-background pixels of {}",
+        640 * 360
+    );
+    let edit = img.count(EDIT_COLORS[0]);
+    let ghost = img.count(GHOST);
+    assert!(
+        edit > 200,
+        "edited colour {:?}: {edit} pixels",
+        EDIT_COLORS[0]
+    );
+    assert!(ghost > 50, "ghost colour: {ghost} pixels");
+    // Refuses to overwrite without the flag, and leaves the file alone.
+    let before = std::fs::read(&png).unwrap();
+    assert!(write_render(&png, &scene, &opts.clone().size(320, 180), false).is_err());
+    assert_eq!(std::fs::read(&png).unwrap(), before);
+    write_render(&png, &scene, &opts.clone().size(320, 180), true).unwrap();
+    assert_eq!(
+        decode_png(&std::fs::read(&png).unwrap()).unwrap().width,
+        320
+    );
+
+    // SVG: one bone line per bone, clip and frame drawn.
+    let svg_path = dir.join("walk.svg");
+    write_render(&svg_path, &scene, &opts, false).unwrap();
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..40.min(svg.len())]);
+    assert!(svg.trim_end().ends_with("</svg>"));
+    assert_eq!(svg.matches("<svg").count(), 1);
+    for l in svg.lines() {
+        assert!(
+            l.starts_with('<') && l.ends_with('>'),
+            "not an element: {l}"
+        );
+    }
+    let bones = svg.matches(r#"<line class="bone""#).count();
+    let expected = 2 * bone_count(&clip) * frames.len();
+    assert_eq!(
+        bones,
+        expected,
+        "bone lines: {bones}, expected 2 clips × {} bones × {} frames",
+        bone_count(&clip),
+        frames.len()
+    );
+    assert!(svg.contains(&EDIT_COLORS[0].to_hex()));
+    assert!(svg.contains(r#"class="contact""#), "planted feet marked");
+
+    // GIF: one image per frame asked for, delay from the frame time.
+    let gif = dir.join("walk.gif");
+    let every = 12;
+    let gopts = RenderOptions::default()
+        .size(320, 180)
+        .frames(FrameSelection::Every(every));
+    write_render(&gif, &scene, &gopts, false).unwrap();
+    let info = read_gif_info(&std::fs::read(&gif).unwrap()).unwrap();
+    assert_eq!((info.width, info.height), (320, 180));
+    assert_eq!(info.delays.len(), clip.motion.len().div_ceil(every));
+    let cs = (clip.motion.frame_time() * every as f64 * 100.0).round() as u16;
+    assert!(
+        info.delays.iter().all(|&d| d == cs),
+        "{:?} vs {cs}",
+        info.delays
+    );
+    // The first frame shows the edit in its colour over the grey ghost
+    // (both colours are in the fixed palette, so they survive exactly).
+    let edit = info.first.count(EDIT_COLORS[0]);
+    let ghost = info.first.count(GHOST);
+    assert!(
+        edit > 50 && ghost > 20,
+        "first GIF frame: edit {edit}, ghost {ghost} pixels"
+    );
+
+    // GIF by default: subsampled to at most 30 fps.
+    let gif30 = dir.join("walk30.gif");
+    write_render(
+        &gif30,
+        &scene,
+        &RenderOptions::default().size(160, 90),
+        false,
+    )
+    .unwrap();
+    let info = read_gif_info(&std::fs::read(&gif30).unwrap()).unwrap();
+    let step = (clip.motion.fps() / 30.0).ceil() as usize;
+    assert_eq!(info.delays.len(), clip.motion.len().div_ceil(step));
+    let fps = 100.0 / f64::from(info.delays[0]);
+    assert!(fps <= 30.0 + 1e-9 && fps > 20.0, "{fps} fps");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn every_view_and_layout_draws_the_figure() {
+    let Some(clip) = walk() else { return };
+    let scene = Scene::new(clip);
+    for view in [View::Side, View::Front, View::Top, View::Perspective] {
+        for layout in [Layout::Overlay, Layout::Strip] {
+            let fig = spacetime::render::render_still(
+                &scene,
+                &RenderOptions::default()
+                    .size(400, 240)
+                    .view(view)
+                    .layout(layout),
+            )
+            .unwrap();
+            let img = decode_png(&to_png(&fig).unwrap()).unwrap();
+            let solo = img.count(spacetime::render::SOLO);
+            assert!(solo > 100, "{view:?} {layout:?}: {solo} figure pixels");
+        }
+    }
+}
+
+#[test]
+fn terrain_doorways_and_targets_are_drawn() {
+    let Some(clip) = walk() else { return };
+    let h = character_height(&clip.skeleton, Some(&clip.motion));
+    let t = Terrain::random(
+        -3.0 * h,
+        3.0 * h,
+        -3.0 * h,
+        3.0 * h,
+        &TerrainOptions::for_height(h, 0.05, 0.0, 7),
+    )
+    .unwrap();
+    let (nx, nz) = t.grid_size();
+    let (x0, z0) = t.origin();
+    let root = clip.motion.pose(100).root_position;
+    let json = scene_json(x0, z0, t.spacing(), nx, nz, t.control_heights(), root, h);
+    let edited = shifted(&clip, DVec3::new(0.0, 0.02 * h, 0.0));
+    let scene = Scene::new(clip)
+        .with_edited(edited)
+        .with_setting_json(&json, "scene.json")
+        .unwrap();
+    let fig = spacetime::render::render_still(
+        &scene,
+        &RenderOptions::default().frames(FrameSelection::List(vec![100, 200])),
+    )
+    .unwrap();
+    let svg = spacetime::render::to_svg(&fig);
+    assert_eq!(
+        svg.matches(r#"class="doorway""#).count(),
+        3,
+        "two posts and a lintel"
+    );
+    assert_eq!(svg.matches(r#"class="target""#).count(), 2, "one cross");
+    assert!(svg.contains(r#"<polyline class="ground""#));
+    // Bad scenes are rejected with the field named.
+    let bad = Scene::new(scene.original().clone())
+        .with_setting_json(r#"{"terrain": {"x0": 0, "z0": 0, "spacing": 1, "nx": 2, "nz": 2, "heights": [0, 0, 0]}}"#, "s.json")
+        .unwrap_err()
+        .to_string();
+    assert!(bad.contains("s.json") && bad.contains("3 heights"), "{bad}");
+    let bad = Scene::new(scene.original().clone())
+        .with_setting_json(
+            r#"{"doorways": [{"x0": 0, "z0": 0, "x1": 1, "z1": 0}]}"#,
+            "s.json",
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(bad.contains("doorways[0].height"), "{bad}");
+}
+
+#[allow(clippy::too_many_arguments)]
+fn scene_json(
+    x0: f64,
+    z0: f64,
+    spacing: f64,
+    nx: usize,
+    nz: usize,
+    heights: &[f64],
+    root: DVec3,
+    h: f64,
+) -> String {
+    let hs: Vec<String> = heights.iter().map(|v| format!("{v}")).collect();
+    format!(
+        r#"{{"terrain": {{"x0": {x0}, "z0": {z0}, "spacing": {spacing}, "nx": {nx}, "nz": {nz}, "heights": [{}]}},
+ "doorways": [{{"x0": {}, "z0": {}, "x1": {}, "z1": {}, "height": {}}}],
+ "targets": [{{"frame": 100, "position": [{}, {}, {}]}}]}}"#,
+        hs.join(","),
+        root.x - 0.5 * h,
+        root.z,
+        root.x - 0.5 * h,
+        root.z + 0.5 * h,
+        1.2 * h,
+        root.x,
+        root.y + 0.5 * h,
+        root.z
+    )
+}
+
+#[test]
+fn error_plot_from_bench_and_fit_reports() {
+    let bench = r#"{"scenarios": [
+        {"name": "terrain", "levels": [
+            {"frames_per_knot": 16, "seconds": 0.1, "ik_iterations": 3, "max_error_percent": 4.0, "mean_error_percent": 1.5},
+            {"frames_per_knot": 8, "seconds": 0.1, "ik_iterations": 3, "max_error_percent": 1.0, "mean_error_percent": 0.3},
+            {"frames_per_knot": 4, "seconds": 0.1, "ik_iterations": 3, "max_error_percent": 0.2, "mean_error_percent": 0.05},
+            {"frames_per_knot": 2, "seconds": 0.1, "ik_iterations": 3, "max_error_percent": 0.0, "mean_error_percent": 0.004}]},
+        {"name": "hand", "levels": [
+            {"frames_per_knot": 16, "max_error_percent": 2.0, "mean_error_percent": 0.5},
+            {"frames_per_knot": 8, "max_error_percent": 0.5, "mean_error_percent": 0.1}]}]}"#;
+    let series = error_series_from_json(bench, "bench.json").unwrap();
+    assert_eq!(series.len(), 2);
+    assert_eq!(series[0].levels.len(), 4);
+    let dir = scratch("plot");
+    let fig = render_error_plot(&series, 640, 400).unwrap();
+    let path = dir.join("errors.png");
+    spacetime::render::write_file_atomic(&path, &to_png(&fig).unwrap(), false).unwrap();
+    let img = decode_png(&std::fs::read(&path).unwrap()).unwrap();
+    assert_eq!((img.width, img.height), (640, 400));
+    assert!(non_background(&img) > 2000);
+    for (k, c) in EDIT_COLORS.iter().take(2).enumerate() {
+        assert!(img.count(*c) > 100, "series {k} colour {c:?}");
+    }
+    // A log scale: the first series' max errors 4, 1, 0.2, 0 (drawn at
+    // the floor) fall down the image with gaps in the ratio of their logs.
+    let ys: Vec<f32> = fig
+        .shapes
+        .iter()
+        .find_map(|s| match s {
+            Shape::Polyline {
+                points,
+                role: Role::Series,
+                ..
+            } => Some(points.iter().map(|p| p.1).collect()),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(ys.len(), 4);
+    assert!(ys.windows(2).all(|w| w[1] > w[0]), "{ys:?}");
+    let ratio = f64::from((ys[1] - ys[0]) / (ys[2] - ys[1]));
+    let expected = 4f64.log10() / 5f64.log10();
+    assert!((ratio - expected).abs() < 0.01, "{ratio} vs {expected}");
+    let svg = spacetime::render::to_svg(&fig);
+    assert!(svg.contains("frames per knot"));
+
+    let fit =
+        r#"{"levels": [{"frames_per_knot": 32, "max_error_percent": 3, "mean_error_percent": 1}]}"#;
+    assert_eq!(error_series_from_json(fit, "fit.json").unwrap().len(), 1);
+    for (bad, what) in [
+        ("{", "fit.json:1:"),
+        (r#"{"other": 1}"#, "neither"),
+        (
+            r#"{"levels": [{"frames_per_knot": 4}]}"#,
+            "levels[0].max_error_percent",
+        ),
+        (r#"{"scenarios": [{"levels": []}]}"#, "no levels"),
+    ] {
+        let e = error_series_from_json(bad, "fit.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(what), "{bad}: {e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_inputs_write_nothing() {
+    let scene = Scene::new(spacetime::example_walk());
+    let dir = scratch("bad");
+    let check = |p: &Path, opts: &RenderOptions, what: &str| {
+        let e = write_render(p, &scene, opts, false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(what), "{}: {e}", p.display());
+        assert!(!p.exists(), "{} was written", p.display());
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert!(left.is_empty(), "temporary files left: {left:?}");
+    };
+    let ok = RenderOptions::default().size(200, 100);
+    check(&dir.join("a.jpg"), &ok, "unknown output format");
+    check(&dir.join("a"), &ok, "unknown output format");
+    check(
+        &dir.join("a.png"),
+        &ok.clone().frames(FrameSelection::List(vec![0, 100_000])),
+        "frame 100000",
+    );
+    check(
+        &dir.join("a.gif"),
+        &ok.clone().frames(FrameSelection::Every(0)),
+        "at least 1",
+    );
+    check(&dir.join("a.svg"), &ok.clone().size(0, 100), "image size");
+    check(&dir.join("missing/a.png"), &ok, "missing");
+    assert!(read_bvh_file(dir.join("missing.bvh")).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
