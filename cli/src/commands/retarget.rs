@@ -1,0 +1,287 @@
+//! `spacetime retarget IN.bvh (--target SKELETON.bvh | --scale legs=1.2,…)
+//! [--map MAP.json] [--pin-hands A..B] [--levels N] [--json] -o OUT.bvh
+//! [--force]`, or `--batch DIR -o OUTDIR` for every clip of a folder.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde_json::json;
+use spacetime::apps::retarget::{
+    JointMapping, PartScales, RetargetOptions, RetargetReport, RetargetTarget, retarget,
+};
+use spacetime::{FitOptions, LimbId};
+
+use super::output::{read_clip, write_clip};
+use crate::frames::parse_frame_range;
+
+/// Arguments of `spacetime retarget`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// The clip to retarget (omit with --batch).
+    #[arg(required_unless_present = "batch", conflicts_with = "batch")]
+    input: Option<PathBuf>,
+    /// Retarget every .bvh file of this folder; -o is then the output folder.
+    #[arg(long, value_name = "DIR")]
+    batch: Option<PathBuf>,
+    /// A BVH file whose skeleton (hierarchy) is the target character.
+    #[arg(
+        long,
+        value_name = "SKELETON.bvh",
+        required_unless_present = "scale",
+        conflicts_with = "scale"
+    )]
+    target: Option<PathBuf>,
+    /// Per-part scale factors of the source skeleton: parts all, legs, arms, spine, head.
+    #[arg(long, value_name = "legs=1.2,arms=0.9,spine=0.8")]
+    scale: Option<String>,
+    /// A joint mapping file: {"source joint": "target joint", ...}.
+    #[arg(long, value_name = "MAP.json")]
+    map: Option<PathBuf>,
+    /// Pin the hands to the source's world positions over frames A..B (B exclusive);
+    /// `left:A..B` or `right:A..B` pins one hand. Repeatable.
+    #[arg(long, value_name = "A..B")]
+    pin_hands: Vec<String>,
+    /// Levels of the hierarchical fit.
+    #[arg(long, default_value_t = 4)]
+    levels: usize,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// The output BVH (with --batch: the output folder).
+    #[arg(short, long, value_name = "OUT.bvh")]
+    output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+}
+
+/// What every clip of a run shares.
+struct Job {
+    target: RetargetTarget,
+    mapping: Option<JointMapping>,
+    pins: Vec<(Option<LimbId>, String)>,
+    levels: usize,
+    target_path: Option<PathBuf>,
+    force: bool,
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let (target, target_path) = match (&args.target, &args.scale) {
+        (Some(p), _) => (
+            RetargetTarget::Skeleton(read_clip(p)?.skeleton),
+            Some(p.clone()),
+        ),
+        (None, Some(spec)) => (
+            RetargetTarget::Scale(PartScales::parse(spec).map_err(|e| e.to_string())?),
+            None,
+        ),
+        (None, None) => return Err("give --target SKELETON.bvh or --scale PART=FACTOR,…".into()),
+    };
+    let mapping = match &args.map {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            Some(JointMapping::from_json_str(&text).map_err(|e| format!("{}: {e}", p.display()))?)
+        }
+        None => None,
+    };
+    let pins = args
+        .pin_hands
+        .iter()
+        .map(|s| parse_pin(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if args.levels == 0 {
+        return Err("--levels must be at least 1".into());
+    }
+    let job = Job {
+        target,
+        mapping,
+        pins,
+        levels: args.levels,
+        target_path,
+        force: args.force,
+    };
+    match (&args.batch, &args.input) {
+        (Some(dir), _) => run_batch(&job, dir, &args.output, args.json),
+        (None, Some(input)) => {
+            let report = retarget_one(&job, input, &args.output)?;
+            if args.json {
+                println!("{}", report_json(input, &args.output, &report));
+            } else {
+                print_report(input, &args.output, &report);
+            }
+            Ok(())
+        }
+        (None, None) => Err("give IN.bvh or --batch DIR".into()),
+    }
+}
+
+/// `A..B`, `left:A..B` or `right:A..B`.
+fn parse_pin(spec: &str) -> Result<(Option<LimbId>, String), String> {
+    match spec.split_once(':') {
+        Some(("left", r)) => Ok((Some(LimbId::LeftArm), r.to_string())),
+        Some(("right", r)) => Ok((Some(LimbId::RightArm), r.to_string())),
+        Some((side, _)) => Err(format!(
+            "--pin-hands '{spec}': '{side}' is not left or right"
+        )),
+        None => Ok((None, spec.to_string())),
+    }
+}
+
+fn retarget_one(job: &Job, input: &Path, output: &Path) -> Result<RetargetReport, String> {
+    let clip = read_clip(input)?;
+    let mut options = RetargetOptions::default().fit(FitOptions::default().levels(job.levels));
+    if let Some(m) = &job.mapping {
+        options = options.mapping(m.clone());
+    }
+    for (arm, spec) in &job.pins {
+        let range =
+            parse_frame_range(spec, clip.motion.len()).map_err(|e| format!("--pin-hands: {e}"))?;
+        match arm {
+            Some(a) => options = options.pin_hand(*a, range),
+            None => {
+                options = options
+                    .pin_hand(LimbId::LeftArm, range.clone())
+                    .pin_hand(LimbId::RightArm, range);
+            }
+        }
+    }
+    let (out, report) =
+        retarget(&clip, &job.target, &options).map_err(|e| format!("{}: {e}", input.display()))?;
+    let mut inputs: Vec<&Path> = vec![input];
+    if let Some(t) = &job.target_path {
+        inputs.push(t);
+    }
+    write_clip(output, &out, &inputs, job.force)?;
+    Ok(report)
+}
+
+fn report_json(input: &Path, output: &Path, r: &RetargetReport) -> serde_json::Value {
+    json!({
+        "input": input.display().to_string(),
+        "output": output.display().to_string(),
+        "levels": r.fit.levels,
+        "height": r.target_height,
+        "source_height": r.source_height,
+        "leg_ratio": r.leg_ratio,
+        "contacts": r.contacts,
+        "pinned_frames": r.pinned_frames,
+        "constraints": r.fit.constraints,
+        "initial_max_error_percent": r.fit.initial_max_error_percent,
+        "matched": r.matched,
+        "unmatched_target": r.unmatched_target,
+    })
+}
+
+fn print_report(input: &Path, output: &Path, r: &RetargetReport) {
+    println!("{} -> {}", input.display(), output.display());
+    println!(
+        "matched {} joints, {} target joints unmatched{}",
+        r.matched.len(),
+        r.unmatched_target.len(),
+        if r.unmatched_target.is_empty() {
+            String::new()
+        } else {
+            format!(" (identity rotations): {}", r.unmatched_target.join(", "))
+        }
+    );
+    println!(
+        "leg ratio {:.4}, height {:.3} -> {:.3}, {} contacts, {} pinned frames",
+        r.leg_ratio, r.source_height, r.target_height, r.contacts, r.pinned_frames
+    );
+    println!(
+        "initial max error {:.3} % of height",
+        r.fit.initial_max_error_percent
+    );
+    println!("level  frames/knot  seconds  max err %  mean err %  max orient °");
+    for (k, l) in r.fit.levels.iter().enumerate() {
+        println!(
+            "{:>5}  {:>11.2}  {:>7.3}  {:>9.4}  {:>10.4}  {:>12.3}",
+            k + 1,
+            l.frames_per_knot,
+            l.seconds,
+            l.max_error_percent,
+            l.mean_error_percent,
+            l.max_orientation_error_degrees
+        );
+    }
+}
+
+fn run_batch(job: &Job, dir: &Path, out_dir: &Path, as_json: bool) -> Result<(), String> {
+    let mut inputs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")))
+        .collect();
+    inputs.sort();
+    if inputs.is_empty() {
+        return Err(format!("{}: no .bvh file in the folder", dir.display()));
+    }
+    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(inputs.len() as u64),
+        if std::io::stderr().is_terminal() {
+            indicatif::ProgressDrawTarget::stderr()
+        } else {
+            indicatif::ProgressDrawTarget::hidden()
+        },
+    );
+    let results: Vec<(PathBuf, PathBuf, Result<RetargetReport, String>)> = inputs
+        .par_iter()
+        .map(|input| {
+            let name = input.file_name().map(PathBuf::from).unwrap_or_default();
+            let output = out_dir.join(name);
+            let r = retarget_one(job, input, &output);
+            bar.inc(1);
+            (input.clone(), output, r)
+        })
+        .collect();
+    bar.finish_and_clear();
+    let failed: Vec<_> = results.iter().filter(|(_, _, r)| r.is_err()).collect();
+    if as_json {
+        let items: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(i, o, r)| match r {
+                Ok(rep) => report_json(i, o, rep),
+                Err(e) => json!({"input": i.display().to_string(), "error": e}),
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({"clips": items, "done": results.len() - failed.len(), "failed": failed.len()})
+        );
+    } else {
+        for (i, o, r) in &results {
+            if let Ok(rep) = r {
+                println!(
+                    "ok     {} -> {}: max error {:.4} % of height",
+                    i.display(),
+                    o.display(),
+                    rep.fit.final_max_error_percent()
+                );
+            }
+        }
+    }
+    for (i, _, r) in &failed {
+        if let Err(e) = r {
+            eprintln!("failed {}: {e}", i.display());
+        }
+    }
+    eprintln!(
+        "retargeted {} of {} clips into {}; {} failed",
+        results.len() - failed.len(),
+        results.len(),
+        out_dir.display(),
+        failed.len()
+    );
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{} of {} clips failed",
+            failed.len(),
+            results.len()
+        ))
+    }
+}

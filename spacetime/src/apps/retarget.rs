@@ -1,0 +1,1004 @@
+//! Retargeting (Sec. 6): a clip moved onto a character with other
+//! proportions, feet kept planted and the stride scaled by leg length.
+//!
+//! # Method
+//!
+//! 1. **The target skeleton** is another rig's hierarchy
+//!    ([`RetargetTarget::Skeleton`]) or the source skeleton with per-part
+//!    scale factors ([`RetargetTarget::Scale`], parts found through the
+//!    [`HumanoidMap`]).
+//! 2. **Joint matching** ([`JointMatch`]), in order of priority: an
+//!    explicit mapping ([`JointMapping`], source name → target name); the
+//!    humanoid parts of both rigs (pelvis, limb chains upper/middle/lower/
+//!    end, neck, head, chest; spine joints by their relative position along
+//!    the spine); equal names, for joints neither of those used. Target
+//!    joints left unmatched keep identity local rotations and are reported.
+//! 3. **Rest-pose correction.** At rest every BVH joint's world rotation is
+//!    the identity, so two rigs differ at rest only in where their bones
+//!    point. Per matched pair `(s, t)` a rotation `A_t` (world space, at
+//!    rest) maps the source's rest bone direction `d_s` onto the target's
+//!    `d_t`: `A_t·d_s = d_t`. `d` points from the joint to its nearest
+//!    matched descendant pair with non-zero bones on both sides (else to
+//!    the End Site). For the pelvis and the chest `A_t` is the rotation
+//!    between two-vector frames (up to the head; right hip → left hip,
+//!    right shoulder → left shoulder), which fixes the twist as well; for
+//!    the other joints it is the shortest arc from `A_parent·d_s` to `d_t`
+//!    composed after `A_parent`, so the twist about the bone follows the
+//!    parent's; a joint without a direction takes `A_parent`. The target's
+//!    world rotation at every frame is then `R_t = R_s·A_t⁻¹`, so each
+//!    target bone points where the source bone points
+//!    (`R_t·d_t = R_s·d_s`); in local terms the source's local rotation is
+//!    conjugated, `q_t = A_parent·q_s·A_t⁻¹`. For a scaled copy of the
+//!    source every `A` is the identity and the local rotations are copied.
+//! 4. **Feet** ([`crate::Contacts`] detected on the source) stay planted
+//!    where the source's were, with the stride scaled by the leg-length
+//!    ratio `r` (target hip–knee–ankle length over the source's, at rest):
+//!    through each contact the target ankle is constrained in position —
+//!    the source ankle's horizontal position scaled by `r` about the source
+//!    pelvis's position at frame 0, its height above the source's planted
+//!    ankle height scaled by `r` above the target's — and in world
+//!    orientation (the corrected source ankle's), marked as contacts. The
+//!    target's planted ankle height is the source's less the source foot's
+//!    ankle-to-sole drop plus the target foot's, both measured in the
+//!    transferred poses at the middle frames of the heel contacts, so the
+//!    target's foot stands on the source's ground.
+//! 5. **Initial guess.** The root placed so that the target's mid-hip
+//!    point follows the source's scaled the same way, so every hip–ankle
+//!    vector starts as `r` times the source's.
+//! 6. **Hands** may be pinned over frame intervals to the source wrist's
+//!    world positions ([`RetargetOptions::pin_hand`]): grasps held in place.
+//! 7. [`fit_motion`] adapts the motion level by level.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+use glam::{DQuat, DVec3};
+use quatmap::Pose;
+use serde::Serialize;
+
+use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
+use crate::ik::{BodyPoint, Constraint};
+use crate::{
+    Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, character_height,
+    detect_contacts_with_height, forward_kinematics, forward_kinematics_into,
+};
+
+/// Per-part scale factors for [`RetargetTarget::Scale`]; 1 leaves a part
+/// as it is.
+///
+/// A bone belongs to the part of the joint it ends at: `legs` are the
+/// bones below each hip joint (thigh, shin, foot, toes), `arms` those below
+/// each shoulder joint (upper arm, forearm, hand, fingers), `head` the neck
+/// bone and those below the neck, `spine` every other bone (pelvis, spine,
+/// the hip and collar offsets). `all` multiplies every bone, after the
+/// part's factor.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PartScales {
+    /// Every bone.
+    pub all: f64,
+    /// The legs below the hip joints.
+    pub legs: f64,
+    /// The arms below the shoulder joints.
+    pub arms: f64,
+    /// The torso.
+    pub spine: f64,
+    /// The neck and head.
+    pub head: f64,
+}
+
+impl Default for PartScales {
+    fn default() -> Self {
+        Self {
+            all: 1.0,
+            legs: 1.0,
+            arms: 1.0,
+            spine: 1.0,
+            head: 1.0,
+        }
+    }
+}
+
+impl PartScales {
+    /// The part names [`PartScales::parse`] accepts.
+    pub const PARTS: [&'static str; 5] = ["all", "legs", "arms", "spine", "head"];
+
+    /// Parses `legs=1.2,arms=0.9,spine=0.8` (parts of [`PartScales::PARTS`],
+    /// each at most once, factors finite and positive).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] naming the bad item.
+    pub fn parse(spec: &str) -> Result<PartScales, Error> {
+        let mut out = PartScales::default();
+        let mut seen = Vec::new();
+        for item in spec.split(',') {
+            let item = item.trim();
+            let Some((part, value)) = item.split_once('=') else {
+                return Err(Error::InvalidArgument(format!(
+                    "scale item '{item}' is not of the form PART=FACTOR (parts: {})",
+                    Self::PARTS.join(", ")
+                )));
+            };
+            let part = part.trim();
+            let v: f64 = value.trim().parse().map_err(|_| {
+                Error::InvalidArgument(format!(
+                    "scale factor '{value}' of '{part}' is not a number"
+                ))
+            })?;
+            if seen.contains(&part) {
+                return Err(Error::InvalidArgument(format!(
+                    "scale part '{part}' is given twice"
+                )));
+            }
+            seen.push(part);
+            let slot = match part {
+                "all" => &mut out.all,
+                "legs" => &mut out.legs,
+                "arms" => &mut out.arms,
+                "spine" => &mut out.spine,
+                "head" => &mut out.head,
+                _ => {
+                    return Err(Error::InvalidArgument(format!(
+                        "unknown scale part '{part}' (parts: {})",
+                        Self::PARTS.join(", ")
+                    )));
+                }
+            };
+            *slot = v;
+        }
+        out.validate()?;
+        Ok(out)
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        for (name, v) in Self::PARTS
+            .iter()
+            .zip([self.all, self.legs, self.arms, self.spine, self.head])
+        {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::InvalidArgument(format!(
+                    "scale factor {v} of '{name}' is not a positive number"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The source skeleton with these factors applied to its bones.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] when a factor is not positive, or a part
+    /// scaled by other than 1 is not found in `map` (no legs, no arms, no
+    /// head).
+    pub fn apply(&self, skeleton: &Skeleton, map: &HumanoidMap) -> Result<Skeleton, Error> {
+        self.validate()?;
+        let n = skeleton.len();
+        let mut part = vec![Part::Spine; n];
+        let mark = |root: usize, p: Part, part: &mut [Part], include_root: bool| {
+            for (j, slot) in part.iter_mut().enumerate() {
+                if (include_root || j != root) && skeleton.is_ancestor_or_self(root, j) {
+                    *slot = p;
+                }
+            }
+        };
+        let need = |what: &str, found: bool, factor: f64| {
+            if factor != 1.0 && !found {
+                Err(Error::InvalidArgument(format!(
+                    "scale part '{what}': the skeleton has no {what} (humanoid map misses {:?})",
+                    map.missing()
+                )))
+            } else {
+                Ok(())
+            }
+        };
+        let legs: Vec<_> = [LimbId::LeftLeg, LimbId::RightLeg]
+            .iter()
+            .filter_map(|&id| map.limb(id))
+            .collect();
+        let arms: Vec<_> = [LimbId::LeftArm, LimbId::RightArm]
+            .iter()
+            .filter_map(|&id| map.limb(id))
+            .collect();
+        need("legs", !legs.is_empty(), self.legs)?;
+        need("arms", !arms.is_empty(), self.arms)?;
+        let head_root = map.neck().or(map.head());
+        need("head", head_root.is_some(), self.head)?;
+        if let Some(h) = head_root {
+            mark(h, Part::Head, &mut part, true);
+        }
+        for l in legs {
+            mark(l.upper(), Part::Legs, &mut part, false);
+        }
+        for l in arms {
+            mark(l.upper(), Part::Arms, &mut part, false);
+        }
+        let mut out = skeleton.clone();
+        for (j, p) in part.iter().enumerate() {
+            let f = self.all
+                * match p {
+                    Part::Spine => self.spine,
+                    Part::Legs => self.legs,
+                    Part::Arms => self.arms,
+                    Part::Head => self.head,
+                };
+            // The root OFFSET is a world position, not a bone.
+            if j > 0 {
+                out.set_offset(j, skeleton.joint(j).offset * f)?;
+            }
+        }
+        // An End Site belongs to its joint's part.
+        let mut joints = out.joints().to_vec();
+        for (joint, p) in joints.iter_mut().zip(&part) {
+            let f = self.all
+                * match p {
+                    Part::Spine => self.spine,
+                    Part::Legs => self.legs,
+                    Part::Arms => self.arms,
+                    Part::Head => self.head,
+                };
+            joint.end_site = joint.end_site.map(|e| e * f);
+        }
+        Skeleton::new(joints)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Part {
+    Spine,
+    Legs,
+    Arms,
+    Head,
+}
+
+/// The character to retarget onto.
+#[derive(Clone, Debug)]
+pub enum RetargetTarget {
+    /// Another rig's hierarchy (for example a BVH file's skeleton; its
+    /// motion is not used). Its rest pose may differ from the source's.
+    Skeleton(Skeleton),
+    /// The source skeleton with per-part scale factors.
+    Scale(PartScales),
+}
+
+/// An explicit joint mapping, source joint name → target joint name
+/// (the JSON form is `{"source joint": "target joint", ...}`). It takes
+/// precedence over the humanoid map and over equal names.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointMapping {
+    pairs: BTreeMap<String, String>,
+}
+
+impl JointMapping {
+    /// A mapping from `(source, target)` name pairs.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] when a source or target name is used
+    /// twice or is empty.
+    pub fn new<I, S, T>(pairs: I) -> Result<JointMapping, Error>
+    where
+        I: IntoIterator<Item = (S, T)>,
+        S: Into<String>,
+        T: Into<String>,
+    {
+        let mut out = BTreeMap::new();
+        let mut targets = std::collections::HashSet::new();
+        for (s, t) in pairs {
+            let (s, t): (String, String) = (s.into(), t.into());
+            if s.trim().is_empty() || t.trim().is_empty() {
+                return Err(Error::InvalidArgument(format!(
+                    "joint mapping '{s}' → '{t}' has an empty name"
+                )));
+            }
+            if !targets.insert(t.clone()) {
+                return Err(Error::InvalidArgument(format!(
+                    "joint mapping: target joint '{t}' is mapped twice"
+                )));
+            }
+            if out.insert(s.clone(), t).is_some() {
+                return Err(Error::InvalidArgument(format!(
+                    "joint mapping: source joint '{s}' is mapped twice"
+                )));
+            }
+        }
+        Ok(JointMapping { pairs: out })
+    }
+
+    /// Parses `{"source joint": "target joint", ...}`.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] (file `<input>`) with the line and column of the
+    /// first JSON error (not an object, a value that is not a string, a
+    /// key given twice); else as [`JointMapping::new`].
+    pub fn from_json_str(json: &str) -> Result<JointMapping, Error> {
+        let parse_err = |line: usize, column: usize, what: String| Error::Parse {
+            file: "<input>".into(),
+            line,
+            column,
+            what: format!("joint mapping: {what}"),
+        };
+        let value: serde_json::Value = serde_json::from_str(json)
+            .map_err(|e| parse_err(e.line(), e.column(), e.to_string()))?;
+        let serde_json::Value::Object(obj) = value else {
+            return Err(parse_err(
+                1,
+                1,
+                "expected an object {\"source joint\": \"target joint\", ...}".into(),
+            ));
+        };
+        let mut pairs = Vec::new();
+        for (k, v) in obj {
+            let serde_json::Value::String(t) = v else {
+                return Err(parse_err(
+                    1,
+                    1,
+                    format!("the value of '{k}' is {v}, not a target joint name"),
+                ));
+            };
+            pairs.push((k, t));
+        }
+        JointMapping::new(pairs)
+    }
+
+    /// The pairs, source name → target name.
+    #[must_use]
+    pub fn pairs(&self) -> &BTreeMap<String, String> {
+        &self.pairs
+    }
+}
+
+/// Options of [`retarget`].
+#[derive(Clone, Debug, Default)]
+pub struct RetargetOptions {
+    /// An explicit joint mapping (default: humanoid map and names only).
+    pub mapping: Option<JointMapping>,
+    /// Hands pinned to the source wrist's world positions: (arm, frames).
+    pub pin_hands: Vec<(LimbId, Range<usize>)>,
+    /// The fitter's options (default: the paper's four levels).
+    pub fit: FitOptions,
+    /// Contact detection on the source.
+    pub contacts: ContactOptions,
+}
+
+impl RetargetOptions {
+    /// Sets the explicit joint mapping.
+    #[must_use]
+    pub fn mapping(mut self, mapping: JointMapping) -> Self {
+        self.mapping = Some(mapping);
+        self
+    }
+    /// Pins `arm`'s wrist to the source wrist's world positions over
+    /// `frames` (end exclusive).
+    #[must_use]
+    pub fn pin_hand(mut self, arm: LimbId, frames: Range<usize>) -> Self {
+        self.pin_hands.push((arm, frames));
+        self
+    }
+    /// Sets the fitter's options.
+    #[must_use]
+    pub fn fit(mut self, fit: FitOptions) -> Self {
+        self.fit = fit;
+        self
+    }
+    /// Sets the contact detection options.
+    #[must_use]
+    pub fn contacts(mut self, contacts: ContactOptions) -> Self {
+        self.contacts = contacts;
+        self
+    }
+}
+
+/// How a target joint was matched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MatchRule {
+    /// From the explicit mapping.
+    Mapping,
+    /// Through the humanoid maps of both rigs.
+    Humanoid,
+    /// By equal names.
+    Name,
+}
+
+/// One matched joint pair.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JointMatch {
+    /// The source joint's name.
+    pub source: String,
+    /// The target joint's name.
+    pub target: String,
+    /// How it was matched.
+    pub rule: MatchRule,
+    /// The rest-pose correction `A` (see the module docs), degrees.
+    pub rest_correction_degrees: f64,
+}
+
+/// What [`retarget`] did.
+#[derive(Clone, Debug, Serialize)]
+pub struct RetargetReport {
+    /// The matched joints, in target joint order.
+    pub matched: Vec<JointMatch>,
+    /// Target joints without a source joint (identity local rotations).
+    pub unmatched_target: Vec<String>,
+    /// Target over source hip–knee–ankle length: the stride scale.
+    pub leg_ratio: f64,
+    /// The source's character height (its units).
+    pub source_height: f64,
+    /// The target's character height (its units), the fit's reference.
+    pub target_height: f64,
+    /// Foot contacts planted (intervals, both feet).
+    pub contacts: usize,
+    /// Frames with a pinned hand.
+    pub pinned_frames: usize,
+    /// The fitter's per-level report.
+    pub fit: FitReport,
+}
+
+/// Retargets `clip` onto `target`; see the module docs for the method.
+///
+/// Returns the clip of the target skeleton (the source's frame time; the
+/// target's translated joints keep their OFFSETs) and a report.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] when the skeletons share no joint or the
+/// target's pelvis or legs match nothing ("incompatible skeletons"), a
+/// mapping names a joint that does not exist, a scale part is missing, a
+/// hand pin is not an arm or lies outside the clip; errors of contact
+/// detection and of [`fit_motion`].
+pub fn retarget(
+    clip: &Clip,
+    target: &RetargetTarget,
+    options: &RetargetOptions,
+) -> Result<(Clip, RetargetReport), Error> {
+    let (sk_s, m_s) = (&clip.skeleton, &clip.motion);
+    let map_s = HumanoidMap::detect(sk_s);
+    let sk_t = match target {
+        RetargetTarget::Skeleton(s) => s.clone(),
+        RetargetTarget::Scale(p) => p.apply(sk_s, &map_s)?,
+    };
+    let map_t = HumanoidMap::detect(&sk_t);
+    let matches = match_joints(sk_s, &map_s, &sk_t, &map_t, options.mapping.as_ref())?;
+    let source_of: Vec<Option<usize>> = {
+        let mut v = vec![None; sk_t.len()];
+        for &(s, t, _) in &matches {
+            v[t] = Some(s);
+        }
+        v
+    };
+    // The parts the method needs: pelvis and legs, matched.
+    let pelvis_t = map_t.pelvis();
+    let pelvis_s = source_of[pelvis_t].ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "incompatible skeletons: the target's pelvis '{}' matches no source joint ({} of {} target joints matched); give a joint mapping",
+            sk_t.joint(pelvis_t).name,
+            matches.len(),
+            sk_t.len()
+        ))
+    })?;
+    let mut legs = Vec::new();
+    for foot in Foot::BOTH {
+        let (Some(ls), Some(lt)) = (map_s.limb(foot.leg()), map_t.limb(foot.leg())) else {
+            return Err(Error::InvalidArgument(format!(
+                "incompatible skeletons: the {} leg is missing (source misses {:?}, target misses {:?})",
+                foot.name(),
+                map_s.missing(),
+                map_t.missing()
+            )));
+        };
+        legs.push((foot, *ls, *lt));
+    }
+
+    let rest_s = rest_positions(sk_s);
+    let rest_t = rest_positions(&sk_t);
+    let torso = torso_frames(&map_s, &rest_s, &map_t, &rest_t);
+    let a_inv = rest_corrections(sk_s, &rest_s, &sk_t, &rest_t, &source_of, &torso);
+
+    let leg_len = |rest: &[DVec3], l: &crate::Limb| {
+        (rest[l.middle()] - rest[l.upper()]).length()
+            + (rest[l.lower()] - rest[l.middle()]).length()
+    };
+    let (mut ls_sum, mut lt_sum) = (0.0, 0.0);
+    for (_, ls, lt) in &legs {
+        ls_sum += leg_len(&rest_s, ls);
+        lt_sum += leg_len(&rest_t, lt);
+    }
+    let ratio = lt_sum / ls_sum;
+    if !(ratio.is_finite() && ratio > 0.0) {
+        return Err(Error::InvalidArgument(format!(
+            "leg length ratio {ratio} is not a positive number"
+        )));
+    }
+
+    let h_s = character_height(sk_s, Some(m_s));
+    let contacts = detect_contacts_with_height(sk_s, m_s, &map_s, h_s, &options.contacts)?;
+    let planted_s = contacts.ground_heel;
+    let hips_s = [legs[0].1.upper(), legs[1].1.upper()];
+    let hips_t = [legs[0].2.upper(), legs[1].2.upper()];
+
+    // Transfer every frame: world rotations corrected, pelvis trajectory
+    // scaled (the initial guess).
+    let n = m_s.len();
+    let translations_t: Vec<DVec3> = sk_t
+        .translated_joints()
+        .iter()
+        .map(|&j| sk_t.joint(j).offset)
+        .collect();
+    let mut ws = Vec::new();
+    let mut wt = Vec::new();
+    let mut start = DVec3::ZERO;
+    let mut poses = Vec::with_capacity(n);
+    let mut world_rot_t: Vec<Vec<DQuat>> = Vec::with_capacity(n);
+    let mut source_world: Vec<Vec<DVec3>> = Vec::with_capacity(n);
+    let mut r_world = vec![DQuat::IDENTITY; sk_t.len()];
+    let mut mids = Vec::with_capacity(n);
+    let mut drops: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
+    for f in 0..n {
+        forward_kinematics_into(sk_s, m_s.pose(f), m_s.frame_translations(f), &mut ws);
+        if f == 0 {
+            start = ws[pelvis_s].position_world;
+        }
+        let mut pose = Pose::identity(sk_t.len());
+        for t in 0..sk_t.len() {
+            let parent_rot = sk_t.parent(t).map_or(DQuat::IDENTITY, |p| r_world[p]);
+            r_world[t] = match source_of[t] {
+                Some(s) => (ws[s].rotation_world * a_inv[t]).normalize(),
+                None => parent_rot,
+            };
+            pose.rotations[t] = (parent_rot.inverse() * r_world[t]).normalize();
+        }
+        forward_kinematics_into(&sk_t, &pose, &translations_t, &mut wt);
+        // Mid-hip points (the target's with its root at the origin).
+        mids.push((
+            (ws[hips_s[0]].position_world + ws[hips_s[1]].position_world) / 2.0,
+            (wt[hips_t[0]].position_world + wt[hips_t[1]].position_world) / 2.0,
+        ));
+        for (k, (foot, ls, lt)) in legs.iter().enumerate() {
+            if contacts
+                .foot(*foot)
+                .heel
+                .iter()
+                .any(|r| f == (r.start + r.end - 1) / 2)
+            {
+                drops[k].push((
+                    foot_drop(sk_s, &ws, ls.lower()),
+                    foot_drop(&sk_t, &wt, lt.lower()),
+                ));
+            }
+        }
+        poses.push(pose);
+        world_rot_t.push(r_world.clone());
+        source_world.push(ws.iter().map(|w| w.position_world).collect());
+    }
+    // The target's planted ankle height: the source's, less the source
+    // foot's drop from ankle to sole, plus the target foot's, both measured
+    // in the transferred poses at the middle frames of the heel contacts.
+    let all: Vec<(f64, f64)> = drops.iter().flatten().copied().collect();
+    let planted_t = if all.is_empty() {
+        planted_s
+    } else {
+        let k = all.len() as f64;
+        planted_s - all.iter().map(|d| d.0).sum::<f64>() / k
+            + all.iter().map(|d| d.1).sum::<f64>() / k
+    };
+    // The initial guess: the target's mid-hip point where the source's is,
+    // scaled like the ankle goals, so each hip–ankle vector starts as `r`
+    // times the source's.
+    for (pose, (mid_s, mid_t)) in poses.iter_mut().zip(&mids) {
+        pose.root_position = scale_about(*mid_s, start, ratio, planted_s, planted_t) - *mid_t;
+    }
+    let motion0 = Motion::new(&sk_t, m_s.frame_time(), poses, translations_t.repeat(n))?;
+
+    // Constraints: planted feet, pinned hands.
+    let mut constraints = FrameConstraints::new();
+    let mut n_contacts = 0;
+    for (foot, ls, lt) in &legs {
+        let (ankle_s, ankle_t) = (ls.lower(), lt.lower());
+        for r in &contacts.foot(*foot).foot {
+            n_contacts += 1;
+            for f in r.clone() {
+                let a = source_world[f][ankle_s];
+                let goal = scale_about(a, start, ratio, planted_s, planted_t);
+                constraints.add(f, Constraint::position(BodyPoint::joint(ankle_t), goal)?);
+                constraints.add(
+                    f,
+                    Constraint::orientation(ankle_t, world_rot_t[f][ankle_t])?.as_contact(true),
+                );
+            }
+        }
+    }
+    let mut pinned = std::collections::BTreeSet::new();
+    for (arm, frames) in &options.pin_hands {
+        if arm.is_leg() {
+            return Err(Error::InvalidArgument(format!(
+                "hand pin on {}: only arms can be pinned",
+                arm.name()
+            )));
+        }
+        if frames.start >= frames.end || frames.end > n {
+            return Err(Error::InvalidArgument(format!(
+                "hand pin {}..{} of {} is not a non-empty range inside the clip's {n} frames",
+                frames.start,
+                frames.end,
+                arm.name()
+            )));
+        }
+        let (Some(a_s), Some(a_t)) = (map_s.limb(*arm), map_t.limb(*arm)) else {
+            return Err(Error::InvalidArgument(format!(
+                "hand pin: the {} is missing from the source or the target",
+                arm.name()
+            )));
+        };
+        for f in frames.clone() {
+            let goal = source_world[f][a_s.lower()];
+            constraints.add(
+                f,
+                Constraint::position(BodyPoint::joint(a_t.lower()), goal)?,
+            );
+            pinned.insert(f);
+        }
+    }
+
+    let h_t = character_height(&sk_t, Some(&motion0));
+    let (motion, fit) = fit_motion(&sk_t, &motion0, &constraints, &[], h_t, &options.fit)?;
+
+    let matched = matches
+        .iter()
+        .map(|&(s, t, rule)| JointMatch {
+            source: sk_s.joint(s).name.clone(),
+            target: sk_t.joint(t).name.clone(),
+            rule,
+            rest_correction_degrees: a_inv[t].angle_between(DQuat::IDENTITY).to_degrees(),
+        })
+        .collect();
+    let unmatched_target = (0..sk_t.len())
+        .filter(|&t| source_of[t].is_none())
+        .map(|t| sk_t.joint(t).name.clone())
+        .collect();
+    let report = RetargetReport {
+        matched,
+        unmatched_target,
+        leg_ratio: ratio,
+        source_height: h_s,
+        target_height: h_t,
+        contacts: n_contacts,
+        pinned_frames: pinned.len(),
+        fit,
+    };
+    Ok((
+        Clip {
+            skeleton: sk_t,
+            motion,
+        },
+        report,
+    ))
+}
+
+/// `p` scaled by `ratio` horizontally about `start`, and vertically its
+/// height above `from_y` scaled onto `to_y`.
+fn scale_about(p: DVec3, start: DVec3, ratio: f64, from_y: f64, to_y: f64) -> DVec3 {
+    DVec3::new(
+        start.x + ratio * (p.x - start.x),
+        to_y + ratio * (p.y - from_y),
+        start.z + ratio * (p.z - start.z),
+    )
+}
+
+/// How far the lowest point of `ankle`'s subtree (joints and End Sites)
+/// is below the ankle, world units.
+fn foot_drop(sk: &Skeleton, w: &[crate::WorldTransform], ankle: usize) -> f64 {
+    let mut lo = w[ankle].position_world.y;
+    for (j, wj) in w.iter().enumerate().skip(ankle) {
+        if !sk.is_ancestor_or_self(ankle, j) {
+            continue;
+        }
+        lo = lo.min(wj.position_world.y);
+        if let Some(e) = sk.joint(j).end_site {
+            lo = lo.min((wj.position_world + wj.rotation_world * e).y);
+        }
+    }
+    w[ankle].position_world.y - lo
+}
+
+/// World positions of every joint at rest (identity rotations).
+fn rest_positions(skeleton: &Skeleton) -> Vec<DVec3> {
+    let mut pose = Pose::identity(skeleton.len());
+    pose.root_position = skeleton.joint(0).offset;
+    let translations: Vec<DVec3> = skeleton
+        .translated_joints()
+        .iter()
+        .map(|&i| skeleton.joint(i).offset)
+        .collect();
+    forward_kinematics(skeleton, &pose, &translations)
+        .into_iter()
+        .map(|w| w.position_world)
+        .collect()
+}
+
+/// Per target joint, `A⁻¹` of the module docs (identity for unmatched
+/// joints).
+fn rest_corrections(
+    sk_s: &Skeleton,
+    rest_s: &[DVec3],
+    sk_t: &Skeleton,
+    rest_t: &[DVec3],
+    source_of: &[Option<usize>],
+    torso_frames: &[TorsoFrame],
+) -> Vec<DQuat> {
+    let size = |rest: &[DVec3]| {
+        let (lo, hi) = rest.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        (hi - lo).max_element().max(1e-12)
+    };
+    let (eps_s, eps_t) = (size(rest_s) * 1e-4, size(rest_t) * 1e-4);
+    let mut out = vec![DQuat::IDENTITY; sk_t.len()];
+    for t in 0..sk_t.len() {
+        let inherited = sk_t.parent(t).map_or(DQuat::IDENTITY, |p| out[p]);
+        let Some(s) = source_of[t] else {
+            out[t] = inherited;
+            continue;
+        };
+        // Per child subtree of `t`, the nearest matched descendant pair
+        // with non-degenerate rest bones on both sides (depth-first).
+        let mut dirs: Vec<(DVec3, DVec3)> = Vec::new();
+        for &c in sk_t.children(t) {
+            for td in c..sk_t.len() {
+                if !sk_t.is_ancestor_or_self(c, td) {
+                    continue;
+                }
+                let Some(sd) = source_of[td] else { continue };
+                if sd == s || !sk_s.is_ancestor_or_self(s, sd) {
+                    continue;
+                }
+                let (ds, dt) = (rest_s[sd] - rest_s[s], rest_t[td] - rest_t[t]);
+                if ds.length() > eps_s && dt.length() > eps_t {
+                    dirs.push((ds.normalize(), dt.normalize()));
+                    break;
+                }
+            }
+        }
+        if dirs.is_empty() {
+            if let (Some(es), Some(et)) = (sk_s.joint(s).end_site, sk_t.joint(t).end_site) {
+                if es.length() > eps_s && et.length() > eps_t {
+                    dirs.push((es.normalize(), et.normalize()));
+                }
+            }
+        }
+        // `A` with `A·d_s = d_t`: from the two directions of a torso frame
+        // where given (the pelvis, the chest), else the shortest arc after
+        // the parent's correction (so the twist about the bone follows the
+        // parent's), else the parent's correction.
+        let a_parent = inherited.inverse();
+        let torso = torso_frames.iter().find(|f| f.0 == t);
+        let a = match (torso, dirs.first()) {
+            (Some((_, [s1, s2], [t1, t2])), _) => frame(*t1, *t2) * frame(*s1, *s2).inverse(),
+            (None, Some((ds, dt))) => DQuat::from_rotation_arc(a_parent * *ds, *dt) * a_parent,
+            (None, None) => a_parent,
+        };
+        out[t] = a.normalize().inverse();
+    }
+    out
+}
+
+/// A target joint with two rest directions in the source and in the
+/// target (up the torso, then right to left), which set its correction.
+type TorsoFrame = (usize, [DVec3; 2], [DVec3; 2]);
+
+/// The torso frames of the pelvis and the chest: up to the head, and from
+/// the right hip (shoulder) to the left one, where both rigs have those
+/// parts and the directions are not degenerate.
+fn torso_frames(
+    map_s: &HumanoidMap,
+    rest_s: &[DVec3],
+    map_t: &HumanoidMap,
+    rest_t: &[DVec3],
+) -> Vec<TorsoFrame> {
+    let mut out = Vec::new();
+    let (Some(head_s), Some(head_t)) = (map_s.head(), map_t.head()) else {
+        return out;
+    };
+    let lateral = |map: &HumanoidMap, rest: &[DVec3], legs: bool| {
+        let (l, r) = if legs {
+            (LimbId::LeftLeg, LimbId::RightLeg)
+        } else {
+            (LimbId::LeftArm, LimbId::RightArm)
+        };
+        Some(rest[map.limb(l)?.upper()] - rest[map.limb(r)?.upper()])
+    };
+    let parts = [
+        (Some(map_s.pelvis()), Some(map_t.pelvis()), true),
+        (map_s.chest(), map_t.chest(), false),
+    ];
+    for (js, jt, legs) in parts {
+        let (Some(js), Some(jt)) = (js, jt) else {
+            continue;
+        };
+        let (Some(ls), Some(lt)) = (lateral(map_s, rest_s, legs), lateral(map_t, rest_t, legs))
+        else {
+            continue;
+        };
+        let (us, ut) = (rest_s[head_s] - rest_s[js], rest_t[head_t] - rest_t[jt]);
+        let ok = |u: DVec3, l: DVec3| {
+            u.length() > 0.0
+                && l.length() > 0.0
+                && u.normalize().cross(l.normalize()).length() > 0.3
+        };
+        if ok(us, ls) && ok(ut, lt) {
+            out.push((jt, [us.normalize(), ls], [ut.normalize(), lt]));
+        }
+    }
+    out
+}
+
+/// The rotation taking the world axes to the orthonormal frame of unit
+/// `d1` and the part of `d2` orthogonal to it.
+fn frame(d1: DVec3, d2: DVec3) -> DQuat {
+    let e3 = d1.cross(d2).normalize();
+    let e2 = e3.cross(d1);
+    DQuat::from_mat3(&glam::DMat3::from_cols(d1, e2, e3))
+}
+
+/// The matched pairs `(source, target, rule)`, in target order.
+fn match_joints(
+    sk_s: &Skeleton,
+    map_s: &HumanoidMap,
+    sk_t: &Skeleton,
+    map_t: &HumanoidMap,
+    mapping: Option<&JointMapping>,
+) -> Result<Vec<(usize, usize, MatchRule)>, Error> {
+    let mut source_of: Vec<Option<(usize, MatchRule)>> = vec![None; sk_t.len()];
+    let mut used = vec![false; sk_s.len()];
+    if let Some(m) = mapping {
+        for (s_name, t_name) in m.pairs() {
+            let s = sk_s.find(s_name).ok_or_else(|| {
+                Error::InvalidArgument(format!("joint mapping: the source has no joint '{s_name}'"))
+            })?;
+            let t = sk_t.find(t_name).ok_or_else(|| {
+                Error::InvalidArgument(format!(
+                    "joint mapping: the target has no joint '{t_name}' (mapped from '{s_name}')"
+                ))
+            })?;
+            source_of[t] = Some((s, MatchRule::Mapping));
+            used[s] = true;
+        }
+    }
+    let mut pairs: Vec<(usize, usize)> = vec![(map_s.pelvis(), map_t.pelvis())];
+    for (a, b) in [
+        (map_s.neck(), map_t.neck()),
+        (map_s.head(), map_t.head()),
+        (map_s.chest(), map_t.chest()),
+    ] {
+        if let (Some(a), Some(b)) = (a, b) {
+            pairs.push((a, b));
+        }
+    }
+    for id in LimbId::ALL {
+        if let (Some(a), Some(b)) = (map_s.limb(id), map_t.limb(id)) {
+            pairs.extend([
+                (a.upper(), b.upper()),
+                (a.middle(), b.middle()),
+                (a.lower(), b.lower()),
+            ]);
+            if let (Some(x), Some(y)) = (a.end(), b.end()) {
+                pairs.push((x, y));
+            }
+        }
+    }
+    let (sp_s, sp_t) = (map_s.spine(), map_t.spine());
+    if !sp_s.is_empty() {
+        for (k, &t) in sp_t.iter().enumerate() {
+            let s = if sp_t.len() == 1 {
+                sp_s.len() / 2
+            } else {
+                (k * (sp_s.len() - 1) + (sp_t.len() - 1) / 2) / (sp_t.len() - 1)
+            };
+            pairs.push((sp_s[s.min(sp_s.len() - 1)], t));
+        }
+    }
+    for (s, t) in pairs {
+        if source_of[t].is_none() && !used[s] {
+            source_of[t] = Some((s, MatchRule::Humanoid));
+        }
+    }
+    // Spine joints may share a source joint; mark them used afterwards.
+    for (s, _) in source_of.iter().flatten() {
+        used[*s] = true;
+    }
+    for (t, slot) in source_of.iter_mut().enumerate() {
+        if slot.is_some() {
+            continue;
+        }
+        if let Some(s) = sk_s.find(&sk_t.joint(t).name) {
+            if !used[s] {
+                *slot = Some((s, MatchRule::Name));
+                used[s] = true;
+            }
+        }
+    }
+    let out: Vec<_> = source_of
+        .iter()
+        .enumerate()
+        .filter_map(|(t, m)| m.map(|(s, r)| (s, t, r)))
+        .collect();
+    if out.is_empty() {
+        return Err(Error::InvalidArgument(
+            "incompatible skeletons: no target joint matches a source joint by name or humanoid part; give a joint mapping".into(),
+        ));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::example_walk;
+
+    #[test]
+    fn parse_scales() {
+        let p = PartScales::parse("legs=1.2, arms=0.9,spine=0.8").unwrap();
+        assert_eq!(
+            (p.legs, p.arms, p.spine, p.all, p.head),
+            (1.2, 0.9, 0.8, 1.0, 1.0)
+        );
+        for bad in [
+            "tail=2",
+            "legs",
+            "legs=x",
+            "legs=-1",
+            "legs=1,legs=2",
+            "all=inf",
+        ] {
+            let e = PartScales::parse(bad).unwrap_err().to_string();
+            assert!(e.contains("scale"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn mapping_json() {
+        let m = JointMapping::from_json_str(r#"{"a": "b", "c": "d"}"#).unwrap();
+        assert_eq!(m.pairs().len(), 2);
+        for bad in ["[1]", r#"{"a": 1}"#, r#"{"a": "b", "c": "b"}"#, "{"] {
+            assert!(JointMapping::from_json_str(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn example_walk_longer_legs() {
+        let clip = example_walk();
+        let opts = RetargetOptions::default().fit(FitOptions::default().parallel(false));
+        let scales = PartScales::parse("legs=1.2").unwrap();
+        let (out, report) = retarget(&clip, &RetargetTarget::Scale(scales), &opts).unwrap();
+        assert!(
+            report.unmatched_target.is_empty(),
+            "{:?}",
+            report.unmatched_target
+        );
+        assert!(
+            (report.leg_ratio - 1.2).abs() < 1e-9,
+            "{}",
+            report.leg_ratio
+        );
+        assert!(report.contacts > 0);
+        let err = report.fit.final_max_error_percent();
+        assert!(err < 1.0, "final error {err} % of height");
+        assert_eq!(out.motion.len(), clip.motion.len());
+    }
+
+    #[test]
+    fn scaled_copy_keeps_rotations_before_fit() {
+        let clip = example_walk();
+        let map = HumanoidMap::detect(&clip.skeleton);
+        let sk = PartScales::parse("all=2")
+            .unwrap()
+            .apply(&clip.skeleton, &map)
+            .unwrap();
+        let rs = rest_positions(&clip.skeleton);
+        let rt = rest_positions(&sk);
+        let src: Vec<Option<usize>> = (0..sk.len()).map(Some).collect();
+        let torso = torso_frames(&map, &rs, &map, &rt);
+        assert_eq!(torso.len(), 2);
+        for q in rest_corrections(&clip.skeleton, &rs, &sk, &rt, &src, &torso) {
+            assert!(q.angle_between(DQuat::IDENTITY) < 1e-9);
+        }
+    }
+}

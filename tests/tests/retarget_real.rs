@@ -1,0 +1,474 @@
+//! Retargeting (`spacetime::apps::retarget`, paper Sec. 6) on real walks:
+//! longer legs on the same rig, and an ACCAD walk onto the Bandai and CMU
+//! skeletons through the humanoid map.
+//!
+//! Each output is written as BVH, read back and checked by forward
+//! kinematics, against goals recomputed here from the documented method:
+//!
+//! * **planted**: at every frame of every source foot contact the output
+//!   ankle is within 1 % of the target's height of its goal (the source
+//!   ankle scaled by the leg ratio `r` horizontally about the source
+//!   pelvis's start, its height above the planted height scaled by `r` on
+//!   the target's own ankle height: the source's planted ankle height less
+//!   the source foot's ankle-to-sole drop plus the output foot's, at the
+//!   middle frames of the heel contacts);
+//! * **sliding**: over each heel contact the output ankle's horizontal
+//!   excursion (largest distance from its position at the contact's first
+//!   frame) exceeds `r` times the source's by less than 1 % of the height;
+//! * **joint angles away from the constraints**: on joints that are not on
+//!   a root-to-ankle chain (spine, arms, neck, head), the output's local
+//!   rotations equal the source's within 1° at every frame (same rig), or
+//!   (other rig) the world direction of each matched arm, spine and head
+//!   bone (upper arm, forearm, pelvis-to-head chord) is within a mean of
+//!   3° and a max of 20° of the source's (the fitter may turn the root to
+//!   reach the feet, and the rigs' spines are built differently); leg
+//!   joints (constrained) differ by an RMS angle under 20°;
+//! * **stride**: the mean distance between successive heel contacts of a
+//!   foot is `r` times the source's within 3 %.
+//!
+//! The CLI checks (bad input, batch) run the `spacetime` binary built
+//! beside this test (`cargo test --workspace` builds it); without it they
+//! print that they were skipped.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use glam::DVec3;
+use quatmap::Pose;
+use spacetime::apps::retarget::{PartScales, RetargetOptions, RetargetTarget, retarget};
+use spacetime::{
+    Clip, ContactOptions, Contacts, Foot, HumanoidMap, LimbId, Skeleton, WorldTransform,
+    character_height, detect_contacts_with_height, forward_kinematics, read_bvh_file,
+    write_bvh_file_atomic,
+};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spacetime-retarget-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn load(name: &str) -> Option<Clip> {
+    Some(read_bvh_file(&tests::mocap_clip(name)?).unwrap().clip)
+}
+
+fn fk(c: &Clip, f: usize) -> Vec<WorldTransform> {
+    forward_kinematics(
+        &c.skeleton,
+        c.motion.pose(f),
+        c.motion.frame_translations(f),
+    )
+}
+
+fn rest(sk: &Skeleton) -> Vec<DVec3> {
+    let mut pose = Pose::identity(sk.len());
+    pose.root_position = sk.joint(0).offset;
+    let tr: Vec<DVec3> = sk
+        .translated_joints()
+        .iter()
+        .map(|&i| sk.joint(i).offset)
+        .collect();
+    forward_kinematics(sk, &pose, &tr)
+        .iter()
+        .map(|w| w.position_world)
+        .collect()
+}
+
+/// How far the lowest point of the ankle's subtree (joints and End Sites)
+/// is below the ankle in one frame's world transforms.
+fn foot_drop(sk: &Skeleton, w: &[WorldTransform], ankle: usize) -> f64 {
+    let mut lo = w[ankle].position_world.y;
+    for (j, wj) in w.iter().enumerate() {
+        if sk.is_ancestor_or_self(ankle, j) {
+            lo = lo.min(wj.position_world.y);
+            if let Some(e) = sk.joint(j).end_site {
+                lo = lo.min((wj.position_world + wj.rotation_world * e).y);
+            }
+        }
+    }
+    w[ankle].position_world.y - lo
+}
+
+fn leg_length(sk: &Skeleton, map: &HumanoidMap) -> f64 {
+    let r = rest(sk);
+    [LimbId::LeftLeg, LimbId::RightLeg]
+        .iter()
+        .map(|&id| {
+            let l = map.limb(id).unwrap();
+            (r[l.middle()] - r[l.upper()]).length() + (r[l.lower()] - r[l.middle()]).length()
+        })
+        .sum()
+}
+
+/// Writes, re-reads and checks one retargeted clip.
+fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
+    let dir = scratch(name);
+    let path = dir.join("out.bvh");
+    write_bvh_file_atomic(&path, out, false).unwrap();
+    let out = read_bvh_file(&path).unwrap().clip;
+    let (sk_s, sk_t) = (&src.skeleton, &out.skeleton);
+    let (map_s, map_t) = (HumanoidMap::detect(sk_s), HumanoidMap::detect(sk_t));
+    let h_s = character_height(sk_s, Some(&src.motion));
+    let h_t = character_height(sk_t, Some(&out.motion));
+    let r = leg_length(sk_t, &map_t) / leg_length(sk_s, &map_s);
+    let contacts: Contacts =
+        detect_contacts_with_height(sk_s, &src.motion, &map_s, h_s, &ContactOptions::default())
+            .unwrap();
+    let ws: Vec<_> = (0..src.motion.len()).map(|f| fk(src, f)).collect();
+    let wt: Vec<_> = (0..out.motion.len()).map(|f| fk(&out, f)).collect();
+    let start = ws[0][map_s.pelvis()].position_world;
+    let planted_s = contacts.ground_heel;
+    // The target's planted ankle height: the source's, less the source
+    // foot's drop from ankle to sole, plus the output foot's, both at the
+    // middle frames of the heel contacts.
+    let (mut drop_s, mut drop_t, mut k) = (0.0, 0.0, 0.0);
+    for foot in Foot::BOTH {
+        let (a_s, a_t) = (
+            map_s.limb(foot.leg()).unwrap().lower(),
+            map_t.limb(foot.leg()).unwrap().lower(),
+        );
+        for rg in &contacts.foot(foot).heel {
+            let mid = (rg.start + rg.end - 1) / 2;
+            drop_s += foot_drop(sk_s, &ws[mid], a_s);
+            drop_t += foot_drop(sk_t, &wt[mid], a_t);
+            k += 1.0;
+        }
+    }
+    let planted_t = planted_s + (drop_t - drop_s) / k;
+    let (mut worst, mut worst_slide, mut worst_abs_slide) = (0.0f64, f64::NEG_INFINITY, 0.0f64);
+    let (mut stride_s, mut stride_t) = (Vec::new(), Vec::new());
+    for foot in Foot::BOTH {
+        let (ls, lt) = (
+            map_s.limb(foot.leg()).unwrap(),
+            map_t.limb(foot.leg()).unwrap(),
+        );
+        let (a_s, a_t) = (ls.lower(), lt.lower());
+        for rg in &contacts.foot(foot).foot {
+            for f in rg.clone() {
+                let a = ws[f][a_s].position_world;
+                let goal = DVec3::new(
+                    start.x + r * (a.x - start.x),
+                    planted_t + r * (a.y - planted_s),
+                    start.z + r * (a.z - start.z),
+                );
+                let e = (wt[f][a_t].position_world - goal).length() / h_t * 100.0;
+                worst = worst.max(e);
+            }
+        }
+        let flat = |p: DVec3| DVec3::new(p.x, 0.0, p.z);
+        let mut mids_s = Vec::new();
+        let mut mids_t = Vec::new();
+        for rg in &contacts.foot(foot).heel {
+            let exc = |w: &[Vec<WorldTransform>], j: usize| {
+                let p0 = flat(w[rg.start][j].position_world);
+                rg.clone()
+                    .map(|f| (flat(w[f][j].position_world) - p0).length())
+                    .fold(0.0, f64::max)
+            };
+            let (es, et) = (exc(&ws, a_s), exc(&wt, a_t));
+            worst_slide = worst_slide.max((et - r * es) / h_t * 100.0);
+            worst_abs_slide = worst_abs_slide.max(et / h_t * 100.0);
+            let mid = (rg.start + rg.end - 1) / 2;
+            mids_s.push(flat(ws[mid][a_s].position_world));
+            mids_t.push(flat(wt[mid][a_t].position_world));
+        }
+        stride_s.extend(mids_s.windows(2).map(|w| (w[1] - w[0]).length()));
+        stride_t.extend(mids_t.windows(2).map(|w| (w[1] - w[0]).length()));
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let stride_ratio = mean(&stride_t) / mean(&stride_s);
+    println!(
+        "{name}: leg ratio {r:.4}, height {h_s:.2} -> {h_t:.2}; planted max error {worst:.3} % of height; \
+         heel slide beyond r × source's {worst_slide:.3} % (absolute {worst_abs_slide:.3} %); \
+         stride ratio {stride_ratio:.4} ({:.2} % off r)",
+        (stride_ratio / r - 1.0) * 100.0
+    );
+    assert!(
+        worst <= 1.0,
+        "{name}: a planted ankle is {worst:.3} % of the height from its goal"
+    );
+    assert!(
+        worst_slide < 1.0,
+        "{name}: heel slides {worst_slide:.3} % beyond the scaled source's"
+    );
+    assert!(
+        (stride_ratio / r - 1.0).abs() < 0.03,
+        "{name}: stride ratio {stride_ratio:.4} vs leg ratio {r:.4}"
+    );
+
+    // Joint angles away from the constraints.
+    let ankles: Vec<usize> = Foot::BOTH
+        .iter()
+        .map(|f| map_t.limb(f.leg()).unwrap().lower())
+        .collect();
+    let on_leg_chain = |j: usize| ankles.iter().any(|&a| sk_t.is_ancestor_or_self(j, a));
+    if same_rig {
+        let (mut free_max, mut leg_sq, mut leg_n) = (0.0f64, 0.0, 0usize);
+        for f in 0..out.motion.len() {
+            let (ps, pt) = (src.motion.pose(f), out.motion.pose(f));
+            for j in 0..sk_t.len() {
+                let d = ps.rotations[j].angle_between(pt.rotations[j]).to_degrees();
+                if on_leg_chain(j) {
+                    leg_sq += d * d;
+                    leg_n += 1;
+                } else {
+                    free_max = free_max.max(d);
+                }
+            }
+        }
+        let leg_rms = (leg_sq / leg_n as f64).sqrt();
+        println!(
+            "{name}: free joints max angle change {free_max:.4}°, leg joints RMS {leg_rms:.3}°"
+        );
+        assert!(
+            free_max < 1.0,
+            "{name}: a free joint turned by {free_max:.3}°"
+        );
+        assert!(
+            leg_rms < 20.0,
+            "{name}: leg joints RMS change {leg_rms:.3}°"
+        );
+    } else {
+        let mut bones: Vec<(usize, usize, usize, usize)> = Vec::new();
+        for id in [LimbId::LeftArm, LimbId::RightArm] {
+            let (a, b) = (map_s.limb(id).unwrap(), map_t.limb(id).unwrap());
+            bones.push((a.upper(), a.middle(), b.upper(), b.middle()));
+            bones.push((a.middle(), a.lower(), b.middle(), b.lower()));
+        }
+        if let (Some(hs), Some(ht)) = (map_s.head(), map_t.head()) {
+            bones.push((map_s.pelvis(), hs, map_t.pelvis(), ht));
+        }
+        let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+        for f in 0..out.motion.len() {
+            for &(s0, s1, t0, t1) in &bones {
+                let ds = ws[f][s1].position_world - ws[f][s0].position_world;
+                let dt = wt[f][t1].position_world - wt[f][t0].position_world;
+                let a = ds.angle_between(dt).to_degrees();
+                max = max.max(a);
+                sum += a;
+                n += 1;
+            }
+        }
+        let mean = sum / n as f64;
+        println!(
+            "{name}: matched arm/spine bone directions: mean {mean:.3}°, max {max:.3}° off the source's"
+        );
+        assert!(
+            mean < 3.0 && max < 20.0,
+            "{name}: bone directions mean {mean:.3}°, max {max:.3}°"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn longer_legs_accad_walk_turn() {
+    let Some(src) = load("accad_f1_B15_walk_turn_around180.bvh") else {
+        return;
+    };
+    let t = RetargetTarget::Scale(PartScales::parse("legs=1.2").unwrap());
+    let (out, rep) = retarget(&src, &t, &RetargetOptions::default()).unwrap();
+    assert!((rep.leg_ratio - 1.2).abs() < 1e-9);
+    println!("fit: {:?}", rep.fit.levels.last());
+    check("accad_B15_legs1.2", &src, &out, true);
+}
+
+#[test]
+fn longer_legs_cmu_walk_without_tpose() {
+    let Some(mut src) = load("cmu_mb_02_01_walk.bvh") else {
+        return;
+    };
+    src.motion = src.motion.slice(1..src.motion.len()).unwrap();
+    let t = RetargetTarget::Scale(PartScales::parse("legs=1.2").unwrap());
+    let (out, rep) = retarget(&src, &t, &RetargetOptions::default()).unwrap();
+    println!("fit: {:?}", rep.fit.levels.last());
+    check("cmu_02_01_legs1.2", &src, &out, true);
+}
+
+#[test]
+fn accad_walk_onto_bandai_skeleton() {
+    let (Some(src), Some(tgt)) = (
+        load("accad_f1_B09_walk_turn_left90.bvh"),
+        load("bandai2_walk_normal_001.bvh"),
+    ) else {
+        return;
+    };
+    let t = RetargetTarget::Skeleton(tgt.skeleton);
+    let (out, rep) = retarget(&src, &t, &RetargetOptions::default()).unwrap();
+    println!(
+        "unmatched {:?}; corrections {:?}",
+        rep.unmatched_target,
+        rep.matched
+            .iter()
+            .map(|m| format!(
+                "{}->{} {:.1}°",
+                m.source, m.target, m.rest_correction_degrees
+            ))
+            .collect::<Vec<_>>()
+    );
+    println!("fit: {:?}", rep.fit.levels.last());
+    check("accad_B09_on_bandai", &src, &out, false);
+}
+
+#[test]
+fn accad_walk_onto_cmu_skeleton() {
+    let (Some(src), Some(tgt)) = (
+        load("accad_f1_B15_walk_turn_around180.bvh"),
+        load("cmu_mb_02_01_walk.bvh"),
+    ) else {
+        return;
+    };
+    let t = RetargetTarget::Skeleton(tgt.skeleton);
+    let (out, rep) = retarget(&src, &t, &RetargetOptions::default()).unwrap();
+    println!(
+        "unmatched {:?}; initial error {:.3} %",
+        rep.unmatched_target, rep.fit.initial_max_error_percent
+    );
+    println!("fit: {:?}", rep.fit.levels.last());
+    check("accad_B15_on_cmu", &src, &out, false);
+}
+
+#[test]
+fn pinned_hands_stay_at_the_source_positions() {
+    let Some(src) = load("accad_f1_A05_pick_up_box.bvh") else {
+        return;
+    };
+    let t = RetargetTarget::Scale(PartScales::parse("arms=0.9,legs=1.1").unwrap());
+    let opts = RetargetOptions::default()
+        .pin_hand(LimbId::LeftArm, 80..120)
+        .pin_hand(LimbId::RightArm, 80..120);
+    let (out, rep) = retarget(&src, &t, &opts).unwrap();
+    assert_eq!(rep.pinned_frames, 40);
+    let map = HumanoidMap::detect(&src.skeleton);
+    let h = rep.target_height;
+    let mut worst = 0.0f64;
+    for f in 80..120 {
+        let (ws, wt) = (fk(&src, f), fk(&out, f));
+        for id in [LimbId::LeftArm, LimbId::RightArm] {
+            let w = map.limb(id).unwrap().lower();
+            worst = worst.max((ws[w].position_world - wt[w].position_world).length() / h * 100.0);
+        }
+    }
+    println!("pinned wrists: max {worst:.3} % of height from the source's");
+    assert!(worst < 1.0, "pinned wrist {worst:.3} % of height off");
+}
+
+/// The `spacetime` binary beside this test executable, when built.
+fn bin() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let dir = exe.parent()?.parent()?;
+    let p = dir.join(format!("spacetime{}", std::env::consts::EXE_SUFFIX));
+    if p.is_file() {
+        return Some(p);
+    }
+    let msg = format!("the spacetime binary is not built at {}", p.display());
+    assert!(!std::env::var("CI").is_ok_and(|v| v == "true"), "{msg}");
+    eprintln!("SKIPPED: {msg} (run cargo test --workspace)");
+    None
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn cli_bad_input_names_the_problem_and_writes_nothing() {
+    let (Some(bin), Some(walk)) = (
+        bin(),
+        tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
+    ) else {
+        return;
+    };
+    let d = scratch("cli-errors");
+    let out = d.join("out.bvh");
+    let chain = d.join("chain.bvh");
+    std::fs::write(
+        &chain,
+        "HIERARCHY\nROOT a\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT b\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 10 0\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.033333\n0 0 0 0 0 0 0 0 0\n",
+    )
+    .unwrap();
+    let bad_map = d.join("map.json");
+    std::fs::write(&bad_map, "{\"Hips\": \"Hips\",,}").unwrap();
+    let missing = d.join("nope.bvh");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--target", s(&missing)], "nope.bvh"),
+        (vec!["--scale", "tail=1.2"], "tail"),
+        (vec!["--target", s(&chain)], "incompatible skeletons"),
+        (
+            vec!["--scale", "legs=1.2", "--map", s(&bad_map)],
+            "map.json",
+        ),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec!["retarget", s(&walk)];
+        args.extend(&extra);
+        args.extend(["-o", s(&out)]);
+        let o = Command::new(&bin).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        println!("{extra:?}: {}", err.trim());
+        assert!(!o.status.success(), "{extra:?} succeeded");
+        assert!(
+            err.contains(want),
+            "{extra:?}: '{err}' does not name '{want}'"
+        );
+        assert!(!out.exists(), "{extra:?} wrote an output");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn cli_batch_skips_a_broken_file_and_fails_at_the_end() {
+    let (Some(bin), Some(a), Some(b)) = (
+        bin(),
+        tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
+        tests::mocap_clip("accad_f1_B02_walk_to_stand.bvh"),
+    ) else {
+        return;
+    };
+    let d = scratch("cli-batch");
+    let (input, output) = (d.join("in"), d.join("out"));
+    std::fs::create_dir_all(&input).unwrap();
+    std::fs::copy(&a, input.join("a.bvh")).unwrap();
+    std::fs::copy(&b, input.join("b.bvh")).unwrap();
+    std::fs::write(
+        input.join("broken.bvh"),
+        "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0",
+    )
+    .unwrap();
+    let o = Command::new(&bin)
+        .args([
+            "retarget",
+            "--batch",
+            s(&input),
+            "--scale",
+            "legs=1.2",
+            "-o",
+            s(&output),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!(
+        "stdout: {}\nstderr: {err}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(!o.status.success(), "a batch with a broken file succeeded");
+    assert!(
+        err.contains("broken.bvh"),
+        "the broken file is not named: {err}"
+    );
+    assert!(err.contains("2 of 3"), "no summary: {err}");
+    let mut outs: Vec<String> = std::fs::read_dir(&output)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    outs.sort();
+    assert_eq!(outs, ["a.bvh", "b.bvh"]);
+    for f in &outs {
+        let c = read_bvh_file(output.join(f)).unwrap().clip;
+        assert!(c.motion.len() > 100);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
