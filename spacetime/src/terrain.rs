@@ -1,6 +1,9 @@
 //! Rough terrain: a bicubic uniform B-spline height field (paper Sec. 6).
 
+use std::path::Path;
+
 use bspline_ml::{cubic_basis, cubic_basis_derivative};
+use serde::Serialize;
 
 use crate::Error;
 use crate::ik::HeightField;
@@ -18,7 +21,10 @@ use crate::ik::HeightField;
 /// Outside the grid the border control heights repeat, so the surface is
 /// defined (and smooth) everywhere. [`HeightField::gradient`] is the
 /// exact derivative.
-#[derive(Clone, Debug, PartialEq)]
+///
+/// Serialises (for renderers) as `{"x0", "z0", "spacing", "nx", "nz",
+/// "heights"}`, the heights row-major with `nx` along X.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Terrain {
     x0: f64,
     z0: f64,
@@ -41,6 +47,74 @@ pub struct TerrainOptions {
     pub base: f64,
     /// The random seed (same seed, same terrain).
     pub seed: u64,
+}
+
+/// How a grid file of heights ([`Terrain::read_grid_file`]) is placed in
+/// the world; lengths in world units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridOptions {
+    /// The distance between neighbouring grid samples (the control-point
+    /// spacing of the surface).
+    pub cell: f64,
+    /// A sample's height is `offset + scale · value` (for a PGM, `value`
+    /// is the sample divided by the file's maxval, in `[0, 1]`) (1).
+    pub scale: f64,
+    /// See `scale` (0).
+    pub offset: f64,
+    /// World position `(x, z)` of the first sample (first column of the
+    /// first row) (0, 0).
+    pub origin: (f64, f64),
+}
+
+impl GridOptions {
+    /// Samples `cell` apart, heights as read, the first at the origin.
+    #[must_use]
+    pub fn new(cell: f64) -> Self {
+        Self {
+            cell,
+            scale: 1.0,
+            offset: 0.0,
+            origin: (0.0, 0.0),
+        }
+    }
+    /// Sets the height scale.
+    #[must_use]
+    pub fn scale(mut self, scale: f64) -> Self {
+        self.scale = scale;
+        self
+    }
+    /// Sets the height offset.
+    #[must_use]
+    pub fn offset(mut self, offset: f64) -> Self {
+        self.offset = offset;
+        self
+    }
+    /// Sets the world position of the first sample.
+    #[must_use]
+    pub fn origin(mut self, x: f64, z: f64) -> Self {
+        self.origin = (x, z);
+        self
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        if !(self.cell.is_finite() && self.cell > 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "grid cell size {} is not a positive length",
+                self.cell
+            )));
+        }
+        if !(self.scale.is_finite()
+            && self.offset.is_finite()
+            && self.origin.0.is_finite()
+            && self.origin.1.is_finite())
+        {
+            return Err(Error::InvalidArgument(format!(
+                "grid scale {} / offset {} / origin {:?} must be finite",
+                self.scale, self.offset, self.origin
+            )));
+        }
+        Ok(())
+    }
 }
 
 impl TerrainOptions {
@@ -148,6 +222,214 @@ impl Terrain {
         Self::new(min_x - 2.0 * s, min_z - 2.0 * s, s, nx, nz, heights)
     }
 
+    /// A terrain from a grid file: a `.pgm` (binary PGM, `P5`, 8- or
+    /// 16-bit big-endian samples, maxval ≤ 65535) by its extension, else
+    /// CSV text ([`Terrain::from_csv_str`]). Rows run along +Z, columns
+    /// along +X; the samples are the surface's control heights (the
+    /// B-spline surface approximates them, smoothing the grid).
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be read, [`Error::Parse`] (file,
+    /// line, column) for malformed content, [`Error::InvalidArgument`] for
+    /// bad options.
+    pub fn read_grid_file(path: &Path, options: &GridOptions) -> Result<Self, Error> {
+        options.validate()?;
+        let bytes = std::fs::read(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let name = path.display().to_string();
+        let is_pgm = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("pgm"))
+            || bytes.starts_with(b"P5");
+        if is_pgm {
+            Self::from_pgm_bytes(&bytes, &name, options)
+        } else {
+            let text = std::str::from_utf8(&bytes).map_err(|e| {
+                let (line, column) = line_column(&bytes, e.valid_up_to());
+                Error::Parse {
+                    file: name.clone(),
+                    line,
+                    column,
+                    what: "the CSV grid is not UTF-8 text".into(),
+                }
+            })?;
+            Self::from_csv_str(text, &name, options)
+        }
+    }
+
+    /// A terrain from CSV text: one row of comma-separated heights per
+    /// line (along +X), rows along +Z, all rows the same length. Blank
+    /// lines and lines starting with `#` are skipped. `file` names the
+    /// source in errors.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] naming the line and column of a value that is not
+    /// a finite number or of a row of the wrong length; an empty grid.
+    pub fn from_csv_str(text: &str, file: &str, options: &GridOptions) -> Result<Self, Error> {
+        options.validate()?;
+        let parse = |line: usize, column: usize, what: String| Error::Parse {
+            file: file.to_string(),
+            line,
+            column,
+            what,
+        };
+        let mut heights = Vec::new();
+        let mut nx = 0;
+        let mut nz = 0;
+        for (l, row) in text.lines().enumerate() {
+            let trimmed = row.trim();
+            if trimmed.is_empty() || trimmed.starts_with('#') {
+                continue;
+            }
+            let mut count = 0;
+            let mut column = 1;
+            for cell in row.split(',') {
+                let lead = cell.len() - cell.trim_start().len();
+                let v: f64 = cell.trim().parse().map_err(|_| {
+                    parse(
+                        l + 1,
+                        column + lead,
+                        format!("'{}' is not a number", cell.trim()),
+                    )
+                })?;
+                if !v.is_finite() {
+                    return Err(parse(
+                        l + 1,
+                        column + lead,
+                        format!("height '{}' is not finite", cell.trim()),
+                    ));
+                }
+                heights.push(options.offset + options.scale * v);
+                count += 1;
+                column += cell.chars().count() + 1;
+            }
+            if nz == 0 {
+                nx = count;
+            } else if count != nx {
+                return Err(parse(
+                    l + 1,
+                    1,
+                    format!("row has {count} values, the first row has {nx}"),
+                ));
+            }
+            nz += 1;
+        }
+        if nz == 0 {
+            return Err(parse(1, 1, "the grid has no rows".into()));
+        }
+        Self::new(
+            options.origin.0,
+            options.origin.1,
+            options.cell,
+            nx,
+            nz,
+            heights,
+        )
+    }
+
+    /// A terrain from a binary PGM image (`P5 width height maxval`, `#`
+    /// comments allowed in the header, then `width·height` samples: one
+    /// byte each for maxval < 256, else two bytes big-endian). A sample
+    /// `s` is the height `offset + scale · s / maxval`; image rows run
+    /// along +Z, columns along +X.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] (line, column in the header) for a bad magic,
+    /// size or maxval, or truncated pixel data.
+    pub fn from_pgm_bytes(bytes: &[u8], file: &str, options: &GridOptions) -> Result<Self, Error> {
+        options.validate()?;
+        let err = |pos: usize, what: String| {
+            let (line, column) = line_column(bytes, pos);
+            Error::Parse {
+                file: file.to_string(),
+                line,
+                column,
+                what,
+            }
+        };
+        if !bytes.starts_with(b"P5") {
+            return Err(err(0, "not a binary PGM: expected the magic 'P5'".into()));
+        }
+        let mut pos = 2;
+        let mut fields = [0u64; 3];
+        for (k, name) in ["width", "height", "maxval"].iter().enumerate() {
+            // Whitespace and comments.
+            loop {
+                match bytes.get(pos) {
+                    Some(b) if b.is_ascii_whitespace() => pos += 1,
+                    Some(b'#') => {
+                        while bytes.get(pos).is_some_and(|b| *b != b'\n') {
+                            pos += 1;
+                        }
+                    }
+                    _ => break,
+                }
+            }
+            let start = pos;
+            while bytes.get(pos).is_some_and(u8::is_ascii_digit) {
+                pos += 1;
+            }
+            let digits = std::str::from_utf8(&bytes[start..pos]).unwrap_or("");
+            fields[k] = digits.parse().map_err(|_| {
+                err(
+                    start,
+                    format!("expected the PGM {name} (a positive integer)"),
+                )
+            })?;
+            if fields[k] == 0 {
+                return Err(err(start, format!("the PGM {name} is 0")));
+            }
+            if k == 2 && fields[k] > 65535 {
+                return Err(err(
+                    start,
+                    format!("PGM maxval {} is above 65535", fields[k]),
+                ));
+            }
+        }
+        if !bytes.get(pos).is_some_and(u8::is_ascii_whitespace) {
+            return Err(err(pos, "expected one whitespace byte after maxval".into()));
+        }
+        pos += 1;
+        let [w, h, maxval] = fields;
+        let bytes_per = if maxval < 256 { 1 } else { 2 };
+        let count =
+            w.checked_mul(h)
+                .filter(|c| *c <= 50_000_000)
+                .ok_or_else(|| err(0, format!("PGM {w}×{h} is too large")))? as usize;
+        let data = &bytes[pos..];
+        if data.len() < count * bytes_per {
+            return Err(err(
+                pos,
+                format!(
+                    "truncated pixel data: {w}×{h} samples need {} bytes, found {}",
+                    count * bytes_per,
+                    data.len()
+                ),
+            ));
+        }
+        let max = maxval as f64;
+        let heights = (0..count)
+            .map(|i| {
+                let s = if bytes_per == 1 {
+                    f64::from(data[i])
+                } else {
+                    f64::from(u16::from_be_bytes([data[2 * i], data[2 * i + 1]]))
+                };
+                options.offset + options.scale * s / max
+            })
+            .collect();
+        Self::new(
+            options.origin.0,
+            options.origin.1,
+            options.cell,
+            w as usize,
+            h as usize,
+            heights,
+        )
+    }
+
     /// A flat terrain at `height` (for tests and as a neutral default).
     #[must_use]
     pub fn flat(height: f64) -> Self {
@@ -177,6 +459,30 @@ impl Terrain {
     #[must_use]
     pub fn origin(&self) -> (f64, f64) {
         (self.x0, self.z0)
+    }
+
+    /// The same surface moved by `(dx, dy, dz)` world units.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a non-finite shift.
+    pub fn translated(&self, dx: f64, dy: f64, dz: f64) -> Result<Self, Error> {
+        Self::new(
+            self.x0 + dx,
+            self.z0 + dz,
+            self.spacing,
+            self.nx,
+            self.nz,
+            self.heights.iter().map(|h| h + dy).collect(),
+        )
+    }
+
+    /// The centre `(x, z)` of the control grid, world units.
+    #[must_use]
+    pub fn grid_centre(&self) -> (f64, f64) {
+        (
+            self.x0 + 0.5 * (self.nx as f64 - 1.0) * self.spacing,
+            self.z0 + 0.5 * (self.nz as f64 - 1.0) * self.spacing,
+        )
     }
 
     /// The control heights, row-major (`nx` along X).
@@ -215,6 +521,14 @@ impl Terrain {
         }
         (h, hx / self.spacing, hz / self.spacing)
     }
+}
+
+/// 1-based line and column of byte `pos` of `bytes`.
+fn line_column(bytes: &[u8], pos: usize) -> (usize, usize) {
+    let before = &bytes[..pos.min(bytes.len())];
+    let line = 1 + before.iter().filter(|b| **b == b'\n').count();
+    let column = 1 + before.iter().rev().take_while(|b| **b != b'\n').count();
+    (line, column)
 }
 
 impl HeightField for Terrain {

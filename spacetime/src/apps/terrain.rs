@@ -1,11 +1,22 @@
-//! Walking on rough terrain (Sec. 6): foot contacts moved onto a height
-//! field, as constraints for the fitter.
+//! Walking on rough terrain and under doorways (Sec. 6): foot contacts
+//! moved onto a height field, the feet kept above it, the head and chest
+//! kept below door lintels, as constraints for the fitter.
 
-use glam::DVec3;
+use std::str::FromStr;
+use std::sync::Arc;
 
-use crate::fit::FrameConstraints;
-use crate::ik::{BodyPoint, Constraint, HeightField};
-use crate::{Contacts, Error, Foot, Motion, Skeleton, WorldTransform, forward_kinematics_into};
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
+use crate::ik::{BodyPoint, Constraint, ConstraintKind, HeightField};
+use crate::{
+    Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, Motion, Skeleton, Terrain,
+    TerrainOptions, ToePoint, WorldTransform, character_height, detect_contacts_with_height,
+    forward_kinematics_into,
+};
+
+pub use crate::terrain::GridOptions;
 
 /// One contact moved onto the surface: the foot, its frames and how far it
 /// was lifted (world units; negative is lowered).
@@ -17,6 +28,9 @@ pub struct LiftedContact {
     pub frames: std::ops::Range<usize>,
     /// The lift applied to the whole contact.
     pub lift: f64,
+    /// How far the foot was tilted to follow the slope, degrees (0 for
+    /// [`contacts_on_surface`]).
+    pub tilt_degrees: f64,
 }
 
 /// Constraints that put every foot contact of `motion` onto `surface`.
@@ -85,7 +99,8 @@ pub fn contacts_on_surface(
                     Constraint::position(
                         BodyPoint::joint(ankle),
                         w.position_world + DVec3::new(0.0, lift, 0.0),
-                    )?,
+                    )?
+                    .as_contact(true),
                 );
                 out.add(
                     f,
@@ -96,8 +111,672 @@ pub fn contacts_on_surface(
                 foot,
                 frames: r.clone(),
                 lift,
+                tilt_degrees: 0.0,
             });
         }
     }
     Ok((out, lifts))
+}
+
+/// A doorway: an axis-aligned rectangle `[x0, x1] × [z0, z1]` of the ground
+/// plane (world units) with a ceiling at world height `height` that the
+/// head and chest must pass below.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Doorway {
+    x0: f64,
+    z0: f64,
+    x1: f64,
+    z1: f64,
+    height: f64,
+}
+
+impl Doorway {
+    /// A doorway over the rectangle with corners `(x0, z0)` and `(x1, z1)`
+    /// (in either order) and ceiling `height`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a non-finite number or a rectangle of
+    /// zero width or depth.
+    pub fn new(x0: f64, z0: f64, x1: f64, z1: f64, height: f64) -> Result<Self, Error> {
+        if ![x0, z0, x1, z1, height].iter().all(|v| v.is_finite()) {
+            return Err(Error::InvalidArgument(format!(
+                "doorway {x0},{z0},{x1},{z1},{height}: every number must be finite"
+            )));
+        }
+        if x0 == x1 || z0 == z1 {
+            return Err(Error::InvalidArgument(format!(
+                "doorway {x0},{z0},{x1},{z1},{height}: the rectangle has zero width or depth"
+            )));
+        }
+        Ok(Self {
+            x0: x0.min(x1),
+            z0: z0.min(z1),
+            x1: x0.max(x1),
+            z1: z0.max(z1),
+            height,
+        })
+    }
+
+    /// The footprint `(x0, z0, x1, z1)`, `x0 < x1`, `z0 < z1`, world units.
+    #[must_use]
+    pub fn footprint(&self) -> (f64, f64, f64, f64) {
+        (self.x0, self.z0, self.x1, self.z1)
+    }
+
+    /// The ceiling, world height.
+    #[must_use]
+    pub fn height(&self) -> f64 {
+        self.height
+    }
+
+    /// Whether `(x, z)` lies within the footprint grown by `pad` on every
+    /// side.
+    #[must_use]
+    pub fn contains(&self, x: f64, z: f64, pad: f64) -> bool {
+        (self.x0 - pad..=self.x1 + pad).contains(&x) && (self.z0 - pad..=self.z1 + pad).contains(&z)
+    }
+}
+
+impl FromStr for Doorway {
+    type Err = Error;
+
+    /// Parses `x0,z0,x1,z1,height` (world units).
+    fn from_str(s: &str) -> Result<Self, Error> {
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        if parts.len() != 5 {
+            return Err(Error::InvalidArgument(format!(
+                "doorway '{s}': expected x0,z0,x1,z1,height (5 numbers), got {}",
+                parts.len()
+            )));
+        }
+        let mut v = [0.0; 5];
+        for (k, (p, name)) in parts
+            .iter()
+            .zip(["x0", "z0", "x1", "z1", "height"])
+            .enumerate()
+        {
+            v[k] = p.parse().map_err(|_| {
+                Error::InvalidArgument(format!("doorway '{s}': {name} '{p}' is not a number"))
+            })?;
+        }
+        Self::new(v[0], v[1], v[2], v[3], v[4])
+    }
+}
+
+/// Where the terrain of [`terrain_edit`] comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TerrainSource {
+    /// A seeded random bicubic B-spline terrain ([`Terrain::random`])
+    /// spanning the walk, its mean height at the clip's floor.
+    Random {
+        /// Control heights within ±`amplitude`·height of the floor
+        /// (fraction of the character height).
+        amplitude: f64,
+        /// Control-point spacing, world units (`None`: 80 % of the
+        /// character height, the paper's).
+        spacing: Option<f64>,
+        /// The seed.
+        seed: u64,
+    },
+    /// A given terrain (for instance read by [`Terrain::read_grid_file`]),
+    /// its heights relative to the clip's floor (a terrain of zeros leaves
+    /// the feet where they are).
+    Given {
+        /// The surface.
+        terrain: Terrain,
+        /// Move it horizontally so its grid centre lies under the centre of
+        /// the root's path (otherwise it is used where it is).
+        centre: bool,
+    },
+}
+
+impl Default for TerrainSource {
+    fn default() -> Self {
+        TerrainSource::Random {
+            amplitude: 0.15,
+            spacing: None,
+            seed: 1,
+        }
+    }
+}
+
+/// Options of [`terrain_edit`].
+#[derive(Clone, Debug)]
+pub struct TerrainEditOptions {
+    /// The terrain (default: random, amplitude 15 % of the height, spacing
+    /// 80 % of the height, seed 1).
+    pub terrain: TerrainSource,
+    /// The doorways (none).
+    pub doorways: Vec<Doorway>,
+    /// How far below a doorway's ceiling the head and chest are kept,
+    /// fraction of the character height (0.02).
+    pub doorway_margin: f64,
+    /// The largest tilt of a planted foot following the slope, degrees
+    /// (20).
+    pub max_tilt_degrees: f64,
+    /// Keep the heel and toe points above the terrain in the frames where
+    /// the foot is not planted (on).
+    pub keep_feet_above: bool,
+    /// The fitter's options: the paper's 16 frames per knot at the
+    /// coarsest level and the initial-guess root shift, with up to 8
+    /// levels, stopping at the first whose max error is at most 0.25 % of
+    /// the height (the paper's 4 levels leave about 1 %).
+    pub fit: FitOptions,
+}
+
+impl Default for TerrainEditOptions {
+    fn default() -> Self {
+        Self {
+            terrain: TerrainSource::default(),
+            doorways: Vec::new(),
+            doorway_margin: 0.02,
+            max_tilt_degrees: 20.0,
+            keep_feet_above: true,
+            fit: FitOptions::default()
+                .initial_guess(true)
+                .levels(8)
+                .tolerance_percent(0.25),
+        }
+    }
+}
+
+/// What [`terrain_edit`] built: the surface and obstacles (for a
+/// renderer), and what it did with the contacts.
+#[derive(Clone, Debug)]
+pub struct TerrainEditInfo {
+    /// The scene: terrain and doorways, in world units.
+    pub scene: TerrainScene,
+    /// The character height, world units.
+    pub height: f64,
+    /// The clip's floor (the lower of the heel and toe ground heights).
+    pub ground: f64,
+    /// Per foot contact, its lift and tilt.
+    pub contacts: Vec<LiftedContact>,
+    /// Frames with at least one doorway constraint.
+    pub doorway_frames: usize,
+    /// The constraints the fitter was given.
+    pub constraints: usize,
+}
+
+/// The terrain and doorways of an edit, serialisable for renderers as
+/// `{"terrain": {"x0", "z0", "spacing", "nx", "nz", "heights"},
+/// "doorways": [{"x0", "z0", "x1", "z1", "height"}, …]}`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TerrainScene {
+    /// The height field.
+    pub terrain: Terrain,
+    /// The doorways.
+    pub doorways: Vec<Doorway>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTerrain {
+    x0: f64,
+    z0: f64,
+    spacing: f64,
+    nx: usize,
+    nz: usize,
+    heights: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDoorway {
+    x0: f64,
+    z0: f64,
+    x1: f64,
+    z1: f64,
+    height: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    terrain: RawTerrain,
+    #[serde(default)]
+    doorways: Vec<RawDoorway>,
+}
+
+impl TerrainScene {
+    /// The scene as pretty-printed JSON.
+    #[must_use]
+    pub fn to_json_string(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|_| "{}".into())
+    }
+
+    /// Reads a scene written by [`TerrainScene::to_json_string`],
+    /// validating it as [`Terrain::new`] and [`Doorway::new`] do. `file`
+    /// names the source in errors.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] with line and column for malformed JSON,
+    /// [`Error::InvalidArgument`] for bad values.
+    pub fn from_json_str(json: &str, file: &str) -> Result<Self, Error> {
+        let raw: RawScene =
+            serde_json::from_str(json).map_err(|e| crate::apps::edit::json_error(&e, file))?;
+        let t = raw.terrain;
+        Ok(Self {
+            terrain: Terrain::new(t.x0, t.z0, t.spacing, t.nx, t.nz, t.heights)?,
+            doorways: raw
+                .doorways
+                .iter()
+                .map(|d| Doorway::new(d.x0, d.z0, d.x1, d.z1, d.height))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+}
+
+/// A height field raised by a constant: the surface a point `clearance`
+/// above the sole must stay above.
+#[derive(Debug)]
+struct Raised {
+    surface: Arc<Terrain>,
+    by: f64,
+}
+
+impl HeightField for Raised {
+    fn height(&self, x: f64, z: f64) -> f64 {
+        self.surface.height(x, z) + self.by
+    }
+    fn gradient(&self, x: f64, z: f64) -> (f64, f64) {
+        self.surface.gradient(x, z)
+    }
+}
+
+/// The head's top: the head joint's End Site when it has one, else the
+/// head joint (`None` without a head).
+#[must_use]
+pub fn head_point(skeleton: &Skeleton, map: &HumanoidMap) -> Option<BodyPoint> {
+    let head = map.head()?;
+    Some(match skeleton.joint(head).end_site {
+        Some(e) => BodyPoint::at(head, e),
+        None => BodyPoint::joint(head),
+    })
+}
+
+/// A foot's toe point as a body point.
+fn toe_point(skeleton: &Skeleton, toe: Option<ToePoint>) -> Option<BodyPoint> {
+    match toe? {
+        ToePoint::Joint(j) => Some(BodyPoint::joint(j)),
+        ToePoint::EndSite(a) => skeleton.joint(a).end_site.map(|e| BodyPoint::at(a, e)),
+    }
+}
+
+fn world_point(world: &[WorldTransform], p: BodyPoint) -> DVec3 {
+    let w = world[p.joint];
+    w.position_world + w.rotation_world * p.offset_local
+}
+
+/// The rotation taking world up to the unit normal `n`, its angle clamped
+/// to `max_tilt` radians. Returns it and its angle.
+fn tilt_towards(n: DVec3, max_tilt: f64) -> (DQuat, f64) {
+    let angle = n.y.clamp(-1.0, 1.0).acos();
+    let axis = DVec3::Y.cross(n);
+    if axis.length() < 1e-12 || angle < 1e-12 {
+        return (DQuat::IDENTITY, 0.0);
+    }
+    let a = angle.min(max_tilt);
+    (DQuat::from_axis_angle(axis.normalize(), a), a)
+}
+
+/// Walks `clip` over rough terrain and under doorways (paper Sec. 6).
+///
+/// 1. The foot contacts are detected ([`detect_contacts_with_height`]).
+/// 2. Each contact is moved onto the terrain as one rigid motion about
+///    its pivot `p0` (the floor point between the ankle and the toe at
+///    the contact's middle frame): with `s` the surface point above `p0`
+///    and `R` the rotation taking world up to the surface normal at `s`,
+///    its angle clamped to [`TerrainEditOptions::max_tilt_degrees`], the
+///    ankle's target at frame `f` is `s + R·(x_f − p0)` and its world
+///    orientation `R·q_f` (`x_f`, `q_f` the original), so the sole lies on
+///    the tangent plane and the foot keeps its roll from heel strike to
+///    toe off. The position constraints are marked as contacts, which
+///    drives the initial-guess root shift (Sec. 4.5).
+/// 3. Where a foot is not planted, its heel (ankle) and toe points are
+///    kept on or above the terrain raised by their height above the floor
+///    when planted ([`TerrainEditOptions::keep_feet_above`]).
+/// 4. At every frame where the head's top ([`head_point`]) is within a
+///    doorway's footprint (grown by the margin and 15 % of the height),
+///    the head's top and the
+///    chest are kept below its ceiling less the margin (`BelowHeight`).
+/// 5. [`fit_motion`] adapts the motion. Where the edited head has entered
+///    a footprint at a frame not yet constrained, that frame gets the
+///    doorway's constraints and the motion is refitted (up to 6 times).
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a clip without two legs, bad options or
+/// a doorway on a figure without a head; the fitter's errors.
+pub fn terrain_edit(
+    clip: &Clip,
+    options: &TerrainEditOptions,
+) -> Result<(Clip, FitReport, TerrainEditInfo), Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    if m.is_empty() {
+        return Err(Error::InvalidArgument("the clip has no frames".into()));
+    }
+    if !(options.max_tilt_degrees.is_finite() && (0.0..=89.0).contains(&options.max_tilt_degrees)) {
+        return Err(Error::InvalidArgument(format!(
+            "max tilt {}° must be between 0 and 89 degrees",
+            options.max_tilt_degrees
+        )));
+    }
+    if !(options.doorway_margin.is_finite() && options.doorway_margin >= 0.0) {
+        return Err(Error::InvalidArgument(format!(
+            "doorway margin {} must be a non-negative fraction of the height",
+            options.doorway_margin
+        )));
+    }
+    let map = HumanoidMap::detect(sk);
+    let h = character_height(sk, Some(m));
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
+    let ground = contacts.ground_toe.min(contacts.ground_heel);
+
+    // The walk's horizontal extent.
+    let (mut lo, mut hi) = (
+        glam::DVec2::splat(f64::INFINITY),
+        glam::DVec2::splat(f64::NEG_INFINITY),
+    );
+    for p in m.poses() {
+        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let terrain = match &options.terrain {
+        TerrainSource::Random {
+            amplitude,
+            spacing,
+            seed,
+        } => {
+            let mut o = TerrainOptions::for_height(h, *amplitude, ground, *seed);
+            if let Some(s) = spacing {
+                o.spacing = *s;
+            }
+            Terrain::random(lo.x - h, hi.x + h, lo.y - h, hi.y + h, &o)?
+        }
+        TerrainSource::Given { terrain, centre } => {
+            let (dx, dz) = if *centre {
+                let (cx, cz) = terrain.grid_centre();
+                let mid = 0.5 * (lo + hi);
+                (mid.x - cx, mid.y - cz)
+            } else {
+                (0.0, 0.0)
+            };
+            terrain.translated(dx, ground, dz)?
+        }
+    };
+    let terrain = Arc::new(terrain);
+    let max_tilt = options.max_tilt_degrees.to_radians();
+
+    let mut fc = FrameConstraints::new();
+    let mut lifted = Vec::new();
+    let mut world: Vec<WorldTransform> = Vec::new();
+    let worlds: Vec<Vec<WorldTransform>> = (0..m.len())
+        .map(|f| {
+            forward_kinematics_into(sk, m.pose(f), m.frame_translations(f), &mut world);
+            world.clone()
+        })
+        .collect();
+    for foot in Foot::BOTH {
+        let c = contacts.foot(foot);
+        let ankle = c.heel_joint;
+        let toe = toe_point(sk, c.toe);
+        for r in &c.foot {
+            let mid = (r.start + r.end - 1) / 2;
+            let w = &worlds[mid];
+            let a = w[ankle].position_world;
+            let pivot_xz = match toe {
+                Some(t) => 0.5 * (a + world_point(w, t)),
+                None => a,
+            };
+            let p0 = DVec3::new(pivot_xz.x, ground, pivot_xz.z);
+            let (y, gx, gz) = terrain.evaluate(p0.x, p0.z);
+            let s = DVec3::new(p0.x, y, p0.z);
+            let n = DVec3::new(-gx, 1.0, -gz).normalize();
+            let (rot, tilt) = tilt_towards(n, max_tilt);
+            for f in r.clone() {
+                let wa = worlds[f][ankle];
+                let target = s + rot * (wa.position_world - p0);
+                fc.add(
+                    f,
+                    Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true),
+                );
+                fc.add(
+                    f,
+                    Constraint::orientation(ankle, rot * wa.rotation_world)?.as_contact(true),
+                );
+            }
+            lifted.push(LiftedContact {
+                foot,
+                frames: r.clone(),
+                lift: y - ground,
+                tilt_degrees: tilt.to_degrees(),
+            });
+        }
+        if options.keep_feet_above {
+            let mut points = vec![(BodyPoint::joint(ankle), contacts.ground_heel - ground)];
+            if let Some(t) = toe {
+                points.push((t, contacts.ground_toe - ground));
+            }
+            let surfaces: Vec<(BodyPoint, Arc<dyn HeightField>)> = points
+                .into_iter()
+                .map(|(p, by)| {
+                    let surf: Arc<dyn HeightField> = Arc::new(Raised {
+                        surface: Arc::clone(&terrain),
+                        by,
+                    });
+                    (p, surf)
+                })
+                .collect();
+            for f in (0..m.len()).filter(|&f| !contacts.is_planted(foot, f)) {
+                for (p, surf) in &surfaces {
+                    fc.add(
+                        f,
+                        Constraint::new(ConstraintKind::AboveSurface {
+                            point: *p,
+                            surface: Arc::clone(surf),
+                        })?,
+                    );
+                }
+            }
+        }
+    }
+
+    // Doorways: constrain the frames where the head's top is within a
+    // footprint (grown by the margin and 15 % of the height) in the
+    // original; the edit moves the head, so after each fit the frames
+    // where it has entered a footprint unconstrained are added and the
+    // motion refitted (at most 6 more fits).
+    let mut door_frames = std::collections::BTreeSet::new();
+    let head = if options.doorways.is_empty() {
+        None
+    } else {
+        Some(head_point(sk, &map).ok_or_else(|| {
+            Error::InvalidArgument(
+                "doorways need a head, and no head joint was found in the skeleton".into(),
+            )
+        })?)
+    };
+    let margin = options.doorway_margin * h;
+    let add_door = |fc: &mut FrameConstraints,
+                    f: usize,
+                    d: usize,
+                    head: BodyPoint,
+                    done: &mut std::collections::BTreeSet<(usize, usize)>|
+     -> Result<(), Error> {
+        if !done.insert((f, d)) {
+            return Ok(());
+        }
+        let ceiling = options.doorways[d].height() - margin;
+        fc.add(
+            f,
+            Constraint::new(ConstraintKind::BelowHeight {
+                point: head,
+                max_height: ceiling,
+            })?,
+        );
+        if let Some(chest) = map.chest() {
+            fc.add(
+                f,
+                Constraint::new(ConstraintKind::BelowHeight {
+                    point: BodyPoint::joint(chest),
+                    max_height: ceiling,
+                })?,
+            );
+        }
+        Ok(())
+    };
+    if let Some(head) = head {
+        for (f, w) in worlds.iter().enumerate() {
+            let hp = world_point(w, head);
+            for (d, door) in options.doorways.iter().enumerate() {
+                if door.contains(hp.x, hp.z, margin + 0.15 * h) {
+                    add_door(&mut fc, f, d, head, &mut door_frames)?;
+                }
+            }
+        }
+    }
+
+    let (mut motion, mut report) = fit_motion(sk, m, &fc, &[], h, &options.fit)?;
+    if let Some(head) = head {
+        for _ in 0..6 {
+            let before = door_frames.len();
+            for f in 0..motion.len() {
+                forward_kinematics_into(
+                    sk,
+                    motion.pose(f),
+                    motion.frame_translations(f),
+                    &mut world,
+                );
+                let hp = world_point(&world, head);
+                for (d, door) in options.doorways.iter().enumerate() {
+                    if door.contains(hp.x, hp.z, margin) {
+                        add_door(&mut fc, f, d, head, &mut door_frames)?;
+                    }
+                }
+            }
+            if door_frames.len() == before {
+                break;
+            }
+            (motion, report) = fit_motion(sk, m, &fc, &[], h, &options.fit)?;
+        }
+    }
+    let doorway_frames = door_frames
+        .iter()
+        .map(|(f, _)| *f)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    let info = TerrainEditInfo {
+        scene: TerrainScene {
+            terrain: (*terrain).clone(),
+            doorways: options.doorways.clone(),
+        },
+        height: h,
+        ground,
+        contacts: lifted,
+        doorway_frames,
+        constraints: fc.len(),
+    };
+    Ok((
+        Clip {
+            skeleton: sk.clone(),
+            motion,
+        },
+        report,
+        info,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn doorway_parses_and_rejects() {
+        let d: Doorway = "10, -5, 0, 5, 150".parse().unwrap();
+        assert_eq!(d.footprint(), (0.0, -5.0, 10.0, 5.0));
+        assert_eq!(d.height(), 150.0);
+        assert!(d.contains(5.0, 0.0, 0.0) && !d.contains(11.0, 0.0, 0.5));
+        for bad in [
+            "1,2,3,4",
+            "1,2,3,4,x",
+            "1,2,1,4,5",
+            "1,2,3,4,inf",
+            "1,2,3,4,5,6",
+        ] {
+            let e = bad.parse::<Doorway>().unwrap_err().to_string();
+            assert!(e.contains("doorway"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn tilt_is_clamped() {
+        let n = DVec3::new(1.0, 1.0, 0.0).normalize();
+        let (q, a) = tilt_towards(n, 20f64.to_radians());
+        assert!((a.to_degrees() - 20.0).abs() < 1e-9);
+        let up = q * DVec3::Y;
+        assert!((up.angle_between(DVec3::Y).to_degrees() - 20.0).abs() < 1e-9);
+        assert!(up.x > 0.0, "tilts towards the normal: {up}");
+        let (q, a) = tilt_towards(n, 80f64.to_radians());
+        assert!((a.to_degrees() - 45.0).abs() < 1e-9);
+        assert!((q * DVec3::Y - n).length() < 1e-12);
+    }
+
+    #[test]
+    fn scene_round_trips() {
+        let scene = TerrainScene {
+            terrain: Terrain::new(1.0, 2.0, 3.0, 2, 2, vec![0.0, 1.0, 2.0, 3.0]).unwrap(),
+            doorways: vec![Doorway::new(0.0, 0.0, 1.0, 1.0, 2.0).unwrap()],
+        };
+        let json = scene.to_json_string();
+        assert!(json.contains("\"heights\"") && json.contains("\"spacing\""));
+        let back = TerrainScene::from_json_str(&json, "scene.json").unwrap();
+        assert_eq!(back, scene);
+        let e = TerrainScene::from_json_str("{\"terrain\": 3}", "s.json").unwrap_err();
+        assert!(e.to_string().starts_with("s.json:1:"), "{e}");
+    }
+
+    #[test]
+    fn example_walk_on_terrain_under_a_doorway() {
+        let clip = crate::example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let h = character_height(sk, Some(m));
+        let head = head_point(sk, &map).unwrap();
+        let mid = m.len() / 2;
+        let w = crate::forward_kinematics(sk, m.pose(mid), m.frame_translations(mid));
+        let hp = world_point(&w, head);
+        let door = Doorway::new(
+            hp.x - 0.2 * h,
+            hp.z - 0.2 * h,
+            hp.x + 0.2 * h,
+            hp.z + 0.2 * h,
+            hp.y - 0.05 * h,
+        )
+        .unwrap();
+        let options = TerrainEditOptions {
+            doorways: vec![door],
+            ..TerrainEditOptions::default()
+        };
+        let (out, report, info) = terrain_edit(&clip, &options).unwrap();
+        assert!(info.doorway_frames > 0);
+        assert!(
+            info.contacts.iter().any(|c| c.lift.abs() > 0.02 * h),
+            "uneven ground: {:?}",
+            info.contacts
+        );
+        assert!(
+            report.final_max_error_percent() < 2.0,
+            "{}",
+            report.final_max_error_percent()
+        );
+        let wo =
+            crate::forward_kinematics(sk, out.motion.pose(mid), out.motion.frame_translations(mid));
+        let y = world_point(&wo, head).y;
+        assert!(
+            y <= door.height() + 0.01 * h,
+            "head {y} above the doorway {}",
+            door.height()
+        );
+    }
 }

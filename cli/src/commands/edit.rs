@@ -1,0 +1,74 @@
+//! `spacetime edit IN.bvh --constraints FILE.json -o OUT.bvh`: a clip
+//! adapted to the constraints of a constraint file (format:
+//! docs/constraints.md).
+
+use std::path::PathBuf;
+
+use spacetime::apps::edit::{EditSpec, edit_clip};
+
+use super::output::{read_clip, write_clip};
+
+/// Arguments of `spacetime edit`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// The clip.
+    input: PathBuf,
+    /// The constraint file (JSON; see docs/constraints.md).
+    #[arg(long, value_name = "FILE.json")]
+    constraints: PathBuf,
+    /// The output BVH.
+    #[arg(short, long, value_name = "OUT.bvh")]
+    output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+    /// Print the fit report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let clip = read_clip(&args.input)?;
+    let text = std::fs::read_to_string(&args.constraints)
+        .map_err(|e| format!("{}: {e}", args.constraints.display()))?;
+    let spec = EditSpec::from_json_str(
+        &text,
+        &args.constraints.display().to_string(),
+        &clip.skeleton,
+        clip.motion.len(),
+    )
+    .map_err(|e| e.to_string())?;
+    let (out, report) = edit_clip(&clip, &spec).map_err(|e| e.to_string())?;
+    write_clip(&args.output, &out, &[args.input.as_path()], args.force)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "{} -> {}: {} constraints on {} frames; initial max error {:.4} % of height {:.3}",
+            args.input.display(),
+            args.output.display(),
+            report.constraints,
+            report.constrained_frames,
+            report.initial_max_error_percent,
+            report.height
+        );
+        println!(
+            "  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)"
+        );
+        for (k, l) in report.levels.iter().enumerate() {
+            println!(
+                "  {:>5}  {:>11}  {:>9.1}  {:>13.4}  {:>14.4}  {:>17.3}",
+                k + 1,
+                l.frames_per_knot,
+                1e3 * l.seconds,
+                l.max_error_percent,
+                l.mean_error_percent,
+                l.max_orientation_error_degrees
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,299 @@
+//! `spacetime terrain IN.bvh -o OUT.bvh`: walk a clip over rough terrain
+//! and under doorways (paper Sec. 6).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde_json::json;
+use spacetime::apps::terrain::{
+    Doorway, GridOptions, TerrainEditInfo, TerrainEditOptions, TerrainSource, terrain_edit,
+};
+use spacetime::{FitReport, Terrain};
+
+use super::output::{read_clip, write_clip};
+
+/// Arguments of `spacetime terrain`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// The clip (a walk); omit with --batch.
+    #[arg(required_unless_present = "batch")]
+    input: Option<PathBuf>,
+    /// The output BVH (with --batch: the output folder).
+    #[arg(short, long, value_name = "OUT.bvh")]
+    output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+    /// Every .bvh of this folder, in parallel, into the folder given by -o.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["input", "scene"])]
+    batch: Option<PathBuf>,
+    /// Random terrain seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Random terrain amplitude: control heights within ± this fraction of the character height.
+    #[arg(long, default_value_t = 0.15)]
+    amplitude: f64,
+    /// Random terrain control-point spacing, world units (default: 80 % of the character height).
+    #[arg(long)]
+    spacing: Option<f64>,
+    /// A grid of heights instead of the random terrain: CSV (one row per line, rows along +Z) or a binary PGM (P5, 8/16-bit).
+    #[arg(long, value_name = "FILE", requires = "cell")]
+    grid: Option<PathBuf>,
+    /// The grid's cell size, world units.
+    #[arg(long, value_name = "SIZE")]
+    cell: Option<f64>,
+    /// Grid height scale: height = offset + scale·value (a PGM value is sample/maxval), above the clip's floor.
+    #[arg(long, default_value_t = 1.0)]
+    height_scale: f64,
+    /// Grid height offset, world units.
+    #[arg(long, default_value_t = 0.0)]
+    height_offset: f64,
+    /// World position X,Z of the grid's first sample (default: the grid centred under the walk).
+    #[arg(long, value_name = "X,Z", value_parser = parse_pair, allow_hyphen_values = true)]
+    origin: Option<(f64, f64)>,
+    /// A doorway the head and chest must pass below: x0,z0,x1,z1,height in world units (repeatable).
+    #[arg(long, value_name = "X0,Z0,X1,Z1,HEIGHT", allow_hyphen_values = true)]
+    doorway: Vec<Doorway>,
+    /// Largest tilt of a planted foot following the slope, degrees.
+    #[arg(long, default_value_t = 20.0)]
+    max_tilt: f64,
+    /// Fitting levels at most (the fit stops at the first level whose max error is at most 0.25 % of the height).
+    #[arg(long, default_value_t = 8)]
+    levels: usize,
+    /// Frames per knot at the coarsest level.
+    #[arg(long, default_value_t = 16.0)]
+    coarsest_spacing: f64,
+    /// Also write the terrain and doorways used as JSON (for a renderer).
+    #[arg(long, value_name = "OUT.json")]
+    scene: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_pair(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    match v[..] {
+        [a, b] => match (a.parse::<f64>(), b.parse::<f64>()) {
+            (Ok(x), Ok(z)) if x.is_finite() && z.is_finite() => Ok((x, z)),
+            _ => Err(format!("'{s}' is not two finite numbers X,Z")),
+        },
+        _ => Err(format!("'{s}' is not X,Z")),
+    }
+}
+
+fn options(args: &Args) -> Result<TerrainEditOptions, String> {
+    let terrain = match &args.grid {
+        Some(path) => {
+            let cell = args.cell.unwrap_or(0.0);
+            let mut g = GridOptions::new(cell)
+                .scale(args.height_scale)
+                .offset(args.height_offset);
+            if let Some((x, z)) = args.origin {
+                g = g.origin(x, z);
+            }
+            let terrain = Terrain::read_grid_file(path, &g).map_err(|e| e.to_string())?;
+            TerrainSource::Given {
+                terrain,
+                centre: args.origin.is_none(),
+            }
+        }
+        None => {
+            if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
+                return Err(format!(
+                    "--amplitude {} must be a non-negative number",
+                    args.amplitude
+                ));
+            }
+            if let Some(s) = args.spacing
+                && !(s.is_finite() && s > 0.0)
+            {
+                return Err(format!("--spacing {s} must be a positive length"));
+            }
+            TerrainSource::Random {
+                amplitude: args.amplitude,
+                spacing: args.spacing,
+                seed: args.seed,
+            }
+        }
+    };
+    let mut o = TerrainEditOptions {
+        terrain,
+        doorways: args.doorway.clone(),
+        max_tilt_degrees: args.max_tilt,
+        ..TerrainEditOptions::default()
+    };
+    o.fit = o
+        .fit
+        .levels(args.levels)
+        .coarsest_spacing(args.coarsest_spacing);
+    Ok(o)
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let opts = options(&args)?;
+    if let Some(dir) = &args.batch {
+        return run_batch(&opts, dir, &args.output, args.force, args.json);
+    }
+    let Some(input) = &args.input else {
+        return Err("give an input clip or --batch DIR".into());
+    };
+    if let Some(scene) = &args.scene
+        && scene.exists()
+        && !args.force
+    {
+        return Err(format!(
+            "{} exists (pass --force to replace it)",
+            scene.display()
+        ));
+    }
+    if !args.force && args.output.exists() {
+        return Err(format!(
+            "{} exists (pass --force to replace it)",
+            args.output.display()
+        ));
+    }
+    let clip = read_clip(input)?;
+    let (out, report, info) =
+        terrain_edit(&clip, &opts).map_err(|e| format!("{}: {e}", input.display()))?;
+    write_clip(&args.output, &out, &[input.as_path()], args.force)?;
+    if let Some(scene) = &args.scene {
+        std::fs::write(scene, info.scene.to_json_string() + "\n")
+            .map_err(|e| format!("{}: {e}", scene.display()))?;
+    }
+    if args.json {
+        println!("{}", report_json(input, &args.output, &report, &info));
+    } else {
+        print_report(input, &args.output, &report, &info);
+    }
+    Ok(())
+}
+
+fn report_json(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditInfo) -> String {
+    json!({
+        "input": input.display().to_string(),
+        "output": output.display().to_string(),
+        "height": info.height,
+        "ground": info.ground,
+        "contacts": info.contacts.iter().map(|c| json!({
+            "foot": c.foot.name(),
+            "frames": [c.frames.start, c.frames.end],
+            "lift": c.lift,
+            "tilt_degrees": c.tilt_degrees,
+        })).collect::<Vec<_>>(),
+        "doorway_frames": info.doorway_frames,
+        "fit": r,
+    })
+    .to_string()
+}
+
+fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditInfo) {
+    let lifts: Vec<f64> = info.contacts.iter().map(|c| c.lift).collect();
+    let (lo, hi) = lifts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &l| {
+            (a.min(l), b.max(l))
+        });
+    let tilt = info
+        .contacts
+        .iter()
+        .map(|c| c.tilt_degrees)
+        .fold(0.0, f64::max);
+    println!("{} -> {}", input.display(), output.display());
+    println!(
+        "  {} foot contacts lifted {:.3} .. {:.3} ({:.1} .. {:.1} % of height {:.3}), max tilt {:.1}°",
+        info.contacts.len(),
+        lo,
+        hi,
+        100.0 * lo / info.height,
+        100.0 * hi / info.height,
+        info.height,
+        tilt
+    );
+    println!(
+        "  {} constraints on {} frames ({} frames under doorways); initial max error {:.4} %",
+        r.constraints, r.constrained_frames, info.doorway_frames, r.initial_max_error_percent
+    );
+    println!("  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)");
+    for (k, l) in r.levels.iter().enumerate() {
+        println!(
+            "  {:>5}  {:>11}  {:>9.1}  {:>13.4}  {:>14.4}  {:>17.3}",
+            k + 1,
+            l.frames_per_knot,
+            1e3 * l.seconds,
+            l.max_error_percent,
+            l.mean_error_percent,
+            l.max_orientation_error_degrees
+        );
+    }
+}
+
+fn run_batch(
+    opts: &TerrainEditOptions,
+    dir: &Path,
+    out_dir: &Path,
+    force: bool,
+    as_json: bool,
+) -> Result<(), String> {
+    let mut inputs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")))
+        .collect();
+    inputs.sort();
+    if inputs.is_empty() {
+        return Err(format!("{}: no .bvh file in the folder", dir.display()));
+    }
+    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(inputs.len() as u64),
+        if std::io::stderr().is_terminal() {
+            indicatif::ProgressDrawTarget::stderr()
+        } else {
+            indicatif::ProgressDrawTarget::hidden()
+        },
+    );
+    type Done = (FitReport, TerrainEditInfo);
+    let results: Vec<(PathBuf, PathBuf, Result<Done, String>)> = inputs
+        .par_iter()
+        .map(|input| {
+            let name = input.file_name().map(PathBuf::from).unwrap_or_default();
+            let output = out_dir.join(name);
+            let r = (|| {
+                let clip = read_clip(input)?;
+                let (out, report, info) = terrain_edit(&clip, opts).map_err(|e| e.to_string())?;
+                write_clip(&output, &out, &[input.as_path()], force)?;
+                Ok((report, info))
+            })();
+            bar.inc(1);
+            (input.clone(), output, r)
+        })
+        .collect();
+    bar.finish_and_clear();
+    let failed = results.iter().filter(|(_, _, r)| r.is_err()).count();
+    for (i, o, r) in &results {
+        match r {
+            Ok((rep, info)) if as_json => println!("{}", report_json(i, o, rep, info)),
+            Ok((rep, _)) => println!(
+                "ok     {} -> {}: max error {:.4} % of height",
+                i.display(),
+                o.display(),
+                rep.final_max_error_percent()
+            ),
+            Err(e) => eprintln!("failed {}: {e}", i.display()),
+        }
+    }
+    eprintln!(
+        "walked {} of {} clips over the terrain into {}; {failed} failed",
+        results.len() - failed,
+        results.len(),
+        out_dir.display(),
+    );
+    if failed == 0 {
+        Ok(())
+    } else {
+        Err(format!("{failed} of {} clips failed", results.len()))
+    }
+}

@@ -1,0 +1,395 @@
+//! Walking real clips over rough terrain and under doorways
+//! (`apps::terrain::terrain_edit`, paper Sec. 6). Each output is written
+//! as BVH, read back and checked with forward kinematics against targets
+//! recomputed here; grid files and bad input are checked too.
+//!
+//! Every check prints the numbers it is about.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use glam::{DQuat, DVec3};
+use spacetime::apps::terrain::{
+    Doorway, GridOptions, TerrainEditInfo, TerrainEditOptions, TerrainSource, head_point,
+    terrain_edit,
+};
+use spacetime::ik::{BodyPoint, HeightField};
+use spacetime::{
+    Clip, ContactOptions, Contacts, Foot, HumanoidMap, Skeleton, Terrain, ToePoint, WorldTransform,
+    character_height, detect_contacts_with_height, forward_kinematics, read_bvh_file,
+    write_bvh_file_atomic,
+};
+
+const WALKS: [&str; 3] = [
+    "bandai2_walk_normal_001.bvh",
+    "accad_f1_B15_walk_turn_around180.bvh",
+    "cmu_mb_02_01_walk.bvh",
+];
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spacetime-terrain-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn point(w: &[WorldTransform], p: BodyPoint) -> DVec3 {
+    w[p.joint].position_world + w[p.joint].rotation_world * p.offset_local
+}
+
+fn toe(sk: &Skeleton, t: Option<ToePoint>) -> Option<BodyPoint> {
+    match t? {
+        ToePoint::Joint(j) => Some(BodyPoint::joint(j)),
+        ToePoint::EndSite(a) => sk.joint(a).end_site.map(|e| BodyPoint::at(a, e)),
+    }
+}
+
+fn fk_all(clip: &Clip) -> Vec<Vec<WorldTransform>> {
+    let m = &clip.motion;
+    (0..m.len())
+        .map(|f| forward_kinematics(&clip.skeleton, m.pose(f), m.frame_translations(f)))
+        .collect()
+}
+
+/// Writes the output, reads it back.
+fn round_trip(clip: &Clip, dir: &Path, name: &str) -> Clip {
+    let p = dir.join(name);
+    write_bvh_file_atomic(&p, clip, true).unwrap();
+    read_bvh_file(&p).unwrap().clip
+}
+
+/// What the checks found, % of height.
+#[derive(Default, Debug)]
+struct Found {
+    target: f64,
+    slide: f64,
+    below: f64,
+    door: f64,
+    lift_range: f64,
+}
+
+/// Checks `out` (read back from BVH) against the contact targets
+/// recomputed from `orig`, the terrain and the doorways of `info`.
+fn check(orig: &Clip, out: &Clip, info: &TerrainEditInfo, max_tilt_deg: f64) -> Found {
+    let sk = &orig.skeleton;
+    let h = character_height(sk, Some(&orig.motion));
+    let map = HumanoidMap::detect(sk);
+    let contacts: Contacts =
+        detect_contacts_with_height(sk, &orig.motion, &map, h, &ContactOptions::default()).unwrap();
+    let ground = contacts.ground_toe.min(contacts.ground_heel);
+    let terrain = &info.scene.terrain;
+    let (wo, wn) = (fk_all(orig), fk_all(out));
+    let mut f = Found::default();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for foot in Foot::BOTH {
+        let c = contacts.foot(foot);
+        let ankle = c.heel_joint;
+        let tp = toe(sk, c.toe);
+        for r in &c.foot {
+            let mid = (r.start + r.end - 1) / 2;
+            let a = wo[mid][ankle].position_world;
+            let piv = tp.map_or(a, |t| 0.5 * (a + point(&wo[mid], t)));
+            let p0 = DVec3::new(piv.x, ground, piv.z);
+            let y = terrain.height(p0.x, p0.z);
+            let (gx, gz) = terrain.gradient(p0.x, p0.z);
+            let n = DVec3::new(-gx, 1.0, -gz).normalize();
+            let angle = n.y.acos().min(max_tilt_deg.to_radians());
+            let axis = DVec3::Y.cross(n);
+            let rot = if axis.length() < 1e-12 {
+                DQuat::IDENTITY
+            } else {
+                DQuat::from_axis_angle(axis.normalize(), angle)
+            };
+            lo = lo.min(y - ground);
+            hi = hi.max(y - ground);
+            let s = DVec3::new(p0.x, y, p0.z);
+            for fr in r.clone() {
+                let target = s + rot * (wo[fr][ankle].position_world - p0);
+                let got = wn[fr][ankle].position_world;
+                f.target = f.target.max((got - target).length() / h * 100.0);
+                // Sliding added by the edit: the planted ankle's travel
+                // since the contact began, against the original's (tilted).
+                let d_out = got - wn[r.start][ankle].position_world;
+                let d_orig =
+                    rot * (wo[fr][ankle].position_world - wo[r.start][ankle].position_world);
+                f.slide = f.slide.max((d_out - d_orig).length() / h * 100.0);
+            }
+        }
+        // Feet above the terrain at every frame: heel (ankle) and toe
+        // points, each less its height above the floor when planted.
+        let mut pts = vec![(BodyPoint::joint(ankle), contacts.ground_heel - ground)];
+        if let Some(t) = tp {
+            pts.push((t, contacts.ground_toe - ground));
+        }
+        for w in &wn {
+            for (p, clear) in &pts {
+                let q = point(w, *p);
+                let depth = terrain.height(q.x, q.z) - (q.y - clear);
+                f.below = f.below.max(depth / h * 100.0);
+            }
+        }
+    }
+    f.lift_range = (hi - lo) / h * 100.0;
+    if let Some(head) = head_point(sk, &map) {
+        if !info.scene.doorways.is_empty() {
+            f.door = f64::NEG_INFINITY;
+        }
+        for w in &wn {
+            let q = point(w, head);
+            for d in &info.scene.doorways {
+                if d.contains(q.x, q.z, 0.0) {
+                    f.door = f.door.max((q.y - d.height()) / h * 100.0);
+                }
+            }
+        }
+    }
+    f
+}
+
+fn load(name: &str) -> Option<Clip> {
+    Some(read_bvh_file(&tests::mocap_clip(name)?).unwrap().clip)
+}
+
+#[test]
+fn walks_over_random_terrain_and_under_a_doorway() {
+    let dir = scratch("random");
+    let mut bad = Vec::new();
+    for name in WALKS {
+        let Some(clip) = load(name) else { return };
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let h = character_height(sk, Some(m));
+        let opts = TerrainEditOptions::default();
+        let (out, report, info) = terrain_edit(&clip, &opts).unwrap();
+        let back = round_trip(&out, &dir, name);
+        let f = check(&clip, &back, &info, opts.max_tilt_degrees);
+        eprintln!(
+            "{name}: terrain only: {} levels, {:.2} s, fit {:.4}% | targets {:.3}% slide {:.3}% below {:.3}% | lifts span {:.1}% of h",
+            report.levels.len(),
+            report.levels.iter().map(|l| l.seconds).sum::<f64>(),
+            report.final_max_error_percent(),
+            f.target,
+            f.slide,
+            f.below,
+            f.lift_range
+        );
+        if f.target > 1.0 || f.slide > 1.0 || f.below > 1.0 || f.lift_range < 5.0 {
+            bad.push(format!("{name} (terrain): {f:?}"));
+        }
+
+        // A doorway over the middle of the walk, its ceiling 8 % of the
+        // height below the head's top there (on the new ground).
+        let map = HumanoidMap::detect(sk);
+        let head = head_point(sk, &map).unwrap();
+        let mid = m.len() / 2;
+        let wmid = forward_kinematics(sk, out.motion.pose(mid), out.motion.frame_translations(mid));
+        let hp = point(&wmid, head);
+        let door = Doorway::new(
+            hp.x - 0.25 * h,
+            hp.z - 0.25 * h,
+            hp.x + 0.25 * h,
+            hp.z + 0.25 * h,
+            hp.y - 0.08 * h,
+        )
+        .unwrap();
+        let opts = TerrainEditOptions {
+            terrain: TerrainSource::Given {
+                terrain: info
+                    .scene
+                    .terrain
+                    .translated(0.0, -info.ground, 0.0)
+                    .unwrap(),
+                centre: false,
+            },
+            doorways: vec![door],
+            ..TerrainEditOptions::default()
+        };
+        let (out, report, info) = terrain_edit(&clip, &opts).unwrap();
+        let back = round_trip(&out, &dir, &format!("door-{name}"));
+        let f = check(&clip, &back, &info, opts.max_tilt_degrees);
+        eprintln!(
+            "{name}: with doorway ({} frames): fit {:.4}% | targets {:.3}% slide {:.3}% below {:.3}% | head's top above the ceiling by at most {:.3}% of h (negative: below)",
+            info.doorway_frames,
+            report.final_max_error_percent(),
+            f.target,
+            f.slide,
+            f.below,
+            f.door
+        );
+        if info.doorway_frames == 0
+            || f.target > 1.0
+            || f.slide > 1.0
+            || f.below > 1.0
+            || f.door > 1.0
+        {
+            bad.push(format!("{name} (doorway): {f:?}"));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+fn write_csv_grid(path: &Path, nx: usize, nz: usize, amp: f64) {
+    let mut s = String::from("# test grid\n");
+    for k in 0..nz {
+        let row: Vec<String> = (0..nx)
+            .map(|i| {
+                format!(
+                    "{:.4}",
+                    amp * ((i as f64 * 1.3).sin() * (k as f64 * 0.7).cos())
+                )
+            })
+            .collect();
+        s += &row.join(", ");
+        s += "\n";
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn walks_over_a_csv_grid() {
+    let Some(clip) = load(WALKS[0]) else { return };
+    let dir = scratch("csv");
+    let h = character_height(&clip.skeleton, Some(&clip.motion));
+    let grid = dir.join("grid.csv");
+    write_csv_grid(&grid, 30, 8, 0.3 * h);
+    let terrain = Terrain::read_grid_file(&grid, &GridOptions::new(0.8 * h)).unwrap();
+    assert_eq!(terrain.grid_size(), (30, 8));
+    let opts = TerrainEditOptions {
+        terrain: TerrainSource::Given {
+            terrain,
+            centre: true,
+        },
+        ..TerrainEditOptions::default()
+    };
+    let (out, report, info) = terrain_edit(&clip, &opts).unwrap();
+    let back = round_trip(&out, &dir, "out.bvh");
+    let f = check(&clip, &back, &info, opts.max_tilt_degrees);
+    eprintln!(
+        "{}: CSV grid: fit {:.4}% | targets {:.3}% slide {:.3}% below {:.3}% | lifts span {:.1}% of h",
+        WALKS[0],
+        report.final_max_error_percent(),
+        f.target,
+        f.slide,
+        f.below,
+        f.lift_range
+    );
+    assert!(
+        f.target <= 1.0 && f.slide <= 1.0 && f.below <= 1.0 && f.lift_range > 3.0,
+        "{f:?}"
+    );
+}
+
+#[test]
+fn grid_files_read_and_bad_ones_are_named() {
+    let dir = scratch("grids");
+    // 16-bit PGM, 3×2, maxval 1000.
+    let pgm = dir.join("g.pgm");
+    let mut bytes = b"P5\n# made by a test\n3 2\n1000\n".to_vec();
+    for s in [0u16, 500, 1000, 250, 750, 100] {
+        bytes.extend(s.to_be_bytes());
+    }
+    std::fs::write(&pgm, &bytes).unwrap();
+    let t = Terrain::read_grid_file(&pgm, &GridOptions::new(2.0).scale(10.0).offset(1.0)).unwrap();
+    assert_eq!(t.grid_size(), (3, 2));
+    let want = [1.0, 6.0, 11.0, 3.5, 8.5, 2.0];
+    for (a, b) in t.control_heights().iter().zip(want) {
+        assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    }
+    // 8-bit PGM.
+    let pgm8 = dir.join("g8.pgm");
+    std::fs::write(&pgm8, b"P5 2 1 255 \x00\xff").unwrap();
+    let t = Terrain::read_grid_file(&pgm8, &GridOptions::new(1.0)).unwrap();
+    assert_eq!(t.control_heights(), &[0.0, 1.0]);
+
+    let expect_err = |path: &Path, needles: &[&str]| {
+        let e = Terrain::read_grid_file(path, &GridOptions::new(1.0))
+            .unwrap_err()
+            .to_string();
+        for n in needles {
+            assert!(
+                e.contains(n),
+                "error for {}: '{e}' lacks '{n}'",
+                path.display()
+            );
+        }
+        eprintln!("{e}");
+    };
+    expect_err(&dir.join("missing.csv"), &["missing.csv"]);
+    let csv = dir.join("bad.csv");
+    std::fs::write(&csv, "1, 2, 3\n4, x5, 6\n").unwrap();
+    expect_err(&csv, &["bad.csv:2:4", "'x5'"]);
+    std::fs::write(&csv, "1, 2, 3\n4, 5\n").unwrap();
+    expect_err(&csv, &["bad.csv:2:1", "2 values"]);
+    let trunc = dir.join("trunc.pgm");
+    std::fs::write(&trunc, b"P5\n4 4\n65535\n\x00\x01\x02").unwrap();
+    expect_err(&trunc, &["trunc.pgm:4:1", "truncated"]);
+    std::fs::write(&trunc, b"P5\n4 4\n70000\n").unwrap();
+    expect_err(&trunc, &["trunc.pgm:3:1", "65535"]);
+    assert!(Terrain::read_grid_file(&csv, &GridOptions::new(0.0)).is_err());
+}
+
+/// The binary next to this test's (built by `cargo test --workspace`,
+/// which builds the CLI for its own tests); `None` when absent.
+fn binary() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let p = exe
+        .parent()?
+        .parent()?
+        .join(format!("spacetime{}", std::env::consts::EXE_SUFFIX));
+    if p.is_file() {
+        Some(p)
+    } else {
+        eprintln!("SKIPPED: the spacetime binary is not at {}", p.display());
+        None
+    }
+}
+
+#[test]
+fn cli_bad_input_writes_nothing() {
+    let Some(bin) = binary() else { return };
+    let Some(clip) = tests::mocap_clip(WALKS[0]) else {
+        return;
+    };
+    let dir = scratch("cli");
+    let out = dir.join("out.bvh");
+    let scene = dir.join("scene.json");
+    let run = |extra: &[&str]| {
+        let o = Command::new(&bin)
+            .arg("terrain")
+            .arg(&clip)
+            .arg("-o")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        (
+            o.status.success(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let cases: [(&[&str], &[&str]); 4] = [
+        (&["--doorway", "1,2,3"], &["doorway", "5 numbers"]),
+        (&["--doorway", "0,0,1,1,abc"], &["doorway", "height 'abc'"]),
+        (&["--doorway", "0,0,0,1,100"], &["zero width"]),
+        (
+            &["--grid", "/nonexistent/heights.csv", "--cell", "10"],
+            &["/nonexistent/heights.csv"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let (ok, err) = run(args);
+        eprintln!("{args:?}: {err}");
+        assert!(!ok, "{args:?} succeeded");
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: '{err}' lacks '{n}'");
+        }
+        assert!(!out.exists() && !scene.exists(), "{args:?} wrote an output");
+    }
+    // A good run writes the clip and the scene.
+    let (ok, err) = run(&["--scene", scene.to_str().unwrap(), "--levels", "2"]);
+    assert!(ok, "{err}");
+    let json = std::fs::read_to_string(&scene).unwrap();
+    let s = spacetime::apps::terrain::TerrainScene::from_json_str(&json, "scene.json").unwrap();
+    assert!(s.terrain.grid_size().0 > 3);
+    assert!(read_bvh_file(&out).is_ok());
+}
