@@ -1,0 +1,92 @@
+//! `spacetime morph IN.bvh --keys PART=F:S,… -o OUT.bvh`: bone lengths
+//! scaled over time, stride kept, heels planted.
+
+use std::path::PathBuf;
+
+use serde_json::json;
+use spacetime::FitReport;
+use spacetime::apps::morph::{MorphOptions, morph, parse_scale_keys};
+
+use super::output::{read_clip, write_clip};
+
+/// Arguments of `spacetime morph`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// The clip to morph.
+    input: PathBuf,
+    /// Scale keys of one body part (legs, arms, spine, head, all):
+    /// `PART=FRAME:SCALE,FRAME:SCALE,…`, e.g. `legs=0:1.0,100:1.5,200:0.8`.
+    /// Repeat for more parts.
+    #[arg(long = "keys", value_name = "PART=F:S,...", required = true)]
+    keys: Vec<String>,
+    /// Fitting levels (coarsest 16 frames per knot, halving).
+    #[arg(long, default_value_t = 4)]
+    levels: usize,
+    /// Print the fit report as JSON.
+    #[arg(long)]
+    json: bool,
+    /// The output clip.
+    #[arg(short, long, value_name = "OUT.bvh")]
+    output: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    force: bool,
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let mut options = MorphOptions::default();
+    for spec in &args.keys {
+        let (part, curve) = parse_scale_keys(spec).map_err(|e| e.to_string())?;
+        options = options.curve(part, curve);
+    }
+    if args.levels == 0 {
+        return Err("--levels must be at least 1".into());
+    }
+    options.fit = options.fit.levels(args.levels);
+    if args.output.exists() && !args.force {
+        return Err(format!(
+            "{}: the file exists (pass --force to replace it)",
+            args.output.display()
+        ));
+    }
+    let clip = read_clip(&args.input)?;
+    let (out, report) = morph(&clip, &options).map_err(|e| e.to_string())?;
+    write_clip(&args.output, &out, &[&args.input], args.force)?;
+    if args.json {
+        let v = json!({ "output": args.output.display().to_string(), "fit": report });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "morphed {} -> {}",
+            args.input.display(),
+            args.output.display()
+        );
+        print_report(&report);
+    }
+    Ok(())
+}
+
+/// The per-level table of a fit.
+pub(crate) fn print_report(report: &FitReport) {
+    println!(
+        "  {} constraints on {} frames; error before level 1 {:.4} % of height {:.3}",
+        report.constraints,
+        report.constrained_frames,
+        report.initial_max_error_percent,
+        report.height
+    );
+    println!("  level  frames/knot  time (ms)  max error (%)  mean error (%)");
+    for (k, l) in report.levels.iter().enumerate() {
+        println!(
+            "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>14.4}",
+            k + 1,
+            l.frames_per_knot,
+            1e3 * l.seconds,
+            l.max_error_percent,
+            l.mean_error_percent
+        );
+    }
+}

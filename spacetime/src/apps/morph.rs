@@ -1,0 +1,563 @@
+//! Character morphing (Sec. 6, Figure 5(d)): bone lengths that change over
+//! time, with the stride kept and the feet planted.
+//!
+//! # Method
+//!
+//! 1. **Scale curves.** Each body part ([`BodyPart`]) has a [`ScaleCurve`]:
+//!    keys `(frame, scale)` joined by cubic Hermite segments with
+//!    Catmull-Rom tangents at interior keys and zero slope at the first
+//!    and last key (constant outside the keys). A joint's scale at frame
+//!    `f` is the product of the curves of every part it belongs to.
+//! 2. **Time-varying skeleton.** A BVH file has one fixed skeleton, so the
+//!    scaled joints get `Xposition Yposition Zposition` channels in the
+//!    output skeleton (placed before their rotation channels) and the
+//!    motion carries their per-frame local translations
+//!    (`s_j(f) · OFFSET_j`, [`Skeleton::translated_joints`],
+//!    [`Motion::frame_translations`]); the OFFSET written is frame 0's.
+//!    `End Site` offsets stay as in the input (a BVH End Site has no
+//!    channels).
+//! 3. **Travel.** The leg scale `s(f)` (legs × all) scales the height of
+//!    the body's carrier above the floor and its horizontal velocity:
+//!    `r'(f) = r'(f−1) + s(f − ½)·(r(f) − r(f−1))`. The carrier is the
+//!    root, or, where the root stands still for the whole clip and the
+//!    pelvis is a child of it with position channels (the Bandai rig), the
+//!    pelvis's world position (its translation is rewritten; the "all"
+//!    curve does not scale it again; the fit then keeps the still root's
+//!    rotation stiff).
+//! 4. **Stride.** The heel (ankle) contacts of the input
+//!    ([`detect_contacts_with_height`], default options) become
+//!    footprints: `P_c` the ankle's mean position over contact `c`,
+//!    `s_c = s(mid frame of c)`. The first footprint of each foot is
+//!    placed around the new carrier position, `Q_0 = r'(m) + s_0·(P_0 − r(m))`, the
+//!    next ones by the scaled stride, `Q_{c+1} = Q_c + s_{c+1}·(P_{c+1} −
+//!    P_c)` (horizontally), so each stride is the original one times the
+//!    leg scale at the contact it ends in. The height of a footprint above
+//!    the floor is scaled by `s_c`.
+//! 5. **Fit.** The ankle is held at its footprint over every frame of the
+//!    contact (position constraints marked [`Constraint::as_contact`]) and
+//!    [`fit_motion`] edits the scaled motion to meet them.
+
+use glam::DVec3;
+use quatmap::Pose;
+
+use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
+use crate::ik::{BodyPoint, Constraint, Rigidity};
+use crate::{
+    Channel, Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton,
+    character_height, detect_contacts_with_height, forward_kinematics,
+};
+
+/// A part of the body whose bones a [`ScaleCurve`] scales.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyPart {
+    /// Both legs below the hip joints (thigh, shin, foot); also the root's
+    /// height and horizontal travel, so the stride scales.
+    Legs,
+    /// Both arms below the shoulder joints.
+    Arms,
+    /// The spine joints and the neck joint's offset.
+    Spine,
+    /// The head joint's offset and everything below it.
+    Head,
+    /// Every bone (and, like [`BodyPart::Legs`], the root's travel).
+    All,
+}
+
+impl BodyPart {
+    /// The name used in `--keys` specifications.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            BodyPart::Legs => "legs",
+            BodyPart::Arms => "arms",
+            BodyPart::Spine => "spine",
+            BodyPart::Head => "head",
+            BodyPart::All => "all",
+        }
+    }
+
+    /// The part named `name` (`legs`, `arms`, `spine`, `head`, `all`).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<BodyPart> {
+        [
+            BodyPart::Legs,
+            BodyPart::Arms,
+            BodyPart::Spine,
+            BodyPart::Head,
+            BodyPart::All,
+        ]
+        .into_iter()
+        .find(|p| p.name() == name)
+    }
+}
+
+/// A scale factor over time: keys `(frame, scale)` with strictly
+/// increasing frames and positive finite scales, interpolated by cubic
+/// Hermite segments (Catmull-Rom tangents inside, zero slope at the end
+/// keys), constant before the first and after the last key.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScaleCurve {
+    keys: Vec<(f64, f64)>,
+}
+
+impl ScaleCurve {
+    /// A curve through `keys`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] naming the key when there is none, a
+    /// value is not finite, a scale is not positive or frames do not
+    /// increase.
+    pub fn new(keys: Vec<(f64, f64)>) -> Result<ScaleCurve, Error> {
+        if keys.is_empty() {
+            return Err(Error::InvalidArgument("a scale curve needs a key".into()));
+        }
+        for (i, &(f, s)) in keys.iter().enumerate() {
+            if !(f.is_finite() && f >= 0.0) {
+                return Err(Error::InvalidArgument(format!(
+                    "scale key {i} ({f}:{s}): the frame must be a non-negative number"
+                )));
+            }
+            if !(s.is_finite() && s > 0.0) {
+                return Err(Error::InvalidArgument(format!(
+                    "scale key {i} ({f}:{s}): the scale must be a positive number"
+                )));
+            }
+            if i > 0 && f <= keys[i - 1].0 {
+                return Err(Error::InvalidArgument(format!(
+                    "scale key {i} ({f}:{s}): frames must increase (previous key at frame {})",
+                    keys[i - 1].0
+                )));
+            }
+        }
+        Ok(ScaleCurve { keys })
+    }
+
+    /// A constant scale.
+    ///
+    /// # Errors
+    /// When `s` is not a positive number.
+    pub fn constant(s: f64) -> Result<ScaleCurve, Error> {
+        ScaleCurve::new(vec![(0.0, s)])
+    }
+
+    /// The keys.
+    #[must_use]
+    pub fn keys(&self) -> &[(f64, f64)] {
+        &self.keys
+    }
+
+    /// The scale at (fractional) frame `t`. Always positive: a Catmull-Rom
+    /// overshoot is clamped to a tenth of the smallest key.
+    #[must_use]
+    pub fn at(&self, t: f64) -> f64 {
+        let k = &self.keys;
+        let n = k.len();
+        if n == 1 || t <= k[0].0 {
+            return k[0].1;
+        }
+        if t >= k[n - 1].0 {
+            return k[n - 1].1;
+        }
+        let i = k
+            .partition_point(|&(f, _)| f <= t)
+            .saturating_sub(1)
+            .min(n - 2);
+        let (f0, s0) = k[i];
+        let (f1, s1) = k[i + 1];
+        let slope = |j: usize| -> f64 {
+            if j == 0 || j == n - 1 {
+                0.0
+            } else {
+                (k[j + 1].1 - k[j - 1].1) / (k[j + 1].0 - k[j - 1].0)
+            }
+        };
+        let dt = f1 - f0;
+        let (m0, m1) = (slope(i) * dt, slope(i + 1) * dt);
+        let u = (t - f0) / dt;
+        let (u2, u3) = (u * u, u * u * u);
+        let v = (2.0 * u3 - 3.0 * u2 + 1.0) * s0
+            + (u3 - 2.0 * u2 + u) * m0
+            + (-2.0 * u3 + 3.0 * u2) * s1
+            + (u3 - u2) * m1;
+        let floor = 0.1 * k.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+        v.max(floor)
+    }
+}
+
+/// Parses a key specification `PART=FRAME:SCALE,FRAME:SCALE,…`, e.g.
+/// `legs=0:1.0,100:1.5,200:0.8`.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] naming the bad part or key.
+pub fn parse_scale_keys(spec: &str) -> Result<(BodyPart, ScaleCurve), Error> {
+    let bad = |what: String| Error::InvalidArgument(format!("scale keys '{spec}': {what}"));
+    let (part, list) = spec
+        .split_once('=')
+        .ok_or_else(|| bad("expected PART=FRAME:SCALE,… (e.g. legs=0:1.0,100:1.5)".into()))?;
+    let part = part.trim();
+    let part = BodyPart::from_name(part).ok_or_else(|| {
+        bad(format!(
+            "unknown body part '{part}' (expected legs, arms, spine, head or all)"
+        ))
+    })?;
+    let mut keys = Vec::new();
+    for key in list.split(',') {
+        let key = key.trim();
+        let (f, s) = key
+            .split_once(':')
+            .ok_or_else(|| bad(format!("bad key '{key}': expected FRAME:SCALE")))?;
+        let f: f64 = f.trim().parse().map_err(|_| {
+            bad(format!(
+                "bad key '{key}': frame '{}' is not a number",
+                f.trim()
+            ))
+        })?;
+        let s: f64 = s.trim().parse().map_err(|_| {
+            bad(format!(
+                "bad key '{key}': scale '{}' is not a number",
+                s.trim()
+            ))
+        })?;
+        if !(f.is_finite() && f >= 0.0) {
+            return Err(bad(format!(
+                "bad key '{key}': the frame must be a non-negative number"
+            )));
+        }
+        if !(s.is_finite() && s > 0.0) {
+            return Err(bad(format!(
+                "bad key '{key}': the scale must be a positive number"
+            )));
+        }
+        if let Some(&(pf, _)) = keys.last()
+            && f <= pf
+        {
+            return Err(bad(format!(
+                "bad key '{key}': frames must increase (previous key at frame {pf})"
+            )));
+        }
+        keys.push((f, s));
+    }
+    Ok((part, ScaleCurve::new(keys).map_err(|e| bad(e.to_string()))?))
+}
+
+/// Options of [`morph`].
+#[derive(Clone, Debug)]
+pub struct MorphOptions {
+    /// The scale curves, per body part (a part listed twice: the curves
+    /// multiply).
+    pub curves: Vec<(BodyPart, ScaleCurve)>,
+    /// The fitter's options (default: the paper's 4 levels, 16 frames per
+    /// knot at the coarsest, with [`FitOptions::exact_finish`] on so that
+    /// every heel target is met at its frame).
+    pub fit: FitOptions,
+    /// Contact detection on the input.
+    pub contacts: ContactOptions,
+}
+
+impl Default for MorphOptions {
+    fn default() -> Self {
+        Self {
+            curves: Vec::new(),
+            fit: FitOptions::default().exact_finish(true),
+            contacts: ContactOptions::default(),
+        }
+    }
+}
+
+impl MorphOptions {
+    /// Adds a scale curve for `part`.
+    #[must_use]
+    pub fn curve(mut self, part: BodyPart, curve: ScaleCurve) -> Self {
+        self.curves.push((part, curve));
+        self
+    }
+
+    /// Sets the fitter's options.
+    #[must_use]
+    pub fn fit(mut self, fit: FitOptions) -> Self {
+        self.fit = fit;
+        self
+    }
+}
+
+/// The joints whose OFFSET a part scales.
+fn part_joints(sk: &Skeleton, map: &HumanoidMap, part: BodyPart) -> Result<Vec<usize>, Error> {
+    let below = |top: usize, inclusive: bool| -> Vec<usize> {
+        (1..sk.len())
+            .filter(|&j| (inclusive || j != top) && sk.is_ancestor_or_self(top, j))
+            .collect()
+    };
+    let missing = |what: &str| {
+        Error::InvalidArgument(format!(
+            "cannot morph the {}: the skeleton has no recognisable {what}",
+            part.name()
+        ))
+    };
+    Ok(match part {
+        BodyPart::All => (1..sk.len()).collect(),
+        BodyPart::Legs | BodyPart::Arms => {
+            let ids: [LimbId; 2] = if part == BodyPart::Legs {
+                [LimbId::LeftLeg, LimbId::RightLeg]
+            } else {
+                [LimbId::LeftArm, LimbId::RightArm]
+            };
+            let mut v = Vec::new();
+            for id in ids {
+                let limb = map.limb(id).ok_or_else(|| missing(id.name()))?;
+                v.extend(below(limb.upper(), false));
+            }
+            v
+        }
+        BodyPart::Spine => {
+            if map.spine().is_empty() {
+                return Err(missing("spine"));
+            }
+            let mut v = map.spine().to_vec();
+            v.extend(map.neck());
+            v
+        }
+        BodyPart::Head => below(map.head().ok_or_else(|| missing("head"))?, true),
+    })
+}
+
+/// Morphs `clip`: bone lengths scaled over time by `options.curves`, the
+/// stride scaled with the legs and the heel contacts kept planted (see the
+/// module docs for the method and the output skeleton's layout).
+///
+/// Returns the morphed clip (a skeleton with position channels on every
+/// scaled joint) and the fitter's report, with errors in % of the input's
+/// character height.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] when no curve is given, the skeleton lacks a
+/// part a curve names or its legs, or the fit fails.
+pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    if options.curves.is_empty() {
+        return Err(Error::InvalidArgument(
+            "morph needs at least one scale curve".into(),
+        ));
+    }
+    let map = HumanoidMap::detect(sk);
+    for id in [LimbId::LeftLeg, LimbId::RightLeg] {
+        if map.limb(id).is_none() {
+            return Err(Error::InvalidArgument(format!(
+                "cannot morph: the skeleton has no recognisable {}",
+                id.name()
+            )));
+        }
+    }
+    let n = m.len();
+    let nj = sk.len();
+    // The joint that carries the travel: the root, or the pelvis where the
+    // root stands still and the pelvis has position channels (Bandai).
+    let pelvis = map.pelvis();
+    let root_static = m.poses().iter().all(|p| {
+        p.root_position.distance(m.pose(0).root_position) < 1e-9
+            && p.rotations[0].dot(m.pose(0).rotations[0]).abs() > 1.0 - 1e-12
+    });
+    let carrier_k = sk
+        .translated_joints()
+        .iter()
+        .position(|&t| t == pelvis)
+        .filter(|_| root_static && sk.parent(pelvis) == Some(0));
+    let (p0, q0) = (m.pose(0).root_position, m.pose(0).rotations[0]);
+    let travel = |f: usize| -> DVec3 {
+        match carrier_k {
+            Some(k) => p0 + q0 * m.frame_translations(f)[k],
+            None => m.pose(f).root_position,
+        }
+    };
+    // Per-joint list of curves; the leg scale for the travel and stride.
+    let mut joint_curves: Vec<Vec<&ScaleCurve>> = vec![Vec::new(); nj];
+    let mut leg_curves: Vec<&ScaleCurve> = Vec::new();
+    for (part, curve) in &options.curves {
+        for j in part_joints(sk, &map, *part)? {
+            if carrier_k.is_none() || j != pelvis {
+                joint_curves[j].push(curve);
+            }
+        }
+        if matches!(part, BodyPart::Legs | BodyPart::All) {
+            leg_curves.push(curve);
+        }
+    }
+    let scale_of = |curves: &[&ScaleCurve], t: f64| curves.iter().map(|c| c.at(t)).product::<f64>();
+    let leg = |t: f64| scale_of(&leg_curves, t);
+
+    // Contacts and floor of the input.
+    let h = character_height(sk, Some(m));
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &options.contacts)?;
+    let floor = contacts.ground_toe.min(contacts.ground_heel);
+
+    // The travel: scaled height above the floor and scaled horizontal
+    // velocity (world coordinates).
+    let mut new_travel = Vec::with_capacity(n);
+    let mut prev = DVec3::ZERO;
+    for f in 0..n {
+        let p = travel(f);
+        let r = if f == 0 {
+            DVec3::new(p.x, 0.0, p.z)
+        } else {
+            let d = p - travel(f - 1);
+            prev + leg(f as f64 - 0.5) * DVec3::new(d.x, 0.0, d.z)
+        };
+        prev = r;
+        new_travel.push(DVec3::new(r.x, floor + leg(f as f64) * (p.y - floor), r.z));
+    }
+
+    // The output skeleton: position channels on every scaled joint.
+    let scaled: Vec<bool> = joint_curves.iter().map(|c| !c.is_empty()).collect();
+    let old_translated = sk.translated_joints();
+    let mut joints = sk.joints().to_vec();
+    for (j, joint) in joints.iter_mut().enumerate().skip(1) {
+        if scaled[j] && !joint.has_position_channels() {
+            let mut ch = vec![Channel::Xposition, Channel::Yposition, Channel::Zposition];
+            ch.extend(joint.channels.iter().copied());
+            joint.channels = ch;
+        }
+    }
+    let mut out_sk = Skeleton::new(joints)?;
+    let new_translated = out_sk.translated_joints().to_vec();
+    let local = |f: usize, j: usize| -> DVec3 {
+        if carrier_k.is_some() && j == pelvis {
+            return q0.inverse() * (new_travel[f] - p0);
+        }
+        match old_translated.iter().position(|&t| t == j) {
+            Some(k) => m.frame_translations(f)[k],
+            None => sk.joint(j).offset,
+        }
+    };
+    let mut translations = Vec::with_capacity(n * new_translated.len());
+    for f in 0..n {
+        for &j in &new_translated {
+            translations.push(local(f, j) * scale_of(&joint_curves[j], f as f64));
+        }
+    }
+    for &j in &new_translated {
+        out_sk.set_offset(j, local(0, j) * scale_of(&joint_curves[j], 0.0))?;
+    }
+    let mut poses: Vec<Pose> = m.poses().to_vec();
+    if carrier_k.is_none() {
+        for (pose, r) in poses.iter_mut().zip(&new_travel) {
+            pose.root_position = *r;
+        }
+    }
+    let root_h: Vec<DVec3> = new_travel
+        .iter()
+        .map(|r| DVec3::new(r.x, 0.0, r.z))
+        .collect();
+    let scaled_motion = Motion::new(&out_sk, m.frame_time(), poses, translations)?;
+
+    // Footprints: heel contacts, chained by the scaled stride.
+    let mut constraints = FrameConstraints::new();
+    for foot in Foot::BOTH {
+        let fc = contacts.foot(foot);
+        let ankle = fc.heel_joint;
+        let mut last: Option<(DVec3, DVec3)> = None; // (P_c, Q_c) horizontal
+        for r in &fc.heel {
+            if r.is_empty() || r.end > n {
+                continue;
+            }
+            let mut mean = DVec3::ZERO;
+            for f in r.clone() {
+                mean += forward_kinematics(sk, m.pose(f), m.frame_translations(f))[ankle]
+                    .position_world;
+            }
+            mean /= r.len() as f64;
+            let mid = (r.start + r.end - 1) / 2;
+            let s = leg(mid as f64);
+            let p = DVec3::new(mean.x, 0.0, mean.z);
+            let q = match last {
+                None => {
+                    let rp = travel(mid);
+                    root_h[mid] + s * (p - DVec3::new(rp.x, 0.0, rp.z))
+                }
+                Some((pp, pq)) => pq + s * (p - pp),
+            };
+            last = Some((p, q));
+            let target = DVec3::new(q.x, floor + s * (mean.y - floor), q.z);
+            constraints.add_interval(r.clone(), |_| {
+                Ok(Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true))
+            })?;
+        }
+    }
+    let mut fit = options.fit.clone();
+    if carrier_k.is_some() && fit.rigidity.is_none() {
+        // A still root that only holds the rig: keep its rotation (the
+        // pelvis turns instead), the root translation as stiff as the
+        // fitter's default.
+        let mut r = Rigidity::for_skeleton(&out_sk);
+        r.set(0, 40.0)?;
+        r.set(1, 1e4)?;
+        fit = fit.rigidity(r);
+    }
+    let (fitted, report) = fit_motion(&out_sk, &scaled_motion, &constraints, &[], h, &fit)?;
+    Ok((
+        Clip {
+            skeleton: out_sk,
+            motion: fitted,
+        },
+        report,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::example_walk;
+
+    #[test]
+    fn curve_interpolates_keys_with_flat_ends() {
+        let c = ScaleCurve::new(vec![(0.0, 1.0), (100.0, 1.5), (200.0, 0.8)]).unwrap();
+        assert_eq!(c.at(-5.0), 1.0);
+        assert_eq!(c.at(0.0), 1.0);
+        assert!((c.at(100.0) - 1.5).abs() < 1e-12);
+        assert_eq!(c.at(250.0), 0.8);
+        // Zero slope at the ends.
+        assert!((c.at(1e-4) - 1.0).abs() < 1e-6);
+        let mid = c.at(50.0);
+        assert!(mid > 1.0 && mid < 1.6, "{mid}");
+    }
+
+    #[test]
+    fn bad_keys_name_the_key() {
+        let e = parse_scale_keys("legs=0:1.0,abc:1.5")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'abc:1.5'"), "{e}");
+        let e = parse_scale_keys("legs=0:1.0,10:-2")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'10:-2'"), "{e}");
+        let e = parse_scale_keys("legs=5:1.0,3:1.2")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("'3:1.2'"), "{e}");
+        let e = parse_scale_keys("tail=0:1").unwrap_err().to_string();
+        assert!(e.contains("'tail'"), "{e}");
+        let e = parse_scale_keys("legs").unwrap_err().to_string();
+        assert!(e.contains("PART="), "{e}");
+        let (p, c) = parse_scale_keys("spine=0:1,10:2").unwrap();
+        assert_eq!(p, BodyPart::Spine);
+        assert_eq!(c.keys().len(), 2);
+    }
+
+    #[test]
+    fn morph_example_walk_scales_legs_and_plants_heels() {
+        let clip = example_walk();
+        let n = clip.motion.len() as f64;
+        let opts = MorphOptions::default().curve(
+            BodyPart::Legs,
+            ScaleCurve::new(vec![(0.0, 1.0), (n - 1.0, 1.3)]).unwrap(),
+        );
+        let (out, report) = morph(&clip, &opts).unwrap();
+        assert_eq!(out.motion.len(), clip.motion.len());
+        assert!(!out.skeleton.translated_joints().is_empty());
+        assert!(
+            report.final_max_error_percent() < 1.0,
+            "{}",
+            report.final_max_error_percent()
+        );
+    }
+}
