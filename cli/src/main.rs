@@ -31,6 +31,18 @@ enum Command {
     Convert(commands::convert::Args),
     /// The Table 1 benchmark: per-level times and errors, with baselines.
     Bench(commands::bench::Args),
+    /// Retarget a clip to a character with other proportions.
+    Retarget(commands::retarget::Args),
+    /// Walk a clip over rough terrain (and under doorways).
+    Terrain(commands::terrain::Args),
+    /// Morph the character's proportions over time, keeping the stride.
+    Morph(commands::morph::Args),
+    /// A transition from one clip into another.
+    Transition(commands::transition::Args),
+    /// Edit a clip to meet the constraints of a JSON constraint file.
+    Edit(commands::edit::Args),
+    /// Draw clips (original ghosted under edits) to PNG, SVG or GIF.
+    Render(commands::render::Args),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +53,12 @@ fn main() -> ExitCode {
         Command::Positions(a) => commands::positions::run(a),
         Command::Convert(a) => commands::convert::run(a),
         Command::Bench(a) => commands::bench::run(a),
+        Command::Retarget(a) => commands::retarget::run(a),
+        Command::Terrain(a) => commands::terrain::run(a),
+        Command::Morph(a) => commands::morph::run(a),
+        Command::Transition(a) => commands::transition::run(a),
+        Command::Edit(a) => commands::edit::run(a),
+        Command::Render(a) => commands::render::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

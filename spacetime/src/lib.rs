@@ -14,6 +14,7 @@ mod height;
 mod humanoid;
 pub mod ik;
 mod motion;
+pub mod render;
 mod skeleton;
 mod terrain;
 

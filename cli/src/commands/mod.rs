@@ -2,7 +2,13 @@
 
 pub(crate) mod bench;
 pub(crate) mod convert;
+pub(crate) mod edit;
 pub(crate) mod example;
 pub(crate) mod info;
+pub(crate) mod morph;
 mod output;
 pub(crate) mod positions;
+pub(crate) mod render;
+pub(crate) mod retarget;
+pub(crate) mod terrain;
+pub(crate) mod transition;
