@@ -21,6 +21,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The complete demo on the built-in walk: retarget, terrain with a doorway, pictures.
+    Demo(commands::demo::Args),
     /// Write the built-in example: a procedurally generated walk.
     Example(commands::example::Args),
     /// Describe a clip: joints, frames, height, humanoid map, foot contacts.
@@ -48,6 +50,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(a) => commands::demo::run(a),
         Command::Example(a) => commands::example::run(a),
         Command::Info(a) => commands::info::run(a),
         Command::Positions(a) => commands::positions::run(a),

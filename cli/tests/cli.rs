@@ -197,3 +197,40 @@ fn bad_input_names_file_and_line_and_writes_nothing() {
     assert!(!o.status.success());
     assert!(text(&o.stderr).contains("missing.bvh"));
 }
+
+#[test]
+fn demo_writes_its_clips_and_pictures_and_refuses_to_overwrite() {
+    let d = scratch("demo");
+    let o = run(&["demo", "-o", s(&d)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for name in ["walk.bvh", "retargeted.bvh", "terrain.bvh"] {
+        let clip = spacetime::read_bvh_file(d.join(name)).unwrap().clip;
+        assert!(clip.motion.len() > 100, "{name}");
+    }
+    let walk = spacetime::read_bvh_file(d.join("walk.bvh")).unwrap().clip;
+    let long = spacetime::read_bvh_file(d.join("retargeted.bvh"))
+        .unwrap()
+        .clip;
+    let (hw, hl) = (
+        spacetime::character_height(&walk.skeleton, Some(&walk.motion)),
+        spacetime::character_height(&long.skeleton, Some(&long.motion)),
+    );
+    assert!(
+        hl > 1.05 * hw,
+        "retargeted to longer legs: height {hl} vs {hw}"
+    );
+    for name in ["demo.png", "demo_perspective.png", "errors.png"] {
+        let bytes = std::fs::read(d.join(name)).unwrap();
+        let img = spacetime::render::decode_png(&bytes).unwrap();
+        assert!(img.width > 100 && img.height > 100, "{name}");
+    }
+    let scene = std::fs::read_to_string(d.join("scene.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&scene).unwrap();
+    assert_eq!(v["doorways"].as_array().unwrap().len(), 1);
+    let o = run(&["demo", "-o", s(&d)]);
+    assert!(
+        !o.status.success(),
+        "a second run without --force must refuse"
+    );
+    assert!(run(&["demo", "-o", s(&d), "--force"]).status.success());
+}

@@ -2,6 +2,7 @@
 
 pub(crate) mod bench;
 pub(crate) mod convert;
+pub(crate) mod demo;
 pub(crate) mod edit;
 pub(crate) mod example;
 pub(crate) mod info;
