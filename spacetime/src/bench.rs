@@ -204,3 +204,163 @@ pub fn terrain_walk(
         baselines,
     })
 }
+
+/// Runs `fit` `runs` times and builds the scenario's column group from the
+/// per-level medians. `fit` returns the total time and the fit report.
+fn timed_scenario(
+    name: &str,
+    clip_name: &str,
+    frames: usize,
+    parameters: usize,
+    runs: usize,
+    mut fit: impl FnMut() -> Result<(f64, crate::FitReport), Error>,
+) -> Result<ScenarioReport, Error> {
+    let mut times: Vec<Vec<f64>> = Vec::new();
+    let (mut pre, mut total) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..runs.max(1) {
+        let (t, report) = fit()?;
+        total.push(t);
+        pre.push(t - report.levels.iter().map(|l| l.seconds).sum::<f64>());
+        for (k, l) in report.levels.iter().enumerate() {
+            if times.len() <= k {
+                times.push(Vec::new());
+            }
+            times[k].push(l.seconds);
+        }
+        last = Some(report);
+    }
+    let Some(report) = last else {
+        return Err(Error::InvalidArgument("no run".into()));
+    };
+    Ok(ScenarioReport {
+        name: name.into(),
+        clip: clip_name.into(),
+        frames,
+        constraints: report.constraints,
+        constrained_frames: report.constrained_frames,
+        parameters,
+        reduced_parameters: parameters,
+        preprocessing_seconds: median(pre),
+        total_seconds: median(total),
+        levels: report
+            .levels
+            .iter()
+            .enumerate()
+            .map(|(k, l)| LevelReport {
+                seconds: median(times[k].clone()),
+                ..l.clone()
+            })
+            .collect(),
+        baselines: Vec::new(),
+    })
+}
+
+/// Retargeting with the hands held (Sec. 6, the rope-climbing example):
+/// legs ×1.1, both hands pinned to the source's world positions for half a
+/// second in the middle of the clip (a grasp), feet planted with the
+/// stride scaled.
+/// "Preprocessing" is everything before the fit (matching, rest-pose
+/// correction, contacts).
+///
+/// # Errors
+/// When the clip lacks the chains or the fit fails.
+pub fn retarget_with_hands(
+    clip: &Clip,
+    clip_name: &str,
+    options: &BenchOptions,
+) -> Result<ScenarioReport, Error> {
+    use crate::apps::retarget::{PartScales, RetargetOptions, RetargetTarget, retarget};
+    let n = clip.motion.len();
+    let half_second = ((0.5 / clip.motion.frame_time()).round() as usize).clamp(1, n);
+    let start = (n.saturating_sub(half_second)) / 2;
+    let hands = start..(start + half_second).min(n);
+    let target = RetargetTarget::Scale(PartScales::parse("legs=1.1")?);
+    let ro = RetargetOptions {
+        fit: options.fit.clone(),
+        ..RetargetOptions::default()
+    }
+    .pin_hand(crate::LimbId::LeftArm, hands.clone())
+    .pin_hand(crate::LimbId::RightArm, hands);
+    timed_scenario(
+        "retarget with hands held",
+        clip_name,
+        n,
+        3 * (clip.skeleton.len() + 1),
+        options.runs,
+        || {
+            let t = Instant::now();
+            let (_, r) = retarget(clip, &target, &ro)?;
+            Ok((t.elapsed().as_secs_f64(), r.fit))
+        },
+    )
+}
+
+/// Character morphing (Sec. 6, Figure 5(d)): the legs grow to ×1.5 and
+/// shrink to ×0.8 over the clip while the stride follows.
+///
+/// # Errors
+/// When the clip lacks legs or the fit fails.
+pub fn morphing(
+    clip: &Clip,
+    clip_name: &str,
+    options: &BenchOptions,
+) -> Result<ScenarioReport, Error> {
+    use crate::apps::morph::{MorphOptions, morph, parse_scale_keys};
+    let n = clip.motion.len();
+    let keys = format!(
+        "legs=0:1.0,{}:1.5,{}:0.8",
+        n / 2,
+        n.saturating_sub(1).max(n / 2 + 1)
+    );
+    let mo = MorphOptions {
+        curves: vec![parse_scale_keys(&keys)?],
+        fit: options.fit.clone(),
+        ..MorphOptions::default()
+    };
+    timed_scenario(
+        "morphing",
+        clip_name,
+        n,
+        3 * (clip.skeleton.len() + 1),
+        options.runs,
+        || {
+            let t = Instant::now();
+            let (_, r) = morph(clip, &mo)?;
+            Ok((t.elapsed().as_secs_f64(), r))
+        },
+    )
+}
+
+/// A transition (Sec. 6, Figure 5(e)): the clip into itself half a clip
+/// later, aligned, time-warped and blended over one second, then the feet
+/// enforced.
+///
+/// # Errors
+/// When the clip is too short or the fit fails.
+pub fn transition_scenario(
+    clip: &Clip,
+    clip_name: &str,
+    options: &BenchOptions,
+) -> Result<ScenarioReport, Error> {
+    use crate::apps::transition::{TransitionOptions, transition};
+    let to = TransitionOptions {
+        fit: options.fit.clone(),
+        ..TransitionOptions::default()
+    };
+    let mut frames = 0;
+    let s = timed_scenario(
+        "transition",
+        clip_name,
+        0,
+        3 * (clip.skeleton.len() + 1),
+        options.runs,
+        || {
+            let t = Instant::now();
+            let (out, r, _) = transition(clip, clip, &to)?;
+            frames = out.motion.len();
+            Ok((t.elapsed().as_secs_f64(), r))
+        },
+    )?;
+    Ok(ScenarioReport { frames, ..s })
+}

@@ -18,7 +18,10 @@ pub mod render;
 mod skeleton;
 mod terrain;
 
-pub use bench::{BaselineReport, BenchOptions, BenchReport, ScenarioReport, terrain_walk};
+pub use bench::{
+    BaselineReport, BenchOptions, BenchReport, ScenarioReport, morphing, retarget_with_hands,
+    terrain_walk, transition_scenario,
+};
 pub use bvh::{
     BvhRead, Warning, is_same_file, read_bvh, read_bvh_file, read_bvh_str, write_bvh,
     write_bvh_file_atomic,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use spacetime::ik::{Backend, HybridOptions, NumericalOptions};
 use spacetime::{
     BenchOptions, BenchReport, ExampleWalkOptions, IkBackend, InitialGuess, example_walk_with,
-    terrain_walk,
+    morphing, retarget_with_hands, terrain_walk, transition_scenario,
 };
 
 use super::output::read_clip;
@@ -37,6 +37,9 @@ pub(crate) struct Args {
     /// Run the per-frame IK on all cores (the table's times are single-threaded by default).
     #[arg(long)]
     parallel: bool,
+    /// Only the terrain-walk scenario (skip retarget, morphing, transition).
+    #[arg(long)]
+    only_terrain: bool,
     /// The IK solver at the constrained frames.
     #[arg(long, value_enum, default_value_t = IkChoice::Lm)]
     ik: IkChoice,
@@ -108,10 +111,21 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         GuessChoice::Lowest => options.fit.initial_guess_mode(InitialGuess::LowestContact),
         GuessChoice::Off => options.fit.initial_guess(false),
     };
-    let scenario = terrain_walk(&clip, &name, &options).map_err(|e| e.to_string())?;
-    let report = BenchReport {
-        scenarios: vec![scenario],
-    };
+    let mut scenarios =
+        vec![terrain_walk(&clip, &name, &options).map_err(|e| format!("terrain walk: {e}"))?];
+    if !args.only_terrain {
+        // The other scenarios' own default fits (their exact finish, for
+        // example) are replaced by the bench's, so the table compares like
+        // with like.
+        scenarios.push(
+            retarget_with_hands(&clip, &name, &options).map_err(|e| format!("retarget: {e}"))?,
+        );
+        scenarios.push(morphing(&clip, &name, &options).map_err(|e| format!("morphing: {e}"))?);
+        scenarios.push(
+            transition_scenario(&clip, &name, &options).map_err(|e| format!("transition: {e}"))?,
+        );
+    }
+    let report = BenchReport { scenarios };
     if args.json {
         println!(
             "{}",
