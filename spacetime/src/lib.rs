@@ -2,6 +2,7 @@
 //! SIGGRAPH 99): skeletons, motions, BVH files, forward kinematics.
 
 pub mod apps;
+mod atomic;
 mod bench;
 mod bvh;
 mod contacts;
@@ -18,6 +19,7 @@ pub mod render;
 mod skeleton;
 mod terrain;
 
+pub use atomic::{write_atomic, write_file_atomic};
 pub use bench::{
     BaselineReport, BenchOptions, BenchReport, ScenarioReport, morphing, retarget_with_hands,
     terrain_walk, transition_scenario,

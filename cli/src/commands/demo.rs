@@ -66,7 +66,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         terrain_edit(&long, &options).map_err(|e| format!("terrain: {e}"))?;
     write_clip(&dir.join("terrain.bvh"), &over, &[], args.force)?;
     let scene_json = serde_json::to_string(&info.scene).map_err(|e| e.to_string())?;
-    write_file_atomic(&dir.join("scene.json"), scene_json.as_bytes(), args.force)
+    write_file_atomic(dir.join("scene.json"), scene_json.as_bytes(), args.force)
         .map_err(|e| e.to_string())?;
     println!(
         "3. over rough terrain (lifts {:.1} .. {:.1} cm) and under a doorway at {:.0} cm ({} frames bend under it) -> {}",

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+mod batch;
 pub(crate) mod bench;
 pub(crate) mod convert;
 pub(crate) mod demo;

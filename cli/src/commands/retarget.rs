@@ -2,16 +2,15 @@
 //! [--map MAP.json] [--pin-hands A..B] [--levels N] [--json] -o OUT.bvh
 //! [--force]`, or `--batch DIR -o OUTDIR` for every clip of a folder.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use rayon::prelude::*;
 use serde_json::json;
 use spacetime::apps::retarget::{
     JointMapping, PartScales, RetargetOptions, RetargetReport, RetargetTarget, retarget,
 };
 use spacetime::{FitOptions, LimbId};
 
+use super::batch::{Done, run_batch};
 use super::output::{read_clip, write_clip};
 use crate::frames::parse_frame_range;
 
@@ -102,7 +101,19 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         force: args.force,
     };
     match (&args.batch, &args.input) {
-        (Some(dir), _) => run_batch(&job, dir, &args.output, args.json),
+        (Some(dir), _) => run_batch(
+            dir,
+            &args.output,
+            "retargeted",
+            args.json,
+            |input, output| {
+                let r = retarget_one(&job, input, output)?;
+                Ok(Done {
+                    max_error_percent: r.fit.final_max_error_percent(),
+                    json: report_json(input, output, &r),
+                })
+            },
+        ),
         (None, Some(input)) => {
             let report = retarget_one(&job, input, &args.output)?;
             if args.json {
@@ -204,84 +215,5 @@ fn print_report(input: &Path, output: &Path, r: &RetargetReport) {
             l.mean_error_percent,
             l.max_orientation_error_degrees
         );
-    }
-}
-
-fn run_batch(job: &Job, dir: &Path, out_dir: &Path, as_json: bool) -> Result<(), String> {
-    let mut inputs: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")))
-        .collect();
-    inputs.sort();
-    if inputs.is_empty() {
-        return Err(format!("{}: no .bvh file in the folder", dir.display()));
-    }
-    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(inputs.len() as u64),
-        if std::io::stderr().is_terminal() {
-            indicatif::ProgressDrawTarget::stderr()
-        } else {
-            indicatif::ProgressDrawTarget::hidden()
-        },
-    );
-    let results: Vec<(PathBuf, PathBuf, Result<RetargetReport, String>)> = inputs
-        .par_iter()
-        .map(|input| {
-            let name = input.file_name().map(PathBuf::from).unwrap_or_default();
-            let output = out_dir.join(name);
-            let r = retarget_one(job, input, &output);
-            bar.inc(1);
-            (input.clone(), output, r)
-        })
-        .collect();
-    bar.finish_and_clear();
-    let failed: Vec<_> = results.iter().filter(|(_, _, r)| r.is_err()).collect();
-    if as_json {
-        let items: Vec<serde_json::Value> = results
-            .iter()
-            .map(|(i, o, r)| match r {
-                Ok(rep) => report_json(i, o, rep),
-                Err(e) => json!({"input": i.display().to_string(), "error": e}),
-            })
-            .collect();
-        println!(
-            "{}",
-            json!({"clips": items, "done": results.len() - failed.len(), "failed": failed.len()})
-        );
-    } else {
-        for (i, o, r) in &results {
-            if let Ok(rep) = r {
-                println!(
-                    "ok     {} -> {}: max error {:.4} % of height",
-                    i.display(),
-                    o.display(),
-                    rep.fit.final_max_error_percent()
-                );
-            }
-        }
-    }
-    for (i, _, r) in &failed {
-        if let Err(e) = r {
-            eprintln!("failed {}: {e}", i.display());
-        }
-    }
-    eprintln!(
-        "retargeted {} of {} clips into {}; {} failed",
-        results.len() - failed.len(),
-        results.len(),
-        out_dir.display(),
-        failed.len()
-    );
-    if failed.is_empty() {
-        Ok(())
-    } else {
-        Err(format!(
-            "{} of {} clips failed",
-            failed.len(),
-            results.len()
-        ))
     }
 }

@@ -1,16 +1,15 @@
 //! `spacetime terrain IN.bvh -o OUT.bvh`: walk a clip over rough terrain
 //! and under doorways (paper Sec. 6).
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use rayon::prelude::*;
 use serde_json::json;
 use spacetime::apps::terrain::{
     Doorway, GridOptions, TerrainEditInfo, TerrainEditOptions, TerrainSource, terrain_edit,
 };
 use spacetime::{FitReport, Terrain};
 
+use super::batch::{Done, run_batch};
 use super::output::{read_clip, write_clip};
 
 /// Arguments of `spacetime terrain`.
@@ -134,7 +133,24 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let opts = options(&args)?;
     if let Some(dir) = &args.batch {
-        return run_batch(&opts, dir, &args.output, args.force, args.json);
+        let force = args.force;
+        return run_batch(
+            dir,
+            &args.output,
+            "walked over the terrain",
+            args.json,
+            |input, output| {
+                let clip = read_clip(input)?;
+                let (out, report, info) = terrain_edit(&clip, &opts).map_err(|e| e.to_string())?;
+                write_clip(output, &out, &[input], force)?;
+                let json = serde_json::from_str(&report_json(input, output, &report, &info))
+                    .map_err(|e| e.to_string())?;
+                Ok(Done {
+                    max_error_percent: report.final_max_error_percent(),
+                    json,
+                })
+            },
+        );
     }
     let Some(input) = &args.input else {
         return Err("give an input clip or --batch DIR".into());
@@ -226,74 +242,5 @@ fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditIn
             l.mean_error_percent,
             l.max_orientation_error_degrees
         );
-    }
-}
-
-fn run_batch(
-    opts: &TerrainEditOptions,
-    dir: &Path,
-    out_dir: &Path,
-    force: bool,
-    as_json: bool,
-) -> Result<(), String> {
-    let mut inputs: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh")))
-        .collect();
-    inputs.sort();
-    if inputs.is_empty() {
-        return Err(format!("{}: no .bvh file in the folder", dir.display()));
-    }
-    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(inputs.len() as u64),
-        if std::io::stderr().is_terminal() {
-            indicatif::ProgressDrawTarget::stderr()
-        } else {
-            indicatif::ProgressDrawTarget::hidden()
-        },
-    );
-    type Done = (FitReport, TerrainEditInfo);
-    let results: Vec<(PathBuf, PathBuf, Result<Done, String>)> = inputs
-        .par_iter()
-        .map(|input| {
-            let name = input.file_name().map(PathBuf::from).unwrap_or_default();
-            let output = out_dir.join(name);
-            let r = (|| {
-                let clip = read_clip(input)?;
-                let (out, report, info) = terrain_edit(&clip, opts).map_err(|e| e.to_string())?;
-                write_clip(&output, &out, &[input.as_path()], force)?;
-                Ok((report, info))
-            })();
-            bar.inc(1);
-            (input.clone(), output, r)
-        })
-        .collect();
-    bar.finish_and_clear();
-    let failed = results.iter().filter(|(_, _, r)| r.is_err()).count();
-    for (i, o, r) in &results {
-        match r {
-            Ok((rep, info)) if as_json => println!("{}", report_json(i, o, rep, info)),
-            Ok((rep, _)) => println!(
-                "ok     {} -> {}: max error {:.4} % of height",
-                i.display(),
-                o.display(),
-                rep.final_max_error_percent()
-            ),
-            Err(e) => eprintln!("failed {}: {e}", i.display()),
-        }
-    }
-    eprintln!(
-        "walked {} of {} clips over the terrain into {}; {failed} failed",
-        results.len() - failed,
-        results.len(),
-        out_dir.display(),
-    );
-    if failed == 0 {
-        Ok(())
-    } else {
-        Err(format!("{failed} of {} clips failed", results.len()))
     }
 }

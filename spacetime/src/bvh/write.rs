@@ -1,14 +1,14 @@
 //! The BVH writer: a [`Clip`] back to BVH text, and an atomic file write.
 
 use std::fmt::Write as _;
-use std::fs::{self, File, OpenOptions};
-use std::io::{self, BufWriter, Write};
+use std::fs;
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::DVec3;
 
 use super::euler::EulerTrack;
+use crate::atomic::io_error;
 use crate::{Clip, Error, Skeleton, end_site_world, forward_kinematics};
 
 /// Decimal places of angles, in degrees. An angle error of `0.5e-6°`
@@ -52,13 +52,6 @@ fn rest_size(skeleton: &Skeleton) -> f64 {
         }
     }
     (hi - lo).max_element()
-}
-
-fn io_error(path: &Path, source: io::Error) -> Error {
-    Error::Io {
-        path: path.to_owned(),
-        source,
-    }
 }
 
 /// Writes `clip` as BVH text to `w`.
@@ -269,77 +262,7 @@ pub fn write_bvh_file_atomic(
     clip: &Clip,
     overwrite: bool,
 ) -> Result<(), Error> {
-    let path = path.as_ref();
-    let exists_error = || {
-        io_error(
-            path,
-            io::Error::new(
-                io::ErrorKind::AlreadyExists,
-                "the file exists; refusing to overwrite it without the overwrite option",
-            ),
-        )
-    };
-    if !overwrite && fs::symlink_metadata(path).is_ok() {
-        return Err(exists_error());
-    }
-    let (tmp, file) = create_temp_beside(path).map_err(|e| io_error(path, e))?;
-    let result = (|| -> io::Result<()> {
-        let mut w = BufWriter::with_capacity(1 << 16, file);
-        write_impl(&mut w, clip)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        if overwrite {
-            fs::rename(&tmp, path)
-        } else {
-            // A hard link fails if `path` appeared meanwhile: no race.
-            match fs::hard_link(&tmp, path) {
-                Ok(()) => fs::remove_file(&tmp),
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => Err(e),
-                Err(_) => {
-                    if fs::symlink_metadata(path).is_ok() {
-                        Err(io::Error::from(io::ErrorKind::AlreadyExists))
-                    } else {
-                        fs::rename(&tmp, path)
-                    }
-                }
-            }
-        }
-    })();
-    match result {
-        Ok(()) => Ok(()),
-        Err(e) => {
-            let _ = fs::remove_file(&tmp);
-            if e.kind() == io::ErrorKind::AlreadyExists {
-                Err(exists_error())
-            } else {
-                Err(io_error(path, e))
-            }
-        }
-    }
-}
-
-/// A new, empty temporary file in `path`'s folder, named
-/// `.<name>.<pid>.<n>.tmp`.
-fn create_temp_beside(path: &Path) -> io::Result<(PathBuf, File)> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output.bvh".to_owned());
-    loop {
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
-        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
-            Ok(f) => return Ok((tmp, f)),
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
-            Err(e) => return Err(e),
-        }
-    }
+    crate::atomic::write_atomic(path, overwrite, |w| write_impl(w, clip))
 }
 
 /// Whether `a` and `b` name the same file (after resolving symbolic links
