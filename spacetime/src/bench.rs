@@ -136,38 +136,21 @@ pub fn terrain_walk(
         &TerrainOptions::for_height(h, options.terrain_amplitude, ground, options.seed),
     )?;
     let (constraints, _) = contacts_on_surface(sk, m, &contacts, &terrain, ground)?;
-    let mut times: Vec<Vec<f64>> = Vec::new();
-    let mut pre = Vec::new();
-    let mut total = Vec::new();
-    let mut last = None;
-    for _ in 0..options.runs.max(1) {
-        let t = Instant::now();
-        let (_, report) = fit_motion(sk, m, &constraints, &[], h, &options.fit)?;
-        total.push(t.elapsed().as_secs_f64());
-        pre.push(report.preprocessing_seconds);
-        for (k, l) in report.levels.iter().enumerate() {
-            if times.len() <= k {
-                times.push(Vec::new());
-            }
-            times[k].push(l.seconds);
-        }
-        last = Some(report);
-    }
-    let Some(report) = last else {
-        return Err(Error::InvalidArgument("no run".into()));
-    };
-    let levels: Vec<LevelReport> = report
-        .levels
-        .iter()
-        .enumerate()
-        .map(|(k, l)| LevelReport {
-            seconds: median(times[k].clone()),
-            ..l.clone()
-        })
-        .collect();
-    let final_error = report.final_max_error_percent();
-    let mut baselines = Vec::new();
+    let parameters = 3 * (sk.len() + 1);
+    let mut scenario = timed_scenario(
+        "walk on rough terrain",
+        clip_name,
+        m.len(),
+        parameters,
+        options.runs,
+        || {
+            let t = Instant::now();
+            let (_, report) = fit_motion(sk, m, &constraints, &[], h, &options.fit)?;
+            Ok((t.elapsed().as_secs_f64(), report))
+        },
+    )?;
     if options.baseline {
+        let final_error = scenario.levels.last().map_or(0.0, |l| l.max_error_percent);
         let finest = options.fit.coarsest_spacing
             / f64::from(1u32 << (options.fit.levels.max(1) - 1).min(20));
         let (_, g) = fit_motion_global(
@@ -180,7 +163,7 @@ pub fn terrain_walk(
             usize::MAX,
             options.baseline_seconds,
         )?;
-        baselines.push(BaselineReport {
+        scenario.baselines.push(BaselineReport {
             name: format!("single-level spacetime optimisation ({finest} frames/knot, CG, all constraints as penalties)"),
             seconds: g.seconds,
             max_error_percent: g.max_error_percent,
@@ -189,20 +172,7 @@ pub fn terrain_walk(
             reached_target: g.reached_target,
         });
     }
-    let parameters = 3 * (sk.len() + 1);
-    Ok(ScenarioReport {
-        name: "walk on rough terrain".into(),
-        clip: clip_name.into(),
-        frames: m.len(),
-        constraints: constraints.len(),
-        constrained_frames: constraints.frame_count(),
-        parameters,
-        reduced_parameters: parameters,
-        preprocessing_seconds: median(pre),
-        total_seconds: median(total),
-        levels,
-        baselines,
-    })
+    Ok(scenario)
 }
 
 /// Runs `fit` `runs` times and builds the scenario's column group from the
