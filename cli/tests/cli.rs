@@ -234,3 +234,61 @@ fn demo_writes_its_clips_and_pictures_and_refuses_to_overwrite() {
     );
     assert!(run(&["demo", "-o", s(&d), "--force"]).status.success());
 }
+
+/// Killing the process while it writes a large output never leaves a
+/// partial file: the previous output stays intact until the new one is
+/// complete and renamed into place.
+#[test]
+fn an_interrupted_write_leaves_the_previous_output_intact() {
+    let d = scratch("interrupt");
+    // A large clip (about 30,000 frames), made by the library.
+    let big =
+        spacetime::example_walk_with(&spacetime::ExampleWalkOptions::default().steps(900)).unwrap();
+    let input = d.join("big.bvh");
+    spacetime::write_bvh_file_atomic(&input, &big, false).unwrap();
+    let out = d.join("out.bvh");
+    let previous = b"previous contents\n".to_vec();
+    let mut saw_old = 0;
+    let mut saw_new = 0;
+    let mut mid_write = 0;
+    for delay_ms in [5u64, 20, 50, 100, 200, 400, 800, 1600] {
+        std::fs::write(&out, &previous).unwrap();
+        let mut child = bin()
+            .args(["convert", s(&input), s(&out), "--force"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = child.kill();
+        let _ = child.wait();
+        // A temporary file left behind means the kill landed mid-write.
+        for e in std::fs::read_dir(&d).unwrap().filter_map(Result::ok) {
+            if e.file_name().to_string_lossy().ends_with(".tmp") {
+                mid_write += 1;
+                std::fs::remove_file(e.path()).unwrap();
+            }
+        }
+        let now = std::fs::read(&out).unwrap();
+        if now == previous {
+            saw_old += 1;
+        } else {
+            // Not the old file: then it must be the whole new one.
+            let clip = spacetime::read_bvh_str(std::str::from_utf8(&now).unwrap())
+                .unwrap_or_else(|e| {
+                    panic!("after a kill at {delay_ms} ms the output is partial: {e}")
+                })
+                .clip;
+            assert_eq!(clip.motion.len(), big.motion.len(), "kill at {delay_ms} ms");
+            saw_new += 1;
+        }
+    }
+    // The kills must have hit the write at least once, or the test proves nothing.
+    assert!(
+        saw_old > 0,
+        "no kill landed before the rename (old {saw_old}, new {saw_new})"
+    );
+    eprintln!(
+        "interrupted writes: previous file kept {saw_old}× ({mid_write} kills mid-write), complete new file {saw_new}×"
+    );
+}
