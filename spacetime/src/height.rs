@@ -159,13 +159,7 @@ fn pose_points(skeleton: &Skeleton, body: usize, pose: &Pose, translations: &[DV
 }
 
 fn rest_pose_points(skeleton: &Skeleton, body: usize) -> Points {
-    let mut pose = Pose::identity(skeleton.len());
-    pose.root_position = skeleton.joint(0).offset;
-    let translations: Vec<DVec3> = skeleton
-        .translated_joints()
-        .iter()
-        .map(|&i| skeleton.joint(i).offset)
-        .collect();
+    let (pose, translations) = skeleton.rest_pose();
     pose_points(skeleton, body, &pose, &translations)
 }
 

@@ -6,7 +6,6 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::{Error, Skeleton, forward_kinematics};
-use quatmap::Pose;
 
 /// One of the four limbs of a humanoid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -537,13 +536,7 @@ impl HumanoidMap {
 /// The rest-pose world positions of every joint (root at its OFFSET,
 /// identity rotations).
 fn rest_positions(skeleton: &Skeleton) -> Vec<DVec3> {
-    let mut pose = Pose::identity(skeleton.len());
-    pose.root_position = skeleton.joint(0).offset;
-    let translations: Vec<DVec3> = skeleton
-        .translated_joints()
-        .iter()
-        .map(|&i| skeleton.joint(i).offset)
-        .collect();
+    let (pose, translations) = skeleton.rest_pose();
     forward_kinematics(skeleton, &pose, &translations)
         .into_iter()
         .map(|w| w.position_world)

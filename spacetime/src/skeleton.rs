@@ -236,6 +236,22 @@ impl Skeleton {
         self.joints.iter().map(|j| j.channels.len()).sum()
     }
 
+    /// The rest pose: the root at its OFFSET, every rotation the identity,
+    /// and the rest translations (OFFSETs) of the
+    /// [translated joints](Skeleton::translated_joints), ready for
+    /// [`crate::forward_kinematics`].
+    #[must_use]
+    pub fn rest_pose(&self) -> (quatmap::Pose, Vec<DVec3>) {
+        let mut pose = quatmap::Pose::identity(self.len());
+        pose.root_position = self.joints[0].offset;
+        let translations = self
+            .translated
+            .iter()
+            .map(|&i| self.joints[i].offset)
+            .collect();
+        (pose, translations)
+    }
+
     /// Whether `a` is `b` or one of its ancestors.
     #[must_use]
     pub fn is_ancestor_or_self(&self, a: usize, mut b: usize) -> bool {

@@ -516,11 +516,7 @@ pub fn retarget(
     // Transfer every frame: world rotations corrected, pelvis trajectory
     // scaled (the initial guess).
     let n = m_s.len();
-    let translations_t: Vec<DVec3> = sk_t
-        .translated_joints()
-        .iter()
-        .map(|&j| sk_t.joint(j).offset)
-        .collect();
+    let translations_t = sk_t.rest_pose().1;
     let mut ws = Vec::new();
     let mut wt = Vec::new();
     let mut start = DVec3::ZERO;
@@ -699,13 +695,7 @@ fn foot_drop(sk: &Skeleton, w: &[crate::WorldTransform], ankle: usize) -> f64 {
 
 /// World positions of every joint at rest (identity rotations).
 fn rest_positions(skeleton: &Skeleton) -> Vec<DVec3> {
-    let mut pose = Pose::identity(skeleton.len());
-    pose.root_position = skeleton.joint(0).offset;
-    let translations: Vec<DVec3> = skeleton
-        .translated_joints()
-        .iter()
-        .map(|&i| skeleton.joint(i).offset)
-        .collect();
+    let (pose, translations) = skeleton.rest_pose();
     forward_kinematics(skeleton, &pose, &translations)
         .into_iter()
         .map(|w| w.position_world)

@@ -30,15 +30,7 @@ fn position_decimals(skeleton: &Skeleton) -> usize {
 
 /// The largest extent (x, y or z) of the rest pose, End Sites included.
 fn rest_size(skeleton: &Skeleton) -> f64 {
-    let pose = quatmap::Pose::new(
-        skeleton.joint(0).offset,
-        vec![glam::DQuat::IDENTITY; skeleton.len()],
-    );
-    let translations: Vec<DVec3> = skeleton
-        .translated_joints()
-        .iter()
-        .map(|&i| skeleton.joint(i).offset)
-        .collect();
+    let (pose, translations) = skeleton.rest_pose();
     let world = forward_kinematics(skeleton, &pose, &translations);
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
