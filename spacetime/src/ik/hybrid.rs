@@ -16,7 +16,7 @@ use limb_ik::{HingeLimits, LimbBuilder, LimbGoal, LimbSolution, ReferencePose, S
 use nalgebra::{DMatrix, DVector};
 use quatmap::{Pose, exp, log};
 
-use super::lm::damped_solve;
+use super::lm::damped_descent;
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
 use crate::fk::{WorldTransform, forward_kinematics_into};
@@ -952,32 +952,28 @@ impl HybridSolver {
             {
                 return it;
             }
-            loop {
-                let ok = damped_solve(&self.h, &self.grad, lambda, &mut self.m, &mut self.rhs);
-                if ok {
-                    for a in 0..n {
-                        self.y_trial[a] = self.y[a] + self.rhs[a];
-                    }
-                    let gt = self.model.eval(problem, &self.y_trial, None);
-                    if gt.is_finite() && gt < g {
-                        let dec = g - gt;
-                        let step = self.rhs.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                        let size = self.y.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-                        std::mem::swap(&mut self.y, &mut self.y_trial);
-                        g = self.model.eval(problem, &self.y, Some(&mut self.res));
-                        lambda = (lambda * 0.3).max(1e-12);
-                        if dec <= self.options.relative_tolerance * g.max(1e-300)
-                            || step <= 1e-13 * size
-                        {
-                            return it;
-                        }
-                        break;
-                    }
-                }
-                lambda *= 10.0;
-                if lambda > 1e12 {
-                    return it;
-                }
+            let (model, y) = (&mut self.model, &self.y);
+            let accepted = damped_descent(
+                &self.h,
+                &self.grad,
+                y,
+                &mut self.y_trial,
+                g,
+                &mut lambda,
+                &mut self.m,
+                &mut self.rhs,
+                |t| model.eval(problem, t, None),
+            );
+            let Some(a) = accepted else {
+                return it;
+            };
+            let size = self.y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            std::mem::swap(&mut self.y, &mut self.y_trial);
+            g = self.model.eval(problem, &self.y, Some(&mut self.res));
+            if a.decrease <= self.options.relative_tolerance * g.max(1e-300)
+                || a.step <= 1e-13 * size
+            {
+                return it;
             }
         }
         it

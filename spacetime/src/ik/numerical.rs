@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::cg::{Cg, CgFunction, CgOptions};
-use super::lm::damped_solve;
+use super::lm::damped_descent;
 use super::objective::Objective;
 use super::{IkProblem, IkSolution, IkStatus};
 use crate::Error;
@@ -184,35 +184,30 @@ impl NumericalSolver {
                 return it;
             }
             self.build_normal_matrix(n);
-            // Raise λ until the step lowers g.
-            loop {
-                let ok = damped_solve(&self.h, &self.grad, lambda, &mut self.m, &mut self.rhs);
-                if ok {
-                    for a in 0..n {
-                        self.x_trial[a] = self.x[a] + self.rhs[a];
-                    }
-                    let gt = self.obj.evaluate(problem, &self.x_trial, false);
-                    if gt.is_finite() && gt < g {
-                        let dec = g - gt;
-                        let step = self.rhs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                        let size = self.x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-                        std::mem::swap(&mut self.x, &mut self.x_trial);
-                        g = self.obj.evaluate(problem, &self.x, true);
-                        lambda = (lambda * 0.3).max(1e-12);
-                        if dec <= self.options.relative_tolerance * g.max(1e-300)
-                            || step <= 1e-13 * size
-                        {
-                            return it;
-                        }
-                        break;
-                    }
-                }
-                lambda *= 10.0;
-                if lambda > 1e12 {
-                    // No descent left at machine precision.
-                    self.obj.evaluate(problem, &self.x, true);
-                    return it;
-                }
+            let (obj, x) = (&mut self.obj, &self.x);
+            let accepted = damped_descent(
+                &self.h,
+                &self.grad,
+                x,
+                &mut self.x_trial,
+                g,
+                &mut lambda,
+                &mut self.m,
+                &mut self.rhs,
+                |t| obj.evaluate(problem, t, false),
+            );
+            let Some(a) = accepted else {
+                // No descent left at machine precision.
+                self.obj.evaluate(problem, &self.x, true);
+                return it;
+            };
+            let size = self.x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            std::mem::swap(&mut self.x, &mut self.x_trial);
+            g = self.obj.evaluate(problem, &self.x, true);
+            if a.decrease <= self.options.relative_tolerance * g.max(1e-300)
+                || a.step <= 1e-13 * size
+            {
+                return it;
             }
         }
         it
