@@ -8,7 +8,7 @@ use spacetime::{
     morphing, retarget_with_hands, terrain_walk, transition_scenario,
 };
 
-use super::output::read_clip;
+use super::output::{print_levels, read_clip};
 
 /// Arguments of `spacetime bench`.
 #[derive(clap::Args)]
@@ -153,20 +153,7 @@ fn print_table(report: &BenchReport) {
             "  preprocessing               {:.3} ms",
             1e3 * s.preprocessing_seconds
         );
-        println!(
-            "  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)"
-        );
-        for (k, l) in s.levels.iter().enumerate() {
-            println!(
-                "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>14.4}  {:>17.3}",
-                k + 1,
-                l.frames_per_knot,
-                1e3 * l.seconds,
-                l.max_error_percent,
-                l.mean_error_percent,
-                l.max_orientation_error_degrees
-            );
-        }
+        print_levels(&s.levels);
         println!(
             "  total (median of runs)      {:.3} ms",
             1e3 * s.total_seconds

@@ -12,8 +12,7 @@ use spacetime::render::{
 };
 use spacetime::{Clip, character_height, example_walk};
 
-use super::morph::print_report;
-use super::output::write_clip;
+use super::output::{print_fit, write_clip};
 
 /// Arguments of `spacetime demo`.
 #[derive(clap::Args)]
@@ -54,7 +53,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         rr.leg_ratio,
         dir.join("retargeted.bvh").display()
     );
-    print_report(&rr.fit);
+    print_fit(&rr.fit);
 
     let h = character_height(&long.skeleton, Some(&long.motion));
     let doorway = doorway_across_the_middle(&long, h)?;
@@ -82,7 +81,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         info.doorway_frames,
         dir.join("terrain.bvh").display()
     );
-    print_report(&report);
+    print_fit(&report);
 
     let scene = Scene::new(long.clone())
         .with_edited(over)

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use spacetime::apps::edit::{EditSpec, edit_clip};
 
-use super::output::{read_clip, write_clip};
+use super::output::{print_levels, read_clip, write_clip};
 
 /// Arguments of `spacetime edit`.
 #[derive(clap::Args)]
@@ -55,20 +55,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             report.initial_max_error_percent,
             report.height
         );
-        println!(
-            "  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)"
-        );
-        for (k, l) in report.levels.iter().enumerate() {
-            println!(
-                "  {:>5}  {:>11}  {:>9.1}  {:>13.4}  {:>14.4}  {:>17.3}",
-                k + 1,
-                l.frames_per_knot,
-                1e3 * l.seconds,
-                l.max_error_percent,
-                l.mean_error_percent,
-                l.max_orientation_error_degrees
-            );
-        }
+        print_levels(&report.levels);
     }
     Ok(())
 }

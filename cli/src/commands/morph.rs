@@ -4,10 +4,9 @@
 use std::path::PathBuf;
 
 use serde_json::json;
-use spacetime::FitReport;
 use spacetime::apps::morph::{MorphOptions, morph, parse_scale_keys};
 
-use super::output::{read_clip, write_clip};
+use super::output::{print_fit, read_clip, write_clip};
 
 /// Arguments of `spacetime morph`.
 #[derive(clap::Args)]
@@ -64,29 +63,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             args.input.display(),
             args.output.display()
         );
-        print_report(&report);
+        print_fit(&report);
     }
     Ok(())
-}
-
-/// The per-level table of a fit.
-pub(crate) fn print_report(report: &FitReport) {
-    println!(
-        "  {} constraints on {} frames; error before level 1 {:.4} % of height {:.3}",
-        report.constraints,
-        report.constrained_frames,
-        report.initial_max_error_percent,
-        report.height
-    );
-    println!("  level  frames/knot  time (ms)  max error (%)  mean error (%)");
-    for (k, l) in report.levels.iter().enumerate() {
-        println!(
-            "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>14.4}",
-            k + 1,
-            l.frames_per_knot,
-            1e3 * l.seconds,
-            l.max_error_percent,
-            l.mean_error_percent
-        );
-    }
 }

@@ -38,3 +38,31 @@ pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
     }
     Ok(read.clip)
 }
+
+/// Prints the per-level table of a fit (the paper's Table 1 columns).
+pub(crate) fn print_levels(levels: &[spacetime::LevelReport]) {
+    println!("  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)");
+    for (k, l) in levels.iter().enumerate() {
+        println!(
+            "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>14.4}  {:>17.3}",
+            k + 1,
+            l.frames_per_knot,
+            1e3 * l.seconds,
+            l.max_error_percent,
+            l.mean_error_percent,
+            l.max_orientation_error_degrees
+        );
+    }
+}
+
+/// A fit's constraint count, initial error and per-level table.
+pub(crate) fn print_fit(report: &spacetime::FitReport) {
+    println!(
+        "  {} constraints on {} frames; error before level 1 {:.4} % of height {:.3}",
+        report.constraints,
+        report.constrained_frames,
+        report.initial_max_error_percent,
+        report.height
+    );
+    print_levels(&report.levels);
+}

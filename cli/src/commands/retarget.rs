@@ -11,7 +11,7 @@ use spacetime::apps::retarget::{
 use spacetime::{FitOptions, LimbId};
 
 use super::batch::{Done, run_batch};
-use super::output::{read_clip, write_clip};
+use super::output::{print_levels, read_clip, write_clip};
 use crate::frames::parse_frame_range;
 
 /// Arguments of `spacetime retarget`.
@@ -204,16 +204,5 @@ fn print_report(input: &Path, output: &Path, r: &RetargetReport) {
         "initial max error {:.3} % of height",
         r.fit.initial_max_error_percent
     );
-    println!("level  frames/knot  seconds  max err %  mean err %  max orient °");
-    for (k, l) in r.fit.levels.iter().enumerate() {
-        println!(
-            "{:>5}  {:>11.2}  {:>7.3}  {:>9.4}  {:>10.4}  {:>12.3}",
-            k + 1,
-            l.frames_per_knot,
-            l.seconds,
-            l.max_error_percent,
-            l.mean_error_percent,
-            l.max_orientation_error_degrees
-        );
-    }
+    print_levels(&r.fit.levels);
 }

@@ -10,7 +10,7 @@ use spacetime::apps::terrain::{
 use spacetime::{FitReport, Terrain};
 
 use super::batch::{Done, run_batch};
-use super::output::{read_clip, write_clip};
+use super::output::{print_levels, read_clip, write_clip};
 
 /// Arguments of `spacetime terrain`.
 #[derive(clap::Args)]
@@ -231,16 +231,5 @@ fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditIn
         "  {} constraints on {} frames ({} frames under doorways); initial max error {:.4} %",
         r.constraints, r.constrained_frames, info.doorway_frames, r.initial_max_error_percent
     );
-    println!("  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)");
-    for (k, l) in r.levels.iter().enumerate() {
-        println!(
-            "  {:>5}  {:>11}  {:>9.1}  {:>13.4}  {:>14.4}  {:>17.3}",
-            k + 1,
-            l.frames_per_knot,
-            1e3 * l.seconds,
-            l.max_error_percent,
-            l.mean_error_percent,
-            l.max_orientation_error_degrees
-        );
-    }
+    print_levels(&r.levels);
 }

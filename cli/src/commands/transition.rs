@@ -6,8 +6,7 @@ use std::path::PathBuf;
 use serde_json::json;
 use spacetime::apps::transition::{TransitionOptions, transition};
 
-use super::morph::print_report;
-use super::output::{read_clip, write_clip};
+use super::output::{print_fit, read_clip, write_clip};
 
 /// Arguments of `spacetime transition`.
 #[derive(clap::Args)]
@@ -103,7 +102,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             },
             info.contacts.len()
         );
-        print_report(&report);
+        print_fit(&report);
     }
     Ok(())
 }
