@@ -92,6 +92,84 @@ impl UniformSpline {
     }
 }
 
+impl UniformSpline {
+    /// Eq. 2 for the control points of index `controls` only: recomputes
+    /// them from the data and leaves every other control point as it is.
+    ///
+    /// Each control point of Eq. 2 depends only on the points in its
+    /// proximity set (parameters within two knot spacings), so after the
+    /// data changed at some points only the four control points around
+    /// each of them need recomputing. They come out bit for bit as
+    /// [`fit_with`](Self::fit_with) on the same data computes them (the
+    /// same sums in the same order).
+    ///
+    /// # Errors
+    ///
+    /// As [`fit_with`](Self::fit_with); also [`Error::LengthMismatch`]
+    /// when `controls` reaches past the control points (with `expected`
+    /// the control-point count).
+    pub fn refit_controls_with(
+        &mut self,
+        params: &[f64],
+        values: &[f64],
+        controls: std::ops::Range<usize>,
+        scratch: &mut FitScratch,
+    ) -> Result<(), Error> {
+        let knots = *self.knots();
+        let dim = self.dim();
+        validate(knots.domain(), dim, params, values)?;
+        let m = knots.control_count();
+        if controls.end > m || controls.start > controls.end {
+            return Err(Error::LengthMismatch {
+                params: controls.end,
+                dim: 1,
+                expected: m,
+                got: controls.end,
+            });
+        }
+        let (lo, hi) = (controls.start, controls.end);
+        let control = self.control_mut();
+        control[lo * dim..hi * dim].fill(0.0);
+        let den = &mut scratch.den;
+        den.clear();
+        den.resize(hi - lo, 0.0);
+        for (&t, x) in params.iter().zip(values.chunks_exact(dim)) {
+            let (i, u) = knots.locate(t);
+            if i + 4 <= lo || i >= hi {
+                continue;
+            }
+            let w = cubic_basis(u);
+            // As in `fit_located`, term for term.
+            let sum_sq = w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3];
+            for (k, &wk) in w.iter().enumerate() {
+                let j = i + k;
+                if j < lo || j >= hi {
+                    continue;
+                }
+                let w2 = wk * wk;
+                let coef = w2 * wk / sum_sq;
+                den[j - lo] += w2;
+                let row = &mut control[j * dim..(j + 1) * dim];
+                for (b, &xc) in row.iter_mut().zip(x) {
+                    *b += coef * xc;
+                }
+            }
+        }
+        for (row, &dj) in control[lo * dim..hi * dim]
+            .chunks_exact_mut(dim)
+            .zip(den.iter())
+        {
+            if dj > 0.0 {
+                let inv = 1.0 / dj;
+                for b in row {
+                    *b *= inv;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Checks the scattered data once at the boundary.
 pub(crate) fn validate(
     domain: Domain,

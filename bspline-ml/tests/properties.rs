@@ -423,6 +423,10 @@ fn data_strategy() -> impl Strategy<Value = (f64, f64, Vec<(f64, [f64; 2])>)> {
     })
 }
 
+fn values_row(s: &UniformSpline, i: usize) -> Vec<f64> {
+    s.control()[2 * i..2 * (i + 1)].to_vec()
+}
+
 fn split(points: &[(f64, [f64; 2])]) -> (Vec<f64>, Vec<f64>) {
     (
         points.iter().map(|p| p.0).collect(),
@@ -432,6 +436,37 @@ fn split(points: &[(f64, [f64; 2])]) -> (Vec<f64>, Vec<f64>) {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(512))]
+
+    // Refitting only the control points around the changed values gives the
+    // full fit of the new data, bit for bit; a range short of them does not
+    // (when the change matters), so the test can fail.
+    #[test]
+    fn refitting_the_controls_around_a_change_equals_the_full_fit(
+        (len, s, points) in data_strategy(),
+        pick in 0.0f64..1.0,
+        x in -10.0f64..10.0,
+    ) {
+        prop_assume!(!points.is_empty());
+        let (params, values) = split(&points);
+        let k = knots(0.0, len, s);
+        let mut scratch = FitScratch::new();
+        let mut spline = UniformSpline::fit_with(k, 2, &params, &values, &mut scratch).unwrap();
+        let j = ((pick * points.len() as f64) as usize).min(points.len() - 1);
+        let mut values2 = values.clone();
+        values2[2 * j] = x;
+        values2[2 * j + 1] = -x;
+        let full = UniformSpline::fit(k, 2, &params, &values2).unwrap();
+        let (i, _) = k.locate(params[j]);
+        let mut short = spline.clone();
+        spline.refit_controls_with(&params, &values2, i..i + 4, &mut scratch).unwrap();
+        prop_assert_eq!(&spline, &full);
+        let stale = values_row(&short, i + 3) != values_row(&full, i + 3);
+        short.refit_controls_with(&params, &values2, i..i + 3, &mut scratch).unwrap();
+        // Control point i + 3 was not recomputed: where the change moved
+        // it, the short refit is not the full fit.
+        prop_assert_eq!(short != full, stale);
+        prop_assert!(spline.refit_controls_with(&params, &values2, 0..k.control_count() + 1, &mut scratch).is_err());
+    }
 
     // No property of the form "residuals never rise level by level" is
     // tested on arbitrary data: Eq. 2 is a quasi-interpolant, not a

@@ -45,6 +45,8 @@ enum Command {
     Edit(commands::edit::Args),
     /// Draw clips (original ghosted under edits) to PNG, SVG or GIF.
     Render(commands::render::Args),
+    /// The motion editor in the browser: drag joints, the clip follows.
+    Serve(commands::serve::Args),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +64,7 @@ fn main() -> ExitCode {
         Command::Transition(a) => commands::transition::run(a),
         Command::Edit(a) => commands::edit::run(a),
         Command::Render(a) => commands::render::run(a),
+        Command::Serve(a) => commands::serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

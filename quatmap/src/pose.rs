@@ -17,12 +17,28 @@ use crate::{exp, log};
 /// space, not vectors. Differences of poses are [`Displacement`]s
 /// (`m ⊖ m0`), and a displacement is applied with `m ⊕ d`.
 /// The default is the empty pose (no rotations), a buffer to fill.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct Pose {
     /// Root position `p`, in world units.
     pub root_position: DVec3,
     /// `q1` (the root orientation) then one local rotation per joint.
     pub rotations: Vec<DQuat>,
+}
+
+impl Clone for Pose {
+    fn clone(&self) -> Self {
+        Self {
+            root_position: self.root_position,
+            rotations: self.rotations.clone(),
+        }
+    }
+
+    /// Reuses `self`'s rotation buffer (no allocation when it is large
+    /// enough), so copying poses into a kept `Vec<Pose>` allocates nothing.
+    fn clone_from(&mut self, source: &Self) {
+        self.root_position = source.root_position;
+        self.rotations.clone_from(&source.rotations);
+    }
 }
 
 /// A displacement `d = (v0, v1, …, vn)`, all `vi ∈ R³`: `v0` is a root

@@ -176,9 +176,10 @@ pub enum InitialGuess {
 #[derive(Clone, Debug)]
 pub struct FitOptions {
     /// Frames per knot at the coarsest level (16). It sets how far in time
-    /// an edit spreads (Figure 2).
+    /// an edit spreads (Figure 2). Levels finer than ¼ frame per knot (where
+    /// the spline already interpolates every frame) are fitted at ¼.
     pub coarsest_spacing: f64,
-    /// The number of levels (4: 16, 8, 4, 2 frames per knot).
+    /// The number of levels (4: 16, 8, 4, 2 frames per knot), at most 30.
     pub levels: usize,
     /// Stop early once the max constraint error is at most this percentage
     /// of the character's height (0: run every level).
@@ -285,6 +286,7 @@ impl FitOptions {
         self.keep_levels = on;
         self
     }
+
     /// Sets the humanoid map the hybrid solver uses.
     #[must_use]
     pub fn humanoid(mut self, map: HumanoidMap) -> Self {
@@ -374,15 +376,38 @@ pub fn fit_motion(
     fit_motion_cached(skeleton, motion, constraints, limits, height, options, None)
 }
 
-/// The IK answers of one level's constrained frames, kept between fits so
-/// that an edit re-solves only the frames whose reference pose or
-/// constraints changed.
+/// What one level of a fit computed, kept between fits so that an edit
+/// recomputes only what it changes: the IK answers of constrained frames
+/// whose reference pose and constraints did not change are reused, and
+/// (with the same constrained frames) only the control points near
+/// re-solved frames, and the frames that they or a changed pose reach, are
+/// recomputed.
 #[derive(Clone, Debug, Default)]
 struct LevelCache {
+    /// The constrained frames, their constraint stamps and IK answers.
     frames: Vec<usize>,
     stamps: Vec<u64>,
-    refs: Vec<Pose>,
     rows: Vec<f64>,
+    /// Frames per knot.
+    spacing: f64,
+    /// Every frame's pose before and after the level.
+    input: Vec<Pose>,
+    output: Vec<Pose>,
+    /// The level's displacement map.
+    spline: Option<UniformSpline>,
+    /// Per constrained frame, its errors after the level.
+    errors: Vec<FrameError>,
+}
+
+/// One frame's constraint errors: max and sum of the length violations,
+/// their count, and the max orientation violation (radians).
+type FrameError = (f64, f64, usize, f64);
+
+/// A cache checked to hold a spline holds one.
+fn unreachable_cache() -> Result<UniformSpline, Error> {
+    Err(Error::InvalidArgument(
+        "internal: a cached level without its spline".into(),
+    ))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -433,10 +458,12 @@ fn fit_motion_cached(
 
     let domain = Domain::frames(len);
     let mut rows = vec![0.0; frames.len() * dim];
-    let mut params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
+    let params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
     let mut field = vec![0.0; len * dim];
     let mut scratch = FitScratch::new();
     let (mut todo, mut todo_frames, mut todo_rows) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut dirty, mut changed_controls, mut moved) = (Vec::new(), Vec::new(), Vec::new());
+    let mut input: Vec<Pose> = Vec::new();
     let mut spacing = options.coarsest_spacing;
     let total_levels = options.levels + usize::from(options.exact_finish);
     for level in 0..total_levels {
@@ -446,19 +473,41 @@ fn fit_motion_cached(
         if level == options.levels {
             // The exact finish: ¼ frame per knot interpolates data at
             // distinct integer frames.
-            spacing = 0.25;
+            spacing = FINEST_SPACING;
         }
+        // Never finer than that: finer levels only add knots (`"levels": 30`
+        // halves 16 frames per knot to 3e-8, billions of knots, and the
+        // allocation aborted the process).
+        spacing = spacing.max(FINEST_SPACING);
         let t_level = Instant::now();
+        let knots = Knots::new(domain, KnotSpacing::new(spacing)?)?;
+        // This level as the cached fit computed it (taken out, put back
+        // updated at the end of the level).
+        let prev = cache
+            .as_deref_mut()
+            .and_then(|c| c.get_mut(level))
+            .map(std::mem::take);
+        // Incremental: the same constrained frames and knots, so the
+        // cached control points and poses line up with this fit's.
+        let inc = prev.as_ref().filter(|c| {
+            c.spline.is_some() && c.spacing == spacing && c.frames == frames && c.input.len() == len
+        });
+        // Frames whose pose before this level differs from the cached one.
+        dirty.clear();
+        match inc {
+            Some(c) => dirty.extend(poses.iter().zip(&c.input).map(|(p, q)| p != q)),
+            None => dirty.resize(len, true),
+        }
         // Frames whose reference pose and constraints are those of the
         // cached fit reuse its IK answer (bit for bit the same result).
         todo.clear();
         let mut reused = 0;
-        match cache.as_deref().and_then(|c| c.get(level)) {
-            Some(c) => {
+        match prev.as_ref() {
+            Some(c) if c.input.len() == len => {
                 for (j, &f) in frames.iter().enumerate() {
                     let hit =
                         c.frames.binary_search(&f).ok().filter(|&i| {
-                            c.stamps[i] == constraints.stamp(f) && c.refs[i] == poses[f]
+                            c.stamps[i] == constraints.stamp(f) && c.input[f] == poses[f]
                         });
                     match hit {
                         Some(i) => {
@@ -470,7 +519,7 @@ fn fit_motion_cached(
                     }
                 }
             }
-            None => todo.extend(0..frames.len()),
+            _ => todo.extend(0..frames.len()),
         }
         todo_frames.clear();
         todo_frames.extend(todo.iter().map(|&j| frames[j]));
@@ -490,34 +539,93 @@ fn fit_motion_cached(
         for (k, &j) in todo.iter().enumerate() {
             rows[j * dim..(j + 1) * dim].copy_from_slice(&todo_rows[k * dim..(k + 1) * dim]);
         }
-        if let Some(c) = cache.as_deref_mut() {
-            if c.len() <= level {
-                c.resize_with(level + 1, LevelCache::default);
-            }
-            let lc = &mut c[level];
-            lc.frames.clone_from(&frames);
-            lc.stamps.clear();
-            lc.stamps
-                .extend(frames.iter().map(|&f| constraints.stamp(f)));
-            lc.refs.clear();
-            lc.refs.extend(frames.iter().map(|&f| poses[f].clone()));
-            lc.rows.clone_from(&rows);
+        if cache.is_some() {
+            input.clone_from(&poses);
         }
-        params.clear();
-        params.extend(frames.iter().map(|&f| f as f64));
-        let knots = Knots::new(domain, KnotSpacing::new(spacing)?)?;
-        let spline = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch)?;
-        spline.eval_frames_into(0..len, &mut field);
-        compose(&mut poses, &field, dim, options.parallel);
-        let (max_e, mean_e, max_o) = errors(
-            skeleton,
-            motion,
-            &poses,
-            constraints,
-            &frames,
-            height,
-            options.parallel,
-        );
+        // The level's displacement map, composed onto the motion. With a
+        // cached level, Eq. 2 is recomputed only for the control points
+        // whose proximity set holds a re-solved frame, and the map is
+        // evaluated and composed only where such a control point, or the
+        // pose before the level, changed; everything else is the cached
+        // fit's, which is what the full computation would give.
+        moved.clear();
+        let spline = match inc {
+            Some(c) => {
+                let mut sp = match &c.spline {
+                    Some(sp) => sp.clone(),
+                    None => unreachable_cache()?,
+                };
+                let m = knots.control_count();
+                changed_controls.clear();
+                changed_controls.resize(m, false);
+                for &j in &todo {
+                    let (i, _) = knots.locate(params[j]);
+                    for flag in &mut changed_controls[i..(i + 4).min(m)] {
+                        *flag = true;
+                    }
+                }
+                let mut k = 0;
+                while k < m {
+                    if changed_controls[k] {
+                        let start = k;
+                        while k < m && changed_controls[k] {
+                            k += 1;
+                        }
+                        sp.refit_controls_with(&params, &rows, start..k, &mut scratch)?;
+                    } else {
+                        k += 1;
+                    }
+                }
+                for (f, pose) in poses.iter_mut().enumerate() {
+                    let (i, _) = knots.locate(f as f64);
+                    let touched = changed_controls[i..(i + 4).min(m)].iter().any(|&b| b);
+                    if dirty[f] || touched {
+                        let row = &mut field[..dim];
+                        sp.eval_frames_into(f..f + 1, row);
+                        compose_pose(pose, row);
+                        moved.push(true);
+                    } else {
+                        pose.clone_from(&c.output[f]);
+                        moved.push(false);
+                    }
+                }
+                sp
+            }
+            None => {
+                let sp = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch)?;
+                sp.eval_frames_into(0..len, &mut field);
+                compose(&mut poses, &field, dim, options.parallel);
+                moved.resize(len, true);
+                sp
+            }
+        };
+        // The constraint errors after the level, per constrained frame
+        // (cached where neither the pose nor the constraints changed).
+        let mut frame_errors = match (inc, cache.is_some()) {
+            (Some(c), _) => {
+                let mut world = Vec::new();
+                frames
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &f)| {
+                        if moved[f] || c.stamps[j] != constraints.stamp(f) {
+                            frame_error(skeleton, motion, &poses, constraints, f, &mut world)
+                        } else {
+                            c.errors[j]
+                        }
+                    })
+                    .collect()
+            }
+            _ => errors_per_frame(
+                skeleton,
+                motion,
+                &poses,
+                constraints,
+                &frames,
+                options.parallel,
+            ),
+        };
+        let (max_e, mean_e, max_o) = aggregate_errors(&frame_errors, height);
         report.levels.push(LevelReport {
             frames_per_knot: spacing,
             seconds: t_level.elapsed().as_secs_f64(),
@@ -527,6 +635,23 @@ fn fit_motion_cached(
             mean_error_percent: mean_e,
             max_orientation_error_degrees: max_o,
         });
+        if let Some(c) = cache.as_deref_mut() {
+            if c.len() <= level {
+                c.resize_with(level + 1, LevelCache::default);
+            }
+            let mut lc = prev.unwrap_or_default();
+            lc.frames.clone_from(&frames);
+            lc.stamps.clear();
+            lc.stamps
+                .extend(frames.iter().map(|&f| constraints.stamp(f)));
+            lc.rows.clone_from(&rows);
+            lc.spacing = spacing;
+            std::mem::swap(&mut lc.input, &mut input);
+            lc.output.clone_from(&poses);
+            std::mem::swap(&mut lc.errors, &mut frame_errors);
+            lc.spline = Some(spline.clone());
+            c[level] = lc;
+        }
         if options.keep_levels {
             report.level_maps.push(spline);
         }
@@ -538,6 +663,12 @@ fn fit_motion_cached(
     let out = motion.with_poses(skeleton, poses)?;
     Ok((out, report))
 }
+
+/// The finest knot spacing of any level, frames per knot: at ¼ frame a
+/// cubic B-spline already interpolates data at distinct integer frames (the
+/// exact finish), so finer spacings change nothing at the frames and cost
+/// four more knots per frame at every halving.
+const FINEST_SPACING: f64 = 0.25;
 
 /// The root translation's rigidity in the fitter's default [`Rigidity`]
 /// (per unit of character height; [`Rigidity::for_skeleton`] gives 4).
@@ -686,17 +817,20 @@ fn unreachable_backend() -> Result<(), Error> {
     ))
 }
 
+/// `m ← m ⊕ d` for one pose, `d` a flat row.
+fn compose_pose(pose: &mut Pose, row: &[f64]) {
+    pose.root_position += DVec3::new(row[0], row[1], row[2]);
+    for (q, v) in pose.rotations.iter_mut().zip(row[3..].chunks_exact(3)) {
+        let v = DVec3::new(v[0], v[1], v[2]);
+        if v != DVec3::ZERO {
+            *q = (*q * quatmap::exp(v)).normalize();
+        }
+    }
+}
+
 /// `m(t) ← m(t) ⊕ d(t)` at every frame, `d` given as flat rows.
 pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: bool) {
-    let apply = |(pose, row): (&mut Pose, &[f64])| {
-        pose.root_position += DVec3::new(row[0], row[1], row[2]);
-        for (q, v) in pose.rotations.iter_mut().zip(row[3..].chunks_exact(3)) {
-            let v = DVec3::new(v[0], v[1], v[2]);
-            if v != DVec3::ZERO {
-                *q = (*q * quatmap::exp(v)).normalize();
-            }
-        }
-    };
+    let apply = |(pose, row): (&mut Pose, &[f64])| compose_pose(pose, row);
     if parallel {
         poses
             .par_iter_mut()
@@ -718,26 +852,23 @@ fn errors(
     height: f64,
     parallel: bool,
 ) -> (f64, f64, f64) {
+    let per_frame = errors_per_frame(skeleton, motion, poses, constraints, frames, parallel);
+    aggregate_errors(&per_frame, height)
+}
+
+/// [`FrameError`] of each of `frames`, in order.
+fn errors_per_frame(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    poses: &[Pose],
+    constraints: &FrameConstraints,
+    frames: &[usize],
+    parallel: bool,
+) -> Vec<FrameError> {
     let one = |world: &mut Vec<WorldTransform>, &f: &usize| {
-        forward_kinematics_into(skeleton, &poses[f], motion.frame_translations(f), world);
-        let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
-        for c in constraints.at(f) {
-            let v = constraint_violation(
-                c,
-                |j, off| world[j].position_world + world[j].rotation_world * off,
-                |j| world[j].rotation_world,
-            );
-            if matches!(c.kind(), ConstraintKind::Orientation { .. }) {
-                max_o = max_o.max(v);
-            } else {
-                max_l = max_l.max(v);
-                sum_l += v;
-                n_l += 1;
-            }
-        }
-        (max_l, sum_l, n_l, max_o)
+        frame_error(skeleton, motion, poses, constraints, f, world)
     };
-    let per_frame: Vec<(f64, f64, usize, f64)> = if parallel {
+    if parallel {
         frames
             .par_iter()
             .map_init(Vec::<WorldTransform>::new, one)
@@ -745,9 +876,42 @@ fn errors(
     } else {
         let mut world = Vec::new();
         frames.iter().map(|f| one(&mut world, f)).collect()
-    };
+    }
+}
+
+/// The constraint errors of frame `f`.
+fn frame_error(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    poses: &[Pose],
+    constraints: &FrameConstraints,
+    f: usize,
+    world: &mut Vec<WorldTransform>,
+) -> FrameError {
+    forward_kinematics_into(skeleton, &poses[f], motion.frame_translations(f), world);
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
-    for (a, b, c, d) in per_frame {
+    for c in constraints.at(f) {
+        let v = constraint_violation(
+            c,
+            |j, off| world[j].position_world + world[j].rotation_world * off,
+            |j| world[j].rotation_world,
+        );
+        if matches!(c.kind(), ConstraintKind::Orientation { .. }) {
+            max_o = max_o.max(v);
+        } else {
+            max_l = max_l.max(v);
+            sum_l += v;
+            n_l += 1;
+        }
+    }
+    (max_l, sum_l, n_l, max_o)
+}
+
+/// Max and mean length violation (% of height) and max orientation
+/// violation (degrees) of per-frame errors.
+fn aggregate_errors(per_frame: &[FrameError], height: f64) -> (f64, f64, f64) {
+    let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
+    for &(a, b, c, d) in per_frame {
         max_l = max_l.max(a);
         sum_l += b;
         n_l += c;
@@ -822,7 +986,7 @@ fn shift_root(
         &values,
         &MultilevelOptions::default()
             .levels(1)
-            .coarsest_spacing(options.coarsest_spacing),
+            .coarsest_spacing(options.coarsest_spacing.max(FINEST_SPACING)),
     )?;
     let mut shift = vec![0.0; 3 * motion.len()];
     ml.eval_frames_into(0..motion.len(), &mut shift);

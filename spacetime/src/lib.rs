@@ -6,6 +6,7 @@ mod atomic;
 mod bench;
 mod bvh;
 mod contacts;
+pub mod editor;
 mod error;
 mod example;
 mod fit;

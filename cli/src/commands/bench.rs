@@ -46,6 +46,16 @@ pub(crate) struct Args {
     /// The initial root shift (Sec. 4.5): the paper's average of the contact shifts, the lowest one vertically, or none.
     #[arg(long, value_enum, default_value_t = GuessChoice::Average)]
     guess: GuessChoice,
+    /// Instead of Table 1: the editor's latency over HTTP (a pin dragged on
+    /// a clip cut to --frames frames).
+    #[arg(long)]
+    editor: bool,
+    /// With --editor: the clip's length in frames.
+    #[arg(long, default_value_t = 500)]
+    frames: usize,
+    /// With --editor: the number of pin moves.
+    #[arg(long, default_value_t = 60)]
+    moves: usize,
 }
 
 /// `--guess`.
@@ -73,6 +83,9 @@ pub(crate) enum IkChoice {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    if args.editor {
+        return super::bench_editor::run(args.clip.as_deref(), args.frames, args.moves, args.json);
+    }
     let (clip, name) = match &args.clip {
         Some(p) => (read_clip(p)?, p.display().to_string()),
         None => (

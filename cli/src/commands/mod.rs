@@ -2,6 +2,7 @@
 
 mod batch;
 pub(crate) mod bench;
+mod bench_editor;
 pub(crate) mod convert;
 pub(crate) mod demo;
 pub(crate) mod edit;
@@ -12,5 +13,6 @@ mod output;
 pub(crate) mod positions;
 pub(crate) mod render;
 pub(crate) mod retarget;
+pub(crate) mod serve;
 pub(crate) mod terrain;
 pub(crate) mod transition;

@@ -1,0 +1,635 @@
+//! The editor's HTTP API against a real `spacetime serve` on an ephemeral
+//! loopback port: load, pin, refit, undo and redo, export and save, and
+//! the errors of bad requests.
+#![allow(clippy::unwrap_used)]
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use serde_json::{Value, json};
+
+/// A running server, killed on drop.
+struct Server {
+    child: Child,
+    base: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn serve(args: &[&str]) -> Server {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spacetime"))
+        .arg("serve")
+        .args(args)
+        .args(["--port", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap_or_else(|| panic!("no URL in the first line: {line}"))
+        .trim_end_matches('/')
+        .to_owned();
+    Server { child, base: url }
+}
+
+/// Status and JSON body of a request (4xx and 5xx included).
+fn call(s: &Server, method: &str, path: &str, body: Option<Value>) -> (u16, Value) {
+    let req = ureq::request(method, &format!("{}{path}", s.base));
+    let r = match body {
+        Some(b) => req.send_json(b),
+        None => req.call(),
+    };
+    let resp = match r {
+        Ok(r) => r,
+        Err(ureq::Error::Status(_, r)) => r,
+        Err(e) => panic!("{method} {path}: {e}"),
+    };
+    let status = resp.status();
+    let text = resp.into_string().unwrap();
+    (
+        status,
+        serde_json::from_str(&text).unwrap_or(Value::String(text)),
+    )
+}
+
+fn ok(s: &Server, method: &str, path: &str, body: Option<Value>) -> Value {
+    let (status, v) = call(s, method, path, body);
+    assert!(
+        (200..300).contains(&status),
+        "{method} {path}: {status} {v}"
+    );
+    v
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn joint_position(s: &Server, session: u64, frame: usize, joint: &str) -> [f64; 3] {
+    let j = ok(
+        s,
+        "GET",
+        &format!("/api/sessions/{session}/joints?frame={frame}"),
+        None,
+    );
+    let p = j["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["name"] == joint)
+        .unwrap()["position"]
+        .clone();
+    let p = floats(&p);
+    [p[0], p[1], p[2]]
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The largest difference between two frames' points.
+fn frame_diff(a: &[f64], b: &[f64], points: usize, frame: usize) -> f64 {
+    let r = 3 * points * frame..3 * points * (frame + 1);
+    a[r.clone()]
+        .iter()
+        .zip(&b[r])
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+}
+
+#[test]
+fn clip_points_are_the_library_forward_kinematics() {
+    let s = serve(&["--example"]);
+    let c = ok(&s, "GET", "/api/clip", None);
+    let clip = spacetime::example_walk();
+    assert_eq!(c["frames"].as_u64().unwrap() as usize, clip.motion.len());
+    let names: Vec<&str> = c["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(names.len(), clip.skeleton.len());
+    let points = c["points_per_frame"].as_u64().unwrap() as usize;
+    let original = floats(&c["original"]);
+    assert_eq!(original.len(), 3 * points * clip.motion.len());
+    assert_eq!(c["parents"].as_array().unwrap().len(), points);
+    for f in [0, 77, clip.motion.len() - 1] {
+        let w = spacetime::forward_kinematics(
+            &clip.skeleton,
+            clip.motion.pose(f),
+            clip.motion.frame_translations(f),
+        );
+        for (j, t) in w.iter().enumerate() {
+            assert_eq!(names[j], clip.skeleton.joint(j).name);
+            let k = 3 * (f * points + j);
+            let p = [original[k], original[k + 1], original[k + 2]];
+            assert!(
+                dist(p, t.position_world.to_array()) < 1e-3,
+                "frame {f} joint {j}"
+            );
+        }
+    }
+    // Contacts were detected on the walk: both feet have intervals.
+    assert!(!c["contacts"]["left"].as_array().unwrap().is_empty());
+    assert!(!c["contacts"]["right"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
+    let s = serve(&["--example"]);
+    let st = ok(&s, "POST", "/api/sessions", None);
+    let id = st["session"].as_u64().unwrap();
+    assert_eq!(st["pins"].as_array().unwrap().len(), 0);
+    assert!(!st["can_undo"].as_bool().unwrap());
+    let before = floats(&st["points"]);
+    let points = ok(&s, "GET", "/api/clip", None)["points_per_frame"]
+        .as_u64()
+        .unwrap() as usize;
+    let height = ok(&s, "GET", "/api/clip", None)["height"].as_f64().unwrap();
+
+    let frame = 120;
+    let p0 = joint_position(&s, id, frame, "LeftHand");
+    let target = [p0[0] + 12.0, p0[1] + 8.0, p0[2] - 6.0];
+    let st = ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins"),
+        Some(json!({"joint": "LeftHand", "frame": frame, "position": target})),
+    );
+    let pin = st["pin"].as_u64().unwrap();
+    let residual = st["pins"][0]["residual_percent"].as_f64().unwrap();
+    assert!(residual < 1e-3, "residual {residual}%");
+    // Independently of the server's residual: the joint's position.
+    let p = joint_position(&s, id, frame, "LeftHand");
+    assert!(dist(p, target) < 1e-5 * height, "{p:?} vs {target:?}");
+    let after = floats(&st["points"]);
+    // The edit is local: 4 spacings of 16 frames each side at most.
+    assert!(frame_diff(&before, &after, points, frame) > 1.0);
+    for f in [0, 30, frame + 70, frame + 120] {
+        assert!(
+            frame_diff(&before, &after, points, f) < 1e-3,
+            "frame {f} moved by {}",
+            frame_diff(&before, &after, points, f)
+        );
+    }
+    // The fit report: levels coarse to fine plus the exact finish.
+    let levels = st["fit"]["levels"].as_array().unwrap();
+    assert_eq!(levels.len(), 5);
+    assert_eq!(levels[0]["frames_per_knot"].as_f64().unwrap(), 16.0);
+
+    // Undo: back to no pins and the motion before, bit for bit.
+    let st = ok(&s, "POST", &format!("/api/sessions/{id}/undo"), None);
+    assert_eq!(st["pins"].as_array().unwrap().len(), 0);
+    assert!(st["can_redo"].as_bool().unwrap());
+    assert_eq!(floats(&st["points"]), before);
+    let (status, e) = call(&s, "POST", &format!("/api/sessions/{id}/undo"), None);
+    assert_eq!(status, 409, "{e}");
+    // Redo: the pin and the edited motion again.
+    let st = ok(&s, "POST", &format!("/api/sessions/{id}/redo"), None);
+    assert_eq!(st["pins"][0]["id"].as_u64().unwrap(), pin);
+    assert_eq!(floats(&st["points"]), after);
+
+    // Move the pin over a range, with the orientation held too.
+    let target2 = [p0[0] - 5.0, p0[1] + 15.0, p0[2]];
+    let st = ok(
+        &s,
+        "PUT",
+        &format!("/api/sessions/{id}/pins/{pin}"),
+        Some(
+            json!({"joint": "LeftHand", "frames": [frame, frame + 10], "position": target2,
+                    "orientation": [0.0, 0.0, 0.0, 1.0]}),
+        ),
+    );
+    let r = &st["pins"][0];
+    assert_eq!(r["frames"], json!([frame, frame + 10]));
+    assert!(r["residual_percent"].as_f64().unwrap() < 1e-3, "{r}");
+    assert!(
+        r["orientation_error_degrees"].as_f64().unwrap() < 1e-2,
+        "{r}"
+    );
+    for f in [frame, frame + 5, frame + 10] {
+        assert!(dist(joint_position(&s, id, f, "LeftHand"), target2) < 1e-5 * height);
+    }
+    // Remove it: the motion is the unedited one again.
+    let st = ok(
+        &s,
+        "DELETE",
+        &format!("/api/sessions/{id}/pins/{pin}"),
+        None,
+    );
+    assert!(st["pins"].as_array().unwrap().is_empty());
+    assert_eq!(floats(&st["points"]), before);
+    let (status, _) = call(
+        &s,
+        "DELETE",
+        &format!("/api/sessions/{id}/pins/{pin}"),
+        None,
+    );
+    assert_eq!(status, 404);
+}
+
+#[test]
+fn the_coarsest_spacing_sets_the_range_of_influence() {
+    let s = serve(&["--example"]);
+    let id = ok(
+        &s,
+        "POST",
+        "/api/sessions",
+        Some(json!({"coarsest_spacing": 4})),
+    )["session"]
+        .as_u64()
+        .unwrap();
+    let points = ok(&s, "GET", "/api/clip", None)["points_per_frame"]
+        .as_u64()
+        .unwrap() as usize;
+    let before = floats(&ok(&s, "GET", &format!("/api/sessions/{id}"), None)["points"]);
+    let frame = 120;
+    let p0 = joint_position(&s, id, frame, "Head");
+    let st = ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins"),
+        Some(json!({"joint": "Head", "frame": frame, "position": [p0[0], p0[1] - 10.0, p0[2]]})),
+    );
+    assert_eq!(st["options"]["coarsest_spacing"].as_f64().unwrap(), 4.0);
+    let after = floats(&st["points"]);
+    // 4 frames per knot: nothing moves 4 × 4 frames or more away.
+    assert!(frame_diff(&before, &after, points, frame) > 1.0);
+    assert!(frame_diff(&before, &after, points, frame - 17) < 1e-3);
+    assert!(frame_diff(&before, &after, points, frame + 17) < 1e-3);
+    // Wider: 32 frames per knot reaches 20 frames away.
+    let st = ok(
+        &s,
+        "PUT",
+        &format!("/api/sessions/{id}/options"),
+        Some(json!({"coarsest_spacing": 32})),
+    );
+    let wide = floats(&st["points"]);
+    assert!(frame_diff(&before, &wide, points, frame + 20) > 1e-2);
+    let (status, e) = call(
+        &s,
+        "PUT",
+        &format!("/api/sessions/{id}/options"),
+        Some(json!({"levels": 0})),
+    );
+    assert_eq!(status, 400);
+    assert!(e["error"].as_str().unwrap().contains("levels"), "{e}");
+}
+
+#[test]
+fn sessions_are_independent_and_an_unreachable_pin_returns_its_residual() {
+    let s = serve(&["--example"]);
+    let a = ok(&s, "POST", "/api/sessions", None)["session"]
+        .as_u64()
+        .unwrap();
+    let b = ok(&s, "POST", "/api/sessions", None);
+    let b_points = floats(&b["points"]);
+    let b = b["session"].as_u64().unwrap();
+    assert_ne!(a, b);
+    // Ten heights away: out of reach.
+    let st = ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{a}/pins"),
+        Some(json!({"joint": "RightHand", "frame": 50, "position": [0.0, 2000.0, 0.0]})),
+    );
+    let residual = st["pins"][0]["residual_percent"].as_f64().unwrap();
+    assert!(residual > 100.0, "residual {residual}%");
+    assert!(floats(&st["points"]).iter().all(|x| x.is_finite()));
+    // Session b did not see a's pin.
+    let sb = ok(&s, "GET", &format!("/api/sessions/{b}"), None);
+    assert!(sb["pins"].as_array().unwrap().is_empty());
+    assert_eq!(floats(&sb["points"]), b_points);
+    ok(&s, "DELETE", &format!("/api/sessions/{b}"), None);
+    assert_eq!(call(&s, "GET", &format!("/api/sessions/{b}"), None).0, 404);
+}
+
+#[test]
+fn bad_requests_get_4xx_json_errors_and_the_server_keeps_going() {
+    let s = serve(&["--example"]);
+    let id = ok(&s, "POST", "/api/sessions", None)["session"]
+        .as_u64()
+        .unwrap();
+    let pins = format!("/api/sessions/{id}/pins");
+    let cases: Vec<(&str, String, Option<Value>, u16, &str)> = vec![
+        ("GET", "/api/nope".into(), None, 404, "no route"),
+        ("GET", "/api/sessions/999".into(), None, 404, "no session"),
+        (
+            "GET",
+            "/api/sessions/abc".into(),
+            None,
+            404,
+            "not a session id",
+        ),
+        ("DELETE", "/api/clip".into(), None, 405, "not a method"),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Nope", "frame": 1, "position": [0, 0, 0]})),
+            400,
+            "no joint named 'Nope'",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": 999, "frame": 1, "position": [0, 0, 0]})),
+            400,
+            "out of range",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frame": 100000, "position": [0, 0, 0]})),
+            400,
+            "frames",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frame": 1})),
+            400,
+            "neither",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frames": [9, 3], "position": [0, 0, 0]})),
+            400,
+            "range",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frame": 1, "frames": [1, 2], "position": [0, 0, 0]})),
+            400,
+            "exactly one",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frame": 1, "position": [0, 0, 0], "colour": 1})),
+            400,
+            "unknown field",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frame": 1, "orientation": [0, 0, 0, 0]})),
+            400,
+            "zero quaternion",
+        ),
+        (
+            "POST",
+            pins.clone(),
+            Some(json!({"joint": "Head", "frame": 1, "position": [1e300, 0, 0]})),
+            400,
+            "absurdly far",
+        ),
+        (
+            "POST",
+            format!("/api/sessions/{id}/save"),
+            None,
+            403,
+            "--save",
+        ),
+        (
+            "GET",
+            format!("/api/sessions/{id}/joints"),
+            None,
+            400,
+            "frame",
+        ),
+        (
+            "GET",
+            format!("/api/sessions/{id}/joints?frame=100000"),
+            None,
+            400,
+            "outside",
+        ),
+        ("GET", "/nope.html".into(), None, 404, "no page"),
+    ];
+    for (method, path, body, status, needle) in cases {
+        let (got, v) = call(&s, method, &path, body.clone());
+        assert_eq!(got, status, "{method} {path} {body:?}: {v}");
+        let msg = v["error"]
+            .as_str()
+            .unwrap_or_else(|| panic!("no JSON error: {v}"));
+        assert!(
+            msg.contains(needle),
+            "{method} {path}: '{msg}' lacks '{needle}'"
+        );
+    }
+    // Raw requests: malformed JSON names line and column; a body over the
+    // limit is refused; a body must say it is JSON; a foreign Host is
+    // refused (DNS rebinding).
+    let addr = s.base.trim_start_matches("http://").to_owned();
+    let raw = |req: String| -> String {
+        let mut t = TcpStream::connect(&addr).unwrap();
+        t.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        t.write_all(req.as_bytes()).unwrap();
+        let mut out = String::new();
+        let _ = t.read_to_string(&mut out);
+        out
+    };
+    let body = "{\"joint\": \"Head\",\n \"frame\": }";
+    let r = raw(format!(
+        "POST {pins} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    ));
+    assert!(r.starts_with("HTTP/1.1 400"), "{r}");
+    assert!(r.contains("line 2 column"), "{r}");
+    let big = "x".repeat(100_000);
+    let r = raw(format!(
+        "POST {pins} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{big}",
+        big.len()
+    ));
+    assert!(r.starts_with("HTTP/1.1 413"), "{}", &r[..r.len().min(200)]);
+    let r = raw(format!(
+        "POST {pins} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: 2\r\nConnection: close\r\n\r\n{{}}"
+    ));
+    assert!(r.starts_with("HTTP/1.1 415"), "{r}");
+    let r =
+        raw("GET /api/clip HTTP/1.1\r\nHost: evil.example:80\r\nConnection: close\r\n\r\n".into());
+    assert!(r.starts_with("HTTP/1.1 403"), "{r}");
+    // A client that sends half a request and waits does not block others.
+    let mut half = TcpStream::connect(&addr).unwrap();
+    half.write_all(b"POST /api/sessions HTTP/1.1\r\nHost: x\r\nContent-Length: 50\r\n\r\n{")
+        .unwrap();
+    // After all that the server still answers, and the session is intact.
+    let st = ok(&s, "GET", &format!("/api/sessions/{id}"), None);
+    assert!(st["pins"].as_array().unwrap().is_empty());
+    drop(half);
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spacetime-serve-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn export_and_save_give_the_edited_clip_and_nothing_else_is_written() {
+    let dir = scratch("save");
+    let save = dir.join("edited.bvh");
+    let s = serve(&["--example", "--save", save.to_str().unwrap()]);
+    let c = ok(&s, "GET", "/api/clip", None);
+    assert!(c["can_save"].as_bool().unwrap());
+    let id = ok(&s, "POST", "/api/sessions", None)["session"]
+        .as_u64()
+        .unwrap();
+    let p0 = joint_position(&s, id, 60, "Head");
+    let target = [p0[0] + 5.0, p0[1] - 12.0, p0[2]];
+    ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins"),
+        Some(json!({"joint": "Head", "frame": 60, "position": target})),
+    );
+    // Nothing written before Save.
+    assert!(listing(&dir).is_empty());
+    let resp = ureq::get(&format!("{}/api/sessions/{id}/export.bvh", s.base))
+        .call()
+        .unwrap();
+    let disposition = resp.header("Content-Disposition").unwrap().to_owned();
+    assert!(disposition.contains("attachment"), "{disposition}");
+    assert!(
+        disposition.contains("example-walk-edited.bvh"),
+        "{disposition}"
+    );
+    let text = resp.into_string().unwrap();
+    let exported = spacetime::read_bvh_str(&text).unwrap().clip;
+    let w = spacetime::forward_kinematics(
+        &exported.skeleton,
+        exported.motion.pose(60),
+        exported.motion.frame_translations(60),
+    );
+    let head = exported.skeleton.find("Head").unwrap();
+    // BVH keeps 6 decimals of Euler degrees: the head is where it was
+    // pinned to well under a millimetre.
+    assert!(dist(w[head].position_world.to_array(), target) < 0.05);
+    let r = ok(&s, "POST", &format!("/api/sessions/{id}/save"), None);
+    assert_eq!(r["saved"].as_str().unwrap(), save.to_str().unwrap());
+    assert_eq!(listing(&dir), vec!["edited.bvh".to_owned()]);
+    assert_eq!(std::fs::read_to_string(&save).unwrap(), text);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_page_and_its_code_are_served_from_the_binary() {
+    let s = serve(&["--example"]);
+    let page = ureq::get(&format!("{}/", s.base)).call().unwrap();
+    assert!(page.content_type().starts_with("text/html"));
+    let html = page.into_string().unwrap();
+    assert!(html.contains("/editor.js") && html.contains("/editor.css"));
+    let js = ureq::get(&format!("{}/editor.js", s.base)).call().unwrap();
+    assert!(js.content_type().contains("javascript"));
+    assert!(js.into_string().unwrap().contains("/api/sessions"));
+    // Nothing from elsewhere: no http(s) URL in the page or its code.
+    assert!(!html.contains("https://") && !html.contains("http://"));
+}
+
+#[test]
+fn save_onto_the_input_is_refused() {
+    let dir = scratch("input");
+    let input = dir.join("walk.bvh");
+    spacetime::write_bvh_file_atomic(&input, &spacetime::example_walk(), false).unwrap();
+    let before = std::fs::read(&input).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_spacetime"))
+        .args(["serve", input.to_str().unwrap(), "--port", "0", "--save"])
+        .arg(&input)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is the input clip"));
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_real_clip_is_edited_through_the_api() {
+    let Some(path) = tests::mocap_clip("cmu_max_131_01_start_walk_stop.bvh") else {
+        return;
+    };
+    let s = serve(&[path.to_str().unwrap()]);
+    let c = ok(&s, "GET", "/api/clip", None);
+    let height = c["height"].as_f64().unwrap();
+    let id = ok(&s, "POST", "/api/sessions", None)["session"]
+        .as_u64()
+        .unwrap();
+    let frame = 400;
+    let p0 = joint_position(&s, id, frame, "LeftWrist");
+    let target = [p0[0], p0[1] + 0.1 * height, p0[2] + 0.05 * height];
+    let st = ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins"),
+        Some(json!({"joint": "LeftWrist", "frame": frame, "position": target})),
+    );
+    assert!(
+        st["pins"][0]["residual_percent"].as_f64().unwrap() < 1e-3,
+        "{}",
+        st["pins"]
+    );
+    assert!(dist(joint_position(&s, id, frame, "LeftWrist"), target) < 1e-5 * height);
+    // Feet planted near the pinned frame stayed where they were.
+    let names: Vec<&str> = c["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    let points = c["points_per_frame"].as_u64().unwrap() as usize;
+    let original = floats(&c["original"]);
+    let mut checked = 0;
+    for (foot, ankle) in [("left", "LeftAnkle"), ("right", "RightAnkle")] {
+        let j = names.iter().position(|n| *n == ankle).unwrap();
+        for r in c["contacts"][foot].as_array().unwrap() {
+            let (a, b) = (
+                r[0].as_u64().unwrap() as usize,
+                r[1].as_u64().unwrap() as usize,
+            );
+            for f in (a..b).filter(|f| f.abs_diff(frame) <= 40) {
+                let k = 3 * (f * points + j);
+                let o = [original[k], original[k + 1], original[k + 2]];
+                let p = joint_position(&s, id, f, ankle);
+                assert!(
+                    dist(p, o) < 1e-3 * height,
+                    "{ankle} at frame {f}: {p:?} vs {o:?}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(
+        checked > 10,
+        "only {checked} planted frames near frame {frame}"
+    );
+}

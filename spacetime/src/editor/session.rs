@@ -1,0 +1,787 @@
+//! One editing session: pins on joints, undo and redo, and the incremental
+//! refit after every edit.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use glam::{DQuat, DVec3};
+
+use crate::fit::{FitOptions, FitReport, IkBackend, IncrementalFitter};
+use crate::ik::{BodyPoint, Constraint, HybridOptions};
+use crate::{
+    Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, WorldTransform, character_height,
+    detect_contacts_with_height, end_site_world, forward_kinematics_into,
+};
+
+/// The most pins a session holds.
+pub const MAX_PINS: usize = 256;
+/// The most undo steps a session keeps.
+pub const MAX_HISTORY: usize = 1000;
+
+/// A clip opened for editing, shared by every session on it: the clip, its
+/// height, its detected foot contacts and its original joint positions.
+#[derive(Debug)]
+pub struct EditorClip {
+    name: String,
+    clip: Clip,
+    height: f64,
+    map: HumanoidMap,
+    contacts: Option<Contacts>,
+    /// Per frame, the world transforms of the original motion.
+    original: Vec<Vec<WorldTransform>>,
+    /// The joint indices whose End Site is drawn, in point order after the
+    /// joints.
+    end_sites: Vec<usize>,
+}
+
+impl EditorClip {
+    /// Opens `clip` (named `name` in exports and messages): measures its
+    /// height and detects its foot contacts (none on a rig without two
+    /// legs, which then cannot hold its feet).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a clip without frames or of zero
+    /// height.
+    pub fn new(name: &str, clip: Clip) -> Result<Self, Error> {
+        if clip.motion.is_empty() {
+            return Err(Error::InvalidArgument(format!(
+                "{name}: the clip has no frames"
+            )));
+        }
+        let height = character_height(&clip.skeleton, Some(&clip.motion));
+        if !(height.is_finite() && height > 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "{name}: the figure has no height (every joint at one point)"
+            )));
+        }
+        let map = HumanoidMap::detect(&clip.skeleton);
+        let contacts = detect_contacts_with_height(
+            &clip.skeleton,
+            &clip.motion,
+            &map,
+            height,
+            &ContactOptions::default(),
+        )
+        .ok();
+        let mut original = Vec::with_capacity(clip.motion.len());
+        for f in 0..clip.motion.len() {
+            let mut w = Vec::new();
+            forward_kinematics_into(
+                &clip.skeleton,
+                clip.motion.pose(f),
+                clip.motion.frame_translations(f),
+                &mut w,
+            );
+            original.push(w);
+        }
+        let end_sites = (0..clip.skeleton.len())
+            .filter(|&j| clip.skeleton.joint(j).end_site.is_some())
+            .collect();
+        Ok(Self {
+            name: name.to_owned(),
+            clip,
+            height,
+            map,
+            contacts,
+            original,
+            end_sites,
+        })
+    }
+
+    /// The clip's name.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The clip.
+    #[must_use]
+    pub fn clip(&self) -> &Clip {
+        &self.clip
+    }
+
+    /// The character height errors are measured against.
+    #[must_use]
+    pub fn height(&self) -> f64 {
+        self.height
+    }
+
+    /// The detected foot contacts, `None` for a rig without two legs.
+    #[must_use]
+    pub fn contacts(&self) -> Option<&Contacts> {
+        self.contacts.as_ref()
+    }
+
+    /// The number of frames.
+    #[must_use]
+    pub fn frames(&self) -> usize {
+        self.clip.motion.len()
+    }
+
+    /// The joints whose End Site is one of the drawn points (after the
+    /// joints, in this order).
+    #[must_use]
+    pub fn end_sites(&self) -> &[usize] {
+        &self.end_sites
+    }
+
+    /// The original world transform of `joint` at `frame`.
+    #[must_use]
+    pub fn original(&self, frame: usize, joint: usize) -> WorldTransform {
+        self.original[frame][joint]
+    }
+
+    /// The drawn points of the original motion, `[x, y, z]` per point per
+    /// frame (joints, then End Sites), flattened.
+    #[must_use]
+    pub fn original_points(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.frames() * self.point_count() * 3);
+        for w in &self.original {
+            push_points(&self.clip.skeleton, w, &self.end_sites, &mut out);
+        }
+        out
+    }
+
+    /// The number of drawn points per frame.
+    #[must_use]
+    pub fn point_count(&self) -> usize {
+        self.clip.skeleton.len() + self.end_sites.len()
+    }
+
+    /// The joint index of `name`.
+    #[must_use]
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.clip.skeleton.find(name)
+    }
+
+    /// The feet planted at `frame`, with the leg joints they hold.
+    fn planted(&self, frame: usize) -> impl Iterator<Item = Foot> + '_ {
+        Foot::BOTH.into_iter().filter(move |&foot| {
+            self.contacts
+                .as_ref()
+                .is_some_and(|c| c.is_planted(foot, frame))
+        })
+    }
+
+    /// Whether `joint` belongs to the leg of `foot` (hip to toe).
+    fn in_leg(&self, foot: Foot, joint: usize) -> bool {
+        self.map
+            .limb(foot.leg())
+            .is_some_and(|leg| self.clip.skeleton.is_ancestor_or_self(leg.upper(), joint))
+    }
+}
+
+/// Appends the drawn points of one frame: joints, then End Sites.
+fn push_points(
+    skeleton: &crate::Skeleton,
+    world: &[WorldTransform],
+    end_sites: &[usize],
+    out: &mut Vec<f64>,
+) {
+    for w in world {
+        out.extend(w.position_world.to_array().map(round));
+    }
+    for &j in end_sites {
+        let p = end_site_world(skeleton, world, j).unwrap_or(world[j].position_world);
+        out.extend(p.to_array().map(round));
+    }
+}
+
+/// Rounds a coordinate to 1e-4 units (short JSON, far below what a view
+/// shows).
+fn round(x: f64) -> f64 {
+    (x * 1e4).round() / 1e4
+}
+
+/// What one pin asks: a joint held at a world position and/or orientation
+/// over an inclusive range of frames.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinSpec {
+    /// The joint.
+    pub joint: usize,
+    /// The first frame.
+    pub first: usize,
+    /// The last frame (inclusive, `≥ first`).
+    pub last: usize,
+    /// The joint's world position over the range, when held.
+    pub position: Option<DVec3>,
+    /// The joint's world orientation over the range, when held.
+    pub orientation: Option<DQuat>,
+}
+
+/// A pin of a session: its id and what it asks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pin {
+    /// The pin's id, unique within its session.
+    pub id: u64,
+    /// Changes whenever the pin does.
+    revision: u64,
+    /// What it asks.
+    pub spec: PinSpec,
+}
+
+/// How far the residual of a pin is from its target after a fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PinResidual {
+    /// The largest position error over the pin's frames, % of the
+    /// character height (0 when the pin holds no position).
+    pub position_percent: f64,
+    /// The largest orientation error over the pin's frames, degrees.
+    pub orientation_degrees: f64,
+}
+
+/// The options of a session.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EditorOptions {
+    /// Frames per knot at the coarsest level: how far in time an edit
+    /// spreads (Figure 2).
+    pub coarsest_spacing: f64,
+    /// The number of levels.
+    pub levels: usize,
+    /// Keep the feet where they are in the original motion while they are
+    /// planted.
+    pub hold_feet: bool,
+    /// Finish with a level that interpolates the IK answers, so that every
+    /// pin is met at its frames.
+    pub exact: bool,
+}
+
+impl Default for EditorOptions {
+    fn default() -> Self {
+        Self {
+            coarsest_spacing: 16.0,
+            levels: 4,
+            hold_feet: true,
+            exact: true,
+        }
+    }
+}
+
+impl EditorOptions {
+    fn fit_options(&self) -> FitOptions {
+        FitOptions::default()
+            .coarsest_spacing(self.coarsest_spacing)
+            .levels(self.levels)
+            .exact_finish(self.exact)
+            .ik(IkBackend::Hybrid(
+                HybridOptions::default().iterate_numerically(true),
+            ))
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        if !(self.coarsest_spacing.is_finite() && (1.0..=4096.0).contains(&self.coarsest_spacing)) {
+            return Err(Error::InvalidArgument(format!(
+                "coarsest_spacing {} is not a number of frames from 1 to 4096",
+                self.coarsest_spacing
+            )));
+        }
+        if !(1..=8).contains(&self.levels) {
+            return Err(Error::InvalidArgument(format!(
+                "levels {} is not from 1 to 8",
+                self.levels
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The last fit of a session.
+#[derive(Clone, Debug)]
+pub struct FitSummary {
+    /// The fitter's report.
+    pub report: FitReport,
+    /// Wall time of the refit (IK and splines), seconds.
+    pub seconds: f64,
+    /// Per pin, in pin order.
+    pub residuals: Vec<PinResidual>,
+}
+
+/// What the constraints of one frame were built from, to rebuild only
+/// frames whose constraints changed (so the fitter reuses the others).
+#[derive(Clone, Debug, Default, PartialEq)]
+struct FrameKey {
+    /// Bit 0: left foot held; bit 1: right foot held.
+    feet: u8,
+    /// `(id, revision)` of the pins covering the frame, in pin order.
+    pins: Vec<(u64, u64)>,
+}
+
+#[derive(Clone, Debug)]
+struct Snapshot {
+    pins: Vec<Pin>,
+    options: EditorOptions,
+}
+
+/// One editing session over an [`EditorClip`]: pins on joints, options,
+/// undo and redo. Every edit refits the motion incrementally (only frames
+/// whose constraints changed are solved again; see [`IncrementalFitter`]).
+#[derive(Debug)]
+pub struct Session {
+    clip: Arc<EditorClip>,
+    fitter: IncrementalFitter,
+    pins: Vec<Pin>,
+    options: EditorOptions,
+    history: Vec<Snapshot>,
+    cursor: usize,
+    keys: Vec<FrameKey>,
+    next_id: u64,
+    next_revision: u64,
+    last: Option<FitSummary>,
+    world: Vec<WorldTransform>,
+}
+
+impl Session {
+    /// A session with no pins and `options`, fitted once (holding the feet
+    /// when asked, the motion is then the original one up to the fit's
+    /// tolerance).
+    ///
+    /// # Errors
+    /// Invalid options, or a failing fit.
+    pub fn new(clip: Arc<EditorClip>, options: EditorOptions) -> Result<Self, Error> {
+        options.validate()?;
+        let fitter = IncrementalFitter::new(
+            clip.clip.skeleton.clone(),
+            clip.clip.motion.clone(),
+            clip.height,
+            options.fit_options(),
+        )?;
+        let n = clip.frames();
+        let mut s = Self {
+            clip,
+            fitter,
+            pins: Vec::new(),
+            options,
+            history: vec![Snapshot {
+                pins: Vec::new(),
+                options,
+            }],
+            cursor: 0,
+            keys: vec![FrameKey::default(); n],
+            next_id: 1,
+            next_revision: 1,
+            last: None,
+            world: Vec::new(),
+        };
+        s.sync()?;
+        s.refit()?;
+        Ok(s)
+    }
+
+    /// The clip edited.
+    #[must_use]
+    pub fn clip(&self) -> &Arc<EditorClip> {
+        &self.clip
+    }
+
+    /// The pins, in the order they were added.
+    #[must_use]
+    pub fn pins(&self) -> &[Pin] {
+        &self.pins
+    }
+
+    /// The options.
+    #[must_use]
+    pub fn options(&self) -> EditorOptions {
+        self.options
+    }
+
+    /// The last fit.
+    #[must_use]
+    pub fn last_fit(&self) -> Option<&FitSummary> {
+        self.last.as_ref()
+    }
+
+    /// The edited motion as a clip.
+    #[must_use]
+    pub fn edited_clip(&self) -> Clip {
+        let motion = self
+            .fitter
+            .current()
+            .map_or_else(|| self.clip.clip.motion.clone(), |(m, _)| m.clone());
+        Clip {
+            skeleton: self.clip.clip.skeleton.clone(),
+            motion,
+        }
+    }
+
+    /// Whether there is an edit to undo.
+    #[must_use]
+    pub fn can_undo(&self) -> bool {
+        self.cursor > 0
+    }
+
+    /// Whether there is an undone edit to redo.
+    #[must_use]
+    pub fn can_redo(&self) -> bool {
+        self.cursor + 1 < self.history.len()
+    }
+
+    /// The number of edits since the session began (its position in the
+    /// history).
+    #[must_use]
+    pub fn revision(&self) -> usize {
+        self.cursor
+    }
+
+    /// Adds a pin and refits; returns its id.
+    ///
+    /// # Errors
+    /// An invalid pin (joint or frames out of range, nothing held,
+    /// non-finite values), too many pins; the session is then unchanged.
+    pub fn add_pin(&mut self, spec: PinSpec) -> Result<u64, Error> {
+        self.check_pin(&spec)?;
+        if self.pins.len() >= MAX_PINS {
+            return Err(Error::InvalidArgument(format!(
+                "a session holds at most {MAX_PINS} pins"
+            )));
+        }
+        let id = self.next_id;
+        let revision = self.bump();
+        let mut pins = self.pins.clone();
+        pins.push(Pin { id, revision, spec });
+        self.commit(pins, self.options)?;
+        self.next_id += 1;
+        Ok(id)
+    }
+
+    /// Replaces what pin `id` asks and refits.
+    ///
+    /// # Errors
+    /// An unknown pin or an invalid spec; the session is then unchanged.
+    pub fn update_pin(&mut self, id: u64, spec: PinSpec) -> Result<(), Error> {
+        self.update_pin_with(id, spec, false)
+    }
+
+    /// [`Session::update_pin`] that, with `merge`, replaces the last undo
+    /// step instead of adding one when that step was an edit of this pin
+    /// (the moves of one drag make one undo step).
+    ///
+    /// # Errors
+    /// As [`Session::update_pin`].
+    pub fn update_pin_with(&mut self, id: u64, spec: PinSpec, merge: bool) -> Result<(), Error> {
+        self.check_pin(&spec)?;
+        let i = self.pin_index(id)?;
+        let revision = self.bump();
+        let mut pins = self.pins.clone();
+        pins[i] = Pin { id, revision, spec };
+        let merge = merge && self.last_step_edited(id);
+        self.commit_with(pins, self.options, merge)
+    }
+
+    /// Whether the newest history step (with nothing to redo) added or
+    /// changed pin `id` and nothing else.
+    fn last_step_edited(&self, id: u64) -> bool {
+        if self.cursor == 0 || self.can_redo() {
+            return false;
+        }
+        let (prev, now) = (&self.history[self.cursor - 1], &self.history[self.cursor]);
+        if prev.options != now.options {
+            return false;
+        }
+        let others =
+            |pins: &[Pin]| -> Vec<Pin> { pins.iter().filter(|p| p.id != id).cloned().collect() };
+        now.pins.iter().any(|p| p.id == id) && others(&prev.pins) == others(&now.pins)
+    }
+
+    /// Removes pin `id` and refits.
+    ///
+    /// # Errors
+    /// An unknown pin.
+    pub fn remove_pin(&mut self, id: u64) -> Result<(), Error> {
+        let i = self.pin_index(id)?;
+        let mut pins = self.pins.clone();
+        pins.remove(i);
+        self.commit(pins, self.options)
+    }
+
+    /// Replaces the options and refits.
+    ///
+    /// # Errors
+    /// Invalid options; the session is then unchanged.
+    pub fn set_options(&mut self, options: EditorOptions) -> Result<(), Error> {
+        options.validate()?;
+        self.commit(self.pins.clone(), options)
+    }
+
+    /// Undoes the last edit and refits; `false` when there is none.
+    ///
+    /// # Errors
+    /// A failing fit.
+    pub fn undo(&mut self) -> Result<bool, Error> {
+        if !self.can_undo() {
+            return Ok(false);
+        }
+        self.restore(self.cursor - 1)?;
+        Ok(true)
+    }
+
+    /// Redoes the last undone edit and refits; `false` when there is none.
+    ///
+    /// # Errors
+    /// A failing fit.
+    pub fn redo(&mut self) -> Result<bool, Error> {
+        if !self.can_redo() {
+            return Ok(false);
+        }
+        self.restore(self.cursor + 1)?;
+        Ok(true)
+    }
+
+    /// The drawn points of the edited motion (joints, then End Sites),
+    /// `[x, y, z]` per point per frame, flattened.
+    #[must_use]
+    pub fn points(&mut self) -> Vec<f64> {
+        let clip = Arc::clone(&self.clip);
+        let mut out = Vec::with_capacity(clip.frames() * clip.point_count() * 3);
+        let Some((motion, _)) = self.fitter.current() else {
+            return clip.original_points();
+        };
+        for f in 0..motion.len() {
+            forward_kinematics_into(
+                &clip.clip.skeleton,
+                motion.pose(f),
+                motion.frame_translations(f),
+                &mut self.world,
+            );
+            push_points(&clip.clip.skeleton, &self.world, &clip.end_sites, &mut out);
+        }
+        out
+    }
+
+    /// The world transform of `joint` at `frame` in the edited motion.
+    #[must_use]
+    pub fn world(&mut self, frame: usize, joint: usize) -> WorldTransform {
+        match self.fitter.current() {
+            Some((m, _)) => {
+                forward_kinematics_into(
+                    &self.clip.clip.skeleton,
+                    m.pose(frame),
+                    m.frame_translations(frame),
+                    &mut self.world,
+                );
+                self.world[joint]
+            }
+            None => self.clip.original(frame, joint),
+        }
+    }
+
+    fn bump(&mut self) -> u64 {
+        self.next_revision += 1;
+        self.next_revision
+    }
+
+    fn pin_index(&self, id: u64) -> Result<usize, Error> {
+        self.pins
+            .iter()
+            .position(|p| p.id == id)
+            .ok_or_else(|| Error::InvalidArgument(format!("no pin {id} in this session")))
+    }
+
+    fn check_pin(&self, spec: &PinSpec) -> Result<(), Error> {
+        let bad = |s: String| Err(Error::InvalidArgument(s));
+        let sk = &self.clip.clip.skeleton;
+        if spec.joint >= sk.len() {
+            return bad(format!(
+                "joint {} is out of range: the skeleton has {} joints",
+                spec.joint,
+                sk.len()
+            ));
+        }
+        let n = self.clip.frames();
+        if spec.first > spec.last || spec.last >= n {
+            return bad(format!(
+                "frames {}..={} are not a range within the clip's frames 0..={}",
+                spec.first,
+                spec.last,
+                n - 1
+            ));
+        }
+        if spec.position.is_none() && spec.orientation.is_none() {
+            return bad("a pin holds a position, an orientation or both; it has neither".into());
+        }
+        if let Some(p) = spec.position {
+            // Farther than a million heights is no edit, and keeps every
+            // squared distance far from overflow.
+            if !p.is_finite() || p.length() > 1e6 * self.clip.height {
+                return bad(format!("position {p} is not finite or absurdly far"));
+            }
+        }
+        if let Some(q) = spec.orientation
+            && !(q.is_finite() && q.length() > 1e-9)
+        {
+            return bad("orientation is not finite or is the zero quaternion".into());
+        }
+        Ok(())
+    }
+
+    /// Makes `pins`/`options` current as a new history step and refits; on
+    /// failure everything is as before.
+    fn commit(&mut self, pins: Vec<Pin>, options: EditorOptions) -> Result<(), Error> {
+        self.commit_with(pins, options, false)
+    }
+
+    /// [`Session::commit`]; with `merge` the new state replaces the newest
+    /// history step.
+    fn commit_with(
+        &mut self,
+        pins: Vec<Pin>,
+        options: EditorOptions,
+        merge: bool,
+    ) -> Result<(), Error> {
+        let before = (std::mem::replace(&mut self.pins, pins), self.options);
+        if let Err(e) = self
+            .apply_options(options)
+            .and_then(|()| self.sync())
+            .and_then(|()| self.refit())
+        {
+            self.pins = before.0;
+            // The old state was valid, so going back cannot fail in a way
+            // worse than the error reported.
+            let _ = self
+                .apply_options(before.1)
+                .and_then(|()| self.sync())
+                .and_then(|()| self.refit());
+            return Err(e);
+        }
+        let snapshot = Snapshot {
+            pins: self.pins.clone(),
+            options: self.options,
+        };
+        if merge {
+            self.history[self.cursor] = snapshot;
+            return Ok(());
+        }
+        self.history.truncate(self.cursor + 1);
+        self.history.push(snapshot);
+        if self.history.len() > MAX_HISTORY {
+            self.history.remove(0);
+        }
+        self.cursor = self.history.len() - 1;
+        Ok(())
+    }
+
+    fn restore(&mut self, index: usize) -> Result<(), Error> {
+        let snap = self.history[index].clone();
+        self.pins = snap.pins;
+        self.apply_options(snap.options)?;
+        self.sync()?;
+        self.refit()?;
+        self.cursor = index;
+        Ok(())
+    }
+
+    fn apply_options(&mut self, options: EditorOptions) -> Result<(), Error> {
+        let o = self.options;
+        if o.coarsest_spacing != options.coarsest_spacing
+            || o.levels != options.levels
+            || o.exact != options.exact
+        {
+            self.fitter.set_options(options.fit_options())?;
+        }
+        self.options = options;
+        Ok(())
+    }
+
+    /// Rebuilds the constraints of the frames whose pins or held feet
+    /// changed.
+    fn sync(&mut self) -> Result<(), Error> {
+        let clip = Arc::clone(&self.clip);
+        let mut key = FrameKey::default();
+        for f in 0..clip.frames() {
+            key.pins.clear();
+            key.pins.extend(
+                self.pins
+                    .iter()
+                    .filter(|p| (p.spec.first..=p.spec.last).contains(&f))
+                    .map(|p| (p.id, p.revision)),
+            );
+            key.feet = 0;
+            if self.options.hold_feet {
+                for foot in clip.planted(f) {
+                    // A pin on a joint of this leg lets the foot go.
+                    let pinned = self.pins.iter().any(|p| {
+                        (p.spec.first..=p.spec.last).contains(&f) && clip.in_leg(foot, p.spec.joint)
+                    });
+                    if !pinned {
+                        key.feet |= foot_bit(foot);
+                    }
+                }
+            }
+            if key == self.keys[f] {
+                continue;
+            }
+            let mut cs = Vec::new();
+            for foot in Foot::BOTH {
+                if key.feet & foot_bit(foot) == 0 {
+                    continue;
+                }
+                let Some(leg) = clip.map.limb(foot.leg()) else {
+                    continue;
+                };
+                let ankle = leg.lower();
+                let w = clip.original(f, ankle);
+                cs.push(
+                    Constraint::position(BodyPoint::joint(ankle), w.position_world)?
+                        .as_contact(true),
+                );
+                cs.push(Constraint::orientation(ankle, w.rotation_world)?);
+            }
+            for p in self
+                .pins
+                .iter()
+                .filter(|p| (p.spec.first..=p.spec.last).contains(&f))
+            {
+                if let Some(t) = p.spec.position {
+                    cs.push(Constraint::position(BodyPoint::joint(p.spec.joint), t)?);
+                }
+                if let Some(q) = p.spec.orientation {
+                    cs.push(Constraint::orientation(p.spec.joint, q.normalize())?);
+                }
+            }
+            self.fitter.constraints_mut().set_frame(f, cs);
+            self.keys[f] = key.clone();
+        }
+        Ok(())
+    }
+
+    fn refit(&mut self) -> Result<(), Error> {
+        let t0 = Instant::now();
+        let report = self.fitter.refit()?.1.clone();
+        let seconds = t0.elapsed().as_secs_f64();
+        let h = self.clip.height;
+        let mut residuals = Vec::with_capacity(self.pins.len());
+        let pins = self.pins.clone();
+        for p in &pins {
+            let mut r = PinResidual {
+                position_percent: 0.0,
+                orientation_degrees: 0.0,
+            };
+            for f in p.spec.first..=p.spec.last {
+                let w = self.world(f, p.spec.joint);
+                if let Some(t) = p.spec.position {
+                    r.position_percent = r
+                        .position_percent
+                        .max(100.0 * w.position_world.distance(t) / h);
+                }
+                if let Some(q) = p.spec.orientation {
+                    let d = w.rotation_world.angle_between(q.normalize()).to_degrees();
+                    r.orientation_degrees = r.orientation_degrees.max(d);
+                }
+            }
+            residuals.push(r);
+        }
+        self.last = Some(FitSummary {
+            report,
+            seconds,
+            residuals,
+        });
+        Ok(())
+    }
+}
+
+fn foot_bit(foot: Foot) -> u8 {
+    match foot {
+        Foot::Left => 1,
+        Foot::Right => 2,
+    }
+}

@@ -1,0 +1,292 @@
+//! The editor model without HTTP: sessions after any sequence of edits
+//! equal a fresh session with the same pins and options; undo and redo;
+//! request decoding.
+#![allow(clippy::unwrap_used)]
+
+use std::sync::Arc;
+
+use glam::DVec3;
+use spacetime::editor::{
+    Editor, EditorClip, EditorOptions, JointRef, PinSpec, Request, Session, decode,
+};
+use spacetime::{ExampleWalkOptions, example_walk_with};
+
+fn clip() -> Arc<EditorClip> {
+    let c = example_walk_with(&ExampleWalkOptions::default().steps(4)).unwrap();
+    Arc::new(EditorClip::new("walk.bvh", c).unwrap())
+}
+
+/// A small deterministic generator (xorshift).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn random_spec(c: &EditorClip, rng: &mut Rng) -> PinSpec {
+    let joints = c.clip().skeleton.len();
+    let joint = 1 + rng.below(joints - 1);
+    let first = rng.below(c.frames());
+    let last = (first + rng.below(6)).min(c.frames() - 1);
+    let p = c.original(first, joint).position_world;
+    let offset = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * 20.0;
+    PinSpec {
+        joint,
+        first,
+        last,
+        position: Some(p + offset),
+        orientation: (rng.below(4) == 0).then(|| c.original(first, joint).rotation_world),
+    }
+}
+
+#[test]
+fn any_edit_sequence_ends_where_a_fresh_session_with_its_pins_does() {
+    let c = clip();
+    let mut rng = Rng(0x5EED_1234_ABCD_0001);
+    let mut s = Session::new(Arc::clone(&c), EditorOptions::default()).unwrap();
+    for step in 0..40 {
+        match rng.below(7) {
+            0 | 1 => {
+                s.add_pin(random_spec(&c, &mut rng)).unwrap();
+            }
+            2 if !s.pins().is_empty() => {
+                let id = s.pins()[rng.below(s.pins().len())].id;
+                let merge = rng.below(2) == 0;
+                s.update_pin_with(id, random_spec(&c, &mut rng), merge)
+                    .unwrap();
+            }
+            3 if !s.pins().is_empty() => {
+                let id = s.pins()[rng.below(s.pins().len())].id;
+                s.remove_pin(id).unwrap();
+            }
+            4 => {
+                let mut o = s.options();
+                o.coarsest_spacing = [4.0, 8.0, 16.0][rng.below(3)];
+                o.hold_feet = rng.below(3) != 0;
+                s.set_options(o).unwrap();
+            }
+            5 => {
+                s.undo().unwrap();
+            }
+            _ => {
+                s.redo().unwrap();
+            }
+        }
+        if step % 8 == 7 {
+            let mut fresh = Session::new(Arc::clone(&c), s.options()).unwrap();
+            for p in s.pins() {
+                fresh.add_pin(p.spec.clone()).unwrap();
+            }
+            assert_eq!(s.points(), fresh.points(), "step {step}");
+            let (a, b) = (s.last_fit().unwrap(), fresh.last_fit().unwrap());
+            assert_eq!(a.residuals, b.residuals, "step {step}");
+        }
+    }
+}
+
+#[test]
+fn undo_and_redo_walk_the_history_and_a_drag_is_one_step() {
+    let c = clip();
+    let mut s = Session::new(Arc::clone(&c), EditorOptions::default()).unwrap();
+    let start = s.points();
+    assert!(!s.can_undo() && !s.can_redo());
+    let hand = c.joint_index("LeftHand").unwrap();
+    let p0 = c.original(60, hand).position_world;
+    let spec = |dx: f64| PinSpec {
+        joint: hand,
+        first: 60,
+        last: 60,
+        position: Some(p0 + DVec3::new(dx, 5.0, 0.0)),
+        orientation: None,
+    };
+    let id = s.add_pin(spec(0.0)).unwrap();
+    for k in 1..=5 {
+        s.update_pin_with(id, spec(k as f64), true).unwrap();
+    }
+    let dragged = s.points();
+    assert_eq!(s.revision(), 1, "a drag of 6 requests is one step");
+    assert!(s.undo().unwrap());
+    assert!(s.pins().is_empty());
+    assert_eq!(s.points(), start);
+    assert!(!s.undo().unwrap());
+    assert!(s.redo().unwrap());
+    assert_eq!(s.points(), dragged);
+    assert_eq!(s.pins()[0].spec, spec(5.0));
+    // Without merge every move is a step.
+    s.update_pin(id, spec(6.0)).unwrap();
+    s.update_pin(id, spec(7.0)).unwrap();
+    assert_eq!(s.revision(), 3);
+    assert!(s.undo().unwrap());
+    assert_eq!(s.pins()[0].spec, spec(6.0));
+    // An edit after an undo drops the redo branch; merge does not reach
+    // back over it either.
+    let other = s
+        .add_pin(PinSpec {
+            joint: c.joint_index("Head").unwrap(),
+            ..spec(0.0)
+        })
+        .unwrap();
+    assert!(!s.can_redo());
+    s.update_pin_with(id, spec(9.0), true).unwrap();
+    assert!(s.undo().unwrap());
+    assert!(s.pins().iter().any(|p| p.id == other));
+    assert_eq!(s.pins()[0].spec, spec(6.0));
+}
+
+#[test]
+fn invalid_edits_leave_the_session_unchanged() {
+    let c = clip();
+    let mut s = Session::new(Arc::clone(&c), EditorOptions::default()).unwrap();
+    let before = s.points();
+    let n = c.frames();
+    let good = PinSpec {
+        joint: 3,
+        first: 10,
+        last: 12,
+        position: Some(DVec3::ZERO),
+        orientation: None,
+    };
+    let bad = [
+        PinSpec {
+            joint: 999,
+            ..good.clone()
+        },
+        PinSpec {
+            first: 13,
+            ..good.clone()
+        },
+        PinSpec {
+            last: n,
+            ..good.clone()
+        },
+        PinSpec {
+            position: None,
+            ..good.clone()
+        },
+        PinSpec {
+            position: Some(DVec3::new(f64::NAN, 0.0, 0.0)),
+            ..good.clone()
+        },
+        PinSpec {
+            position: Some(DVec3::splat(f64::INFINITY)),
+            ..good.clone()
+        },
+        PinSpec {
+            position: None,
+            orientation: Some(glam::DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0)),
+            ..good.clone()
+        },
+    ];
+    for spec in bad {
+        let e = s.add_pin(spec.clone()).unwrap_err();
+        assert!(!e.to_string().is_empty(), "{spec:?}");
+        assert!(s.pins().is_empty());
+        assert!(!s.can_undo());
+    }
+    let mut o = s.options();
+    o.levels = 0;
+    assert!(s.set_options(o).is_err());
+    o.levels = 4;
+    o.coarsest_spacing = f64::NAN;
+    assert!(s.set_options(o).is_err());
+    assert_eq!(s.options(), EditorOptions::default());
+    assert_eq!(s.points(), before);
+    assert!(s.update_pin(7, good.clone()).is_err());
+    assert!(s.remove_pin(7).is_err());
+}
+
+#[test]
+fn decode_routes_and_refusals() {
+    let pin = br#"{"joint": "Head", "frame": 3, "position": [1, 2, 3]}"#;
+    assert_eq!(decode("GET", "/api/clip", b"").unwrap(), Request::Clip);
+    match decode("POST", "/api/sessions/7/pins?points=0", pin).unwrap() {
+        Request::AddPin {
+            session,
+            pin,
+            points,
+        } => {
+            assert_eq!((session, points), (7, false));
+            assert_eq!(pin.joint, JointRef::Name("Head".into()));
+            assert_eq!(pin.position, Some([1.0, 2.0, 3.0]));
+        }
+        r => panic!("{r:?}"),
+    }
+    match decode("PUT", "/api/sessions/7/pins/2?merge=1", pin).unwrap() {
+        Request::UpdatePin {
+            id, merge, points, ..
+        } => assert!(id == 2 && merge && points),
+        r => panic!("{r:?}"),
+    }
+    let cases: [(&str, &str, &[u8], u16); 10] = [
+        ("GET", "/api/clipx", b"", 404),
+        ("GET", "/api/sessions/x", b"", 404),
+        ("GET", "/api/sessions/1/pins/y", b"", 404),
+        ("PATCH", "/api/sessions/1", b"", 405),
+        ("GET", "/api/sessions/1/pins", b"", 405),
+        ("POST", "/api/sessions/1/pins", b"{", 400),
+        (
+            "POST",
+            "/api/sessions/1/pins",
+            br#"{"joint": "Head", "frame": -1}"#,
+            400,
+        ),
+        ("GET", "/api/sessions/1?points=2", b"", 400),
+        ("GET", "/api/sessions/1?points=1&points=0", b"", 400),
+        ("POST", "/api/sessions/1/pins", &[b' '; 70_000], 413),
+    ];
+    for (m, t, b, status) in cases {
+        let e = decode(m, t, b).unwrap_err();
+        assert_eq!(e.status, status, "{m} {t}: {}", e.message);
+        assert!(!e.message.is_empty());
+    }
+}
+
+#[test]
+fn the_editor_answers_every_request_with_json() {
+    let ed = Editor::new(
+        EditorClip::new(
+            "walk.bvh",
+            example_walk_with(&ExampleWalkOptions::default().steps(3)).unwrap(),
+        )
+        .unwrap(),
+        None,
+    );
+    let r = ed.handle("POST", "/api/sessions?points=0", b"");
+    assert_eq!(r.status, 201);
+    let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+    let id = v["session"].as_u64().unwrap();
+    assert!(v.get("points").is_none());
+    for (m, t, b) in [
+        (
+            "GET",
+            format!("/api/sessions/{id}/joints?frame=0"),
+            &b""[..],
+        ),
+        ("POST", format!("/api/sessions/{id}/undo"), b""),
+        ("POST", format!("/api/sessions/{id}/pins"), b"[]"),
+        ("DELETE", format!("/api/sessions/{id}/pins/1"), b""),
+        ("GET", "/api/sessions/99".to_owned(), b""),
+    ] {
+        let r = ed.handle(m, &t, b);
+        assert_eq!(r.content_type, "application/json");
+        let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+        if r.status >= 400 {
+            assert!(v["error"].is_string(), "{m} {t}: {v}");
+        }
+    }
+    let r = ed.handle("GET", &format!("/api/sessions/{id}/export.bvh"), b"");
+    assert_eq!(r.status, 200);
+    assert_eq!(r.download_name.as_deref(), Some("walk-edited.bvh"));
+    let back = spacetime::read_bvh_str(std::str::from_utf8(&r.body).unwrap()).unwrap();
+    assert_eq!(back.clip.motion.len(), ed.clip().frames());
+}
