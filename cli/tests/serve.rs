@@ -633,3 +633,76 @@ fn a_real_clip_is_edited_through_the_api() {
         "only {checked} planted frames near frame {frame}"
     );
 }
+
+#[test]
+fn ten_thousand_requests_from_eight_clients_all_succeed_past_stalled_clients() {
+    let s = serve(&["--example"]);
+    let addr = s.base.trim_start_matches("http://").to_owned();
+    // A client that sent half a request and waits, and one that asked for
+    // the whole clip and reads nothing: neither may hold up the others.
+    let mut half = TcpStream::connect(&addr).unwrap();
+    half.write_all(b"POST /api/sessions HTTP/1.1\r\nHost: x\r\nContent-Length: 99\r\n\r\n{")
+        .unwrap();
+    let mut slow = Vec::new();
+    for _ in 0..4 {
+        let mut t = TcpStream::connect(&addr).unwrap();
+        for _ in 0..8 {
+            t.write_all(format!("GET /api/clip HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes())
+                .unwrap();
+        }
+        slow.push(t);
+    }
+    let sessions: Vec<u64> = (0..8)
+        .map(|_| {
+            ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    let base = s.base.clone();
+    let failures = std::sync::atomic::AtomicUsize::new(0);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for (c, &sid) in sessions.iter().enumerate() {
+            let (base, failures, done) = (&base, &failures, &done);
+            scope.spawn(move || {
+                let agent = ureq::AgentBuilder::new().timeout(Duration::from_secs(60)).build();
+                let mut pin = None;
+                for k in 0..1250 {
+                    let r = match k % 50 {
+                        0 => {
+                            let body = json!({"joint": "Head", "frame": 40 + c, "position": [0.0, 150.0 + k as f64 * 0.01, 0.0]});
+                            match pin {
+                                None => agent.post(&format!("{base}/api/sessions/{sid}/pins?points=0")).send_json(body),
+                                Some(p) => agent.put(&format!("{base}/api/sessions/{sid}/pins/{p}?points=0&merge=1")).send_json(body),
+                            }
+                        }
+                        1..=5 => agent.get(&format!("{base}/api/sessions/{sid}/joints?frame={}", k % 200)).call(),
+                        _ => agent.get(&format!("{base}/api/sessions/{sid}?points=0")).call(),
+                    };
+                    match r.map(|r| r.into_json::<Value>()) {
+                        Ok(Ok(v)) => {
+                            if k % 50 == 0 && pin.is_none() {
+                                pin = v["pin"].as_u64();
+                            }
+                        }
+                        _ => {
+                            failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        }
+                    }
+                    done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            });
+        }
+    });
+    assert_eq!(done.into_inner(), 10_000);
+    assert_eq!(failures.into_inner(), 0);
+    // Every session holds its one pin, moved 24 times in one undo step.
+    for &sid in &sessions {
+        let st = ok(&s, "GET", &format!("/api/sessions/{sid}?points=0"), None);
+        assert_eq!(st["pins"].as_array().unwrap().len(), 1, "{st}");
+        assert_eq!(st["revision"].as_u64().unwrap(), 1, "{st}");
+    }
+    drop(half);
+    drop(slow);
+}

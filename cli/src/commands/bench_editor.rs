@@ -1,7 +1,8 @@
 //! `spacetime bench --editor`: the editor's latency, over HTTP on loopback
 //! against the real server, as the page sees it: a joint dragged through
 //! a sequence of targets, each move one `PUT` of the pin whose answer
-//! carries the whole refitted motion.
+//! carries the whole refitted motion; then a load test of 10,000 requests
+//! from 8 concurrent clients.
 
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
@@ -26,6 +27,122 @@ struct Report {
     fit_ms: Stats,
     response_bytes: usize,
     max_pin_residual_percent: f64,
+    load: Load,
+}
+
+/// The load test: requests from concurrent clients, each on its own
+/// session, mostly state reads with a refit every 50th request.
+#[derive(serde::Serialize)]
+struct Load {
+    clients: usize,
+    requests: usize,
+    failures: usize,
+    seconds: f64,
+    latency_ms: Percentiles,
+}
+
+#[derive(serde::Serialize)]
+struct Percentiles {
+    p50: f64,
+    p90: f64,
+    p99: f64,
+    max: f64,
+}
+
+/// `requests` requests from `clients` threads, each with its own session:
+/// of every 50, one pin move (a refit, answered without points), five
+/// joint queries and 44 state reads.
+fn load_test(
+    base: &str,
+    frame: usize,
+    joint: usize,
+    p0: [f64; 3],
+    clients: usize,
+    requests: usize,
+) -> Result<Load, String> {
+    let per = requests / clients;
+    let t0 = Instant::now();
+    let client = |c: usize| -> Result<(Vec<f64>, usize), String> {
+        let agent = ureq::AgentBuilder::new()
+            .timeout(std::time::Duration::from_secs(60))
+            .build();
+        let s: serde_json::Value = agent
+            .post(&format!("{base}/api/sessions?points=0"))
+            .call()
+            .map_err(|e| format!("client {c}: {e}"))?
+            .into_json()
+            .map_err(|e| format!("client {c}: {e}"))?;
+        let sid = s["session"].as_u64().ok_or("no session id")?;
+        let (mut lat, mut failures, mut pin) = (Vec::with_capacity(per), 0, None);
+        for k in 0..per {
+            let t = Instant::now();
+            let r = match k % 50 {
+                0 => {
+                    let body = serde_json::json!({"joint": joint, "frame": frame,
+                        "position": [p0[0] + 0.01 * k as f64, p0[1], p0[2]]});
+                    match pin {
+                        None => agent
+                            .post(&format!("{base}/api/sessions/{sid}/pins?points=0"))
+                            .send_json(body),
+                        Some(p) => agent
+                            .put(&format!(
+                                "{base}/api/sessions/{sid}/pins/{p}?points=0&merge=1"
+                            ))
+                            .send_json(body),
+                    }
+                }
+                1..=5 => agent
+                    .get(&format!("{base}/api/sessions/{sid}/joints?frame={frame}"))
+                    .call(),
+                _ => agent
+                    .get(&format!("{base}/api/sessions/{sid}?points=0"))
+                    .call(),
+            };
+            match r.map(|r| r.into_json::<serde_json::Value>()) {
+                Ok(Ok(v)) => {
+                    if pin.is_none() {
+                        pin = v["pin"].as_u64();
+                    }
+                }
+                _ => failures += 1,
+            }
+            lat.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok((lat, failures))
+    };
+    let results: Vec<Result<(Vec<f64>, usize), String>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..clients)
+            .map(|c| scope.spawn(move || client(c)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err("a client panicked".into())))
+            .collect()
+    });
+    let seconds = t0.elapsed().as_secs_f64();
+    let (mut all, mut failures) = (Vec::new(), 0);
+    for r in results {
+        let (lat, f) = r?;
+        all.extend(lat);
+        failures += f;
+    }
+    if all.is_empty() {
+        return Err("the load test made no request".into());
+    }
+    all.sort_by(f64::total_cmp);
+    let at = |q: f64| all[((all.len() - 1) as f64 * q).round() as usize];
+    Ok(Load {
+        clients,
+        requests: all.len(),
+        failures,
+        seconds,
+        latency_ms: Percentiles {
+            p50: at(0.5),
+            p90: at(0.9),
+            p99: at(0.99),
+            max: at(1.0),
+        },
+    })
 }
 
 #[derive(serde::Serialize)]
@@ -160,6 +277,7 @@ pub(crate) fn run(
             return Err("the answer lacks the motion's points".into());
         }
     }
+    let load = load_test(&base, frame, hand, [p0[0], p0[1], p0[2]], 8, 10_000)?;
     let report = Report {
         clip: name,
         frames: n,
@@ -170,6 +288,7 @@ pub(crate) fn run(
         fit_ms: stats(fit),
         response_bytes: bytes,
         max_pin_residual_percent: residual,
+        load,
     };
     if json {
         println!(
@@ -199,6 +318,18 @@ pub(crate) fn run(
         println!(
             "  max pin residual  {:.5} % of height",
             report.max_pin_residual_percent
+        );
+        let l = &report.load;
+        println!(
+            "  load: {} requests from {} clients in {:.2} s, {} failures; latency (ms) p50 {:.2}, p90 {:.2}, p99 {:.2}, max {:.2}",
+            l.requests,
+            l.clients,
+            l.seconds,
+            l.failures,
+            l.latency_ms.p50,
+            l.latency_ms.p90,
+            l.latency_ms.p99,
+            l.latency_ms.max
         );
     }
     Ok(())
