@@ -290,3 +290,249 @@ fn the_editor_answers_every_request_with_json() {
     let back = spacetime::read_bvh_str(std::str::from_utf8(&r.body).unwrap()).unwrap();
     assert_eq!(back.clip.motion.len(), ed.clip().frames());
 }
+
+/// Fuzzing of the request decoder: requests built from the API's own
+/// routes and bodies, then mutated (segments swapped for junk, numbers for
+/// huge or negative ones, bodies truncated, bytes flipped, inserted or
+/// deleted). [`decode`] must never panic and must refuse with a 4xx
+/// naming the problem; what it accepts must be a request of the route
+/// asked. `SPACETIME_FUZZ_CASES` sets the number of cases (default 20,000;
+/// the closing note of the hardening issue ran 1,000,000).
+#[test]
+fn fuzz_the_request_decoder() {
+    let cases: usize = std::env::var("SPACETIME_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20_000);
+    let methods = [
+        "GET", "POST", "PUT", "DELETE", "PATCH", "HEAD", "", "get", "POST\0",
+    ];
+    let routes = [
+        "/api/clip",
+        "/api/sessions",
+        "/api/sessions/1",
+        "/api/sessions/1/pins",
+        "/api/sessions/1/pins/2",
+        "/api/sessions/1/options",
+        "/api/sessions/1/undo",
+        "/api/sessions/1/redo",
+        "/api/sessions/1/joints?frame=3",
+        "/api/sessions/1/export.bvh",
+        "/api/sessions/1/save",
+    ];
+    let queries = [
+        "",
+        "?points=0",
+        "?points=1&merge=1",
+        "?merge=true",
+        "?points",
+        "?=&&=",
+        "?points=0&points=0",
+        "?frame=-1",
+        "?%ff=%00",
+    ];
+    let bodies: [&[u8]; 8] = [
+        br#"{"joint": "Head", "frame": 3, "position": [1, 2, 3]}"#,
+        br#"{"joint": 4, "frames": [1, 9], "orientation": [0, 0, 0, 1]}"#,
+        br#"{"joint": "LeftHand", "frame": 0, "position": [1e308, -1e308, 0], "orientation": [1, 1, 1, 1]}"#,
+        br#"{"coarsest_spacing": 8, "levels": 3, "hold_feet": false, "exact": true}"#,
+        br#"{"levels": 18446744073709551615}"#,
+        b"{}",
+        b"",
+        b"null",
+    ];
+    let junk = [
+        "",
+        "-1",
+        "18446744073709551616",
+        "..",
+        "%2e%2e",
+        "\u{0}",
+        "pins",
+        "0x10",
+        "1e3",
+        "\u{1F600}",
+        "/",
+        "//",
+    ];
+    let mut rng = Rng(0xF022_DEC0_DE00_0001);
+    let mut accepted = 0;
+    for case in 0..cases {
+        let method = methods[rng.below(methods.len())];
+        let mut path = String::from(routes[rng.below(routes.len())]);
+        if rng.below(3) == 0 {
+            let mut parts: Vec<String> = path.split('/').map(str::to_owned).collect();
+            let k = rng.below(parts.len());
+            parts[k] = junk[rng.below(junk.len())].to_owned();
+            path = parts.join("/");
+        }
+        if !path.contains('?') {
+            path.push_str(queries[rng.below(queries.len())]);
+        }
+        let mut body = bodies[rng.below(bodies.len())].to_vec();
+        for _ in 0..rng.below(4) {
+            match rng.below(5) {
+                0 if !body.is_empty() => {
+                    let n = rng.below(body.len());
+                    body.truncate(n);
+                }
+                1 if !body.is_empty() => {
+                    let i = rng.below(body.len());
+                    body[i] ^= 1 << rng.below(8);
+                }
+                2 => {
+                    let i = rng.below(body.len() + 1);
+                    let alphabet = b"{}[],:\"0-9e.\\\x00\xff";
+                    let b = alphabet[rng.below(alphabet.len())];
+                    body.insert(i, b);
+                }
+                3 if !body.is_empty() => {
+                    let i = rng.below(body.len());
+                    body.remove(i);
+                }
+                _ => {
+                    if rng.below(50) == 0 {
+                        body = vec![b'['; 70_000]; // over the limit, deeply nested
+                    }
+                }
+            }
+        }
+        match decode(method, &path, &body) {
+            Ok(r) => {
+                accepted += 1;
+                // Only the routes' own methods get through.
+                let ok = matches!(
+                    (method, &r),
+                    (
+                        "GET",
+                        Request::Clip
+                            | Request::GetSession { .. }
+                            | Request::Joints { .. }
+                            | Request::Export(_)
+                    ) | (
+                        "POST",
+                        Request::CreateSession { .. }
+                            | Request::AddPin { .. }
+                            | Request::Undo { .. }
+                            | Request::Redo { .. }
+                            | Request::Save(_)
+                    ) | (
+                        "PUT",
+                        Request::UpdatePin { .. } | Request::SetOptions { .. }
+                    ) | (
+                        "DELETE",
+                        Request::DeleteSession(_) | Request::RemovePin { .. }
+                    )
+                );
+                assert!(ok, "case {case}: {method} {path} decoded as {r:?}");
+            }
+            Err(e) => {
+                assert!(
+                    (400..500).contains(&e.status),
+                    "case {case}: {method} {path}: {e:?}"
+                );
+                assert!(!e.message.is_empty(), "case {case}");
+            }
+        }
+    }
+    // The mutations leave enough valid requests that the accepting paths
+    // are exercised too.
+    assert!(accepted > cases / 50, "only {accepted} of {cases} accepted");
+    eprintln!("fuzz_the_request_decoder: {cases} cases, {accepted} accepted");
+}
+
+/// The whole editor on mutated requests (fewer cases: accepted edits
+/// refit): never a panic, never a 5xx, always a JSON answer, and the
+/// session stays usable.
+#[test]
+fn fuzz_the_editor_answers() {
+    let cases: usize = std::env::var("SPACETIME_FUZZ_EDITOR_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(400);
+    let ed = Editor::new(
+        EditorClip::new(
+            "walk.bvh",
+            example_walk_with(&ExampleWalkOptions::default().steps(2)).unwrap(),
+        )
+        .unwrap(),
+        None,
+    );
+    let id = {
+        let r = ed.handle("POST", "/api/sessions?points=0", b"");
+        let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+        v["session"].as_u64().unwrap()
+    };
+    let mut rng = Rng(0xED17_0000_0000_0003);
+    let frames = ed.clip().frames();
+    for case in 0..cases {
+        let joint = match rng.below(4) {
+            0 => serde_json::json!(rng.below(40)),
+            1 => serde_json::json!(["Head", "LeftHand", "Hips", "Nope", ""][rng.below(5)]),
+            2 => serde_json::json!(-1),
+            _ => serde_json::json!(null),
+        };
+        let big = |r: &mut Rng| {
+            [1e-300, 0.0, 1.0, 50.0, 1e6, 1e200, -1e200][r.below(7)]
+                * if r.below(2) == 0 { 1.0 } else { -1.0 }
+        };
+        let frame = [0, frames / 2, frames - 1, frames, usize::MAX][rng.below(5)];
+        let body = serde_json::json!({
+            "joint": joint,
+            "frame": frame,
+            "position": [big(&mut rng), big(&mut rng), big(&mut rng)],
+        });
+        let (method, path) = match rng.below(6) {
+            0 | 1 => ("POST", format!("/api/sessions/{id}/pins?points=0")),
+            2 => (
+                "PUT",
+                format!("/api/sessions/{id}/pins/{}?points=0&merge=1", rng.below(5)),
+            ),
+            3 => (
+                "DELETE",
+                format!("/api/sessions/{id}/pins/{}?points=0", rng.below(5)),
+            ),
+            4 => (
+                "POST",
+                format!(
+                    "/api/sessions/{id}/{}?points=0",
+                    ["undo", "redo"][rng.below(2)]
+                ),
+            ),
+            _ => ("PUT", format!("/api/sessions/{id}/options?points=0")),
+        };
+        let body = if path.ends_with("options?points=0") {
+            serde_json::json!({"coarsest_spacing": big(&mut rng), "levels": rng.below(12)})
+        } else {
+            body
+        };
+        let bytes = serde_json::to_vec(&body).unwrap();
+        let r = ed.handle(method, &path, &bytes);
+        assert!(
+            r.status < 500,
+            "case {case}: {method} {path} {body}: {} {}",
+            r.status,
+            String::from_utf8_lossy(&r.body)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+        if r.status < 300 {
+            for p in v["pins"].as_array().unwrap() {
+                let x = p["residual_percent"].as_f64().unwrap();
+                assert!(x.is_finite() && x >= 0.0, "case {case}: {p}");
+            }
+        } else {
+            assert!(v["error"].is_string(), "case {case}: {v}");
+        }
+    }
+    // Still answering, with finite points.
+    let r = ed.handle("GET", &format!("/api/sessions/{id}"), b"");
+    assert_eq!(r.status, 200);
+    let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
+    assert!(
+        v["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|x| x.as_f64().is_some_and(f64::is_finite))
+    );
+}
