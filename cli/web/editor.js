@@ -494,7 +494,7 @@
     d.sending = true;
     const body = {
       joint: d.joint,
-      frame: d.frame,
+      frames: d.frames,
       position: d.target,
       orientation: d.orientation,
     };
@@ -522,13 +522,15 @@
     if (j >= 0) {
       playing = false;
       $('play').textContent = 'Play';
+      // A pin of this joint over this frame is moved (its range kept);
+      // otherwise the drag adds a pin at this frame.
       const existing = E.state.pins.find(
-        (p) => p.joint_index === j && p.frames[0] === E.frame && p.frames[1] === E.frame && p.position,
+        (p) => p.joint_index === j && p.frames[0] <= E.frame && E.frame <= p.frames[1] && p.position,
       );
       const p0 = pointAt(points || E.clip.original, E.frame, j);
       drag = {
         joint: j,
-        frame: E.frame,
+        frames: existing ? existing.frames.slice() : [E.frame, E.frame],
         pinId: existing ? existing.id : null,
         orientation: existing ? existing.orientation : null,
         plane: p0,
