@@ -83,6 +83,16 @@ fn floats(v: &Value) -> Vec<f64> {
         .collect()
 }
 
+/// The joint names of a `GET /api/clip` answer.
+fn joint_names(clip: &Value) -> Vec<&str> {
+    clip["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect()
+}
+
 fn joint_position(s: &Server, session: u64, frame: usize, joint: &str) -> [f64; 3] {
     let j = ok(
         s,
@@ -120,12 +130,7 @@ fn clip_points_are_the_library_forward_kinematics() {
     let c = ok(&s, "GET", "/api/clip", None);
     let clip = spacetime::example_walk();
     assert_eq!(c["frames"].as_u64().unwrap() as usize, clip.motion.len());
-    let names: Vec<&str> = c["joints"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
+    let names = joint_names(&c);
     assert_eq!(names.len(), clip.skeleton.len());
     let points = c["points_per_frame"].as_u64().unwrap() as usize;
     let original = floats(&c["original"]);
@@ -600,12 +605,7 @@ fn a_real_clip_is_edited_through_the_api() {
     );
     assert!(dist(joint_position(&s, id, frame, "LeftWrist"), target) < 1e-5 * height);
     // Feet planted near the pinned frame stayed where they were.
-    let names: Vec<&str> = c["joints"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_str().unwrap())
-        .collect();
+    let names = joint_names(&c);
     let points = c["points_per_frame"].as_u64().unwrap() as usize;
     let original = floats(&c["original"]);
     let mut checked = 0;
