@@ -117,8 +117,34 @@ impl UniformSpline {
     ) -> Result<(), Error> {
         let knots = *self.knots();
         let dim = self.dim();
-        validate(knots.domain(), dim, params, values)?;
         let m = knots.control_count();
+        // Only the points that reach `controls` are read (found by binary
+        // search when the parameters ascend, as frames do) and checked.
+        // Ascending (so no NaN) with finite ends inside the domain: every
+        // parameter is finite and inside, and the points reaching
+        // `controls` are one run.
+        let fast = params.is_sorted()
+            && params.len().checked_mul(dim) == Some(values.len())
+            && params.first().is_none_or(|&t| knots.domain().contains(t))
+            && params.last().is_none_or(|&t| knots.domain().contains(t));
+        let (first, last) = if fast {
+            let (lo, hi) = (controls.start, controls.end);
+            let first = params.partition_point(|&t| knots.locate(t).0 + 4 <= lo);
+            let last = params.partition_point(|&t| knots.locate(t).0 < hi);
+            (first.min(last), last)
+        } else {
+            (0, params.len())
+        };
+        if fast {
+            validate(
+                knots.domain(),
+                dim,
+                &params[first..last],
+                &values[first * dim..last * dim],
+            )?;
+        } else {
+            validate(knots.domain(), dim, params, values)?;
+        }
         if controls.end > m || controls.start > controls.end {
             return Err(Error::LengthMismatch {
                 params: controls.end,
@@ -133,7 +159,10 @@ impl UniformSpline {
         let den = &mut scratch.den;
         den.clear();
         den.resize(hi - lo, 0.0);
-        for (&t, x) in params.iter().zip(values.chunks_exact(dim)) {
+        for (&t, x) in params[first..last]
+            .iter()
+            .zip(values[first * dim..last * dim].chunks_exact(dim))
+        {
             let (i, u) = knots.locate(t);
             if i + 4 <= lo || i >= hi {
                 continue;

@@ -447,6 +447,11 @@ proptest! {
         x in -10.0f64..10.0,
     ) {
         prop_assume!(!points.is_empty());
+        // Half the cases ascending (the binary-searched path), half not.
+        let mut points = points;
+        if pick < 0.5 {
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
         let (params, values) = split(&points);
         let k = knots(0.0, len, s);
         let mut scratch = FitScratch::new();

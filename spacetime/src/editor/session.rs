@@ -258,11 +258,14 @@ impl Default for EditorOptions {
 }
 
 impl EditorOptions {
-    fn fit_options(&self) -> FitOptions {
+    /// The fit of these options; `map` is the clip's humanoid map, given
+    /// so that the fitter does not detect it again at every level.
+    fn fit_options(&self, map: &HumanoidMap) -> FitOptions {
         FitOptions::default()
             .coarsest_spacing(self.coarsest_spacing)
             .levels(self.levels)
             .exact_finish(self.exact)
+            .humanoid(map.clone())
             .ik(IkBackend::Hybrid(
                 HybridOptions::default().iterate_numerically(true),
             ))
@@ -343,7 +346,7 @@ impl Session {
             clip.clip.skeleton.clone(),
             clip.clip.motion.clone(),
             clip.height,
-            options.fit_options(),
+            options.fit_options(&clip.map),
         )?;
         let n = clip.frames();
         let mut s = Self {
@@ -676,7 +679,8 @@ impl Session {
             || o.levels != options.levels
             || o.exact != options.exact
         {
-            self.fitter.set_options(options.fit_options())?;
+            self.fitter
+                .set_options(options.fit_options(&self.clip.map))?;
         }
         self.options = options;
         Ok(())
