@@ -8,6 +8,8 @@
 
 use std::path::PathBuf;
 
+pub mod fuzz;
+
 /// The folder of real BVH clips, or `None` (after printing why) when it is
 /// missing outside CI.
 ///
@@ -98,6 +100,38 @@ impl Rng {
     /// A vector with components uniform in `[-r, r)`.
     pub fn vec3(&mut self, r: f64) -> glam::DVec3 {
         glam::DVec3::new(self.next_f64(), self.next_f64(), self.next_f64()) * r
+    }
+
+    /// The next 32 random bits (the LCG's high half; its low bits are
+    /// weak).
+    pub fn next_u32(&mut self) -> u32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 32) as u32
+    }
+
+    /// A number uniform in `0..n` (0 when `n` is 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        if n == 0 {
+            return 0;
+        }
+        let wide = (u64::from(self.next_u32()) << 32) | u64::from(self.next_u32());
+        ((u128::from(wide) * n as u128) >> 64) as usize
+    }
+
+    /// True with probability `p`.
+    pub fn chance(&mut self, p: f64) -> bool {
+        (self.next_f64() + 1.0) * 0.5 < p
+    }
+
+    /// One element of a non-empty slice.
+    ///
+    /// # Panics
+    /// If `items` is empty.
+    pub fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
+        &items[self.below(items.len())]
     }
 }
 

@@ -20,7 +20,7 @@ use glam::{DQuat, DVec3};
 use serde::Deserialize;
 
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
-use crate::ik::{BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT};
+use crate::ik::{BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, normalize_quat};
 use crate::{Clip, Error, Skeleton, character_height};
 
 #[derive(Debug, Deserialize)]
@@ -246,7 +246,7 @@ impl EditSpec {
                             .into(),
                     ));
                 }
-                targets.push(EditTarget::Orientation(q.normalize()));
+                targets.push(EditTarget::Orientation(normalize_quat(q)));
             }
             if let Some(p) = &c.above_plane {
                 let n = DVec3::from_array(p.normal);

@@ -41,11 +41,13 @@
 //! newline, a UTF-8 byte-order mark), and parses numbers with or without a
 //! leading zero, a decimal point or an exponent (`.0083333`, `5`,
 //! `1.2e-05`). Keywords are matched case-insensitively and a joint name is
-//! the rest of its line. Every error names the line and column and what
+//! the rest of its line (it may not end in `{`, which would read back as
+//! the joint's opening brace). Every error names the line and column and what
 //! was expected. A file with fewer data lines than `Frames:` declares is an
 //! error (a truncated file is not a shorter clip); extra data lines after
 //! the declared frames are ignored with a [`Warning`]. Values must be
-//! finite and at most 10¹² in magnitude.
+//! finite and at most 10¹² in magnitude, and the frame time at least
+//! 10⁻¹² s.
 //!
 //! # Writing
 //!

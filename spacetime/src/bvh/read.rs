@@ -24,6 +24,11 @@ pub struct BvhRead {
     pub warnings: Vec<Warning>,
 }
 
+/// The shortest frame time accepted, seconds: shorter ones are corrupt,
+/// and below about 5.6e-309 s the frame rate `1 / frame_time` is not even
+/// finite.
+const MIN_FRAME_TIME: f64 = 1e-12;
+
 /// At most this many frames are reserved up front, whatever `Frames:`
 /// declares (a corrupt count must not allocate gigabytes).
 const MAX_RESERVED_FRAMES: usize = 1 << 16;
@@ -52,8 +57,8 @@ const MAX_RESERVED_FRAMES: usize = 1 << 16;
 /// malformed input: an unknown keyword, a joint without a name, a
 /// non-numeric, NaN, infinite or out-of-range value, a frame line with the
 /// wrong number of values, fewer data lines than `Frames:` declares (a
-/// truncated file), a non-positive frame time. [`Error::Io`] (naming
-/// `file_name`) when reading fails.
+/// truncated file), a frame time that is not positive or below 1e-12 s.
+/// [`Error::Io`] (naming `file_name`) when reading fails.
 pub fn read_bvh<R: BufRead>(reader: R, file_name: &str) -> Result<BvhRead, Error> {
     Reader {
         lex: Lexer::new(reader, file_name),
@@ -136,7 +141,8 @@ impl<R: BufRead> Reader<R> {
     }
 
     /// A joint name: the rest of the keyword's line (names may hold
-    /// spaces). A trailing `{` on the same line is left for the caller.
+    /// spaces, but not end in `{`). A trailing `{` on the same line is left
+    /// for the caller.
     /// Returns the name and whether a `{` followed it.
     fn joint_name(&mut self, keyword: Token, what: &str) -> Result<(String, bool), Error> {
         let missing = |lex: &Lexer<R>| {
@@ -162,6 +168,14 @@ impl<R: BufRead> Reader<R> {
         }
         let name = std::str::from_utf8(self.lex.text(tok))
             .map_err(|_| self.lex.error(tok, "the joint name is not valid UTF-8"))?;
+        if name.ends_with('{') {
+            // `JOINT x{ {` would name the joint `x{`, which a writer puts
+            // back as `JOINT x{`: a joint `x` and its brace.
+            return Err(self.lex.error(
+                tok,
+                format!("the joint name '{name}' ends with '{{', which reads as the joint's opening brace"),
+            ));
+        }
         Ok((name.to_owned(), brace))
     }
 
@@ -454,6 +468,15 @@ impl<R: BufRead> Reader<R> {
             return Err(self.lex.error(
                 time_tok,
                 format!("the frame time must be a positive number of seconds, found {frame_time}"),
+            ));
+        }
+        if frame_time < MIN_FRAME_TIME {
+            return Err(self.lex.error(
+                time_tok,
+                format!(
+                    "the frame time {frame_time:e} s is below {MIN_FRAME_TIME:e} s \
+                     (more than 10¹² frames per second)"
+                ),
             ));
         }
         if self.lex.next_in_line().is_some() {

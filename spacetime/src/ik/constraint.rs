@@ -108,6 +108,17 @@ pub enum ConstraintKind {
     },
 }
 
+/// `q / |q|` for a finite non-zero `q`, also when `|q|²` overflows (the
+/// components are scaled down first; plain normalisation gives zero).
+pub(crate) fn normalize_quat(q: DQuat) -> DQuat {
+    if q.length().is_finite() {
+        q.normalize()
+    } else {
+        let s = q.x.abs().max(q.y.abs()).max(q.z.abs()).max(q.w.abs());
+        (q / s).normalize()
+    }
+}
+
 /// One weighted constraint: its kind and the weight `ω_i` of its penalty
 /// in Eq. 6.
 #[derive(Clone, Debug)]
@@ -123,26 +134,37 @@ pub struct Constraint {
 /// `|x|/ω ≈ 1e-7` of the height.
 pub const DEFAULT_CONSTRAINT_WEIGHT: f64 = 1e6;
 
+/// The largest magnitude of a constraint's coordinates (target, offset,
+/// plane distance after normalising the normal, height), world units: the
+/// BVH reader's bound on a clip's values. Larger ones are certainly
+/// wrong, and their squares in Eq. 6 overflow (from about 1e150).
+const MAX_COORDINATE: f64 = 1e12;
+
+/// The largest penalty weight: 10⁶ times the default, which already meets
+/// goals to about 1e-7 of the height (`√(2ω)` overflows near 1e308).
+const MAX_WEIGHT: f64 = 1e12;
+
 impl Constraint {
     /// A constraint with the default weight.
     ///
     /// # Errors
     /// [`Error::InvalidArgument`] for a non-finite target, a zero plane
-    /// normal, or a joint index that the caller will find out of range
-    /// (checked by the solvers against their skeleton).
+    /// normal or orientation, a coordinate (target, offset, plane distance,
+    /// height) beyond ±10¹², or a joint index that the caller will find out
+    /// of range (checked by the solvers against their skeleton).
     pub fn new(kind: ConstraintKind) -> Result<Self, Error> {
         Self::with_weight(kind, DEFAULT_CONSTRAINT_WEIGHT)
     }
 
-    /// A constraint with weight `ω > 0`.
+    /// A constraint with weight `0 < ω ≤ 10¹²`.
     ///
     /// # Errors
     /// As [`Constraint::new`], and for a weight that is not positive and
-    /// finite.
+    /// at most 10¹².
     pub fn with_weight(kind: ConstraintKind, weight: f64) -> Result<Self, Error> {
-        if !(weight.is_finite() && weight > 0.0) {
+        if !(weight.is_finite() && weight > 0.0 && weight <= MAX_WEIGHT) {
             return Err(Error::InvalidArgument(format!(
-                "constraint weight {weight} is not a positive number"
+                "constraint weight {weight} is not a positive number up to {MAX_WEIGHT:e}"
             )));
         }
         let finite_point = |p: &BodyPoint| p.offset_local.is_finite();
@@ -177,9 +199,16 @@ impl Constraint {
         let kind = match kind {
             ConstraintKind::AbovePlane {
                 point,
-                normal,
-                distance,
+                mut normal,
+                mut distance,
             } => {
+                if !normal.length().is_finite() {
+                    // |n|² overflows (components near 1e154 and up):
+                    // scale first, or `n / |n|` would be the zero vector.
+                    let s = normal.abs().max_element();
+                    normal /= s;
+                    distance /= s;
+                }
                 let n = normal.length();
                 ConstraintKind::AbovePlane {
                     point,
@@ -192,10 +221,30 @@ impl Constraint {
                 target_world,
             } => ConstraintKind::Orientation {
                 joint,
-                target_world: target_world.normalize(),
+                target_world: normalize_quat(target_world),
             },
             k => k,
         };
+        let near = |v: DVec3| v.abs().max_element() <= MAX_COORDINATE;
+        let in_range = match &kind {
+            ConstraintKind::Position {
+                point,
+                target_world,
+            } => near(point.offset_local) && near(*target_world),
+            ConstraintKind::Orientation { .. } => true,
+            ConstraintKind::AbovePlane {
+                point, distance, ..
+            } => near(point.offset_local) && distance.abs() <= MAX_COORDINATE,
+            ConstraintKind::AboveSurface { point, .. } => near(point.offset_local),
+            ConstraintKind::BelowHeight { point, max_height } => {
+                near(point.offset_local) && max_height.abs() <= MAX_COORDINATE
+            }
+        };
+        if !in_range {
+            return Err(Error::InvalidArgument(format!(
+                "constraint {kind:?} has a coordinate beyond ±{MAX_COORDINATE:e}"
+            )));
+        }
         Ok(Self {
             kind,
             weight,

@@ -824,7 +824,11 @@ impl HybridSolver {
             }
             self.y[so..].copy_from_slice(&self.y_trial);
             self.res.resize(self.model.m(), 0.0);
-            iterations += self.run_lm(problem, limit.saturating_sub(iterations).max(1));
+            // Whatever the warm start left of the limit (none: its answer,
+            // the same pose in the free unknowns, stands).
+            if iterations < limit {
+                iterations += self.run_lm(problem, limit - iterations);
+            }
             iterations
         } else {
             self.run_lm(problem, limit)

@@ -12,6 +12,7 @@ pub(crate) mod objective;
 mod problem;
 mod rigidity;
 
+pub(crate) use constraint::normalize_quat;
 pub use constraint::{
     BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, FlatGround, HeightField,
 };
