@@ -5,6 +5,7 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::SystemTime;
 
 use crate::Error;
 
@@ -17,10 +18,40 @@ use crate::Error;
 /// file is put in place by a hard link, which fails if `path` appeared
 /// meanwhile (no race).
 ///
+/// What an existing `path` is matters with `overwrite`:
+///
+/// * a **symbolic link** to a file is kept: the file it points to is
+///   replaced (the temporary file goes beside that file);
+/// * a **character device, FIFO or socket** (`/dev/null`, `/dev/stdout`
+///   on a pipe, `/dev/full`) is written to directly, never replaced by a
+///   regular file (as root a rename would replace `/dev/null` itself);
+///   there is no atomicity to keep there;
+/// * a **block device** is refused.
+///
+/// After a successful write, temporary files of the same output left
+/// behind by writers that were killed (their process no longer exists)
+/// are removed (see *Stale temporary files*).
+///
+/// # Stale temporary files
+///
+/// A writer killed between creating its temporary file and renaming it
+/// leaves `.<name>.<pid>.<n>.tmp` beside the output. The next successful
+/// write of the same output removes every such file whose `<pid>` is not
+/// a running process and which was last modified no later than that
+/// write began (so a slow writer of the same output that is still going
+/// keeps its file). Liveness is read from `/proc`, so this happens only
+/// on systems that have it (Linux); elsewhere stale files stay and are
+/// harmless (hidden, never read). A writer in another PID namespace
+/// (another container sharing the folder) looks dead from here; if it
+/// were writing the same output at the same moment and its file were
+/// older than this write's, its own rename would fail with an error
+/// naming the output — never a partial output.
+///
 /// # Errors
 /// [`Error::Io`] naming `path` when it exists and `overwrite` is false
-/// (kind [`io::ErrorKind::AlreadyExists`]), or when creating, writing or
-/// moving fails (including the error `write` returns).
+/// (kind [`io::ErrorKind::AlreadyExists`]), when it is a block device,
+/// or when creating, writing or moving fails (including the error
+/// `write` returns).
 pub fn write_atomic(
     path: impl AsRef<Path>,
     overwrite: bool,
@@ -36,10 +67,38 @@ pub fn write_atomic(
             ),
         )
     };
-    if !overwrite && fs::symlink_metadata(path).is_ok() {
+    let link = fs::symlink_metadata(path).ok();
+    if !overwrite && link.is_some() {
         return Err(exists());
     }
-    let (tmp, file) = create_temp_beside(path).map_err(|e| io_error(path, e))?;
+    // What the path leads to (following links), when it exists.
+    let target_meta = link.as_ref().and_then(|_| fs::metadata(path).ok());
+    if let Some(meta) = &target_meta {
+        match special_kind(meta) {
+            Special::Regular => {}
+            Special::Stream => return write_direct(path, write),
+            Special::Block => {
+                return Err(io_error(
+                    path,
+                    io::Error::new(
+                        io::ErrorKind::InvalidInput,
+                        "is a block device; refusing to write an output onto it",
+                    ),
+                ));
+            }
+        }
+    }
+    // A link to an existing file: replace the file, keep the link.
+    let resolved;
+    let target = match (&link, &target_meta) {
+        (Some(l), Some(_)) if l.file_type().is_symlink() => {
+            resolved = fs::canonicalize(path).map_err(|e| io_error(path, e))?;
+            resolved.as_path()
+        }
+        _ => path,
+    };
+    let (tmp, file) = create_temp_beside(target).map_err(|e| io_error(path, e))?;
+    let started = file.metadata().and_then(|m| m.modified()).ok();
     let result = (|| -> io::Result<()> {
         let mut w = BufWriter::with_capacity(1 << 16, file);
         write(&mut w)?;
@@ -47,22 +106,27 @@ pub fn write_atomic(
         file.sync_all()?;
         drop(file);
         if overwrite {
-            fs::rename(&tmp, path)
+            fs::rename(&tmp, target)
         } else {
-            match fs::hard_link(&tmp, path) {
+            match fs::hard_link(&tmp, target) {
                 Ok(()) => fs::remove_file(&tmp),
                 Err(e) if e.kind() == io::ErrorKind::AlreadyExists => Err(e),
                 // No hard links on this file system: rename, unless the
                 // target appeared meanwhile.
-                Err(_) if fs::symlink_metadata(path).is_ok() => {
+                Err(_) if fs::symlink_metadata(target).is_ok() => {
                     Err(io::Error::from(io::ErrorKind::AlreadyExists))
                 }
-                Err(_) => fs::rename(&tmp, path),
+                Err(_) => fs::rename(&tmp, target),
             }
         }
     })();
     match result {
-        Ok(()) => Ok(()),
+        Ok(()) => {
+            if let Some(started) = started {
+                remove_stale_temps(target, started);
+            }
+            Ok(())
+        }
         Err(e) => {
             let _ = fs::remove_file(&tmp);
             if e.kind() == io::ErrorKind::AlreadyExists {
@@ -93,16 +157,53 @@ pub(crate) fn io_error(path: &Path, source: io::Error) -> Error {
     }
 }
 
+/// What kind of existing file an output lands on.
+enum Special {
+    /// A regular file (or a folder, which the rename then refuses).
+    Regular,
+    /// A character device, FIFO or socket: written to in place.
+    Stream,
+    /// A block device: refused.
+    Block,
+}
+
+#[cfg(unix)]
+fn special_kind(meta: &fs::Metadata) -> Special {
+    use std::os::unix::fs::FileTypeExt;
+    let t = meta.file_type();
+    if t.is_block_device() {
+        Special::Block
+    } else if t.is_char_device() || t.is_fifo() || t.is_socket() {
+        Special::Stream
+    } else {
+        Special::Regular
+    }
+}
+
+#[cfg(not(unix))]
+fn special_kind(_meta: &fs::Metadata) -> Special {
+    Special::Regular
+}
+
+/// Writes straight into an existing device or FIFO.
+fn write_direct(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), Error> {
+    let result = (|| -> io::Result<()> {
+        let file = OpenOptions::new().write(true).open(path)?;
+        let mut w = BufWriter::with_capacity(1 << 16, file);
+        write(&mut w)?;
+        w.flush()
+    })();
+    result.map_err(|e| io_error(path, e))
+}
+
 /// A new, empty temporary file in `path`'s folder.
 fn create_temp_beside(path: &Path) -> io::Result<(PathBuf, File)> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| "output".to_owned(), |n| n.to_string_lossy().into_owned());
+    let dir = folder_of(path);
+    let name = temp_stem(path);
     loop {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
@@ -111,5 +212,290 @@ fn create_temp_beside(path: &Path) -> io::Result<(PathBuf, File)> {
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
             Err(e) => return Err(e),
         }
+    }
+}
+
+fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// The output's name as it appears in its temporary files' names.
+fn temp_stem(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(|| "output".to_owned(), |n| n.to_string_lossy().into_owned())
+}
+
+/// The process id in a temporary file name of the output named `stem`:
+/// `.<stem>.<pid>.<n>.tmp` with decimal `pid` and `n`.
+fn temp_owner(file_name: &str, stem: &str) -> Option<u32> {
+    let rest = file_name
+        .strip_prefix('.')?
+        .strip_prefix(stem)?
+        .strip_prefix('.')?
+        .strip_suffix(".tmp")?;
+    let (pid, n) = rest.split_once('.')?;
+    let decimal = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    if !(decimal(pid) && decimal(n)) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Whether process `pid` is running, when this system can tell (`/proc`).
+fn process_alive(pid: u32) -> Option<bool> {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return None;
+    }
+    Some(proc.join(pid.to_string()).exists())
+}
+
+/// Removes the temporary files of `output` whose writer process is gone
+/// and which were last modified no later than `started` (best effort:
+/// errors are ignored).
+fn remove_stale_temps(output: &Path, started: SystemTime) {
+    let own = std::process::id();
+    let stem = temp_stem(output);
+    let Ok(entries) = fs::read_dir(folder_of(output)) else {
+        return;
+    };
+    for entry in entries.filter_map(Result::ok) {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(|n| temp_owner(n, &stem)) else {
+            continue;
+        };
+        if pid == own || process_alive(pid) != Some(false) {
+            continue;
+        }
+        let old = entry
+            .metadata()
+            .ok()
+            .filter(fs::Metadata::is_file)
+            .and_then(|m| m.modified().ok())
+            .is_some_and(|m| m <= started);
+        if old {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d =
+            std::env::temp_dir().join(format!("spacetime-atomic-{}-{name}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn names(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// The id of a process that has exited (and was reaped).
+    fn dead_pid() -> u32 {
+        let mut child = std::process::Command::new("true")
+            .spawn()
+            .or_else(|_| std::process::Command::new("/bin/true").spawn())
+            .unwrap();
+        let pid = child.id();
+        child.wait().unwrap();
+        pid
+    }
+
+    #[test]
+    fn temp_names_parse_only_in_the_exact_form() {
+        assert_eq!(temp_owner(".out.bvh.123.4.tmp", "out.bvh"), Some(123));
+        assert_eq!(temp_owner(".a.b.c.bvh.7.0.tmp", "a.b.c.bvh"), Some(7));
+        for bad in [
+            "out.bvh.123.4.tmp",
+            ".out.bvh.123.tmp",
+            ".out.bvh.x.4.tmp",
+            ".out.bvh.123.4.tmp.bak",
+            ".other.bvh.123.4.tmp",
+            ".out.bvh.123.4.5.tmp",
+            ".out.bvh..4.tmp",
+        ] {
+            assert_eq!(temp_owner(bad, "out.bvh"), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn writes_refuses_and_leaves_no_temporary_file() {
+        let d = scratch("basic");
+        let out = d.join("out.txt");
+        write_file_atomic(&out, b"one", false).unwrap();
+        let e = write_file_atomic(&out, b"two", false).unwrap_err();
+        assert!(e.to_string().contains("out.txt"), "{e}");
+        assert_eq!(fs::read(&out).unwrap(), b"one");
+        write_file_atomic(&out, b"two", true).unwrap();
+        assert_eq!(fs::read(&out).unwrap(), b"two");
+        // A failing writer leaves the old file and no temporary file.
+        let e = write_atomic(&out, true, |w| {
+            w.write_all(b"partial")?;
+            Err(io::Error::other("the writer gave up"))
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("gave up"), "{e}");
+        assert_eq!(fs::read(&out).unwrap(), b"two");
+        assert_eq!(names(&d), vec!["out.txt"]);
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_successful_write_removes_temporary_files_of_dead_writers_only() {
+        if process_alive(std::process::id()) != Some(true) {
+            eprintln!("SKIPPED: no /proc here; stale temporary files are kept (documented)");
+            return;
+        }
+        let d = scratch("stale");
+        let out = d.join("walk.bvh");
+        let dead = dead_pid();
+        assert_eq!(process_alive(dead), Some(false), "pid {dead} was reused");
+        let own = std::process::id();
+        // Left by a killed writer of this output, and of another output.
+        let stale = [
+            format!(".walk.bvh.{dead}.0.tmp"),
+            format!(".walk.bvh.{dead}.17.tmp"),
+        ];
+        let keep = [
+            format!(".other.bvh.{dead}.0.tmp"),
+            // A live process (this one) may still be writing.
+            format!(".walk.bvh.{own}.999999.tmp"),
+            // Not a temporary file of ours.
+            format!(".walk.bvh.{dead}.tmp"),
+            "walk.bvh.bak".to_owned(),
+        ];
+        for n in stale.iter().chain(&keep) {
+            fs::write(d.join(n), b"partial").unwrap();
+        }
+        // A failed write cleans nothing.
+        assert!(write_atomic(&out, true, |_| Err(io::Error::other("no"))).is_err());
+        for n in &stale {
+            assert!(d.join(n).exists(), "{n} removed by a failed write");
+        }
+        write_file_atomic(&out, b"done", false).unwrap();
+        let mut expected: Vec<String> = keep.to_vec();
+        expected.push("walk.bvh".into());
+        expected.sort();
+        assert_eq!(names(&d), expected);
+        assert_eq!(fs::read(&out).unwrap(), b"done");
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_stale_file_modified_after_the_write_began_is_kept() {
+        if process_alive(std::process::id()) != Some(true) {
+            eprintln!("SKIPPED: no /proc here");
+            return;
+        }
+        let d = scratch("recent");
+        let out = d.join("walk.bvh");
+        let recent = d.join(format!(".walk.bvh.{}.0.tmp", dead_pid()));
+        write_atomic(&out, false, |w| {
+            // Another writer's file, touched while this write is going on
+            // and dated clearly after its start.
+            let f = File::create(&recent)?;
+            f.set_modified(SystemTime::now() + std::time::Duration::from_secs(3600))?;
+            w.write_all(b"done")
+        })
+        .unwrap();
+        assert!(recent.exists());
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_link_is_kept_and_its_target_replaced() {
+        let d = scratch("link");
+        let real = d.join("real.txt");
+        fs::write(&real, b"old").unwrap();
+        let link = d.join("link.txt");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        write_file_atomic(&link, b"new", true).unwrap();
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(fs::read(&real).unwrap(), b"new");
+        assert_eq!(names(&d), vec!["link.txt", "real.txt"]);
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    /// `(null, full)` character devices safe to write to: private copies
+    /// made with `mknod` where that works (as root, where a regression
+    /// could replace the real `/dev/null`), else the real ones when this
+    /// process is not root; `None` (skip) otherwise.
+    #[cfg(unix)]
+    fn devices(d: &Path) -> Option<(PathBuf, PathBuf)> {
+        let (null, full) = (d.join("null"), d.join("full"));
+        let made = [(&null, "3"), (&full, "7")].iter().all(|(p, minor)| {
+            std::process::Command::new("mknod")
+                .arg(p)
+                .args(["c", "1", minor])
+                .stderr(std::process::Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        });
+        if made {
+            return Some((null, full));
+        }
+        let status = fs::read_to_string("/proc/self/status").unwrap_or_default();
+        let uid = status
+            .lines()
+            .find_map(|l| l.strip_prefix("Uid:"))
+            .and_then(|l| l.split_whitespace().nth(1));
+        match uid {
+            Some(u) if u != "0" && Path::new("/dev/full").exists() => {
+                Some(("/dev/null".into(), "/dev/full".into()))
+            }
+            _ => {
+                eprintln!("SKIPPED: cannot make private devices and may be root");
+                None
+            }
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_character_device_is_written_to_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        // A null device takes anything; a full one reports a full disk.
+        // Neither may be replaced by a regular file.
+        let d = scratch("devices");
+        let Some((null, full)) = devices(&d) else {
+            return;
+        };
+        assert!(write_file_atomic(&null, b"gone", false).is_err(), "exists");
+        write_file_atomic(&null, b"gone", true).unwrap();
+        let e = write_file_atomic(&full, &[b'x'; 1 << 17], true).unwrap_err();
+        let Error::Io { path, source } = &e else {
+            panic!("{e}")
+        };
+        assert_eq!(path, &full);
+        assert_eq!(source.raw_os_error(), Some(28), "ENOSPC: {e}");
+        for p in [&null, &full] {
+            assert!(fs::metadata(p).unwrap().file_type().is_char_device());
+        }
+        // No temporary file beside them.
+        assert!(
+            !names(&d).iter().any(|n| n.ends_with(".tmp")),
+            "{:?}",
+            names(&d)
+        );
+        let _ = fs::remove_dir_all(&d);
     }
 }

@@ -10,7 +10,7 @@ use quatmap::Pose;
 use crate::{Channel, Clip, Error, Joint, Motion, Skeleton};
 
 /// Options of [`example_walk_with`]. Defaults: 8 steps of 65 cm, 0.55 s
-/// per step, 60 frames per second.
+/// per step, 60 frames per second, no extra joints.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ExampleWalkOptions {
     /// The number of steps (one step is half a gait cycle). Default 8.
@@ -21,6 +21,12 @@ pub struct ExampleWalkOptions {
     pub step_length: f64,
     /// Duration of one step in seconds. Default 0.55.
     pub step_time: f64,
+    /// Joints added to the 21 of the figure, for tests and benchmarks on
+    /// big rigs: five three-segment fingers per hand, a tail of 20
+    /// segments, then a head-top joint and eight-segment hair strands, in that
+    /// order until the count is reached (see [`example_walk_with`]). At
+    /// most [`ExampleWalkOptions::MAX_EXTRA_JOINTS`]. Default 0.
+    pub extra_joints: usize,
 }
 
 impl Default for ExampleWalkOptions {
@@ -30,11 +36,18 @@ impl Default for ExampleWalkOptions {
             fps: 60.0,
             step_length: 65.0,
             step_time: 0.55,
+            extra_joints: 0,
         }
     }
 }
 
 impl ExampleWalkOptions {
+    /// The largest [`ExampleWalkOptions::steps`].
+    pub const MAX_STEPS: usize = 10_000;
+
+    /// The largest [`ExampleWalkOptions::extra_joints`].
+    pub const MAX_EXTRA_JOINTS: usize = 10_000;
+
     /// Sets [`ExampleWalkOptions::steps`].
     #[must_use]
     pub fn steps(mut self, v: usize) -> Self {
@@ -60,6 +73,13 @@ impl ExampleWalkOptions {
     #[must_use]
     pub fn step_time(mut self, v: f64) -> Self {
         self.step_time = v;
+        self
+    }
+
+    /// Sets [`ExampleWalkOptions::extra_joints`].
+    #[must_use]
+    pub fn extra_joints(mut self, v: usize) -> Self {
+        self.extra_joints = v;
         self
     }
 }
@@ -122,13 +142,32 @@ pub fn example_walk() -> Clip {
 ///   the head stays facing forward, **arms** hang 10° from the body and
 ///   swing ±15° opposite to the legs with the elbows bent 10°–30°.
 ///
+/// # Extra joints
+///
+/// With [`ExampleWalkOptions::extra_joints`] > 0 the figure grows
+/// secondary chains that move but carry no weight: first five fingers of
+/// three segments on each hand (`LeftHandThumb1` … `LeftHandPinky3`, the
+/// MotionBuilder names; the hands lose their End Sites to them), then a
+/// tail of 20 segments behind the hips (`Tail1` …), then a `HeadTop`
+/// joint where the head's End Site was and hair strands of eight
+/// segments hanging from the back of the head (`Hair01_1` …),
+/// until the count is reached (the last chain may be cut short). Every
+/// chain ends in an End Site, curls or sways a few degrees on a sine
+/// with its own phase, and stays above the floor and below the top of
+/// the head, so the height, the humanoid map and the foot contacts are
+/// those of the plain figure. The joints are in depth-first order (a
+/// hand's fingers follow the hand), so joint indices past the hips' first
+/// children differ from the plain figure's: look joints up by name.
+///
 /// Deterministic: the same options give the same clip, bit for bit.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when `steps` is 0 or above 10 000, or `fps`,
+/// [`Error::InvalidArgument`] when `steps` is 0 or above
+/// [`ExampleWalkOptions::MAX_STEPS`] (10 000), or `fps`,
 /// `step_length` or `step_time` is not a positive finite number, or the
 /// step is too long for the legs (more than 100 cm) or too quick (under
-/// 0.2 s).
+/// 0.2 s), or `extra_joints` is above
+/// [`ExampleWalkOptions::MAX_EXTRA_JOINTS`].
 pub fn example_walk_with(options: &ExampleWalkOptions) -> Result<Clip, Error> {
     let o = options;
     let positive = |name: &str, v: f64| {
@@ -143,10 +182,11 @@ pub fn example_walk_with(options: &ExampleWalkOptions) -> Result<Clip, Error> {
     positive("fps", o.fps)?;
     positive("step_length", o.step_length)?;
     positive("step_time", o.step_time)?;
-    if o.steps == 0 || o.steps > 10_000 {
+    if o.steps == 0 || o.steps > ExampleWalkOptions::MAX_STEPS {
         return Err(Error::InvalidArgument(format!(
-            "example walk: steps = {} is not in 1..=10000",
-            o.steps
+            "example walk: steps = {} is not in 1..={}",
+            o.steps,
+            ExampleWalkOptions::MAX_STEPS
         )));
     }
     if o.step_length > 100.0 || o.step_time < 0.2 {
@@ -155,9 +195,239 @@ pub fn example_walk_with(options: &ExampleWalkOptions) -> Result<Clip, Error> {
             o.step_length, o.step_time
         )));
     }
+    if o.extra_joints > ExampleWalkOptions::MAX_EXTRA_JOINTS {
+        return Err(Error::InvalidArgument(format!(
+            "example walk: extra_joints = {} is above {}",
+            o.extra_joints,
+            ExampleWalkOptions::MAX_EXTRA_JOINTS
+        )));
+    }
     let skeleton = example_skeleton();
-    let motion = Gait::new(o).motion(&skeleton)?;
+    let gait = Gait::new(o);
+    if o.extra_joints == 0 {
+        let motion = gait.motion(&skeleton)?;
+        return Ok(Clip { skeleton, motion });
+    }
+    let extras = extra_chains(o.extra_joints);
+    let mut joints = example_joints();
+    for e in &extras {
+        joints[e.parent].end_site = None;
+        joints.push(Joint {
+            name: e.name.clone(),
+            parent: Some(e.parent),
+            offset: e.offset,
+            channels: vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
+            end_site: None,
+        });
+    }
+    let n = joints.len();
+    // Chain tips get End Sites.
+    let mut has_child = vec![false; n];
+    for j in &joints[1..] {
+        if let Some(p) = j.parent {
+            has_child[p] = true;
+        }
+    }
+    for (e, k) in extras.iter().zip(ix::COUNT..) {
+        if !has_child[k] {
+            joints[k].end_site = Some(e.tip);
+        }
+    }
+    let order = depth_first_order(&joints);
+    let mut new_index = vec![0; n];
+    for (new, &old) in order.iter().enumerate() {
+        new_index[old] = new;
+    }
+    let joints: Vec<Joint> = order
+        .iter()
+        .map(|&old| {
+            let mut j = joints[old].clone();
+            j.parent = j.parent.map(|p| new_index[p]);
+            j
+        })
+        .collect();
+    let skeleton = Skeleton::new(joints)?;
+    let poses = (0..gait.frames)
+        .map(|f| {
+            let t = f as f64 / gait.fps;
+            let base = gait.pose(t);
+            let rotations = order
+                .iter()
+                .map(|&old| match old.checked_sub(ix::COUNT) {
+                    None => base.rotations[old],
+                    Some(e) => extras[e].rotation(t, gait.cycle),
+                })
+                .collect();
+            Pose::new(base.root_position, rotations)
+        })
+        .collect();
+    let motion = Motion::new(&skeleton, 1.0 / gait.fps, poses, Vec::new())?;
     Ok(Clip { skeleton, motion })
+}
+
+// ---------------------------------------------------------------------
+// Extra joints.
+
+/// One joint of a secondary chain.
+struct Extra {
+    name: String,
+    /// Index in the joint list being built (base joints first).
+    parent: usize,
+    offset: DVec3,
+    /// Its End Site, when it ends up a leaf.
+    tip: DVec3,
+    /// The local axis it swings about.
+    axis: DVec3,
+    /// Swing amplitude, radians.
+    amplitude: f64,
+    /// Phase of the swing, radians.
+    phase: f64,
+}
+
+impl Extra {
+    fn rotation(&self, t: f64, cycle: f64) -> DQuat {
+        DQuat::from_axis_angle(
+            self.axis,
+            self.amplitude * (TAU * t / cycle + self.phase).sin(),
+        )
+    }
+}
+
+/// One secondary chain: `segments` joints below `parent`, the first at
+/// `first` from it, each further one at `step` from the previous.
+struct ChainSpec<'a> {
+    names: &'a dyn Fn(usize) -> String,
+    parent: usize,
+    first: DVec3,
+    step: DVec3,
+    segments: usize,
+    axis: DVec3,
+    amplitude: f64,
+    phase: f64,
+}
+
+/// Appends `c` to `out`, stopping at `n` joints; false when full.
+fn push_chain(out: &mut Vec<Extra>, n: usize, c: &ChainSpec<'_>) -> bool {
+    let mut parent = c.parent;
+    for s in 0..c.segments {
+        if out.len() == n {
+            return false;
+        }
+        out.push(Extra {
+            name: (c.names)(s + 1),
+            parent,
+            offset: if s == 0 { c.first } else { c.step },
+            tip: c.step,
+            axis: c.axis,
+            amplitude: c.amplitude,
+            phase: c.phase + 0.4 * s as f64,
+        });
+        parent = ix::COUNT + out.len() - 1;
+    }
+    out.len() < n
+}
+
+/// The first `n` joints of the secondary chains (fingers, tail, hair),
+/// parents before children; parent indices count the 21 base joints
+/// first.
+fn extra_chains(n: usize) -> Vec<Extra> {
+    let mut out: Vec<Extra> = Vec::with_capacity(n);
+    // Fingers: the hands point along ±X (the T-pose), palms down.
+    for (side, s, hand) in [("Left", 1.0, ix::L_HAND), ("Right", -1.0, ix::R_HAND)] {
+        for (k, finger) in ["Thumb", "Index", "Middle", "Ring", "Pinky"]
+            .into_iter()
+            .enumerate()
+        {
+            let (first, step) = if k == 0 {
+                (
+                    DVec3::new(s * 3.0, -1.0, 3.0),
+                    DVec3::new(s * 1.5, 0.0, 2.0),
+                )
+            } else {
+                let z = 3.0 - 1.5 * k as f64;
+                (DVec3::new(s * 9.0, 0.0, z), DVec3::new(s * 3.0, 0.0, 0.0))
+            };
+            let names = |i: usize| format!("{side}Hand{finger}{i}");
+            let spec = ChainSpec {
+                names: &names,
+                parent: hand,
+                first,
+                step,
+                segments: 3,
+                axis: DVec3::Z,
+                amplitude: deg(12.0),
+                phase: k as f64,
+            };
+            if !push_chain(&mut out, n, &spec) {
+                return out;
+            }
+        }
+    }
+    // A tail behind the hips, level with them.
+    let names = |i: usize| format!("Tail{i}");
+    let tail = ChainSpec {
+        names: &names,
+        parent: ix::HIPS,
+        first: DVec3::new(0.0, -4.0, -10.0),
+        step: DVec3::new(0.0, 0.2, -4.0),
+        segments: 20,
+        axis: DVec3::Y,
+        amplitude: deg(6.0),
+        phase: 0.0,
+    };
+    if !push_chain(&mut out, n, &tail) {
+        return out;
+    }
+    // The head's End Site becomes a joint, so the hair does not lower the
+    // top of the head.
+    out.push(Extra {
+        name: "HeadTop".into(),
+        parent: ix::HEAD,
+        offset: DVec3::new(0.0, 20.0, 0.0),
+        tip: DVec3::new(0.0, 2.0, 0.0),
+        axis: DVec3::X,
+        amplitude: 0.0,
+        phase: 0.0,
+    });
+    if out.len() == n {
+        return out;
+    }
+    // Hair strands from the back of the head, hanging down behind it.
+    for k in 1.. {
+        let a = 0.35 * f64::from(k);
+        let names = |i: usize| format!("Hair{k:02}_{i}");
+        let strand = ChainSpec {
+            names: &names,
+            parent: ix::HEAD,
+            first: DVec3::new(6.0 * a.sin(), 14.0, -8.0 + 2.0 * a.cos()),
+            step: DVec3::new(0.0, -2.5, -0.5),
+            segments: 8,
+            axis: DVec3::X,
+            amplitude: deg(4.0),
+            phase: a,
+        };
+        if !push_chain(&mut out, n, &strand) {
+            break;
+        }
+    }
+    out
+}
+
+/// The joints' indices in depth-first order (children in index order).
+fn depth_first_order(joints: &[Joint]) -> Vec<usize> {
+    let mut children = vec![Vec::new(); joints.len()];
+    for (i, j) in joints.iter().enumerate() {
+        if let Some(p) = j.parent {
+            children[p].push(i);
+        }
+    }
+    let mut order = Vec::with_capacity(joints.len());
+    let mut stack = vec![0];
+    while let Some(i) = stack.pop() {
+        order.push(i);
+        stack.extend(children[i].iter().rev());
+    }
+    order
 }
 
 // ---------------------------------------------------------------------
@@ -184,8 +454,10 @@ mod ix {
     pub(super) const HEAD: usize = 12;
     pub(super) const L_ARM: usize = 14;
     pub(super) const L_FOREARM: usize = 15;
+    pub(super) const L_HAND: usize = 16;
     pub(super) const R_ARM: usize = 18;
     pub(super) const R_FOREARM: usize = 19;
+    pub(super) const R_HAND: usize = 20;
     pub(super) const COUNT: usize = 21;
 }
 
@@ -663,6 +935,85 @@ mod tests {
         assert_eq!(
             example_walk(),
             example_walk_with(&ExampleWalkOptions::default()).unwrap()
+        );
+    }
+
+    #[test]
+    fn extra_joints_grow_the_rig_without_changing_the_walk() {
+        let plain = example_walk();
+        let o = ExampleWalkOptions::default();
+        for extra in [1, 15, 30, 31, 50, 51, 52, 60, 279] {
+            let clip = example_walk_with(&o.extra_joints(extra)).unwrap();
+            let s = &clip.skeleton;
+            assert_eq!(s.len(), ix::COUNT + extra);
+            // Depth first: every joint's subtree follows it contiguously,
+            // so the BVH writer keeps the order.
+            for i in 1..s.len() {
+                let p = s.parent(i).unwrap();
+                assert!(
+                    (p + 1..i).all(|k| s.is_ancestor_or_self(p, k)),
+                    "{extra}: joint {i} is not depth-first"
+                );
+            }
+            // Every leaf ends in an End Site.
+            for i in 0..s.len() {
+                if s.children(i).is_empty() {
+                    assert!(s.joint(i).end_site.is_some(), "{}", s.joint(i).name);
+                }
+            }
+            // The figure's own joints move exactly as in the plain walk.
+            for (k, j) in plain.skeleton.joints().iter().enumerate() {
+                let i = s.find(&j.name).unwrap();
+                assert_eq!(s.joint(i).offset, j.offset, "{}", j.name);
+                for f in [0, 100, plain.motion.len() - 1] {
+                    assert_eq!(
+                        clip.motion.pose(f).rotations[i],
+                        plain.motion.pose(f).rotations[k]
+                    );
+                }
+            }
+            let h = measure_height(s, Some(&clip.motion));
+            assert!(
+                (h.value - 173.0).abs() < 1e-9,
+                "{extra}: height {}",
+                h.value
+            );
+            let map = HumanoidMap::detect(s);
+            assert!(map.missing().is_empty(), "{extra}: {:?}", map.missing());
+            for id in LimbId::ALL {
+                let l = map.limb(id).unwrap();
+                let name = |i: usize| s.joint(i).name.clone();
+                let want = HumanoidMap::detect(&plain.skeleton);
+                let w = want.limb(id).unwrap();
+                let pname = |i: usize| plain.skeleton.joint(i).name.clone();
+                assert_eq!(
+                    [name(l.upper()), name(l.middle()), name(l.lower())],
+                    [pname(w.upper()), pname(w.middle()), pname(w.lower())]
+                );
+            }
+            let c = detect_contacts(s, &clip.motion, &map, &ContactOptions::default()).unwrap();
+            let want = detect_contacts(
+                &plain.skeleton,
+                &plain.motion,
+                &HumanoidMap::detect(&plain.skeleton),
+                &ContactOptions::default(),
+            )
+            .unwrap();
+            assert_eq!(c.left.foot, want.left.foot, "{extra}");
+            assert_eq!(c.right.foot, want.right.foot, "{extra}");
+        }
+        let big = example_walk_with(&o.extra_joints(279)).unwrap();
+        for name in [
+            "LeftHandPinky3",
+            "Tail20",
+            "HeadTop",
+            "Hair01_8",
+            "Hair28_8",
+        ] {
+            assert!(big.skeleton.find(name).is_some(), "{name}");
+        }
+        assert!(
+            example_walk_with(&o.extra_joints(ExampleWalkOptions::MAX_EXTRA_JOINTS + 1)).is_err()
         );
     }
 }

@@ -175,8 +175,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         terrain_edit(&clip, &opts).map_err(|e| format!("{}: {e}", input.display()))?;
     write_clip(&args.output, &out, &[input.as_path()], args.force)?;
     if let Some(scene) = &args.scene {
-        std::fs::write(scene, info.scene.to_json_string() + "\n")
-            .map_err(|e| format!("{}: {e}", scene.display()))?;
+        let text = info.scene.to_json_string() + "\n";
+        spacetime::write_file_atomic(scene, text.as_bytes(), args.force)
+            .map_err(|e| e.to_string())?;
     }
     if args.json {
         println!("{}", report_json(input, &args.output, &report, &info));
