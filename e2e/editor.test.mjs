@@ -85,13 +85,20 @@ try {
   const after = await view.screenshot();
   if (before.equals(after)) fail('the view did not change after the edit');
 
+  // A second tab has its own session, untouched by the first's edit.
+  const page2 = await browser.newPage({ viewport: { width: 900, height: 600 } });
+  await page2.goto(server.url + '/');
+  await page2.waitForFunction(() => window.editor && window.editor.ready, null, { timeout: 30000 });
+  const other = await page2.evaluate(() => ({ session: window.editor.state.session, pins: window.editor.state.pins.length }));
+  if (other.session === session || other.pins !== 0) fail(`second tab: ${JSON.stringify(other)}`);
+
   // Undo from the page: the pin goes, in the page and on the server.
   await page.click('#undo');
   await page.waitForFunction(() => !window.editor.busy && window.editor.state.pins.length === 0, null, { timeout: 30000 });
   const st = await (await fetch(`${server.url}/api/sessions/${session}?points=0`)).json();
   if (st.pins.length !== 0) fail('the server still has the pin after Undo');
   if (errors.length) fail(`page errors: ${errors.join('; ')}`);
-  console.log(`e2e ok: hand ${d.toExponential(2)} from its target (moved ${moved.toFixed(1)}), view changed, undo removed the pin`);
+  console.log(`e2e ok: hand ${d.toExponential(2)} from its target (moved ${moved.toFixed(1)}), view changed, a second tab had its own session, undo removed the pin`);
 } finally {
   await browser.close();
   server.child.kill();
