@@ -5,7 +5,7 @@
 
 use std::ops::Range;
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 use serde::Serialize;
 
 use crate::{
@@ -446,6 +446,90 @@ pub fn detect_contacts_with_height(
 
 /// Centred moving average over `2·half + 1` frames, the window shrunk
 /// symmetrically at the ends.
+/// The toe point of `toe` as an offset in the ankle's frame, when it is
+/// rigid with the ankle: the ankle's End Site, or a toe joint whose parent
+/// is the ankle (its offset). `None` otherwise.
+pub(crate) fn toe_offset(
+    skeleton: &Skeleton,
+    ankle: usize,
+    toe: Option<ToePoint>,
+) -> Option<DVec3> {
+    match toe? {
+        ToePoint::Joint(t) if skeleton.parent(t) == Some(ankle) => Some(skeleton.joint(t).offset),
+        ToePoint::Joint(_) => None,
+        ToePoint::EndSite(a) if a == ankle => skeleton.joint(a).end_site,
+        ToePoint::EndSite(_) => None,
+    }
+}
+
+/// Ankle goals through one contact `r` of a foot that keep its heel, then
+/// its toe, where they land: no sliding.
+///
+/// `goal(f)` is the ankle's position and world orientation the edit wants
+/// at frame `f` (the source's, moved onto the new character or ground); it
+/// may slide, as captured feet do. The *anchor* frame `a` is the frame of
+/// the contact where the foot is stillest (the least sum of the ankle's and
+/// the toe's speeds in the goals), among its flat frames (heel and toe
+/// both planted) if it has any, else among its heel frames, else all. With
+/// `A, R_a = goal(a)` and the toe point `T = A + R_a·o` (`o` = `toe`, the
+/// toe in the ankle's frame), the goals are
+///
+/// * orientation: the goal's own `R_f` at every frame (the foot keeps its
+///   roll from heel strike to toe off);
+/// * position: `A` up to the anchor (the heel pivots), `T − R_f·o` after
+///   it (the toe pivots while the heel lifts).
+///
+/// The two agree at `a`, so the goals are as continuous as `goal`; the
+/// ankle stays at `A` until the anchor and the toe at `T` after it.
+/// Without a rigid toe point the ankle stays at `A` throughout. Returns
+/// `(frame, position, orientation)` for every frame of `r`.
+pub(crate) fn anchored_ankle_goals(
+    fc: &FootContacts,
+    r: Range<usize>,
+    toe: Option<DVec3>,
+    goal: impl Fn(usize) -> (DVec3, DQuat),
+) -> Vec<(usize, DVec3, DQuat)> {
+    if r.is_empty() {
+        return Vec::new();
+    }
+    let goals: Vec<(DVec3, DQuat)> = r.clone().map(&goal).collect();
+    let o = toe.unwrap_or(DVec3::ZERO);
+    let at = |f: usize| goals[f - r.start];
+    let toe_at = |f: usize| at(f).0 + at(f).1 * o;
+    let speed = |f: usize| {
+        let (lo, hi) = (f.saturating_sub(1).max(r.start), (f + 1).min(r.end - 1));
+        (at(hi).0 - at(lo).0).length() + (toe_at(hi) - toe_at(lo)).length()
+    };
+    let in_any = |v: &[Range<usize>], f: usize| v.iter().any(|x| x.contains(&f));
+    let heel = |f: usize| in_any(&fc.heel, f);
+    let toe_down = |f: usize| toe.is_some() && in_any(&fc.toe_intervals, f);
+    let flat: Vec<usize> = r.clone().filter(|&f| heel(f) && toe_down(f)).collect();
+    let heels: Vec<usize> = r.clone().filter(|&f| heel(f)).collect();
+    let all: Vec<usize> = r.clone().collect();
+    let candidates = [flat, heels, all]
+        .into_iter()
+        .find(|v| !v.is_empty())
+        .unwrap_or_default();
+    let a = candidates
+        .iter()
+        .copied()
+        .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
+        .unwrap_or(r.start);
+    let (anchor, r_a) = at(a);
+    let toe_anchor = anchor + r_a * o;
+    r.clone()
+        .map(|f| {
+            let (_, r_f) = at(f);
+            let pos = if toe.is_some() && f > a {
+                toe_anchor - r_f * o
+            } else {
+                anchor
+            };
+            (f, pos, r_f)
+        })
+        .collect()
+}
+
 fn moving_average(v: &[DVec3], half: usize) -> Vec<DVec3> {
     if half == 0 {
         return v.to_vec();

@@ -171,3 +171,27 @@ pub fn perturbed_goals(
     }
     (cs, w)
 }
+
+/// How far a planted foot slides over one contact, in world units: the
+/// least, over the frames `k` where the foot could change its pivot from
+/// the heel to the toe, of the larger of the heel's travel before `k` and
+/// the toe's travel after it (each the largest distance from its own
+/// position at `k`). A foot that rolls from heel to toe without sliding
+/// scores 0; one that slides scores the slide. `heel[i]`, `toe[i]` are the
+/// points at the contact's `i`-th frame.
+#[must_use]
+pub fn contact_slide(heel: &[glam::DVec3], toe: &[glam::DVec3]) -> f64 {
+    (0..heel.len().min(toe.len()))
+        .map(|k| {
+            let h = heel[..=k]
+                .iter()
+                .map(|p| p.distance(heel[k]))
+                .fold(0.0, f64::max);
+            let t = toe[k..]
+                .iter()
+                .map(|p| p.distance(toe[k]))
+                .fold(0.0, f64::max);
+            h.max(t)
+        })
+        .fold(f64::INFINITY, f64::min)
+}

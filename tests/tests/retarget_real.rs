@@ -5,16 +5,17 @@
 //! Each output is written as BVH, read back and checked by forward
 //! kinematics, against goals recomputed here from the documented method:
 //!
-//! * **planted**: at every frame of every source foot contact the output
-//!   ankle is within 1 % of the target's height of its goal (the source
-//!   ankle scaled by the leg ratio `r` horizontally about the source
-//!   pelvis's start, its height above the planted height scaled by `r` on
-//!   the target's own ankle height: the source's planted ankle height less
-//!   the source foot's ankle-to-sole drop plus the output foot's, at the
-//!   middle frames of the heel contacts);
-//! * **sliding**: over each heel contact the output ankle's horizontal
-//!   excursion (largest distance from its position at the contact's first
-//!   frame) exceeds `r` times the source's by less than 1 % of the height;
+//! * **planted**: in every source foot contact there is a frame where the
+//!   output ankle is within 1 % of the target's height of the source
+//!   ankle's place (scaled by the leg ratio `r` horizontally about the
+//!   source pelvis's start, its height above the planted height scaled by
+//!   `r` on the target's own ankle height: the source's planted ankle
+//!   height less the source foot's ankle-to-sole drop plus the output
+//!   foot's, at the middle frames of the heel contacts);
+//! * **sliding**, absolute: over each contact the output foot slides less
+//!   than 1 % of the height (`tests::contact_slide`: the heel still up to
+//!   some frame, the toe still after it; the source clips themselves slide
+//!   1.5–2.7 %);
 //! * **joint angles away from the constraints**: on joints that are not on
 //!   a root-to-ankle chain (spine, arms, neck, head), the output's local
 //!   rotations equal the source's within 1° at every frame (same rig), or
@@ -137,7 +138,8 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
         }
     }
     let planted_t = planted_s + (drop_t - drop_s) / k;
-    let (mut worst, mut worst_slide, mut worst_abs_slide) = (0.0f64, f64::NEG_INFINITY, 0.0f64);
+    let (mut worst, mut worst_heel, mut worst_toe, mut worst_src) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let (mut stride_s, mut stride_t) = (Vec::new(), Vec::new());
     for foot in Foot::BOTH {
         let (ls, lt) = (
@@ -145,31 +147,60 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
             map_t.limb(foot.leg()).unwrap(),
         );
         let (a_s, a_t) = (ls.lower(), lt.lower());
-        for rg in &contacts.foot(foot).foot {
-            for f in rg.clone() {
-                let a = ws[f][a_s].position_world;
-                let goal = DVec3::new(
-                    start.x + r * (a.x - start.x),
-                    planted_t + r * (a.y - planted_s),
-                    start.z + r * (a.z - start.z),
-                );
-                let e = (wt[f][a_t].position_world - goal).length() / h_t * 100.0;
-                worst = worst.max(e);
+        let fc = contacts.foot(foot);
+        // The output's toe point: its toe joint, else the ankle's End Site.
+        let toe_t = |w: &[WorldTransform]| match lt.end() {
+            Some(t) => w[t].position_world,
+            None => {
+                w[a_t].position_world
+                    + w[a_t].rotation_world * sk_t.joint(a_t).end_site.unwrap_or(DVec3::ZERO)
             }
+        };
+        for rg in &fc.foot {
+            // Planted where the source's foot was: at some frame of the
+            // contact (the one it is anchored at) the output ankle is on
+            // the source ankle's scaled position.
+            let goal = |f: usize| {
+                let p = ws[f][a_s].position_world;
+                DVec3::new(
+                    start.x + r * (p.x - start.x),
+                    planted_t + r * (p.y - planted_s),
+                    start.z + r * (p.z - start.z),
+                )
+            };
+            let e = rg
+                .clone()
+                .map(|f| (wt[f][a_t].position_world - goal(f)).length())
+                .fold(f64::INFINITY, f64::min);
+            worst = worst.max(e / h_t * 100.0);
+            // Absolute sliding over the contact: the heel still, then the
+            // toe still (the source itself slides 1.5-2.7 %).
+            let heel: Vec<DVec3> = rg.clone().map(|f| wt[f][a_t].position_world).collect();
+            let toe: Vec<DVec3> = rg.clone().map(|f| toe_t(&wt[f])).collect();
+            let sl = tests::contact_slide(&heel, &toe) / h_t * 100.0;
+            let travel = |v: &[DVec3]| v.iter().map(|p| p.distance(v[0])).fold(0.0, f64::max);
+            if fc.toe.is_some() {
+                worst_toe = worst_toe.max(sl);
+            } else {
+                worst_heel = worst_heel.max(travel(&heel) / h_t * 100.0);
+            }
+            let src_heel: Vec<DVec3> = rg.clone().map(goal).collect();
+            let src_toe: Vec<DVec3> = rg
+                .clone()
+                .map(|f| {
+                    let w = &ws[f];
+                    match ls.end() {
+                        Some(t) => w[t].position_world,
+                        None => w[a_s].position_world,
+                    }
+                })
+                .collect();
+            worst_src = worst_src.max(tests::contact_slide(&src_heel, &src_toe) / h_t * 100.0);
         }
         let flat = |p: DVec3| DVec3::new(p.x, 0.0, p.z);
         let mut mids_s = Vec::new();
         let mut mids_t = Vec::new();
-        for rg in &contacts.foot(foot).heel {
-            let exc = |w: &[Vec<WorldTransform>], j: usize| {
-                let p0 = flat(w[rg.start][j].position_world);
-                rg.clone()
-                    .map(|f| (flat(w[f][j].position_world) - p0).length())
-                    .fold(0.0, f64::max)
-            };
-            let (es, et) = (exc(&ws, a_s), exc(&wt, a_t));
-            worst_slide = worst_slide.max((et - r * es) / h_t * 100.0);
-            worst_abs_slide = worst_abs_slide.max(et / h_t * 100.0);
+        for rg in &fc.heel {
             let mid = (rg.start + rg.end - 1) / 2;
             mids_s.push(flat(ws[mid][a_s].position_world));
             mids_t.push(flat(wt[mid][a_t].position_world));
@@ -180,18 +211,19 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let stride_ratio = mean(&stride_t) / mean(&stride_s);
     println!(
-        "{name}: leg ratio {r:.4}, height {h_s:.2} -> {h_t:.2}; planted max error {worst:.3} % of height; \
-         heel slide beyond r × source's {worst_slide:.3} % (absolute {worst_abs_slide:.3} %); \
+        "{name}: leg ratio {r:.4}, height {h_s:.2} -> {h_t:.2}; planted: {worst:.3} % of height from the source's place; \
+         slide over a contact: {:.3} % (the scaled source's ankle: {worst_src:.3} %); \
          stride ratio {stride_ratio:.4} ({:.2} % off r)",
+        worst_heel.max(worst_toe),
         (stride_ratio / r - 1.0) * 100.0
     );
     assert!(
         worst <= 1.0,
-        "{name}: a planted ankle is {worst:.3} % of the height from its goal"
+        "{name}: a planted ankle is {worst:.3} % of the height from the source's place"
     );
     assert!(
-        worst_slide < 1.0,
-        "{name}: heel slides {worst_slide:.3} % beyond the scaled source's"
+        worst_heel < 1.0 && worst_toe < 1.0,
+        "{name}: a planted foot slides: heel {worst_heel:.3} %, toe {worst_toe:.3} % of the height"
     );
     assert!(
         (stride_ratio / r - 1.0).abs() < 0.03,

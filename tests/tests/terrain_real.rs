@@ -104,17 +104,25 @@ fn check(orig: &Clip, out: &Clip, info: &TerrainEditInfo, max_tilt_deg: f64) -> 
             lo = lo.min(y - ground);
             hi = hi.max(y - ground);
             let s = DVec3::new(p0.x, y, p0.z);
-            for fr in r.clone() {
-                let target = s + rot * (wo[fr][ankle].position_world - p0);
-                let got = wn[fr][ankle].position_world;
-                f.target = f.target.max((got - target).length() / h * 100.0);
-                // Sliding added by the edit: the planted ankle's travel
-                // since the contact began, against the original's (tilted).
-                let d_out = got - wn[r.start][ankle].position_world;
-                let d_orig =
-                    rot * (wo[fr][ankle].position_world - wo[r.start][ankle].position_world);
-                f.slide = f.slide.max((d_out - d_orig).length() / h * 100.0);
-            }
+            // Planted where the original foot was, moved onto the
+            // terrain: at some frame of the contact (its anchor) the ankle
+            // is on that place; and (absolute) the foot does not slide:
+            // the heel still, then the toe still (`tests::contact_slide`).
+            let target = |fr: usize| s + rot * (wo[fr][ankle].position_world - p0);
+            let e = r
+                .clone()
+                .map(|fr| (wn[fr][ankle].position_world - target(fr)).length())
+                .fold(f64::INFINITY, f64::min);
+            f.target = f.target.max(e / h * 100.0);
+            let heel: Vec<DVec3> = r.clone().map(|fr| wn[fr][ankle].position_world).collect();
+            let slide = match tp {
+                Some(t) => {
+                    let toe: Vec<DVec3> = r.clone().map(|fr| point(&wn[fr], t)).collect();
+                    tests::contact_slide(&heel, &toe)
+                }
+                None => heel.iter().map(|p| p.distance(heel[0])).fold(0.0, f64::max),
+            };
+            f.slide = f.slide.max(slide / h * 100.0);
         }
         // Feet above the terrain at every frame: heel (ankle) and toe
         // points, each less its height above the floor when planted.

@@ -5,10 +5,10 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::json;
+use spacetime::LimbId;
 use spacetime::apps::retarget::{
     JointMapping, PartScales, RetargetOptions, RetargetReport, RetargetTarget, retarget,
 };
-use spacetime::{FitOptions, LimbId};
 
 use super::batch::{Done, run_batch};
 use super::output::{print_levels, read_clip, write_clip};
@@ -141,7 +141,9 @@ fn parse_pin(spec: &str) -> Result<(Option<LimbId>, String), String> {
 
 fn retarget_one(job: &Job, input: &Path, output: &Path) -> Result<RetargetReport, String> {
     let clip = read_clip(input)?;
-    let mut options = RetargetOptions::default().fit(FitOptions::default().levels(job.levels));
+    let defaults = RetargetOptions::default();
+    let fit = defaults.fit.clone().levels(job.levels);
+    let mut options = defaults.fit(fit);
     if let Some(m) = &job.mapping {
         options = options.mapping(m.clone());
     }

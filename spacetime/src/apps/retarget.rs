@@ -37,7 +37,11 @@
 //!    the source ankle's horizontal position scaled by `r` about the source
 //!    pelvis's position at frame 0, its height above the source's planted
 //!    ankle height scaled by `r` above the target's — and in world
-//!    orientation (the corrected source ankle's), marked as contacts. The
+//!    orientation (the corrected source ankle's), marked as contacts, then
+//!    anchored so that nothing slides (captured feet do: 1.5–2.7 % of the
+//!    height in the shared clips): the heel is held where it is at the
+//!    contact's stillest frame until then, the toe after it, the foot
+//!    keeping its own roll (`contacts::anchored_ankle_goals`). The
 //!    target's planted ankle height is the source's less the source foot's
 //!    ankle-to-sole drop plus the target foot's, both measured in the
 //!    transferred poses at the middle frames of the heel contacts, so the
@@ -56,11 +60,12 @@ use glam::{DQuat, DVec3};
 use quatmap::Pose;
 use serde::Serialize;
 
+use crate::contacts::{anchored_ankle_goals, toe_offset};
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
 use crate::ik::{BodyPoint, Constraint};
 use crate::{
-    Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, character_height,
-    detect_contacts_with_height, forward_kinematics, forward_kinematics_into,
+    Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, ToePoint,
+    character_height, detect_contacts_with_height, forward_kinematics, forward_kinematics_into,
 };
 
 /// Per-part scale factors for [`RetargetTarget::Scale`]; 1 leaves a part
@@ -346,16 +351,29 @@ impl JointMapping {
 }
 
 /// Options of [`retarget`].
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct RetargetOptions {
     /// An explicit joint mapping (default: humanoid map and names only).
     pub mapping: Option<JointMapping>,
     /// Hands pinned to the source wrist's world positions: (arm, frames).
     pub pin_hands: Vec<(LimbId, Range<usize>)>,
-    /// The fitter's options (default: the paper's four levels).
+    /// The fitter's options (default: the paper's four levels, with
+    /// [`FitOptions::exact_finish`] on so that every planted frame meets
+    /// its anchor and the feet do not slide).
     pub fit: FitOptions,
     /// Contact detection on the source.
     pub contacts: ContactOptions,
+}
+
+impl Default for RetargetOptions {
+    fn default() -> Self {
+        Self {
+            mapping: None,
+            pin_hands: Vec::new(),
+            fit: FitOptions::default().exact_finish(true),
+            contacts: ContactOptions::default(),
+        }
+    }
 }
 
 impl RetargetOptions {
@@ -587,16 +605,26 @@ pub fn retarget(
     let mut n_contacts = 0;
     for (foot, ls, lt) in &legs {
         let (ankle_s, ankle_t) = (ls.lower(), lt.lower());
-        for r in &contacts.foot(*foot).foot {
+        let fc = contacts.foot(*foot);
+        // The target's toe point, rigid with its ankle, where the source
+        // has a toe (its contacts say when the toe is down).
+        let toe_t = fc.toe.and_then(|_| {
+            let t = lt.end().map_or(ToePoint::EndSite(ankle_t), ToePoint::Joint);
+            toe_offset(&sk_t, ankle_t, Some(t))
+                .or_else(|| toe_offset(&sk_t, ankle_t, Some(ToePoint::EndSite(ankle_t))))
+        });
+        for r in &fc.foot {
             n_contacts += 1;
-            for f in r.clone() {
+            let goals = anchored_ankle_goals(fc, r.clone(), toe_t, |f| {
                 let a = source_world[f][ankle_s];
-                let goal = scale_about(a, start, ratio, planted_s, planted_t);
-                constraints.add(f, Constraint::position(BodyPoint::joint(ankle_t), goal)?);
-                constraints.add(
-                    f,
-                    Constraint::orientation(ankle_t, world_rot_t[f][ankle_t])?.as_contact(true),
-                );
+                (
+                    scale_about(a, start, ratio, planted_s, planted_t),
+                    world_rot_t[f][ankle_t],
+                )
+            });
+            for (f, p, q) in goals {
+                constraints.add(f, Constraint::position(BodyPoint::joint(ankle_t), p)?);
+                constraints.add(f, Constraint::orientation(ankle_t, q)?.as_contact(true));
             }
         }
     }

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
+use crate::contacts::{anchored_ankle_goals, toe_offset};
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
 use crate::ik::{BodyPoint, Constraint, ConstraintKind, HeightField};
 use crate::{
@@ -39,9 +40,10 @@ pub struct LiftedContact {
 /// by `surface.height(x, z) − ground`, measured under the ankle at the
 /// contact's middle frame, where `ground` is the height of the original
 /// floor. Through the whole contact the ankle is constrained in position
-/// (its original per-frame position, lifted) and orientation (its
-/// original world orientation), so the foot keeps its roll from heel
-/// strike to toe off and lands on the new ground.
+/// and orientation: its original ones, lifted, anchored so that the heel
+/// and the toe stay where they land (no sliding; see the anchoring in
+/// `contacts::anchored_ankle_goals`: the foot keeps its own roll from heel
+/// strike to toe off, pivoting about the held heel, then the held toe).
 ///
 /// Returns the constraints and, per contact, its lift.
 ///
@@ -61,6 +63,7 @@ pub fn contacts_on_surface(
     for foot in Foot::BOTH {
         let fc = contacts.foot(foot);
         let ankle = fc.heel_joint;
+        let toe_off = toe_offset(skeleton, ankle, fc.toe);
         for r in &fc.foot {
             if r.end > motion.len() || r.start >= r.end {
                 return Err(Error::InvalidArgument(format!(
@@ -86,26 +89,31 @@ pub fn contacts_on_surface(
                     foot.name()
                 )));
             }
-            for f in r.clone() {
-                forward_kinematics_into(
-                    skeleton,
-                    motion.pose(f),
-                    motion.frame_translations(f),
-                    &mut world,
-                );
-                let w = world[ankle];
+            let worlds: Vec<WorldTransform> = r
+                .clone()
+                .map(|f| {
+                    forward_kinematics_into(
+                        skeleton,
+                        motion.pose(f),
+                        motion.frame_translations(f),
+                        &mut world,
+                    );
+                    world[ankle]
+                })
+                .collect();
+            let goals = anchored_ankle_goals(fc, r.clone(), toe_off, |f| {
+                let w = worlds[f - r.start];
+                (
+                    w.position_world + DVec3::new(0.0, lift, 0.0),
+                    w.rotation_world,
+                )
+            });
+            for (f, p, q) in goals {
                 out.add(
                     f,
-                    Constraint::position(
-                        BodyPoint::joint(ankle),
-                        w.position_world + DVec3::new(0.0, lift, 0.0),
-                    )?
-                    .as_contact(true),
+                    Constraint::position(BodyPoint::joint(ankle), p)?.as_contact(true),
                 );
-                out.add(
-                    f,
-                    Constraint::orientation(ankle, w.rotation_world)?.as_contact(true),
-                );
+                out.add(f, Constraint::orientation(ankle, q)?.as_contact(true));
             }
             lifts.push(LiftedContact {
                 foot,
@@ -521,6 +529,7 @@ pub fn terrain_edit(
         let c = contacts.foot(foot);
         let ankle = c.heel_joint;
         let toe = toe_point(sk, c.toe);
+        let toe_off = toe_offset(sk, ankle, c.toe);
         for r in &c.foot {
             let mid = (r.start + r.end - 1) / 2;
             let w = &worlds[mid];
@@ -534,17 +543,18 @@ pub fn terrain_edit(
             let s = DVec3::new(p0.x, y, p0.z);
             let n = DVec3::new(-gx, 1.0, -gz).normalize();
             let (rot, tilt) = tilt_towards(n, max_tilt);
-            for f in r.clone() {
+            // The contact moved onto the surface, then anchored: heel and
+            // toe held where they land (no sliding).
+            let goals = anchored_ankle_goals(c, r.clone(), toe_off, |f| {
                 let wa = worlds[f][ankle];
-                let target = s + rot * (wa.position_world - p0);
+                (s + rot * (wa.position_world - p0), rot * wa.rotation_world)
+            });
+            for (f, target, q) in goals {
                 fc.add(
                     f,
                     Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true),
                 );
-                fc.add(
-                    f,
-                    Constraint::orientation(ankle, rot * wa.rotation_world)?.as_contact(true),
-                );
+                fc.add(f, Constraint::orientation(ankle, q)?.as_contact(true));
             }
             lifted.push(LiftedContact {
                 foot,
