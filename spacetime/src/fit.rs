@@ -399,15 +399,32 @@ struct LevelCache {
     errors: Vec<FrameError>,
 }
 
+/// What a fit computed, kept by [`IncrementalFitter`] for the next.
+#[derive(Clone, Debug, Default)]
+struct FitCache {
+    /// The errors before the first level.
+    initial: InitialCache,
+    /// Each level's.
+    levels: Vec<LevelCache>,
+}
+
+/// The constraint errors before the first level, per constrained frame,
+/// with the stamps and poses they were measured at.
+#[derive(Clone, Debug, Default)]
+struct InitialCache {
+    frames: Vec<usize>,
+    stamps: Vec<u64>,
+    input: Vec<Pose>,
+    errors: Vec<FrameError>,
+}
+
 /// One frame's constraint errors: max and sum of the length violations,
 /// their count, and the max orientation violation (radians).
 type FrameError = (f64, f64, usize, f64);
 
 /// A cache checked to hold a spline holds one.
-fn unreachable_cache() -> Result<UniformSpline, Error> {
-    Err(Error::InvalidArgument(
-        "internal: a cached level without its spline".into(),
-    ))
+fn unreachable_cache() -> Error {
+    Error::InvalidArgument("internal: a cached level without its spline".into())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -418,7 +435,7 @@ fn fit_motion_cached(
     limits: &[JointLimit],
     height: f64,
     options: &FitOptions,
-    mut cache: Option<&mut Vec<LevelCache>>,
+    mut cache: Option<&mut FitCache>,
 ) -> Result<(Motion, FitReport), Error> {
     let t_start = Instant::now();
     validate(skeleton, motion, constraints, height, options)?;
@@ -444,16 +461,42 @@ fn fit_motion_cached(
         levels: Vec::new(),
         level_maps: Vec::new(),
     };
-    let (e0, _, _) = errors(
-        skeleton,
-        motion,
-        &poses,
-        constraints,
-        &frames,
-        height,
-        options.parallel,
-    );
-    report.initial_max_error_percent = e0;
+    // The errors before the first level, per constrained frame (cached
+    // where the frame's pose and constraints are the last fit's).
+    let e0_frames = match cache.as_deref().map(|c| &c.initial) {
+        Some(c) if c.frames == frames && c.input.len() == len => {
+            let mut world = Vec::new();
+            frames
+                .iter()
+                .enumerate()
+                .map(|(j, &f)| {
+                    if c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f] {
+                        c.errors[j]
+                    } else {
+                        frame_error(skeleton, motion, &poses, constraints, f, &mut world)
+                    }
+                })
+                .collect()
+        }
+        _ => errors_per_frame(
+            skeleton,
+            motion,
+            &poses,
+            constraints,
+            &frames,
+            options.parallel,
+        ),
+    };
+    report.initial_max_error_percent = aggregate_errors(&e0_frames, height).0;
+    if let Some(c) = cache.as_deref_mut() {
+        let c = &mut c.initial;
+        c.frames.clone_from(&frames);
+        c.stamps.clear();
+        c.stamps
+            .extend(frames.iter().map(|&f| constraints.stamp(f)));
+        c.input.clone_from(&poses);
+        c.errors = e0_frames;
+    }
     report.preprocessing_seconds = t_start.elapsed().as_secs_f64();
 
     let domain = Domain::frames(len);
@@ -464,6 +507,7 @@ fn fit_motion_cached(
     let (mut todo, mut todo_frames, mut todo_rows) = (Vec::new(), Vec::new(), Vec::new());
     let (mut dirty, mut changed_controls, mut moved) = (Vec::new(), Vec::new(), Vec::new());
     let mut input: Vec<Pose> = Vec::new();
+    let mut recycled: Vec<Pose> = Vec::new();
     let mut spacing = options.coarsest_spacing;
     let total_levels = options.levels + usize::from(options.exact_finish);
     for level in 0..total_levels {
@@ -483,18 +527,25 @@ fn fit_motion_cached(
         let knots = Knots::new(domain, KnotSpacing::new(spacing)?)?;
         // This level as the cached fit computed it (taken out, put back
         // updated at the end of the level).
-        let prev = cache
+        let mut prev = cache
             .as_deref_mut()
-            .and_then(|c| c.get_mut(level))
+            .and_then(|c| c.levels.get_mut(level))
             .map(std::mem::take);
         // Incremental: the same constrained frames and knots, so the
-        // cached control points and poses line up with this fit's.
-        let inc = prev.as_ref().filter(|c| {
-            c.spline.is_some() && c.spacing == spacing && c.frames == frames && c.input.len() == len
-        });
+        // cached control points and poses line up with this fit's. Its
+        // spline is moved out (and back in at the end), not copied.
+        let mut inc_spline = None;
+        if let Some(c) = prev.as_mut()
+            && c.spacing == spacing
+            && c.frames == frames
+            && c.input.len() == len
+        {
+            inc_spline = c.spline.take();
+        }
+        let is_inc = inc_spline.is_some();
         // Frames whose pose before this level differs from the cached one.
         dirty.clear();
-        match inc {
+        match prev.as_ref().filter(|_| is_inc) {
             Some(c) => dirty.extend(poses.iter().zip(&c.input).map(|(p, q)| p != q)),
             None => dirty.resize(len, true),
         }
@@ -502,7 +553,20 @@ fn fit_motion_cached(
         // cached fit reuse its IK answer (bit for bit the same result).
         todo.clear();
         let mut reused = 0;
-        match prev.as_ref() {
+        match prev.as_mut() {
+            Some(c) if is_inc => {
+                // The same frames in the same order: the cached answers are
+                // taken whole (swapped, not copied) and the re-solved ones
+                // overwritten below.
+                std::mem::swap(&mut rows, &mut c.rows);
+                for (j, &f) in frames.iter().enumerate() {
+                    if !dirty[f] && c.stamps[j] == constraints.stamp(f) {
+                        reused += 1;
+                    } else {
+                        todo.push(j);
+                    }
+                }
+            }
             Some(c) if c.input.len() == len => {
                 for (j, &f) in frames.iter().enumerate() {
                     let hit =
@@ -539,9 +603,16 @@ fn fit_motion_cached(
         for (k, &j) in todo.iter().enumerate() {
             rows[j * dim..(j + 1) * dim].copy_from_slice(&todo_rows[k * dim..(k + 1) * dim]);
         }
-        if cache.is_some() {
+        if cache.is_some() && !is_inc {
             input.clone_from(&poses);
         }
+        // Incremental: the cached output becomes this level's output
+        // buffer (moved, not copied); only the frames that change are
+        // recomputed into it.
+        let mut out = match prev.as_mut() {
+            Some(c) if is_inc => std::mem::take(&mut c.output),
+            _ => Vec::new(),
+        };
         // The level's displacement map, composed onto the motion. With a
         // cached level, Eq. 2 is recomputed only for the control points
         // whose proximity set holds a re-solved frame, and the map is
@@ -549,11 +620,11 @@ fn fit_motion_cached(
         // pose before the level, changed; everything else is the cached
         // fit's, which is what the full computation would give.
         moved.clear();
+        let inc = prev.as_ref().filter(|_| is_inc);
         let spline = match inc {
-            Some(c) => {
-                let mut sp = match &c.spline {
-                    Some(sp) => sp.clone(),
-                    None => unreachable_cache()?,
+            Some(_) => {
+                let Some(mut sp) = inc_spline.take() else {
+                    return Err(unreachable_cache());
                 };
                 let m = knots.control_count();
                 changed_controls.clear();
@@ -576,19 +647,42 @@ fn fit_motion_cached(
                         k += 1;
                     }
                 }
-                for (f, pose) in poses.iter_mut().enumerate() {
+                // `out[f]` holds the cached output; a frame whose input or
+                // nearby control points changed gets `input ⊕ d(f)`.
+                let one = |row: &mut Vec<f64>, (f, (o, p)): (usize, (&mut Pose, &Pose))| {
                     let (i, _) = knots.locate(f as f64);
                     let touched = changed_controls[i..(i + 4).min(m)].iter().any(|&b| b);
                     if dirty[f] || touched {
-                        let row = &mut field[..dim];
+                        row.resize(dim, 0.0);
                         sp.eval_frames_into(f..f + 1, row);
-                        compose_pose(pose, row);
-                        moved.push(true);
+                        o.clone_from(p);
+                        compose_pose(o, row);
+                        true
                     } else {
-                        pose.clone_from(&c.output[f]);
-                        moved.push(false);
+                        false
                     }
+                };
+                if options.parallel {
+                    out.par_iter_mut()
+                        .zip(poses.par_iter())
+                        .enumerate()
+                        .map_init(Vec::new, one)
+                        .collect_into_vec(&mut moved);
+                } else {
+                    let mut row = Vec::new();
+                    moved.extend(
+                        out.iter_mut()
+                            .zip(poses.iter())
+                            .enumerate()
+                            .map(|x| one(&mut row, x)),
+                    );
                 }
+                // The input goes to the cache, the output on to the next
+                // level.
+                recycled = std::mem::replace(
+                    &mut input,
+                    std::mem::replace(&mut poses, std::mem::take(&mut out)),
+                );
                 sp
             }
             None => {
@@ -603,18 +697,27 @@ fn fit_motion_cached(
         // (cached where neither the pose nor the constraints changed).
         let mut frame_errors = match (inc, cache.is_some()) {
             (Some(c), _) => {
-                let mut world = Vec::new();
-                frames
-                    .iter()
-                    .enumerate()
-                    .map(|(j, &f)| {
-                        if moved[f] || c.stamps[j] != constraints.stamp(f) {
-                            frame_error(skeleton, motion, &poses, constraints, f, &mut world)
-                        } else {
-                            c.errors[j]
-                        }
-                    })
-                    .collect()
+                let one = |world: &mut Vec<WorldTransform>, (j, &f): (usize, &usize)| {
+                    if moved[f] || c.stamps[j] != constraints.stamp(f) {
+                        frame_error(skeleton, motion, &poses, constraints, f, world)
+                    } else {
+                        c.errors[j]
+                    }
+                };
+                if options.parallel {
+                    frames
+                        .par_iter()
+                        .enumerate()
+                        .map_init(Vec::new, one)
+                        .collect()
+                } else {
+                    let mut world = Vec::new();
+                    frames
+                        .iter()
+                        .enumerate()
+                        .map(|x| one(&mut world, x))
+                        .collect()
+                }
             }
             _ => errors_per_frame(
                 skeleton,
@@ -635,7 +738,7 @@ fn fit_motion_cached(
             mean_error_percent: mean_e,
             max_orientation_error_degrees: max_o,
         });
-        if let Some(c) = cache.as_deref_mut() {
+        if let Some(c) = cache.as_deref_mut().map(|c| &mut c.levels) {
             if c.len() <= level {
                 c.resize_with(level + 1, LevelCache::default);
             }
@@ -647,12 +750,18 @@ fn fit_motion_cached(
             lc.rows.clone_from(&rows);
             lc.spacing = spacing;
             std::mem::swap(&mut lc.input, &mut input);
+            if lc.output.is_empty() {
+                // Taken as this level's output buffer: reuse the spare one.
+                std::mem::swap(&mut lc.output, &mut recycled);
+            }
             lc.output.clone_from(&poses);
             std::mem::swap(&mut lc.errors, &mut frame_errors);
-            lc.spline = Some(spline.clone());
+            if options.keep_levels {
+                report.level_maps.push(spline.clone());
+            }
+            lc.spline = Some(spline);
             c[level] = lc;
-        }
-        if options.keep_levels {
+        } else if options.keep_levels {
             report.level_maps.push(spline);
         }
         if options.tolerance_percent > 0.0 && max_e <= options.tolerance_percent {
@@ -841,21 +950,6 @@ pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: b
     }
 }
 
-/// Max and mean length violation (% of height) and max orientation
-/// violation (degrees) over every constraint.
-fn errors(
-    skeleton: &Skeleton,
-    motion: &Motion,
-    poses: &[Pose],
-    constraints: &FrameConstraints,
-    frames: &[usize],
-    height: f64,
-    parallel: bool,
-) -> (f64, f64, f64) {
-    let per_frame = errors_per_frame(skeleton, motion, poses, constraints, frames, parallel);
-    aggregate_errors(&per_frame, height)
-}
-
 /// [`FrameError`] of each of `frames`, in order.
 fn errors_per_frame(
     skeleton: &Skeleton,
@@ -1014,7 +1108,7 @@ pub struct IncrementalFitter {
     limits: Vec<JointLimit>,
     height: f64,
     options: FitOptions,
-    cache: Vec<LevelCache>,
+    cache: FitCache,
     result: Option<(Motion, FitReport)>,
 }
 
@@ -1044,7 +1138,7 @@ impl IncrementalFitter {
             limits: Vec::new(),
             height,
             options,
-            cache: Vec::new(),
+            cache: FitCache::default(),
             result: None,
         })
     }
@@ -1065,7 +1159,7 @@ impl IncrementalFitter {
     /// Replaces the joint limits (the cache is dropped).
     pub fn set_limits(&mut self, limits: Vec<JointLimit>) {
         self.limits = limits;
-        self.cache.clear();
+        self.cache = FitCache::default();
         self.result = None;
     }
 
@@ -1088,7 +1182,7 @@ impl IncrementalFitter {
             &options,
         )?;
         self.options = options;
-        self.cache.clear();
+        self.cache = FitCache::default();
         self.result = None;
         Ok(())
     }

@@ -788,6 +788,7 @@ struct LevelJson {
     mean_error_percent: f64,
     milliseconds: f64,
     reused_frames: usize,
+    ik_iterations: usize,
 }
 
 fn finite(x: f64) -> f64 {
@@ -837,6 +838,7 @@ fn state(id: u64, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson 
                     mean_error_percent: finite(l.mean_error_percent),
                     milliseconds: l.seconds * 1e3,
                     reused_frames: l.reused_frames,
+                    ik_iterations: l.ik_iterations,
                 })
                 .collect(),
         },

@@ -265,6 +265,18 @@ impl EditorOptions {
             .coarsest_spacing(self.coarsest_spacing)
             .levels(self.levels)
             .exact_finish(self.exact)
+            // The initial root shift (Sec. 4.5) moves the root by the
+            // contacts' shifts; the editor's only contacts are the held
+            // feet, at their own places, so the shift is nothing and
+            // computing it only costs time.
+            .initial_guess(false)
+            // An edit re-solves about a hundred frames per level, a few
+            // microseconds each: waking the thread pool for each parallel
+            // section costs more than it saves (benches/editor.rs on this
+            // 2-core machine: 5.6 ms per drag move in parallel, 4.3 ms
+            // serial), and a server refitting several sessions at once
+            // keeps the cores busy anyway.
+            .parallel(false)
             .humanoid(map.clone())
             .ik(IkBackend::Hybrid(
                 HybridOptions::default().iterate_numerically(true),
