@@ -27,6 +27,7 @@ struct Report {
     fit_ms: Stats,
     response_bytes: usize,
     max_pin_residual_percent: f64,
+    mean_ik_iterations: f64,
     load: Load,
 }
 
@@ -257,6 +258,7 @@ pub(crate) fn run(
     let pin = first["pin"].as_u64().ok_or("no pin id")?;
     let (mut rt, mut fit) = (Vec::new(), Vec::new());
     let (mut bytes, mut residual, mut constrained) = (0, 0.0f64, 0);
+    let mut iterations = 0u64;
     for k in 1..=moves {
         let t0 = Instant::now();
         let (v, len) = call(
@@ -266,6 +268,11 @@ pub(crate) fn run(
         )?;
         rt.push(t0.elapsed().as_secs_f64() * 1e3);
         fit.push(v["fit"]["milliseconds"].as_f64().unwrap_or(f64::NAN));
+        iterations += v["fit"]["levels"].as_array().map_or(0, |l| {
+            l.iter()
+                .filter_map(|x| x["ik_iterations"].as_u64())
+                .sum::<u64>()
+        });
         bytes = len;
         constrained = v["fit"]["constrained_frames"].as_u64().unwrap_or(0) as usize;
         residual = residual.max(
@@ -288,6 +295,7 @@ pub(crate) fn run(
         fit_ms: stats(fit),
         response_bytes: bytes,
         max_pin_residual_percent: residual,
+        mean_ik_iterations: iterations as f64 / moves as f64,
         load,
     };
     if json {
@@ -301,9 +309,10 @@ pub(crate) fn run(
             report.clip, report.frames, report.joints, report.constrained_frames
         );
         println!(
-            "  {} pin moves over HTTP on loopback, answer {} KB each",
+            "  {} pin moves over HTTP on loopback, answer {} KB each, {:.1} IK iterations per refit",
             moves,
-            bytes / 1024
+            bytes / 1024,
+            report.mean_ik_iterations
         );
         println!("                     median      p90      max");
         for (label, s) in [
