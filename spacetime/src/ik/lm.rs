@@ -38,6 +38,81 @@ pub(crate) fn damped_solve(
     }
 }
 
+/// The damped step of [`damped_solve`] for `H = JᵀJ + diag(reg²)` with
+/// few residual rows (`m`, row-major `jac`, `m × n`) against many unknowns
+/// (`n`), by the Woodbury identity: with `Λ = diag(M) − diag(JᵀJ)` (the
+/// damped diagonal less the rows' share, `M` as in [`damped_solve`]),
+///
+/// `(JᵀJ + Λ)⁻¹ g = Λ⁻¹g − Λ⁻¹Jᵀ (I + J Λ⁻¹ Jᵀ)⁻¹ J Λ⁻¹ g`,
+///
+/// an `m × m` Cholesky instead of an `n × n` one. `jtj_diag` is
+/// `diag(JᵀJ)`, `reg2` the `reg²`; `s`, `u`, `w` are scratch. Returns false
+/// when a `Λ` entry is not positive or the small system is not positive
+/// definite (the caller then damps more).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn damped_solve_low_rank(
+    jac: &[f64],
+    m_rows: usize,
+    jtj_diag: &[f64],
+    reg2: &[f64],
+    grad: &[f64],
+    lambda: f64,
+    s: &mut DMatrix<f64>,
+    w: &mut DVector<f64>,
+    lam: &mut Vec<f64>,
+    rhs: &mut DVector<f64>,
+) -> bool {
+    let n = grad.len();
+    lam.clear();
+    for a in 0..n {
+        let h = jtj_diag[a] + reg2[a];
+        let l = h.max(1e-12) * (1.0 + lambda) - jtj_diag[a];
+        if !(l > 0.0 && l.is_finite()) {
+            return false;
+        }
+        lam.push(l);
+    }
+    if s.nrows() != m_rows {
+        *s = DMatrix::zeros(m_rows, m_rows);
+        *w = DVector::zeros(m_rows);
+    }
+    // u = Λ⁻¹ g (kept in rhs), w = J u, S = I + J Λ⁻¹ Jᵀ.
+    for a in 0..n {
+        rhs[a] = grad[a] / lam[a];
+    }
+    for i in 0..m_rows {
+        let ji = &jac[i * n..(i + 1) * n];
+        w[i] = ji.iter().zip(rhs.iter()).map(|(j, u)| j * u).sum();
+        for k in 0..=i {
+            let jk = &jac[k * n..(k + 1) * n];
+            let mut v: f64 = ji
+                .iter()
+                .zip(jk)
+                .zip(lam.iter())
+                .map(|((a, b), l)| a * b / l)
+                .sum();
+            if i == k {
+                v += 1.0;
+            }
+            s[(i, k)] = v;
+            s[(k, i)] = v;
+        }
+    }
+    let small = std::mem::replace(s, DMatrix::zeros(0, 0));
+    let Some(c) = small.cholesky() else {
+        *s = DMatrix::zeros(m_rows, m_rows);
+        return false;
+    };
+    c.solve_mut(w);
+    *s = c.unpack();
+    // d = −(u − Λ⁻¹ Jᵀ z), z = w.
+    for a in 0..n {
+        let jtz: f64 = (0..m_rows).map(|i| jac[i * n + a] * w[i]).sum();
+        rhs[a] = -(rhs[a] - jtz / lam[a]);
+    }
+    rhs.iter().all(|v| v.is_finite())
+}
+
 /// A Levenberg–Marquardt step that lowered the objective.
 pub(crate) struct Accepted {
     /// `g(x) − g(x + δ)`.
@@ -51,6 +126,38 @@ pub(crate) struct Accepted {
 /// until the damped step lowers `eval`, leaving the accepted point in
 /// `x_trial`, and lower λ for the next iteration. `None` when λ passes
 /// 1e12 without a decrease (converged at machine precision).
+/// [`damped_descent`] with the damped step given by `solve(λ, rhs)`
+/// (true when it wrote the step into `rhs`).
+pub(crate) fn damped_descent_with(
+    x: &[f64],
+    x_trial: &mut [f64],
+    g: f64,
+    lambda: &mut f64,
+    rhs: &mut DVector<f64>,
+    mut solve: impl FnMut(f64, &mut DVector<f64>) -> bool,
+    mut eval: impl FnMut(&[f64]) -> f64,
+) -> Option<Accepted> {
+    loop {
+        if solve(*lambda, rhs) {
+            for ((t, xi), d) in x_trial.iter_mut().zip(x).zip(rhs.iter()) {
+                *t = xi + d;
+            }
+            let gt = eval(x_trial);
+            if gt.is_finite() && gt < g {
+                *lambda = (*lambda * 0.3).max(1e-12);
+                return Some(Accepted {
+                    decrease: g - gt,
+                    step: rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())),
+                });
+            }
+        }
+        *lambda *= 10.0;
+        if *lambda > 1e12 {
+            return None;
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn damped_descent(
     h: &DMatrix<f64>,

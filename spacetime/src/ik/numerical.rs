@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::cg::{Cg, CgFunction, CgOptions};
-use super::lm::damped_descent;
+use super::lm::{damped_descent, damped_descent_with, damped_solve_low_rank};
 use super::objective::Objective;
 use super::{IkProblem, IkSolution, IkStatus};
 use crate::Error;
@@ -90,6 +90,13 @@ pub struct NumericalSolver {
     h: DMatrix<f64>,
     m: DMatrix<f64>,
     rhs: DVector<f64>,
+    /// Scratch of the low-rank (Woodbury) damped step.
+    jac: Vec<f64>,
+    jtj_diag: Vec<f64>,
+    reg2: Vec<f64>,
+    lam: Vec<f64>,
+    small: DMatrix<f64>,
+    w: DVector<f64>,
 }
 
 impl NumericalSolver {
@@ -183,19 +190,50 @@ impl NumericalSolver {
             {
                 return it;
             }
-            self.build_normal_matrix(n);
-            let (obj, x) = (&mut self.obj, &self.x);
-            let accepted = damped_descent(
-                &self.h,
-                &self.grad,
-                x,
-                &mut self.x_trial,
-                g,
-                &mut lambda,
-                &mut self.m,
-                &mut self.rhs,
-                |t| obj.evaluate(problem, t, false),
-            );
+            let rows = self.obj.rows();
+            let accepted = if 2 * rows < n {
+                // Few residual rows: the damped step by Woodbury, an
+                // rows × rows system instead of n × n.
+                self.jac.clear();
+                self.jac.extend_from_slice(&self.obj.jac[..rows * n]);
+                self.jtj_diag.clear();
+                self.jtj_diag.resize(n, 0.0);
+                for row in self.jac.chunks_exact(n) {
+                    for (d, j) in self.jtj_diag.iter_mut().zip(row) {
+                        *d += j * j;
+                    }
+                }
+                self.reg2.clear();
+                self.reg2.extend(self.obj.reg.iter().map(|r| r * r));
+                let (jac, jtj, reg2, grad) = (&self.jac, &self.jtj_diag, &self.reg2, &self.grad);
+                let (small, w, lam) = (&mut self.small, &mut self.w, &mut self.lam);
+                let obj = &mut self.obj;
+                damped_descent_with(
+                    &self.x,
+                    &mut self.x_trial,
+                    g,
+                    &mut lambda,
+                    &mut self.rhs,
+                    |l, rhs| {
+                        damped_solve_low_rank(jac, rows, jtj, reg2, grad, l, small, w, lam, rhs)
+                    },
+                    |t| obj.evaluate(problem, t, false),
+                )
+            } else {
+                self.build_normal_matrix(n);
+                let (obj, x) = (&mut self.obj, &self.x);
+                damped_descent(
+                    &self.h,
+                    &self.grad,
+                    x,
+                    &mut self.x_trial,
+                    g,
+                    &mut lambda,
+                    &mut self.m,
+                    &mut self.rhs,
+                    |t| obj.evaluate(problem, t, false),
+                )
+            };
             let Some(a) = accepted else {
                 // No descent left at machine precision.
                 self.obj.evaluate(problem, &self.x, true);
