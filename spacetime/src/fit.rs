@@ -464,20 +464,17 @@ fn fit_motion_cached(
     // The errors before the first level, per constrained frame (cached
     // where the frame's pose and constraints are the last fit's).
     let e0_frames = match cache.as_deref().map(|c| &c.initial) {
-        Some(c) if c.frames == frames && c.input.len() == len => {
-            let mut world = Vec::new();
-            frames
-                .iter()
-                .enumerate()
-                .map(|(j, &f)| {
-                    if c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f] {
-                        c.errors[j]
-                    } else {
-                        frame_error(skeleton, motion, &poses, constraints, f, &mut world)
-                    }
-                })
-                .collect()
-        }
+        Some(c) if c.frames == frames && c.input.len() == len => errors_reusing(
+            skeleton,
+            motion,
+            &poses,
+            constraints,
+            &frames,
+            |j, f| {
+                (c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f]).then(|| c.errors[j])
+            },
+            options.parallel,
+        ),
         _ => errors_per_frame(
             skeleton,
             motion,
@@ -696,29 +693,15 @@ fn fit_motion_cached(
         // The constraint errors after the level, per constrained frame
         // (cached where neither the pose nor the constraints changed).
         let mut frame_errors = match (inc, cache.is_some()) {
-            (Some(c), _) => {
-                let one = |world: &mut Vec<WorldTransform>, (j, &f): (usize, &usize)| {
-                    if moved[f] || c.stamps[j] != constraints.stamp(f) {
-                        frame_error(skeleton, motion, &poses, constraints, f, world)
-                    } else {
-                        c.errors[j]
-                    }
-                };
-                if options.parallel {
-                    frames
-                        .par_iter()
-                        .enumerate()
-                        .map_init(Vec::new, one)
-                        .collect()
-                } else {
-                    let mut world = Vec::new();
-                    frames
-                        .iter()
-                        .enumerate()
-                        .map(|x| one(&mut world, x))
-                        .collect()
-                }
-            }
+            (Some(c), _) => errors_reusing(
+                skeleton,
+                motion,
+                &poses,
+                constraints,
+                &frames,
+                |j, f| (!moved[f] && c.stamps[j] == constraints.stamp(f)).then(|| c.errors[j]),
+                options.parallel,
+            ),
             _ => errors_per_frame(
                 skeleton,
                 motion,
@@ -959,17 +942,44 @@ fn errors_per_frame(
     frames: &[usize],
     parallel: bool,
 ) -> Vec<FrameError> {
-    let one = |world: &mut Vec<WorldTransform>, &f: &usize| {
-        frame_error(skeleton, motion, poses, constraints, f, world)
+    errors_reusing(
+        skeleton,
+        motion,
+        poses,
+        constraints,
+        frames,
+        |_, _| None,
+        parallel,
+    )
+}
+
+/// [`errors_per_frame`] where `reuse(j, frame)` gives a frame's errors
+/// when they are known (a cached fit's, for an unchanged frame).
+fn errors_reusing(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    poses: &[Pose],
+    constraints: &FrameConstraints,
+    frames: &[usize],
+    reuse: impl Fn(usize, usize) -> Option<FrameError> + Sync,
+    parallel: bool,
+) -> Vec<FrameError> {
+    let one = |world: &mut Vec<WorldTransform>, (j, &f): (usize, &usize)| {
+        reuse(j, f).unwrap_or_else(|| frame_error(skeleton, motion, poses, constraints, f, world))
     };
     if parallel {
         frames
             .par_iter()
-            .map_init(Vec::<WorldTransform>::new, one)
+            .enumerate()
+            .map_init(Vec::new, one)
             .collect()
     } else {
         let mut world = Vec::new();
-        frames.iter().map(|f| one(&mut world, f)).collect()
+        frames
+            .iter()
+            .enumerate()
+            .map(|x| one(&mut world, x))
+            .collect()
     }
 }
 

@@ -168,25 +168,15 @@ pub(crate) fn damped_descent(
     lambda: &mut f64,
     m: &mut DMatrix<f64>,
     rhs: &mut DVector<f64>,
-    mut eval: impl FnMut(&[f64]) -> f64,
+    eval: impl FnMut(&[f64]) -> f64,
 ) -> Option<Accepted> {
-    loop {
-        if damped_solve(h, grad, *lambda, m, rhs) {
-            for ((t, xi), d) in x_trial.iter_mut().zip(x).zip(rhs.iter()) {
-                *t = xi + d;
-            }
-            let gt = eval(x_trial);
-            if gt.is_finite() && gt < g {
-                *lambda = (*lambda * 0.3).max(1e-12);
-                return Some(Accepted {
-                    decrease: g - gt,
-                    step: rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())),
-                });
-            }
-        }
-        *lambda *= 10.0;
-        if *lambda > 1e12 {
-            return None;
-        }
-    }
+    damped_descent_with(
+        x,
+        x_trial,
+        g,
+        lambda,
+        rhs,
+        |l, rhs| damped_solve(h, grad, l, m, rhs),
+        eval,
+    )
 }
