@@ -397,11 +397,15 @@ struct LevelCache {
     spline: Option<UniformSpline>,
     /// Per constrained frame, its errors after the level.
     errors: Vec<FrameError>,
+    /// Which fit stored this level ([`FitCache::fits`] then).
+    fit: u64,
 }
 
 /// What a fit computed, kept by [`IncrementalFitter`] for the next.
 #[derive(Clone, Debug, Default)]
 struct FitCache {
+    /// The number of fits that stored into this cache.
+    fits: u64,
     /// The errors before the first level.
     initial: InitialCache,
     /// Each level's.
@@ -505,6 +509,16 @@ fn fit_motion_cached(
     let (mut dirty, mut changed_controls, mut moved) = (Vec::new(), Vec::new(), Vec::new());
     let mut input: Vec<Pose> = Vec::new();
     let mut recycled: Vec<Pose> = Vec::new();
+    // The fit that stored the level above in the cache, when that level ran
+    // incrementally in this fit (see `dirty`).
+    let mut above_fit: Option<u64> = None;
+    let fit_id = match cache.as_deref_mut() {
+        Some(c) => {
+            c.fits += 1;
+            c.fits
+        }
+        None => 0,
+    };
     let mut spacing = options.coarsest_spacing;
     let total_levels = options.levels + usize::from(options.exact_finish);
     for level in 0..total_levels {
@@ -541,11 +555,24 @@ fn fit_motion_cached(
         }
         let is_inc = inc_spline.is_some();
         // Frames whose pose before this level differs from the cached one.
+        // When the cached level and the one before it were stored by the
+        // same fit, and that level ran incrementally now, a frame it did
+        // not move still has that fit's pose: only moved frames can differ.
         dirty.clear();
         match prev.as_ref().filter(|_| is_inc) {
+            Some(c) if above_fit == Some(c.fit) && moved.len() == len => dirty.extend(
+                poses
+                    .iter()
+                    .zip(&c.input)
+                    .zip(&moved)
+                    .map(|((p, q), &m)| m && p != q),
+            ),
             Some(c) => dirty.extend(poses.iter().zip(&c.input).map(|(p, q)| p != q)),
             None => dirty.resize(len, true),
         }
+        // For the next level: this level's cached fit, if it ran
+        // incrementally now (its `moved` then says which frames changed).
+        let this_fit = prev.as_ref().filter(|_| is_inc).map(|c| c.fit);
         // Frames whose reference pose and constraints are those of the
         // cached fit reuse its IK answer (bit for bit the same result).
         todo.clear();
@@ -730,7 +757,13 @@ fn fit_motion_cached(
             lc.stamps.clear();
             lc.stamps
                 .extend(frames.iter().map(|&f| constraints.stamp(f)));
-            lc.rows.clone_from(&rows);
+            if lc.rows.len() == rows.len() {
+                // The next level overwrites every row it uses.
+                std::mem::swap(&mut lc.rows, &mut rows);
+            } else {
+                lc.rows.clone_from(&rows);
+            }
+            lc.fit = fit_id;
             lc.spacing = spacing;
             std::mem::swap(&mut lc.input, &mut input);
             if lc.output.is_empty() {
@@ -747,6 +780,7 @@ fn fit_motion_cached(
         } else if options.keep_levels {
             report.level_maps.push(spline);
         }
+        above_fit = this_fit;
         if options.tolerance_percent > 0.0 && max_e <= options.tolerance_percent {
             break;
         }
