@@ -1,32 +1,9 @@
 //! The `spacetime` binary as a user runs it: outputs, refusals, errors.
 #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_spacetime"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn text(o: &[u8]) -> String {
-    String::from_utf8_lossy(o).into_owned()
-}
-
-/// A fresh folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("spacetime-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use common::{kill_after, run, s, scratch, text};
 
 #[test]
 fn example_refuses_to_overwrite_without_force() {
@@ -253,15 +230,7 @@ fn an_interrupted_write_leaves_the_previous_output_intact() {
     let mut mid_write = 0;
     for delay_ms in [5u64, 20, 50, 100, 200, 400, 800, 1600] {
         std::fs::write(&out, &previous).unwrap();
-        let mut child = bin()
-            .args(["convert", s(&input), s(&out), "--force"])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
-        let _ = child.kill();
-        let _ = child.wait();
+        kill_after(&["convert", s(&input), s(&out), "--force"], delay_ms);
         // A temporary file left behind means the kill landed mid-write.
         for e in std::fs::read_dir(&d).unwrap().filter_map(Result::ok) {
             if e.file_name().to_string_lossy().ends_with(".tmp") {
@@ -291,4 +260,28 @@ fn an_interrupted_write_leaves_the_previous_output_intact() {
     eprintln!(
         "interrupted writes: previous file kept {saw_old}× ({mid_write} kills mid-write), complete new file {saw_new}×"
     );
+}
+
+#[test]
+fn zero_levels_is_refused_naming_the_flag_and_writes_nothing() {
+    let d = scratch("levels");
+    let input = d.join("walk.bvh");
+    assert!(run(&["example", "-o", s(&input)]).status.success());
+    for cmd in [
+        vec!["morph", s(&input), "--keys", "legs=0:1.0"],
+        vec!["retarget", s(&input), "--scale", "legs=1.2"],
+        vec!["terrain", s(&input)],
+    ] {
+        let out = d.join(format!("{}.bvh", cmd[0]));
+        let mut args = cmd.clone();
+        args.extend(["--levels", "0", "-o", s(&out)]);
+        let o = run(&args);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(
+            text(&o.stderr).contains("--levels"),
+            "{args:?}: {}",
+            text(&o.stderr)
+        );
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
 }

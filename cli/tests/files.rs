@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use common::{
-    assert_clean_failure, assert_ok, bin, is_root, listing, mocap_dir, run, s, scratch, text, tool,
+    assert_clean_failure, assert_ok, bin, is_root, kill_after, listing, mocap_dir, run, s, scratch,
+    text, tool,
 };
 
 /// The files the commands read, made in `d`.
@@ -653,15 +654,7 @@ fn the_next_write_removes_a_killed_writers_temporary_file() {
     );
     let mut left = None;
     for delay_ms in [50u64, 100, 200, 300, 400, 600, 800, 1200, 1600] {
-        let mut child = bin()
-            .args(["convert", s(&big), s(&out), "--force"])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
-        let _ = child.kill();
-        let _ = child.wait();
+        kill_after(&["convert", s(&big), s(&out), "--force"], delay_ms);
         left = listing(&d).into_iter().find(|n| n.ends_with(".tmp"));
         if left.is_some() {
             break;

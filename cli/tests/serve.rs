@@ -5,11 +5,14 @@
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
-use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use serde_json::{Value, json};
+
+mod common;
+
+use common::{listing, scratch};
 
 /// A running server, killed on drop.
 struct Server {
@@ -482,22 +485,6 @@ fn bad_requests_get_4xx_json_errors_and_the_server_keeps_going() {
     let st = ok(&s, "GET", &format!("/api/sessions/{id}"), None);
     assert!(st["pins"].as_array().unwrap().is_empty());
     drop(half);
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("spacetime-serve-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn listing(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]

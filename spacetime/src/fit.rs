@@ -467,27 +467,23 @@ fn fit_motion_cached(
     };
     // The errors before the first level, per constrained frame (cached
     // where the frame's pose and constraints are the last fit's).
-    let e0_frames = match cache.as_deref().map(|c| &c.initial) {
-        Some(c) if c.frames == frames && c.input.len() == len => errors_reusing(
-            skeleton,
-            motion,
-            &poses,
-            constraints,
-            &frames,
-            |j, f| {
-                (c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f]).then(|| c.errors[j])
-            },
-            options.parallel,
-        ),
-        _ => errors_per_frame(
-            skeleton,
-            motion,
-            &poses,
-            constraints,
-            &frames,
-            options.parallel,
-        ),
-    };
+    let initial = cache
+        .as_deref()
+        .map(|c| &c.initial)
+        .filter(|c| c.frames == frames && c.input.len() == len);
+    let e0_frames = errors_reusing(
+        skeleton,
+        motion,
+        &poses,
+        constraints,
+        &frames,
+        |j, f| {
+            initial
+                .filter(|c| c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f])
+                .map(|c| c.errors[j])
+        },
+        options.parallel,
+    );
     report.initial_max_error_percent = aggregate_errors(&e0_frames, height).0;
     if let Some(c) = cache.as_deref_mut() {
         let c = &mut c.initial;
@@ -719,25 +715,18 @@ fn fit_motion_cached(
         };
         // The constraint errors after the level, per constrained frame
         // (cached where neither the pose nor the constraints changed).
-        let mut frame_errors = match (inc, cache.is_some()) {
-            (Some(c), _) => errors_reusing(
-                skeleton,
-                motion,
-                &poses,
-                constraints,
-                &frames,
-                |j, f| (!moved[f] && c.stamps[j] == constraints.stamp(f)).then(|| c.errors[j]),
-                options.parallel,
-            ),
-            _ => errors_per_frame(
-                skeleton,
-                motion,
-                &poses,
-                constraints,
-                &frames,
-                options.parallel,
-            ),
-        };
+        let mut frame_errors = errors_reusing(
+            skeleton,
+            motion,
+            &poses,
+            constraints,
+            &frames,
+            |j, f| {
+                inc.filter(|c| !moved[f] && c.stamps[j] == constraints.stamp(f))
+                    .map(|c| c.errors[j])
+            },
+            options.parallel,
+        );
         let (max_e, mean_e, max_o) = aggregate_errors(&frame_errors, height);
         report.levels.push(LevelReport {
             frames_per_knot: spacing,
@@ -967,28 +956,9 @@ pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: b
     }
 }
 
-/// [`FrameError`] of each of `frames`, in order.
-fn errors_per_frame(
-    skeleton: &Skeleton,
-    motion: &Motion,
-    poses: &[Pose],
-    constraints: &FrameConstraints,
-    frames: &[usize],
-    parallel: bool,
-) -> Vec<FrameError> {
-    errors_reusing(
-        skeleton,
-        motion,
-        poses,
-        constraints,
-        frames,
-        |_, _| None,
-        parallel,
-    )
-}
-
-/// [`errors_per_frame`] where `reuse(j, frame)` gives a frame's errors
-/// when they are known (a cached fit's, for an unchanged frame).
+/// [`FrameError`] of each of `frames`, in order, except where
+/// `reuse(j, frame)` gives a frame's errors (a cached fit's, for an
+/// unchanged frame).
 fn errors_reusing(
     skeleton: &Skeleton,
     motion: &Motion,

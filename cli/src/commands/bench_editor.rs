@@ -222,6 +222,11 @@ pub(crate) fn run(
         let v = serde_json::from_str(&text).map_err(|e| format!("{method} {path}: {e}"))?;
         Ok((v, len))
     };
+    // Every answer must carry every frame's drawn points.
+    let (c, _) = call("GET", "/api/clip", None)?;
+    let points_per_frame = c["points_per_frame"]
+        .as_u64()
+        .ok_or("the clip answer has no points_per_frame")? as usize;
     let (s, _) = call("POST", "/api/sessions", None)?;
     let sid = s["session"].as_u64().ok_or("no session id")?;
     let frame = n / 2;
@@ -280,7 +285,7 @@ pub(crate) fn run(
                 .as_f64()
                 .unwrap_or(f64::NAN),
         );
-        if v["points"].as_array().map_or(0, Vec::len) != 3 * n * (editor_points(&v, n)) {
+        if v["points"].as_array().map_or(0, Vec::len) != 3 * n * points_per_frame {
             return Err("the answer lacks the motion's points".into());
         }
     }
@@ -342,9 +347,4 @@ pub(crate) fn run(
         );
     }
     Ok(())
-}
-
-/// Points per frame of an answer (its length over frames).
-fn editor_points(v: &serde_json::Value, frames: usize) -> usize {
-    v["points"].as_array().map_or(0, |p| p.len() / (3 * frames))
 }

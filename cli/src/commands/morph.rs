@@ -19,7 +19,7 @@ pub(crate) struct Args {
     #[arg(long = "keys", value_name = "PART=F:S,...", required = true)]
     keys: Vec<String>,
     /// Fitting levels (coarsest 16 frames per knot, halving).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = super::output::parse_levels)]
     levels: usize,
     /// Print the fit report as JSON.
     #[arg(long)]
@@ -37,9 +37,6 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     for spec in &args.keys {
         let (part, curve) = parse_scale_keys(spec).map_err(|e| e.to_string())?;
         options = options.curve(part, curve);
-    }
-    if args.levels == 0 {
-        return Err("--levels must be at least 1".into());
     }
     options.fit = options.fit.levels(args.levels);
     if args.output.exists() && !args.force {

@@ -30,6 +30,15 @@ pub(crate) fn write_clip(
     })
 }
 
+/// The value of `--levels`: a number of fitting levels, 1 to 30 (clap
+/// names the flag in its error).
+pub(crate) fn parse_levels(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if (1..=30).contains(&n) => Ok(n),
+        _ => Err(format!("'{s}' is not a number of levels from 1 to 30")),
+    }
+}
+
 /// Reads a clip, printing the reader's warnings to stderr.
 pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
     let read = spacetime::read_bvh_file(path).map_err(|e| e.to_string())?;

@@ -42,7 +42,7 @@ pub(crate) struct Args {
     #[arg(long, value_name = "A..B")]
     pin_hands: Vec<String>,
     /// Levels of the hierarchical fit.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = super::output::parse_levels)]
     levels: usize,
     /// Print JSON instead of text.
     #[arg(long)]
@@ -89,9 +89,6 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         .iter()
         .map(|s| parse_pin(s))
         .collect::<Result<Vec<_>, _>>()?;
-    if args.levels == 0 {
-        return Err("--levels must be at least 1".into());
-    }
     let job = Job {
         target,
         mapping,

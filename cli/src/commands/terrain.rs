@@ -58,7 +58,7 @@ pub(crate) struct Args {
     #[arg(long, default_value_t = 20.0)]
     max_tilt: f64,
     /// Fitting levels at most (the fit stops at the first level whose max error is at most 0.25 % of the height).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 8, value_parser = super::output::parse_levels)]
     levels: usize,
     /// Frames per knot at the coarsest level.
     #[arg(long, default_value_t = 16.0)]

@@ -25,7 +25,7 @@ pub(crate) struct Args {
     #[arg(long, value_name = "FRAME_OF_B")]
     b_start: Option<usize>,
     /// Fitting levels (coarsest 16 frames per knot, halving).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = super::output::parse_levels)]
     levels: usize,
     /// Print the report as JSON.
     #[arg(long)]
@@ -39,9 +39,6 @@ pub(crate) struct Args {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
-    if args.levels == 0 {
-        return Err("--levels must be at least 1".into());
-    }
     let mut options = TransitionOptions::default();
     options.at = args.at;
     options.window = args.window;

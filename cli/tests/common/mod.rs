@@ -20,6 +20,20 @@ pub(crate) fn text(o: &[u8]) -> String {
     String::from_utf8_lossy(o).into_owned()
 }
 
+/// Starts the binary with `args` and kills it after `delay_ms` (to catch
+/// it in the middle of a write).
+pub(crate) fn kill_after(args: &[&str], delay_ms: u64) {
+    let mut child = bin()
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
 /// A fresh, empty folder for one test.
 pub(crate) fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("spacetime-cli-{}-{name}", std::process::id()));
