@@ -38,6 +38,28 @@ pub fn mocap_dir() -> Option<PathBuf> {
     None
 }
 
+/// The `spacetime` binary beside the running test executable (built by
+/// `cargo test --workspace`, which builds the CLI for its own tests), or
+/// `None` (after printing why) when it is not there.
+///
+/// # Panics
+/// Under `CI=true` when the binary is missing: CI must run these tests.
+#[must_use]
+pub fn spacetime_binary() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    let p = exe
+        .parent()?
+        .parent()?
+        .join(format!("spacetime{}", std::env::consts::EXE_SUFFIX));
+    if p.is_file() {
+        return Some(p);
+    }
+    let msg = format!("the spacetime binary is not built at {}", p.display());
+    assert!(!std::env::var("CI").is_ok_and(|v| v == "true"), "{msg}");
+    eprintln!("SKIPPED: {msg} (run cargo test --workspace)");
+    None
+}
+
 /// Every `.bvh` file in the mocap folder, sorted by name (found by listing
 /// the folder, not from a fixed list). Empty when the folder is missing
 /// outside CI.

@@ -158,25 +158,11 @@ fn bad_files_say_where() {
     }
 }
 
-/// The binary next to this test's (built by `cargo test --workspace`);
-/// `None` when absent.
-fn binary() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let p = exe
-        .parent()?
-        .parent()?
-        .join(format!("spacetime{}", std::env::consts::EXE_SUFFIX));
-    if p.is_file() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: the spacetime binary is not at {}", p.display());
-        None
-    }
-}
-
 #[test]
 fn cli_bad_constraint_file_writes_nothing() {
-    let Some(bin) = binary() else { return };
+    let Some(bin) = tests::spacetime_binary() else {
+        return;
+    };
     let Some(clip) = tests::mocap_clip(WALK) else {
         return;
     };

@@ -387,20 +387,6 @@ fn pinned_hands_stay_at_the_source_positions() {
     assert!(worst < 1.0, "pinned wrist {worst:.3} % of height off");
 }
 
-/// The `spacetime` binary beside this test executable, when built.
-fn bin() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let dir = exe.parent()?.parent()?;
-    let p = dir.join(format!("spacetime{}", std::env::consts::EXE_SUFFIX));
-    if p.is_file() {
-        return Some(p);
-    }
-    let msg = format!("the spacetime binary is not built at {}", p.display());
-    assert!(!std::env::var("CI").is_ok_and(|v| v == "true"), "{msg}");
-    eprintln!("SKIPPED: {msg} (run cargo test --workspace)");
-    None
-}
-
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -408,7 +394,7 @@ fn s(p: &Path) -> &str {
 #[test]
 fn cli_bad_input_names_the_problem_and_writes_nothing() {
     let (Some(bin), Some(walk)) = (
-        bin(),
+        tests::spacetime_binary(),
         tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
     ) else {
         return;
@@ -453,7 +439,7 @@ fn cli_bad_input_names_the_problem_and_writes_nothing() {
 #[test]
 fn cli_batch_skips_a_broken_file_and_fails_at_the_end() {
     let (Some(bin), Some(a), Some(b)) = (
-        bin(),
+        tests::spacetime_binary(),
         tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
         tests::mocap_clip("accad_f1_B02_walk_to_stand.bvh"),
     ) else {

@@ -336,25 +336,11 @@ fn grid_files_read_and_bad_ones_are_named() {
     assert!(Terrain::read_grid_file(&csv, &GridOptions::new(0.0)).is_err());
 }
 
-/// The binary next to this test's (built by `cargo test --workspace`,
-/// which builds the CLI for its own tests); `None` when absent.
-fn binary() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let p = exe
-        .parent()?
-        .parent()?
-        .join(format!("spacetime{}", std::env::consts::EXE_SUFFIX));
-    if p.is_file() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: the spacetime binary is not at {}", p.display());
-        None
-    }
-}
-
 #[test]
 fn cli_bad_input_writes_nothing() {
-    let Some(bin) = binary() else { return };
+    let Some(bin) = tests::spacetime_binary() else {
+        return;
+    };
     let Some(clip) = tests::mocap_clip(WALKS[0]) else {
         return;
     };
