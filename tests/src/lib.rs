@@ -88,6 +88,15 @@ pub fn mocap_clips() -> Vec<PathBuf> {
     clips
 }
 
+/// A clip's file name, for messages.
+#[must_use]
+pub fn clip_name(path: &std::path::Path) -> String {
+    path.file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned()
+}
+
 /// One named clip from the mocap folder, or `None` when the folder is
 /// missing outside CI.
 ///

@@ -54,11 +54,7 @@ fn exemption(name: &str) -> Option<&'static str> {
 fn contacts_alternate_on_walks_and_runs() {
     let mut checked = 0;
     for path in tests::mocap_clips() {
-        let name = path
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
+        let name = tests::clip_name(&path);
         if !(name.contains("walk") || name.contains("run")) {
             continue;
         }
@@ -94,11 +90,7 @@ fn contacts_alternate_on_walks_and_runs() {
 #[test]
 fn contacts_on_every_clip() {
     for path in tests::mocap_clips() {
-        let name = path
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
+        let name = tests::clip_name(&path);
         let clip = read_bvh_file(&path).unwrap().clip;
         let map = HumanoidMap::detect(&clip.skeleton);
         let motion = without_tpose(&clip.motion);

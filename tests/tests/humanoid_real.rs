@@ -7,11 +7,7 @@ use spacetime::{HumanoidMap, LimbId, forward_kinematics, measure_height, read_bv
 #[test]
 fn humanoid_map_finds_head_and_limbs_on_every_clip() {
     for path in tests::mocap_clips() {
-        let name = path
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
+        let name = tests::clip_name(&path);
         let clip = read_bvh_file(&path).unwrap().clip;
         let s = &clip.skeleton;
         let map = HumanoidMap::detect(s);
@@ -65,11 +61,7 @@ fn humanoid_map_finds_head_and_limbs_on_every_clip() {
 #[test]
 fn character_height_is_plausible_on_every_clip() {
     for path in tests::mocap_clips() {
-        let name = path
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned();
+        let name = tests::clip_name(&path);
         let clip = read_bvh_file(&path).unwrap().clip;
         let s = &clip.skeleton;
         let h = measure_height(s, Some(&clip.motion));
