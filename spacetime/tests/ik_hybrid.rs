@@ -7,7 +7,7 @@ use glam::DVec3;
 use spacetime::ik::{
     BodyPoint, Constraint, HybridOptions, HybridSolver, IkProblem, IkSolution, IkStatus, Rigidity,
 };
-use spacetime::{HumanoidMap, LimbId, forward_kinematics, read_bvh_str};
+use spacetime::{HumanoidMap, LimbId, Pose, forward_kinematics, read_bvh_str};
 
 const BVH: &str = "HIERARCHY
 ROOT Hips
@@ -147,6 +147,21 @@ struct Fixture {
     rig: Rigidity,
 }
 
+impl Fixture {
+    /// The figure's IK problem at `reference` with `constraints`, no limits.
+    fn problem<'a>(&'a self, reference: &'a Pose, constraints: &'a [Constraint]) -> IkProblem<'a> {
+        IkProblem {
+            skeleton: &self.clip.skeleton,
+            reference,
+            translations: &[],
+            constraints,
+            limits: &[],
+            rigidity: &self.rig,
+            length_scale: H,
+        }
+    }
+}
+
 fn fixture() -> Fixture {
     let clip = read_bvh_str(BVH).unwrap().clip;
     let map = HumanoidMap::detect(&clip.skeleton);
@@ -166,17 +181,8 @@ const H: f64 = 80.0;
 #[test]
 fn no_constraints_returns_the_reference_exactly() {
     let fx = fixture();
-    let sk = &fx.clip.skeleton;
     let reference = fx.clip.motion.pose(0).clone();
-    let p = IkProblem {
-        skeleton: sk,
-        reference: &reference,
-        translations: &[],
-        constraints: &[],
-        limits: &[],
-        rigidity: &fx.rig,
-        length_scale: H,
-    };
+    let p = fx.problem(&reference, &[]);
     let mut solver = HybridSolver::new(HybridOptions::default());
     let mut out = IkSolution::new();
     solver.solve(&p, &fx.map, &mut out).unwrap();
@@ -203,15 +209,7 @@ fn limbs_alone_meet_reachable_goals_without_iterating() {
             cs.push(Constraint::orientation(j, w[j].rotation_world).unwrap());
         }
     }
-    let p = IkProblem {
-        skeleton: sk,
-        reference: &reference,
-        translations: &[],
-        constraints: &cs,
-        limits: &[],
-        rigidity: &fx.rig,
-        length_scale: H,
-    };
+    let p = fx.problem(&reference, &cs);
     let mut solver = HybridSolver::new(HybridOptions::default());
     let mut out = IkSolution::new();
     solver.solve(&p, &fx.map, &mut out).unwrap();
@@ -250,15 +248,7 @@ fn unreachable_goal_gives_a_finite_compromise() {
         Constraint::position(BodyPoint::joint(hand), goal).unwrap(),
         Constraint::position(BodyPoint::joint(other), goal2).unwrap(),
     ];
-    let p = IkProblem {
-        skeleton: sk,
-        reference: &reference,
-        translations: &[],
-        constraints: &cs,
-        limits: &[],
-        rigidity: &fx.rig,
-        length_scale: H,
-    };
+    let p = fx.problem(&reference, &cs);
     let mut solver = HybridSolver::new(HybridOptions::default());
     let mut out = IkSolution::new();
     solver.solve(&p, &fx.map, &mut out).unwrap();
@@ -283,15 +273,7 @@ fn constraints_off_the_limbs_fall_back_to_the_numerical_solver() {
     let cs = [
         Constraint::position(BodyPoint::joint(head), w[head].position_world + DVec3::X).unwrap(),
     ];
-    let p = IkProblem {
-        skeleton: sk,
-        reference: &reference,
-        translations: &[],
-        constraints: &cs,
-        limits: &[],
-        rigidity: &fx.rig,
-        length_scale: H,
-    };
+    let p = fx.problem(&reference, &cs);
     let mut hybrid = HybridSolver::new(HybridOptions::default());
     let mut out = IkSolution::new();
     hybrid.solve(&p, &fx.map, &mut out).unwrap();
