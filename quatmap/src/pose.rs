@@ -158,7 +158,14 @@ impl Pose {
             self.rotations
                 .iter()
                 .zip(&m0.rotations)
-                .map(|(q, q0)| log(q0.conjugate() * *q)),
+                // An unchanged joint is 0 (what the log gives, sooner).
+                .map(|(q, q0)| {
+                    if q == q0 {
+                        DVec3::ZERO
+                    } else {
+                        log(q0.conjugate() * *q)
+                    }
+                }),
         );
     }
 }

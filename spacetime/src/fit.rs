@@ -26,7 +26,7 @@ use quatmap::{Displacement, Pose};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::fk::{WorldTransform, forward_kinematics_into};
+use crate::fk::{WorldTransform, forward_kinematics_into, forward_kinematics_subset_into};
 use crate::ik::{
     Constraint, ConstraintKind, HybridOptions, HybridSolver, IkProblem, IkSolution, JointLimit,
     NumericalOptions, NumericalSolver, Rigidity, constraint_violation,
@@ -310,6 +310,9 @@ pub struct LevelReport {
     pub seconds: f64,
     /// IK iterations summed over the constrained frames.
     pub ik_iterations: usize,
+    /// Constrained frames whose IK iterated (the others were answered in
+    /// closed form, or reused).
+    pub iterated_frames: usize,
     /// Constrained frames whose IK answer was reused from the previous fit
     /// ([`IncrementalFitter`]); 0 for a fresh fit.
     pub reused_frames: usize,
@@ -448,6 +451,7 @@ fn fit_motion_cached(
         .clone()
         .unwrap_or_else(|| default_rigidity(skeleton));
     let frames: Vec<usize> = constraints.frames().collect();
+    let error_joints = constrained_joints(skeleton, constraints);
     let nj = skeleton.len();
     let dim = 3 * (nj + 1);
     let len = motion.len();
@@ -477,6 +481,7 @@ fn fit_motion_cached(
         &poses,
         constraints,
         &frames,
+        &error_joints,
         |j, f| {
             initial
                 .filter(|c| c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f])
@@ -608,7 +613,7 @@ fn fit_motion_cached(
         todo_frames.clear();
         todo_frames.extend(todo.iter().map(|&j| frames[j]));
         todo_rows.resize(todo.len() * dim, 0.0);
-        let iterations = solve_frames(
+        let (iterations, iterated) = solve_frames(
             skeleton,
             motion,
             &poses,
@@ -721,6 +726,7 @@ fn fit_motion_cached(
             &poses,
             constraints,
             &frames,
+            &error_joints,
             |j, f| {
                 inc.filter(|c| !moved[f] && c.stamps[j] == constraints.stamp(f))
                     .map(|c| c.errors[j])
@@ -732,6 +738,7 @@ fn fit_motion_cached(
             frames_per_knot: spacing,
             seconds: t_level.elapsed().as_secs_f64(),
             ik_iterations: iterations,
+            iterated_frames: iterated,
             reused_frames: reused,
             max_error_percent: max_e,
             mean_error_percent: mean_e,
@@ -850,7 +857,8 @@ fn validate(
 }
 
 /// IK at every constrained frame from the current poses; row `i` of
-/// `rows` gets `m^{t_i} ⊖ m(t_i)`. Returns the summed iterations.
+/// `rows` gets `m^{t_i} ⊖ m(t_i)`. Returns the summed iterations and the
+/// number of frames that iterated.
 #[allow(clippy::too_many_arguments)]
 fn solve_frames(
     skeleton: &Skeleton,
@@ -863,7 +871,7 @@ fn solve_frames(
     frames: &[usize],
     rows: &mut [f64],
     options: &FitOptions,
-) -> Result<usize, Error> {
+) -> Result<(usize, usize), Error> {
     let dim = 3 * (skeleton.len() + 1);
     let detected;
     let map = match (&options.ik, &options.humanoid) {
@@ -876,7 +884,7 @@ fn solve_frames(
     };
     let solve_one = |state: &mut (FrameSolver, IkSolution, Displacement),
                      (&f, row): (&usize, &mut [f64])|
-     -> Result<usize, Error> {
+     -> Result<(usize, usize), Error> {
         let (solver, sol, d) = state;
         let problem = IkProblem {
             skeleton,
@@ -894,7 +902,7 @@ fn solve_frames(
         }
         sol.pose.ominus_into(&poses[f], d);
         d.write_flat(row);
-        Ok(sol.iterations)
+        Ok((sol.iterations, usize::from(sol.iterations > 0)))
     };
     let init = || {
         let solver = match options.ik {
@@ -908,12 +916,13 @@ fn solve_frames(
             .par_iter()
             .zip(rows.par_chunks_mut(dim))
             .map_init(init, solve_one)
-            .try_reduce(|| 0, |a, b| Ok(a + b))
+            .try_reduce(|| (0, 0), |a, b| Ok((a.0 + b.0, a.1 + b.1)))
     } else {
         let mut state = init();
-        let mut total = 0;
+        let mut total = (0, 0);
         for item in frames.iter().zip(rows.chunks_mut(dim)) {
-            total += solve_one(&mut state, item)?;
+            let (i, f) = solve_one(&mut state, item)?;
+            total = (total.0 + i, total.1 + f);
         }
         Ok(total)
     }
@@ -959,17 +968,20 @@ pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: b
 /// [`FrameError`] of each of `frames`, in order, except where
 /// `reuse(j, frame)` gives a frame's errors (a cached fit's, for an
 /// unchanged frame).
+#[allow(clippy::too_many_arguments)]
 fn errors_reusing(
     skeleton: &Skeleton,
     motion: &Motion,
     poses: &[Pose],
     constraints: &FrameConstraints,
     frames: &[usize],
+    joints: &[usize],
     reuse: impl Fn(usize, usize) -> Option<FrameError> + Sync,
     parallel: bool,
 ) -> Vec<FrameError> {
     let one = |world: &mut Vec<WorldTransform>, (j, &f): (usize, &usize)| {
-        reuse(j, f).unwrap_or_else(|| frame_error(skeleton, motion, poses, constraints, f, world))
+        reuse(j, f)
+            .unwrap_or_else(|| frame_error(skeleton, motion, poses, constraints, f, joints, world))
     };
     if parallel {
         frames
@@ -987,16 +999,43 @@ fn errors_reusing(
     }
 }
 
-/// The constraint errors of frame `f`.
+/// The joints any constraint of `constraints` reads: the constrained
+/// joints and their ancestors, ascending.
+fn constrained_joints(skeleton: &Skeleton, constraints: &FrameConstraints) -> Vec<usize> {
+    let mut mark = vec![false; skeleton.len()];
+    for f in constraints.frames() {
+        for c in constraints.at(f) {
+            let mut k = Some(c.joint());
+            while let Some(a) = k {
+                if mark[a] {
+                    break;
+                }
+                mark[a] = true;
+                k = skeleton.parent(a);
+            }
+        }
+    }
+    (0..skeleton.len()).filter(|&j| mark[j]).collect()
+}
+
+/// The constraint errors of frame `f`; forward kinematics runs over
+/// `joints` only (those of [`constrained_joints`]).
 fn frame_error(
     skeleton: &Skeleton,
     motion: &Motion,
     poses: &[Pose],
     constraints: &FrameConstraints,
     f: usize,
+    joints: &[usize],
     world: &mut Vec<WorldTransform>,
 ) -> FrameError {
-    forward_kinematics_into(skeleton, &poses[f], motion.frame_translations(f), world);
+    forward_kinematics_subset_into(
+        skeleton,
+        &poses[f],
+        motion.frame_translations(f),
+        joints,
+        world,
+    );
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
     for c in constraints.at(f) {
         let v = constraint_violation(

@@ -38,9 +38,28 @@ fn exact_finish_meets_every_constraint() {
     for ik in [
         IkBackend::default(),
         IkBackend::Hybrid(HybridOptions::default()),
+        IkBackend::Hybrid(
+            HybridOptions::default()
+                .iterate_numerically(true)
+                .stop_when_reached(true),
+        ),
     ] {
         let (_, plain) =
             spacetime::fit_motion(sk, m, &fc, &[], h, &FitOptions::default().ik(ik)).unwrap();
+        for l in &plain.levels {
+            assert!(l.iterated_frames <= plain.constrained_frames);
+            assert!(l.ik_iterations >= l.iterated_frames);
+            assert_eq!(l.ik_iterations == 0, l.iterated_frames == 0);
+            if matches!(ik, IkBackend::Hybrid(_)) {
+                // Most contact frames are answered in closed form.
+                assert!(
+                    2 * l.iterated_frames < plain.constrained_frames,
+                    "{ik:?}: {} of {} frames iterated",
+                    l.iterated_frames,
+                    plain.constrained_frames
+                );
+            }
+        }
         let (_, exact) = spacetime::fit_motion(
             sk,
             m,

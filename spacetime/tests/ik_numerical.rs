@@ -235,6 +235,47 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// `stop_when_reached` stops at the first iterate that meets every
+    /// goal: the answer meets them (checked by an independent FK), took
+    /// no more iterations than the converged solve, and its objective is
+    /// no lower than the converged one's (it is not the nearest pose);
+    /// a reference that already meets them comes back exactly.
+    #[test]
+    fn stop_when_reached_meets_the_goals_sooner(pose in random_pose(), d in proptest::collection::vec(rotation_vector(0.3), 20)) {
+        let sk = figure();
+        let mut dv = vec![DVec3::new(0.02, -0.03, 0.01)];
+        dv.extend(d);
+        let target = pose.oplus(&Displacement::new(dv));
+        let cs = goals_of(&sk, &target, true);
+        let rig = Rigidity::for_skeleton(&sk);
+        let p = IkProblem { skeleton: &sk, reference: &pose, translations: &[], constraints: &cs, limits: &[], rigidity: &rig, length_scale: H };
+        let full = objective_at(NumericalOptions::default(), &p);
+        let early = objective_at(NumericalOptions::default().stop_when_reached(true), &p);
+        let tol = NumericalOptions::default().reached_tolerance;
+        prop_assert_eq!(early.status, IkStatus::Reached);
+        let w = forward_kinematics(&sk, &early.pose, &[]);
+        for (c, r) in cs.iter().zip(&early.residuals) {
+            let v = match c.kind() {
+                ConstraintKind::Position { point, target_world } => (w[point.joint].position_world - *target_world).length() / H,
+                ConstraintKind::Orientation { joint, target_world } => quatmap::log(target_world.conjugate() * w[*joint].rotation_world).length(),
+                _ => unreachable!(),
+            };
+            prop_assert!(v <= tol * (1.0 + 1e-9), "violation {v} (reported {r})");
+        }
+        prop_assert!(early.iterations <= full.iterations, "{} > {}", early.iterations, full.iterations);
+        prop_assert!(early.objective >= full.objective * (1.0 - 1e-9), "{} < {}", early.objective, full.objective);
+        // Goals at the reference's own positions: nothing to do.
+        let own = goals_of(&sk, &pose, true);
+        let q = IkProblem { constraints: &own, ..p };
+        let out = objective_at(NumericalOptions::default().stop_when_reached(true), &q);
+        prop_assert_eq!(out.iterations, 0);
+        prop_assert_eq!(&out.pose, &pose);
+    }
+}
+
 #[test]
 fn unreachable_goal_is_a_compromise_with_its_residual() {
     let sk = figure();

@@ -41,7 +41,7 @@ pub(crate) struct Args {
     #[arg(long)]
     only_terrain: bool,
     /// The IK solver at the constrained frames.
-    #[arg(long, value_enum, default_value_t = IkChoice::Lm)]
+    #[arg(long, value_enum, default_value_t = IkChoice::HybridLm)]
     ik: IkChoice,
     /// The initial root shift (Sec. 4.5): the paper's average of the contact shifts, the lowest one vertically, or none.
     #[arg(long, value_enum, default_value_t = GuessChoice::Average)]
@@ -76,9 +76,11 @@ pub(crate) enum IkChoice {
     Lm,
     /// Numerical, conjugate gradients (the paper's).
     Cg,
-    /// Hybrid: closed-form limbs, numerical torso.
+    /// Hybrid: closed-form limbs, numerical torso (until the constraints
+    /// are met).
     Hybrid,
-    /// Hybrid closed form where the torso need not move, else numerical LM.
+    /// Hybrid closed form where the torso need not move, else numerical LM
+    /// until the constraints are met (the default: the fastest).
     HybridLm,
 }
 
@@ -115,8 +117,12 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         IkChoice::Cg => {
             IkBackend::Numerical(NumericalOptions::default().backend(Backend::ConjugateGradient))
         }
-        IkChoice::Hybrid => IkBackend::Hybrid(HybridOptions::default()),
-        IkChoice::HybridLm => IkBackend::Hybrid(HybridOptions::default().iterate_numerically(true)),
+        IkChoice::Hybrid => IkBackend::Hybrid(HybridOptions::default().stop_when_reached(true)),
+        IkChoice::HybridLm => IkBackend::Hybrid(
+            HybridOptions::default()
+                .iterate_numerically(true)
+                .stop_when_reached(true),
+        ),
     };
     options.fit = options.fit.parallel(args.parallel).ik(ik);
     options.fit = match args.guess {

@@ -278,8 +278,14 @@ impl EditorOptions {
             // keeps the cores busy anyway.
             .parallel(false)
             .humanoid(map.clone())
+            // Closed-form limbs where the torso need not move, else
+            // numerical LM until the pins are met (the nearest such pose
+            // costs several times the iterations and changes the edit by
+            // far less than the fit's own error).
             .ik(IkBackend::Hybrid(
-                HybridOptions::default().iterate_numerically(true),
+                HybridOptions::default()
+                    .iterate_numerically(true)
+                    .stop_when_reached(true),
             ))
     }
 

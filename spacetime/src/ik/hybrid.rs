@@ -19,7 +19,7 @@ use quatmap::{Pose, exp, log};
 use super::lm::damped_descent;
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
-use crate::fk::{WorldTransform, forward_kinematics_into};
+use crate::fk::{WorldTransform, forward_kinematics_subset_into};
 use crate::{Error, HumanoidMap, LimbId};
 
 const NONE: usize = usize::MAX;
@@ -74,6 +74,11 @@ pub struct HybridOptions {
     /// Levenberg–Marquardt solver is currently faster than the hybrid's
     /// finite-difference iterations, so the fitter may prefer this.
     pub iterate_numerically: bool,
+    /// Stop the iterations over the reduced unknowns at the first iterate
+    /// that meets every constraint (off; see
+    /// [`NumericalOptions::stop_when_reached`], which governs the
+    /// numerical solves).
+    pub stop_when_reached: bool,
 }
 
 impl Default for HybridOptions {
@@ -88,6 +93,7 @@ impl Default for HybridOptions {
             fallback_hinge_axes: [None; 4],
             numerical: NumericalOptions::default(),
             iterate_numerically: false,
+            stop_when_reached: false,
         }
     }
 }
@@ -105,6 +111,15 @@ impl HybridOptions {
     #[must_use]
     pub fn iterate_numerically(mut self, on: bool) -> Self {
         self.iterate_numerically = on;
+        self
+    }
+
+    /// Sets whether to stop at the first iterate that meets every
+    /// constraint, here and in the numerical solves.
+    #[must_use]
+    pub fn stop_when_reached(mut self, on: bool) -> Self {
+        self.stop_when_reached = on;
+        self.numerical.stop_when_reached = on;
         self
     }
 
@@ -325,10 +340,11 @@ impl Model {
             }
         }
         if !self.plans.is_empty() {
-            forward_kinematics_into(
+            forward_kinematics_subset_into(
                 problem.skeleton,
                 &self.obj.pose,
                 problem.translations,
+                self.obj.fk_joints(),
                 &mut self.world,
             );
             let so = self.swivel_offset();
@@ -510,7 +526,13 @@ impl Model {
         self.plans.clear();
         self.consumed.clear();
         self.consumed.resize(problem.constraints.len(), false);
-        forward_kinematics_into(sk, problem.reference, problem.translations, &mut self.world);
+        forward_kinematics_subset_into(
+            sk,
+            problem.reference,
+            problem.translations,
+            self.obj.fk_joints(),
+            &mut self.world,
+        );
         let cs = problem.constraints;
         for (li, id) in LimbId::ALL.into_iter().enumerate() {
             let Some(limb) = map.limb(id) else { continue };
@@ -811,6 +833,11 @@ impl HybridSolver {
             self.y[so..].copy_from_slice(&self.y_trial);
             let mut iterations = self.run_lm(problem, limit);
             self.model.eval(problem, &self.y, None);
+            let reached = self.options.stop_when_reached
+                && self
+                    .model
+                    .obj
+                    .all_met(problem, self.options.reached_tolerance);
             self.x_start.clone_from(&self.model.xfull);
             self.model.prepare(problem, map, &self.options);
             let (n, so) = (self.model.n(), self.model.swivel_offset());
@@ -824,9 +851,10 @@ impl HybridSolver {
             }
             self.y[so..].copy_from_slice(&self.y_trial);
             self.res.resize(self.model.m(), 0.0);
-            // Whatever the warm start left of the limit (none: its answer,
-            // the same pose in the free unknowns, stands).
-            if iterations < limit {
+            // Whatever the warm start left of the limit (none, or the
+            // goals met when that is enough: its answer, the same pose in
+            // the free unknowns, stands).
+            if iterations < limit && !reached {
                 iterations += self.run_lm(problem, limit - iterations);
             }
             iterations
@@ -852,18 +880,7 @@ impl HybridSolver {
     /// `out.residuals`; returns whether all are met.
     fn fill_violations(&self, problem: &IkProblem<'_>, out: &mut IkSolution) -> bool {
         self.model.obj.violations(problem, &mut out.residuals);
-        let tol = self.options.reached_tolerance;
-        problem
-            .constraints
-            .iter()
-            .zip(&out.residuals)
-            .all(|(c, &r)| {
-                let scale = match c.kind() {
-                    ConstraintKind::Orientation { .. } => 1.0,
-                    _ => problem.length_scale,
-                };
-                r <= tol * scale
-            })
+        super::all_met(problem, &out.residuals, self.options.reached_tolerance)
     }
 
     /// Jacobian of the residuals at `self.y`: the analytic Jacobian of
@@ -974,6 +991,14 @@ impl HybridSolver {
             let size = self.y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
             std::mem::swap(&mut self.y, &mut self.y_trial);
             g = self.model.eval(problem, &self.y, Some(&mut self.res));
+            if self.options.stop_when_reached
+                && self
+                    .model
+                    .obj
+                    .all_met(problem, self.options.reached_tolerance)
+            {
+                return it;
+            }
             if a.decrease <= self.options.relative_tolerance * g.max(1e-300)
                 || a.step <= 1e-13 * size
             {

@@ -19,8 +19,8 @@ pub use constraint::{
 pub use hybrid::{HybridOptions, HybridSolver, SpineMode};
 pub use limits::{JointLimit, JointLimitKind};
 pub use numerical::{Backend, NumericalOptions, NumericalSolver};
-pub(crate) use problem::constraint_violation;
 pub use problem::{IkProblem, IkSolution, IkStatus};
+pub(crate) use problem::{all_met, constraint_violation, met_scale};
 pub use rigidity::Rigidity;
 
 /// Test support: `g(x)` and its analytic gradient for `problem` at the

@@ -39,6 +39,15 @@ pub struct NumericalOptions {
     /// A constraint counts as met when its violation is below this
     /// fraction of the length scale (1e-5; radians for orientations).
     pub reached_tolerance: f64,
+    /// Stop at the first iterate (the reference pose included) that meets
+    /// every constraint, instead of going on to lower the objective along
+    /// the constraints (off). The answer then meets the goals near the
+    /// reference but is not the nearest such pose: this is what the
+    /// motion fitter needs (the hybrid solver's closed-form answer is of
+    /// the same kind), and it saves most of the iterations, since
+    /// Levenberg–Marquardt meets the constraints in two or three steps and
+    /// then converges only linearly along them.
+    pub stop_when_reached: bool,
 }
 
 impl Default for NumericalOptions {
@@ -49,6 +58,7 @@ impl Default for NumericalOptions {
             gradient_tolerance: 1e-12,
             relative_tolerance: 1e-10,
             reached_tolerance: 1e-5,
+            stop_when_reached: false,
         }
     }
 }
@@ -58,6 +68,14 @@ impl NumericalOptions {
     #[must_use]
     pub fn backend(mut self, backend: Backend) -> Self {
         self.backend = backend;
+        self
+    }
+
+    /// Sets whether to stop at the first iterate that meets every
+    /// constraint.
+    #[must_use]
+    pub fn stop_when_reached(mut self, on: bool) -> Self {
+        self.stop_when_reached = on;
         self
     }
 
@@ -145,18 +163,7 @@ impl NumericalSolver {
         self.obj.violations(problem, &mut out.residuals);
         out.objective = g;
         out.iterations = iterations;
-        let tol = self.options.reached_tolerance;
-        let met = problem
-            .constraints
-            .iter()
-            .zip(&out.residuals)
-            .all(|(c, &r)| {
-                let scale = match c.kind() {
-                    super::ConstraintKind::Orientation { .. } => 1.0,
-                    _ => problem.length_scale,
-                };
-                r <= tol * scale
-            });
+        let met = super::all_met(problem, &out.residuals, self.options.reached_tolerance);
         out.status = if iterations >= limit {
             IkStatus::NotConverged
         } else if met {
@@ -178,6 +185,11 @@ impl NumericalSolver {
         self.grad.resize(n, 0.0);
         self.x_trial.resize(n, 0.0);
         let mut g = self.obj.evaluate(problem, &self.x, true);
+        let stop = self.options.stop_when_reached;
+        let tol = self.options.reached_tolerance;
+        if stop && self.obj.all_met(problem, tol) {
+            return 0;
+        }
         let mut lambda = 1e-3;
         let mut it = 0;
         while it < limit {
@@ -242,6 +254,9 @@ impl NumericalSolver {
             let size = self.x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
             std::mem::swap(&mut self.x, &mut self.x_trial);
             g = self.obj.evaluate(problem, &self.x, true);
+            if stop && self.obj.all_met(problem, tol) {
+                return it;
+            }
             if a.decrease <= self.options.relative_tolerance * g.max(1e-300)
                 || a.step <= 1e-13 * size
             {

@@ -13,11 +13,11 @@
 //! with respect to `vₖ`: a change `δ` turns joint `k`'s world frame by
 //! `ω = Rₖ·J_r(vₖ)·δ` (world), moving `p` by `ω × (p − Xₖ)`.
 
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DMat3, DVec3};
 use quatmap::{Pose, exp, log, right_jacobian, right_jacobian_inverse, skew};
 
-use super::{ConstraintKind, IkProblem, constraint_violation};
-use crate::fk::{WorldTransform, forward_kinematics_into};
+use super::{ConstraintKind, IkProblem, constraint_violation, met_scale};
+use crate::fk::{WorldTransform, forward_kinematics_subset_into};
 
 const NONE: usize = usize::MAX;
 
@@ -30,6 +30,11 @@ pub(crate) struct Objective {
     /// Active slot of each displacement index, or NONE.
     slot_of: Vec<usize>,
     pub(crate) pose: Pose,
+    /// The joints whose world transforms are read: the constrained
+    /// joints and their ancestors, ascending. Forward kinematics computes
+    /// only these; the other entries of `world` are stale.
+    fk_joints: Vec<usize>,
+    fk_mark: Vec<bool>,
     world: Vec<WorldTransform>,
     /// Per joint: local right Jacobian J_r(vᵢ).
     jr: Vec<DMat3>,
@@ -84,6 +89,26 @@ impl Objective {
         }
         if any_point {
             self.slot_of[0] = 0;
+        }
+        // The joints forward kinematics needs, ascending.
+        self.fk_joints.clear();
+        {
+            let mut mark = std::mem::take(&mut self.fk_mark);
+            mark.clear();
+            mark.resize(nj, false);
+            for c in problem.constraints {
+                let mut k = Some(c.joint());
+                while let Some(a) = k {
+                    if mark[a] {
+                        break;
+                    }
+                    mark[a] = true;
+                    k = sk.parent(a);
+                }
+            }
+            self.fk_joints
+                .extend(mark.iter().enumerate().filter(|(_, m)| **m).map(|(j, _)| j));
+            self.fk_mark = mark;
         }
         self.slots.clear();
         for d in 0..=nj {
@@ -145,14 +170,22 @@ impl Objective {
         }
     }
 
-    /// Forward kinematics of `self.pose`.
+    /// Forward kinematics of `self.pose` (the joints of
+    /// [`Objective::fk_joints`]).
     fn forward_kinematics(&mut self, problem: &IkProblem<'_>) {
-        forward_kinematics_into(
+        forward_kinematics_subset_into(
             problem.skeleton,
             &self.pose,
             problem.translations,
+            &self.fk_joints,
             &mut self.world,
         );
+    }
+
+    /// The constrained joints and their ancestors, ascending: the joints
+    /// whose world transforms the objective reads.
+    pub(crate) fn fk_joints(&self) -> &[usize] {
+        &self.fk_joints
     }
 
     /// Evaluates `g(x)` and, when `jacobian`, the constraint Jacobian.
@@ -430,9 +463,17 @@ impl Objective {
         }
     }
 
-    /// The world rotation of joint `j` at the current pose.
-    #[allow(dead_code)]
-    pub(crate) fn rotation_world(&self, j: usize) -> DQuat {
-        self.world[j].rotation_world
+    /// Whether every constraint is met at the current pose: its violation
+    /// at most `tol` times the length scale (radians for orientations).
+    pub(crate) fn all_met(&self, problem: &IkProblem<'_>, tol: f64) -> bool {
+        let world = &self.world;
+        problem.constraints.iter().all(|c| {
+            let v = constraint_violation(
+                c,
+                |j, off| world[j].position_world + world[j].rotation_world * off,
+                |j| world[j].rotation_world,
+            );
+            v <= tol * met_scale(c, problem)
+        })
     }
 }

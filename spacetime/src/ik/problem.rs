@@ -147,6 +147,26 @@ impl Default for IkSolution {
     }
 }
 
+/// The scale a constraint's violation is measured against when deciding
+/// whether it is met: the problem's length scale, or 1 (radians) for an
+/// orientation.
+pub(crate) fn met_scale(c: &Constraint, problem: &IkProblem<'_>) -> f64 {
+    match c.kind() {
+        ConstraintKind::Orientation { .. } => 1.0,
+        _ => problem.length_scale,
+    }
+}
+
+/// Whether every violation in `residuals` (one per constraint of
+/// `problem`) is at most `tol` times its [`met_scale`].
+pub(crate) fn all_met(problem: &IkProblem<'_>, residuals: &[f64], tol: f64) -> bool {
+    problem
+        .constraints
+        .iter()
+        .zip(residuals)
+        .all(|(c, &r)| r <= tol * met_scale(c, problem))
+}
+
 /// Each constraint's violation for a posed figure (see
 /// [`IkSolution::residuals`]), given world positions/rotations.
 pub(crate) fn constraint_violation(
