@@ -167,6 +167,13 @@ fn mixed_constraints(sk: &Skeleton, pose: &Pose) -> (Vec<Constraint>, Vec<JointL
             },
         )
         .unwrap(),
+        JointLimit::new(
+            sk.find("knee").unwrap(),
+            JointLimitKind::Axis {
+                axis_local: DVec3::new(1.0, 0.2, -0.1),
+            },
+        )
+        .unwrap(),
     ];
     (cs, ls)
 }
@@ -371,6 +378,82 @@ fn joint_limits_hold_within_the_penalty_slack() {
             "{backend:?}: the test goal does not exercise the limit ({t2})"
         );
     }
+}
+
+/// An `Axis` limit makes the joint a hinge: with a goal that would turn
+/// the knee about every axis, its displacement stays on the axis (to the
+/// penalty's slack), for both backends; without it the knee leaves the
+/// axis. A zero axis is an error.
+#[test]
+fn axis_limit_makes_a_hinge() {
+    let sk = figure();
+    let pose = Pose::new(
+        DVec3::new(0.0, 1.0, 0.0),
+        Pose::identity(sk.len()).rotations,
+    );
+    let w = forward_kinematics(&sk, &pose, &[]);
+    let toe = sk.find("toe").unwrap();
+    let knee = sk.find("knee").unwrap();
+    let cs = vec![
+        Constraint::position(
+            BodyPoint::joint(toe),
+            w[toe].position_world + DVec3::new(0.15, 0.2, 0.1),
+        )
+        .unwrap(),
+    ];
+    let axis = DVec3::new(1.0, 0.0, 0.3).normalize();
+    let limit = JointLimit::new(knee, JointLimitKind::Axis { axis_local: axis }).unwrap();
+    // Everything but the knee stiff, so the goal asks the knee to turn.
+    let mut rig = Rigidity::uniform(sk.len(), 1e3).unwrap();
+    rig.set(1 + knee, 1.0).unwrap();
+    let p = IkProblem {
+        skeleton: &sk,
+        reference: &pose,
+        translations: &[],
+        constraints: &cs,
+        limits: &[limit],
+        rigidity: &rig,
+        length_scale: H,
+    };
+    for backend in [Backend::LevenbergMarquardt, Backend::ConjugateGradient] {
+        let out = objective_at(NumericalOptions::default().backend(backend), &p);
+        let v = quatmap::log(out.pose.rotations[knee]);
+        assert!(
+            v.length() > 0.05,
+            "{backend:?}: the knee did not turn ({v})"
+        );
+        assert!(
+            v.cross(axis).length() < 1e-3 * v.length(),
+            "{backend:?}: knee displacement {v} leaves the axis {axis}"
+        );
+        let free = objective_at(
+            NumericalOptions::default().backend(backend),
+            &IkProblem { limits: &[], ..p },
+        );
+        let v = quatmap::log(free.pose.rotations[knee]);
+        assert!(
+            v.cross(axis).length() > 0.1 * v.length(),
+            "{backend:?}: the test goal does not exercise the axis ({v})"
+        );
+    }
+    assert!(
+        JointLimit::new(
+            knee,
+            JointLimitKind::Axis {
+                axis_local: DVec3::ZERO
+            }
+        )
+        .is_err()
+    );
+    assert!(
+        JointLimit::new(
+            knee,
+            JointLimitKind::Axis {
+                axis_local: DVec3::new(f64::NAN, 0.0, 1.0)
+            }
+        )
+        .is_err()
+    );
 }
 
 #[test]

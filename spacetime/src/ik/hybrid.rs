@@ -8,13 +8,15 @@
 //! displacement of every joint (a closed-form limb joint's displacement is
 //! `log(q_ref⁻¹·q)`), so objective values of the two solvers compare
 //! directly. It is minimised over the reduced unknowns by
-//! Levenberg–Marquardt with a central finite-difference Jacobian of the
-//! residual vector.
+//! Levenberg–Marquardt; the residual Jacobian is the analytic one of Eq. 6
+//! times `∂x/∂y`, the chain rule through the torso's kinematics and each
+//! closed-form limb's response to its shoulder and swivel (differenced on
+//! the limb solve alone).
 
 use glam::{DQuat, DVec3};
 use limb_ik::{HingeLimits, LimbBuilder, LimbGoal, LimbSolution, ReferencePose, SolveOptions};
 use nalgebra::{DMatrix, DVector};
-use quatmap::{Pose, exp, log};
+use quatmap::{Pose, exp, log, right_jacobian};
 
 use super::lm::damped_descent;
 use super::objective::Objective;
@@ -70,9 +72,10 @@ pub struct HybridOptions {
     pub numerical: NumericalOptions,
     /// When the closed-form limbs cannot meet the goals with the reference
     /// torso, hand the whole problem to the numerical solver instead of
-    /// iterating over the reduced unknowns (false). The numerical
-    /// Levenberg–Marquardt solver is currently faster than the hybrid's
-    /// finite-difference iterations, so the fitter may prefer this.
+    /// iterating over the reduced unknowns (false). On the `ik` benchmark
+    /// (four limbs, 31 joints) a numerical Levenberg–Marquardt iteration
+    /// costs about half a reduced one, at the same iteration count, so the
+    /// fitter and the editor prefer this.
     pub iterate_numerically: bool,
     /// Stop the iterations over the reduced unknowns at the first iterate
     /// that meets every constraint (off; see
@@ -156,6 +159,9 @@ struct LimbPlan {
     swivel0: f64,
     /// The swivel that puts the elbow nearest the reference elbow.
     swivel_toward: f64,
+    /// The hinge axis in the middle joint's own frame: every solution's
+    /// middle-joint displacement lies on it.
+    hinge_axis_middle: DVec3,
 }
 
 /// The limb of a reference pose, its hinge limited to the reference's
@@ -388,6 +394,33 @@ impl Model {
         }
     }
 
+    /// The displacements `log(q_ref⁻¹·q)` of limb `k`'s upper, middle and
+    /// lower joints solved in closed form for the upper joint at world
+    /// position `s_world`, its parent at world rotation `r_parent` and
+    /// swivel `theta` (`None` when the limb solve fails).
+    fn limb_displacements(
+        &self,
+        problem: &IkProblem<'_>,
+        k: usize,
+        s_world: DVec3,
+        r_parent: DQuat,
+        theta: f64,
+    ) -> Option<[DVec3; 3]> {
+        let plan = &self.plans[k];
+        let mut goal = LimbGoal::new(s_world, r_parent, plan.wrist_target);
+        if let Some(q) = plan.wrist_rotation {
+            goal = goal.with_wrist_rotation_world(q);
+        }
+        let sol = plan.limb.solve(&goal, theta, &plan.options).ok()?;
+        let r = problem.reference;
+        // The chain's other joints keep their reference rotations.
+        let rots = limb_rotations(plan, &sol, r_parent, &r.rotations);
+        let joints = [plan.upper, plan.middle, plan.lower];
+        Some(std::array::from_fn(|i| {
+            log(r.rotations[joints[i]].conjugate() * rots[i])
+        }))
+    }
+
     /// The part of Eq. 6 that limb `k` changes at a fixed torso: its
     /// joints' regularisation and limits and its position constraint (its
     /// orientation constraint is met exactly by any solution). Constraints
@@ -409,8 +442,13 @@ impl Model {
                 continue;
             }
             let a = self.obj.reg[3 * s];
-            cost += 0.5 * a * a * log(r.rotations[j].conjugate() * q).length_squared();
+            let v = log(r.rotations[j].conjugate() * q);
+            cost += 0.5 * a * a * v.length_squared();
             for l in problem.limits.iter().filter(|l| l.joint() == j) {
+                if let Some(across) = l.displacement_rows() {
+                    cost += l.weight() * across.iter().map(|b| b.dot(v).powi(2)).sum::<f64>();
+                    continue;
+                }
                 let count = l.evaluate(q, &mut vals);
                 for &(c, _) in &vals[..count] {
                     if c < 0.0 {
@@ -648,7 +686,13 @@ impl Model {
             if let Some(oi) = ori {
                 self.consumed[oi] = true;
             }
+            // elbow(β) = R(a, β − β_ref)·q_ref, so log(q_ref⁻¹·elbow(β)) is
+            // (β − β_ref)·q_ref⁻¹a.
+            let hinge_axis_middle = (problem.reference.rotations[middle].conjugate()
+                * limb.hinge_axis_upper())
+            .normalize();
             self.plans.push(LimbPlan {
+                hinge_axis_middle,
                 limb,
                 options: opts,
                 position: pi,
@@ -773,6 +817,18 @@ impl HybridSolver {
         }
     }
 
+    /// The closed-form limbs of the last solve: each one's middle joint
+    /// (elbow, knee) and its hinge axis in that joint's own frame. The
+    /// middle joint's displacement from the reference always lies on this
+    /// axis, so [`JointLimitKind::Axis`](super::JointLimitKind::Axis)
+    /// limits with these axes give the numerical solver the same figure.
+    pub fn hinge_axes(&self) -> impl Iterator<Item = (usize, DVec3)> + '_ {
+        self.model
+            .plans
+            .iter()
+            .map(|p| (p.middle, p.hinge_axis_middle))
+    }
+
     /// The number of limbs solved in closed form by the last solve.
     #[must_use]
     pub fn closed_form_limbs(&self) -> usize {
@@ -884,42 +940,128 @@ impl HybridSolver {
     }
 
     /// Jacobian of the residuals at `self.y`: the analytic Jacobian of
-    /// Eq. 6 over the full displacement times the central-difference
-    /// Jacobian of the full displacement over the reduced unknowns (only
-    /// the torso's forward kinematics and the closed-form limbs are
-    /// differenced).
+    /// Eq. 6 over the full displacement times the Jacobian `∂x/∂y` of the
+    /// full displacement over the reduced unknowns.
+    ///
+    /// `∂x/∂y` is the identity on the free (and shared) torso unknowns plus
+    /// the closed-form limbs' response. Limb `k`'s joint displacements are
+    /// a function `x_k = F_k(S, R_p, θ)` of its upper joint's world position
+    /// `S`, its parent's world rotation `R_p` and its swivel `θ`; `F_k` is
+    /// differenced (central, one limb solve per side and input: 14 per
+    /// limb), and the torso's effect on `S` and `R_p` is the kinematic
+    /// chain's: a change `δ` of joint `j`'s rotation vector `v_j` turns the
+    /// world by `ω = R_j·J_r(v_j)·δ`, so `dR_p = ω` and `dS = ω × (S − X_j)`
+    /// when `j` is an ancestor of the parent; the root translation moves
+    /// `S` alone. So each iteration costs one forward kinematics and a few
+    /// limb solves instead of a full evaluation per unknown and side.
     fn jacobian(&mut self, problem: &IkProblem<'_>) {
         let n = self.y.len();
         let nf = self.model.obj.n();
         let rows = self.model.obj.rows();
         let m = nf + rows;
         self.jac.resize(m * n, 0.0);
+        self.dx.clear();
         self.dx.resize(nf * n, 0.0);
-        let translation = self
-            .model
-            .free
-            .iter()
-            .position(|&s| self.model.obj.slots[s] == 0)
-            .map(|k| 3 * k);
-        for i in 0..n {
-            let step = if translation.is_some_and(|t| (t..t + 3).contains(&i)) {
-                1e-6 * problem.length_scale
-            } else {
-                1e-6
-            };
-            let yi = self.y[i];
-            self.y[i] = yi + step;
-            self.model.displace(problem, &self.y);
-            self.x_start.clone_from(&self.model.xfull);
-            self.y[i] = yi - step;
-            self.model.displace(problem, &self.y);
-            self.y[i] = yi;
-            let col = &mut self.dx[i * nf..(i + 1) * nf];
-            for ((d, a), b) in col.iter_mut().zip(&self.x_start).zip(&self.model.xfull) {
-                *d = (a - b) / (2.0 * step);
+        // The pose, forward kinematics and full displacement at `y`.
+        self.model.displace(problem, &self.y);
+        let model = &self.model;
+        let sk = problem.skeleton;
+        for (i, &s) in model.free.iter().enumerate() {
+            for a in 0..3 {
+                self.dx[(3 * i + a) * nf + 3 * s + a] = 1.0;
             }
         }
-        self.model.displace(problem, &self.y);
+        let so = model.shared_offset();
+        if !model.shared.is_empty() {
+            for &s in &model.shared {
+                for a in 0..3 {
+                    self.dx[(so + a) * nf + 3 * s + a] = 1.0;
+                }
+            }
+        }
+        let swo = model.swivel_offset();
+        let length = problem.length_scale;
+        for (k, plan) in model.plans.iter().enumerate() {
+            let s_world = model.world[plan.upper].position_world;
+            let r_parent = model.world[plan.parent].rotation_world;
+            let theta = self.y[swo + k];
+            // ∂x_k/∂u for u = (S, ω, θ): 7 columns of 3 joints' 3-vectors.
+            let mut g = [[DVec3::ZERO; 3]; 7];
+            for (c, col) in g.iter_mut().enumerate() {
+                let h = if c < 3 { 1e-6 * length } else { 1e-6 };
+                let at = |sign: f64| {
+                    let mut e = DVec3::ZERO;
+                    let (mut sp, mut rp, mut th) = (s_world, r_parent, theta);
+                    match c {
+                        0..3 => {
+                            e[c] = sign * h;
+                            sp += e;
+                        }
+                        3..6 => {
+                            e[c - 3] = sign * h;
+                            rp = (exp(e) * rp).normalize();
+                        }
+                        _ => th += sign * h,
+                    }
+                    model.limb_displacements(problem, k, sp, rp, th)
+                };
+                if let (Some(p), Some(q)) = (at(1.0), at(-1.0)) {
+                    for ((o, a), b) in col.iter_mut().zip(p).zip(q) {
+                        *o = (a - b) / (2.0 * h);
+                    }
+                }
+            }
+            let joints = [plan.upper, plan.middle, plan.lower];
+            let slots = joints.map(|j| model.slot_of[1 + j]);
+            let add = |dx: &mut [f64], col: usize, d_s: DVec3, w: DVec3, d_theta: f64| {
+                for (r, &slot) in slots.iter().enumerate() {
+                    if slot == NONE {
+                        continue;
+                    }
+                    let mut v = g[6][r] * d_theta;
+                    for a in 0..3 {
+                        v += g[a][r] * d_s[a] + g[3 + a][r] * w[a];
+                    }
+                    let o = col * nf + 3 * slot;
+                    dx[o] += v.x;
+                    dx[o + 1] += v.y;
+                    dx[o + 2] += v.z;
+                }
+            };
+            add(&mut self.dx, swo + k, DVec3::ZERO, DVec3::ZERO, 1.0);
+            // The torso unknowns that move this limb's shoulder.
+            let torso = model
+                .free
+                .iter()
+                .enumerate()
+                .map(|(i, &s)| (3 * i, s))
+                .chain(model.shared.iter().map(|&s| (so, s)));
+            for (col0, s) in torso {
+                let d = model.obj.slots[s];
+                if d == 0 {
+                    for a in 0..3 {
+                        add(&mut self.dx, col0 + a, DVec3::AXES[a], DVec3::ZERO, 0.0);
+                    }
+                    continue;
+                }
+                let j = d - 1;
+                if !sk.is_ancestor_or_self(j, plan.parent) {
+                    continue;
+                }
+                let v = DVec3::new(
+                    model.xfull[3 * s],
+                    model.xfull[3 * s + 1],
+                    model.xfull[3 * s + 2],
+                );
+                let frame =
+                    glam::DMat3::from_quat(model.world[j].rotation_world) * right_jacobian(v);
+                let lever = s_world - model.world[j].position_world;
+                for a in 0..3 {
+                    let w = frame.col(a);
+                    add(&mut self.dx, col0 + a, w.cross(lever), w, 0.0);
+                }
+            }
+        }
         self.model
             .obj
             .evaluate_posed(problem, &self.model.xfull, true);
@@ -1006,5 +1148,84 @@ impl HybridSolver {
             }
         }
         it
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+    use super::*;
+    use crate::ik::{BodyPoint, Constraint, Rigidity};
+    use crate::{character_height, example_walk, forward_kinematics};
+
+    /// The residual Jacobian over the reduced unknowns (closed-form limb
+    /// response by the chain rule) equals central differences of the
+    /// residual vector itself, in both spine modes, away from the start.
+    #[test]
+    fn reduced_jacobian_matches_central_differences() {
+        let clip = example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let h = character_height(sk, Some(m));
+        let rig = Rigidity::for_skeleton(sk);
+        let reference = m.pose(37).clone();
+        let w = forward_kinematics(sk, &reference, &[]);
+        let mut cs = Vec::new();
+        for (k, id) in LimbId::ALL.into_iter().enumerate() {
+            let j = map.limb(id).unwrap().lower();
+            let shift = DVec3::new(0.02, -0.03 + 0.01 * k as f64, 0.015) * h;
+            cs.push(
+                Constraint::position(BodyPoint::joint(j), w[j].position_world + shift).unwrap(),
+            );
+            if matches!(id, LimbId::LeftLeg | LimbId::RightLeg) {
+                let q = DQuat::from_rotation_y(0.1) * w[j].rotation_world;
+                cs.push(Constraint::orientation(j, q).unwrap());
+            }
+        }
+        let p = IkProblem {
+            skeleton: sk,
+            reference: &reference,
+            translations: &[],
+            constraints: &cs,
+            limits: &[],
+            rigidity: &rig,
+            length_scale: h,
+        };
+        for spine in [SpineMode::Free, SpineMode::Shared] {
+            let options = HybridOptions::default().spine(spine);
+            let mut s = HybridSolver::new(options);
+            assert!(s.model.prepare(&p, &map, &options));
+            let (n, m_rows) = (s.model.n(), s.model.m());
+            assert!(n > s.model.plans.len(), "{spine:?}: no torso unknowns");
+            s.y = vec![0.0; n];
+            s.model.start(&p, &mut s.y);
+            // Away from the start: every unknown moved a little.
+            for (i, v) in s.y.iter_mut().enumerate() {
+                *v += 0.01 * ((i as f64) * 0.7).sin();
+            }
+            s.jacobian(&p);
+            let analytic = s.jac.clone();
+            let (mut rp, mut rm) = (vec![0.0; m_rows], vec![0.0; m_rows]);
+            let mut worst = 0.0f64;
+            for i in 0..n {
+                let step = 1e-6;
+                let yi = s.y[i];
+                s.y[i] = yi + step;
+                assert!(s.model.eval(&p, &s.y, Some(&mut rp)).is_finite());
+                s.y[i] = yi - step;
+                assert!(s.model.eval(&p, &s.y, Some(&mut rm)).is_finite());
+                s.y[i] = yi;
+                for r in 0..m_rows {
+                    let fd = (rp[r] - rm[r]) / (2.0 * step);
+                    let a = analytic[i * m_rows + r];
+                    worst = worst.max((fd - a).abs() / (1.0 + fd.abs()));
+                }
+            }
+            assert!(
+                worst < 1e-5,
+                "{spine:?}: worst relative Jacobian error {worst}"
+            );
+        }
     }
 }

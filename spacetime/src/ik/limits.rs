@@ -37,6 +37,17 @@ pub enum JointLimitKind {
         /// The upper twist limit, radians.
         twist_max: f64,
     },
+    /// The joint turns only about `axis_local` (its own frame) relative to
+    /// the IK's reference pose: the displacement `v` (`q = q_ref·exp(v)`)
+    /// is held on the axis by two equality penalties on its components
+    /// across it, `b·v = c·v = 0` (`a, b, c` orthonormal). This makes a ball
+    /// joint a hinge for the numerical solver, as a closed-form limb's
+    /// middle joint is in the hybrid one (see
+    /// [`HybridSolver::hinge_axes`](super::HybridSolver::hinge_axes)).
+    Axis {
+        /// The axis in the joint's local frame (unit).
+        axis_local: DVec3,
+    },
 }
 
 /// A validated joint limit on one joint.
@@ -75,6 +86,14 @@ impl JointLimit {
                     axis_local: axis_local.normalize(),
                     min,
                     max,
+                }
+            }
+            JointLimitKind::Axis { axis_local } => {
+                if !(axis_local.is_finite() && axis_local.length() > 1e-12) {
+                    return bad("axis is zero or not finite");
+                }
+                JointLimitKind::Axis {
+                    axis_local: axis_local.normalize(),
                 }
             }
             JointLimitKind::Cone {
@@ -143,9 +162,11 @@ impl JointLimit {
     /// `q` (one for a hinge, two for a cone: swing, then twist), each with
     /// its gradient with respect to a local rotation `ω` applied on the
     /// right (`q·exp(ω)`). A value below zero is a violation, in radians
-    /// (swing: in `cos` units).
+    /// (swing: in `cos` units). None for [`JointLimitKind::Axis`], which
+    /// acts on the displacement ([`JointLimit::displacement_rows`]).
     pub(crate) fn evaluate(&self, q: DQuat, out: &mut [(f64, DVec3); 2]) -> usize {
         match self.kind {
+            JointLimitKind::Axis { .. } => 0,
             JointLimitKind::Hinge {
                 axis_local,
                 min,
@@ -170,6 +191,30 @@ impl JointLimit {
                 out[1] = range_value(t, g, twist_min, twist_max);
                 2
             }
+        }
+    }
+}
+
+impl JointLimit {
+    /// The number of residual rows of this limit in Eq. 6.
+    pub(crate) fn rows(&self) -> usize {
+        match self.kind {
+            JointLimitKind::Hinge { .. } => 1,
+            JointLimitKind::Cone { .. } | JointLimitKind::Axis { .. } => 2,
+        }
+    }
+
+    /// For [`JointLimitKind::Axis`], the two directions `b`, `c` across the
+    /// axis: the equality residuals are `b·v` and `c·v` of the joint's
+    /// displacement `v` (their gradients `b` and `c`). None for the
+    /// inequality kinds.
+    pub(crate) fn displacement_rows(&self) -> Option<[DVec3; 2]> {
+        match self.kind {
+            JointLimitKind::Axis { axis_local } => {
+                let (b, c) = axis_local.any_orthonormal_pair();
+                Some([b, c])
+            }
+            _ => None,
         }
     }
 }

@@ -137,10 +137,7 @@ impl Objective {
                 .limits
                 .iter()
                 .filter(|l| self.slot_of[1 + l.joint()] != NONE)
-                .map(|l| match l.kind() {
-                    super::JointLimitKind::Hinge { .. } => 1,
-                    super::JointLimitKind::Cone { .. } => 2,
-                })
+                .map(super::JointLimit::rows)
                 .sum::<usize>();
         self.r.clear();
         self.r.resize(rows, 0.0);
@@ -336,6 +333,19 @@ impl Objective {
                 continue;
             }
             let sw = (2.0 * l.weight()).sqrt();
+            if let Some(across) = l.displacement_rows() {
+                let v = DVec3::new(x[3 * s], x[3 * s + 1], x[3 * s + 2]);
+                for b in across {
+                    self.r[row] = sw * b.dot(v);
+                    if jacobian {
+                        for (k, bk) in b.to_array().into_iter().enumerate() {
+                            self.jac[row * n + 3 * s + k] = sw * bk;
+                        }
+                    }
+                    row += 1;
+                }
+                continue;
+            }
             let count = l.evaluate(self.pose.rotations[l.joint()], &mut vals);
             for &(cval, g_omega) in &vals[..count] {
                 if cval < 0.0 {
