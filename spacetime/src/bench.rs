@@ -23,8 +23,10 @@ pub struct BenchOptions {
     pub terrain_amplitude: f64,
     /// The terrain seed (1).
     pub seed: u64,
-    /// The fitter options (the paper's: 16 frames per knot, 4 levels),
-    /// run single-threaded unless `parallel` is set.
+    /// The fitter options (the paper's: 16 frames per knot, 4 levels; the
+    /// hybrid IK with closed-form limbs where the torso need not move,
+    /// else numerical LM until the constraints are met), run
+    /// single-threaded unless `parallel` is set.
     pub fit: FitOptions,
     /// Also run the single large optimisation baseline (on).
     pub baseline: bool,
@@ -38,7 +40,13 @@ impl Default for BenchOptions {
             runs: 5,
             terrain_amplitude: 0.1,
             seed: 1,
-            fit: FitOptions::default().parallel(false),
+            fit: FitOptions::default()
+                .parallel(false)
+                .ik(crate::IkBackend::Hybrid(
+                    crate::ik::HybridOptions::default()
+                        .iterate_numerically(true)
+                        .stop_when_reached(true),
+                )),
             baseline: true,
             baseline_seconds: 120.0,
         }
@@ -77,7 +85,9 @@ pub struct ScenarioReport {
     pub constrained_frames: usize,
     /// IK parameters of the full figure, `3·(joints + 1)`.
     pub parameters: usize,
-    /// IK unknowns after the reduction of the solver in use.
+    /// IK unknowns after the reduction of the solver in use: the most at
+    /// any frame (the hybrid's torso and swivels, or the numerical
+    /// solver's active joints), as [`crate::LevelReport::max_unknowns`].
     pub reduced_parameters: usize,
     /// Median preprocessing time (validation, initial guess), seconds.
     pub preprocessing_seconds: f64,
@@ -210,7 +220,12 @@ fn timed_scenario(
         constraints: report.constraints,
         constrained_frames: report.constrained_frames,
         parameters,
-        reduced_parameters: parameters,
+        reduced_parameters: report
+            .levels
+            .iter()
+            .map(|l| l.max_unknowns)
+            .max()
+            .unwrap_or(0),
         preprocessing_seconds: median(pre),
         total_seconds: median(total),
         levels: report

@@ -313,6 +313,10 @@ pub struct LevelReport {
     /// Constrained frames whose IK iterated (the others were answered in
     /// closed form, or reused).
     pub iterated_frames: usize,
+    /// The most IK unknowns at any frame of the level: the hybrid solver's
+    /// reduced ones (root, spine, swivels) where it solved limbs in closed
+    /// form, else the numerical solver's active ones.
+    pub max_unknowns: usize,
     /// Constrained frames whose IK answer was reused from the previous fit
     /// ([`IncrementalFitter`]); 0 for a fresh fit.
     pub reused_frames: usize,
@@ -613,7 +617,7 @@ fn fit_motion_cached(
         todo_frames.clear();
         todo_frames.extend(todo.iter().map(|&j| frames[j]));
         todo_rows.resize(todo.len() * dim, 0.0);
-        let (iterations, iterated) = solve_frames(
+        let (iterations, iterated, max_unknowns) = solve_frames(
             skeleton,
             motion,
             &poses,
@@ -739,6 +743,7 @@ fn fit_motion_cached(
             seconds: t_level.elapsed().as_secs_f64(),
             ik_iterations: iterations,
             iterated_frames: iterated,
+            max_unknowns,
             reused_frames: reused,
             max_error_percent: max_e,
             mean_error_percent: mean_e,
@@ -858,7 +863,7 @@ fn validate(
 
 /// IK at every constrained frame from the current poses; row `i` of
 /// `rows` gets `m^{t_i} ⊖ m(t_i)`. Returns the summed iterations and the
-/// number of frames that iterated.
+/// number of frames that iterated, and the most unknowns of any frame.
 #[allow(clippy::too_many_arguments)]
 fn solve_frames(
     skeleton: &Skeleton,
@@ -871,7 +876,7 @@ fn solve_frames(
     frames: &[usize],
     rows: &mut [f64],
     options: &FitOptions,
-) -> Result<(usize, usize), Error> {
+) -> Result<(usize, usize, usize), Error> {
     let dim = 3 * (skeleton.len() + 1);
     let detected;
     let map = match (&options.ik, &options.humanoid) {
@@ -884,7 +889,7 @@ fn solve_frames(
     };
     let solve_one = |state: &mut (FrameSolver, IkSolution, Displacement),
                      (&f, row): (&usize, &mut [f64])|
-     -> Result<(usize, usize), Error> {
+     -> Result<(usize, usize, usize), Error> {
         let (solver, sol, d) = state;
         let problem = IkProblem {
             skeleton,
@@ -895,14 +900,23 @@ fn solve_frames(
             rigidity,
             length_scale: height,
         };
-        match (solver, map) {
-            (FrameSolver::Hybrid(s), Some(map)) => s.solve(&problem, map, sol)?,
-            (FrameSolver::Hybrid(_), None) => unreachable_backend()?,
-            (FrameSolver::Numerical(s), _) => s.solve(&problem, sol)?,
-        }
+        let unknowns = match (solver, map) {
+            (FrameSolver::Hybrid(s), Some(map)) => {
+                s.solve(&problem, map, sol)?;
+                s.unknowns()
+            }
+            (FrameSolver::Hybrid(_), None) => {
+                unreachable_backend()?;
+                0
+            }
+            (FrameSolver::Numerical(s), _) => {
+                s.solve(&problem, sol)?;
+                s.unknowns()
+            }
+        };
         sol.pose.ominus_into(&poses[f], d);
         d.write_flat(row);
-        Ok((sol.iterations, usize::from(sol.iterations > 0)))
+        Ok((sol.iterations, usize::from(sol.iterations > 0), unknowns))
     };
     let init = || {
         let solver = match options.ik {
@@ -916,13 +930,16 @@ fn solve_frames(
             .par_iter()
             .zip(rows.par_chunks_mut(dim))
             .map_init(init, solve_one)
-            .try_reduce(|| (0, 0), |a, b| Ok((a.0 + b.0, a.1 + b.1)))
+            .try_reduce(
+                || (0, 0, 0),
+                |a, b| Ok((a.0 + b.0, a.1 + b.1, a.2.max(b.2))),
+            )
     } else {
         let mut state = init();
-        let mut total = (0, 0);
+        let mut total = (0, 0, 0);
         for item in frames.iter().zip(rows.chunks_mut(dim)) {
-            let (i, f) = solve_one(&mut state, item)?;
-            total = (total.0 + i, total.1 + f);
+            let (i, f, u) = solve_one(&mut state, item)?;
+            total = (total.0 + i, total.1 + f, total.2.max(u));
         }
         Ok(total)
     }

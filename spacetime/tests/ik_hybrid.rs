@@ -278,10 +278,18 @@ fn constraints_off_the_limbs_fall_back_to_the_numerical_solver() {
     let mut out = IkSolution::new();
     hybrid.solve(&p, &fx.map, &mut out).unwrap();
     assert_eq!(hybrid.closed_form_limbs(), 0);
-    assert_eq!(hybrid.unknowns(), 0);
     let mut numerical = spacetime::ik::NumericalSolver::new(HybridOptions::default().numerical);
     let mut expected = IkSolution::new();
     numerical.solve(&p, &mut expected).unwrap();
+    // The fallback's unknowns: the root and every joint down to the head.
+    assert_eq!(hybrid.unknowns(), numerical.unknowns());
+    let mut chain = 1;
+    let mut j = Some(head);
+    while let Some(a) = j {
+        chain += 1;
+        j = sk.parent(a);
+    }
+    assert_eq!(numerical.unknowns(), 3 * (chain - 1));
     assert_eq!(out.pose, expected.pose);
     assert_eq!(out.objective, expected.objective);
     assert_eq!(out.status, IkStatus::Reached);

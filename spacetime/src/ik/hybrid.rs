@@ -806,12 +806,13 @@ impl HybridSolver {
         &self.options
     }
 
-    /// The number of reduced unknowns of the last hybrid solve (0 after a
-    /// numerical fallback).
+    /// The number of unknowns of the last solve: the reduced ones (torso
+    /// and swivels) when limbs were solved in closed form, else those of
+    /// the numerical fallback.
     #[must_use]
     pub fn unknowns(&self) -> usize {
         if self.model.plans.is_empty() {
-            0
+            self.numerical.unknowns()
         } else {
             self.model.n()
         }

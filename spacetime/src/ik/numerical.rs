@@ -127,6 +127,13 @@ impl NumericalSolver {
         }
     }
 
+    /// The number of unknowns of the last solve: three per active joint
+    /// (an ancestor of a constraint) and for the root translation.
+    #[must_use]
+    pub fn unknowns(&self) -> usize {
+        self.obj.n()
+    }
+
     /// The options.
     #[must_use]
     pub fn options(&self) -> &NumericalOptions {

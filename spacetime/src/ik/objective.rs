@@ -124,9 +124,9 @@ impl Objective {
             self.reg.extend([a, a, a]);
         }
         self.pose.clone_from(problem.reference);
-        self.jr.clear();
+        // Sized only: `jr`, `frames` and `jac` are written by
+        // `evaluate_posed` with the Jacobian before anything reads them.
         self.jr.resize(nj, DMat3::IDENTITY);
-        self.frames.clear();
         self.frames.resize(nj, DMat3::IDENTITY);
         let rows: usize = problem
             .constraints
@@ -141,7 +141,6 @@ impl Objective {
                 .sum::<usize>();
         self.r.clear();
         self.r.resize(rows, 0.0);
-        self.jac.clear();
         self.jac.resize(rows * self.n(), 0.0);
     }
 

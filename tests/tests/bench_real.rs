@@ -1,0 +1,71 @@
+//! The Table 1 terrain scenario as `spacetime bench` runs it, on the real
+//! walk of at least 400 frames from the shared data: its table is right
+//! (frames, constraints, the reduced parameter count of the hybrid IK) and
+//! its errors are the paper's: falling level by level, within the paper's
+//! 1.06 % of the height after 4 levels. Timing is the benchmark's, not
+//! asserted here.
+#![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+use spacetime::{BenchOptions, terrain_walk};
+use spacetime::read_bvh_file;
+
+const WALK: &str = "cmu_max_131_01_start_walk_stop.bvh";
+
+#[test]
+fn terrain_scenario_on_a_real_walk_meets_table1() {
+    let Some(path) = tests::mocap_clip(WALK) else {
+        return;
+    };
+    let clip = read_bvh_file(&path).unwrap().clip;
+    let options = BenchOptions {
+        runs: 1,
+        baseline: false,
+        ..BenchOptions::default()
+    };
+    let s = terrain_walk(&clip, WALK, &options).unwrap();
+    eprintln!(
+        "{WALK}: {} frames, {} constraints on {} frames, parameters {} ({}), levels {:?}",
+        s.frames,
+        s.constraints,
+        s.constrained_frames,
+        s.parameters,
+        s.reduced_parameters,
+        s.levels
+            .iter()
+            .map(|l| (l.frames_per_knot, l.max_error_percent, l.iterated_frames))
+            .collect::<Vec<_>>()
+    );
+    assert!(s.frames >= 400, "{} frames", s.frames);
+    assert_eq!(s.frames, clip.motion.len());
+    assert_eq!(s.parameters, 3 * (clip.skeleton.len() + 1));
+    // Feet only: the root's 6 unknowns, the joints between the pelvis and
+    // the hips, and a swivel per closed-form leg; far fewer than the
+    // figure's.
+    assert!(
+        (6..=s.parameters / 2).contains(&s.reduced_parameters),
+        "reduced {} of {}",
+        s.reduced_parameters,
+        s.parameters
+    );
+    assert!(s.constrained_frames > 0 && s.constraints >= s.constrained_frames);
+    let fpk: Vec<f64> = s.levels.iter().map(|l| l.frames_per_knot).collect();
+    assert_eq!(fpk, [16.0, 8.0, 4.0, 2.0]);
+    for w in s.levels.windows(2) {
+        assert!(
+            w[1].max_error_percent < w[0].max_error_percent,
+            "max error rose: {} -> {}",
+            w[0].max_error_percent,
+            w[1].max_error_percent
+        );
+    }
+    let last = s.levels.last().unwrap();
+    assert!(
+        last.max_error_percent <= 1.06,
+        "after 4 levels: {} % (Table 1: 1.06 %)",
+        last.max_error_percent
+    );
+    // Most contact frames are answered in closed form at every level.
+    for l in &s.levels {
+        assert!(2 * l.iterated_frames < s.constrained_frames);
+    }
+}
