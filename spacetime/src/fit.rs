@@ -184,7 +184,9 @@ pub struct FitOptions {
     /// Stop early once the max constraint error is at most this percentage
     /// of the character's height (0: run every level).
     pub tolerance_percent: f64,
-    /// The IK solver.
+    /// The IK solver (the hybrid: closed-form limbs where the torso need
+    /// not move, else numerical Levenberg–Marquardt until every constraint
+    /// is met; see [`FitOptions::default_ik`]).
     pub ik: IkBackend,
     /// The humanoid map for the hybrid solver (default: detected).
     pub humanoid: Option<HumanoidMap>,
@@ -218,7 +220,7 @@ impl Default for FitOptions {
             coarsest_spacing: 16.0,
             levels: 4,
             tolerance_percent: 0.0,
-            ik: IkBackend::default(),
+            ik: Self::default_ik(),
             humanoid: None,
             rigidity: None,
             initial_guess: true,
@@ -231,6 +233,22 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
+    /// The fitter's default IK: [`HybridOptions`] with
+    /// [`iterate_numerically`](HybridOptions::iterate_numerically) and
+    /// [`stop_when_reached`](HybridOptions::stop_when_reached). Each
+    /// level needs IK answers that meet the constraints near the current
+    /// motion, not the exact minimiser of Eq. 6: on the terrain walk this is
+    /// about 10x faster than converged numerical LM at the same or lower
+    /// errors per level (`spacetime bench --ik lm` compares).
+    #[must_use]
+    pub fn default_ik() -> IkBackend {
+        IkBackend::Hybrid(
+            HybridOptions::default()
+                .iterate_numerically(true)
+                .stop_when_reached(true),
+        )
+    }
+
     /// Sets the coarsest spacing, frames per knot.
     #[must_use]
     pub fn coarsest_spacing(mut self, frames: f64) -> Self {

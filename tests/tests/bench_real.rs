@@ -6,8 +6,8 @@
 //! asserted here.
 #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
-use spacetime::{BenchOptions, terrain_walk};
 use spacetime::read_bvh_file;
+use spacetime::{BenchOptions, terrain_walk};
 
 const WALK: &str = "cmu_max_131_01_start_walk_stop.bvh";
 
