@@ -15,7 +15,7 @@
 
 use glam::{DQuat, DVec3};
 use limb_ik::{HingeLimits, LimbBuilder, LimbGoal, LimbSolution, ReferencePose, SolveOptions};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 use quatmap::{Pose, exp, log, right_jacobian};
 
 use super::lm::damped_descent;
@@ -1073,11 +1073,13 @@ impl HybridSolver {
             for ((c, a), d) in col[..nf].iter_mut().zip(&obj.reg).zip(dcol) {
                 *c = a * d;
             }
-            for (r, c) in col[nf..].iter_mut().enumerate() {
-                let jr = &obj.jac[r * nf..(r + 1) * nf];
-                *c = jr.iter().zip(dcol).map(|(a, b)| a * b).sum();
-            }
         }
+        // The constraint rows: (rows × nf, row-major: an nf × rows
+        // column-major view, transposed) times dx (nf × n, column-major).
+        let jc = DMatrixView::from_slice(&obj.jac[..rows * nf], nf, rows);
+        let dx = DMatrixView::from_slice(&self.dx, nf, n);
+        let mut jac = DMatrixViewMut::from_slice(&mut self.jac, m, n);
+        jac.rows_mut(nf, rows).gemm_tr(1.0, &jc, &dx, 0.0);
     }
 
     fn run_lm(&mut self, problem: &IkProblem<'_>, limit: usize) -> usize {
@@ -1099,16 +1101,12 @@ impl HybridSolver {
         while it < limit {
             it += 1;
             self.jacobian(problem);
-            for a in 0..n {
-                let ca = &self.jac[a * m..(a + 1) * m];
-                self.grad[a] = ca.iter().zip(&self.res).map(|(j, r)| j * r).sum();
-                for b in 0..=a {
-                    let cb = &self.jac[b * m..(b + 1) * m];
-                    let v: f64 = ca.iter().zip(cb).map(|(x, y)| x * y).sum();
-                    self.h[(a, b)] = v;
-                    self.h[(b, a)] = v;
-                }
-            }
+            // H = JᵀJ and ∇g = Jᵀr (J column-major, m × n).
+            let jac = DMatrixView::from_slice(&self.jac, m, n);
+            self.h.gemm_tr(1.0, &jac, &jac, 0.0);
+            let res = DVectorView::from_slice(&self.res, m);
+            let mut grad = DVectorViewMut::from_slice(&mut self.grad, n);
+            grad.gemv_tr(1.0, &jac, &res, 0.0);
             if self
                 .grad
                 .iter()
