@@ -1040,14 +1040,7 @@ fn constrained_joints(skeleton: &Skeleton, constraints: &FrameConstraints) -> Ve
     let mut mark = vec![false; skeleton.len()];
     for f in constraints.frames() {
         for c in constraints.at(f) {
-            let mut k = Some(c.joint());
-            while let Some(a) = k {
-                if mark[a] {
-                    break;
-                }
-                mark[a] = true;
-                k = skeleton.parent(a);
-            }
+            crate::fk::mark_chain(skeleton, c.joint(), &mut mark);
         }
     }
     (0..skeleton.len()).filter(|&j| mark[j]).collect()

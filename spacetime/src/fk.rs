@@ -69,11 +69,30 @@ pub fn forward_kinematics_into(
         } else {
             j.offset
         };
-        let p = out[j.parent.unwrap_or(0)];
-        out[i] = WorldTransform {
-            position_world: p.position_world + p.rotation_world * local,
-            rotation_world: p.rotation_world * pose.rotations[i],
-        };
+        out[i] = child(out[j.parent.unwrap_or(0)], local, pose.rotations[i]);
+    }
+}
+
+/// Marks `joint` and its ancestors in `mark` (indexed by joint), stopping
+/// at the first one already marked.
+pub(crate) fn mark_chain(skeleton: &Skeleton, joint: usize, mark: &mut [bool]) {
+    let mut k = Some(joint);
+    while let Some(a) = k {
+        if mark[a] {
+            break;
+        }
+        mark[a] = true;
+        k = skeleton.parent(a);
+    }
+}
+
+/// The transform of a child at `local` (parent frame) with local rotation
+/// `rotation` below `parent`.
+#[inline]
+fn child(parent: WorldTransform, local: DVec3, rotation: DQuat) -> WorldTransform {
+    WorldTransform {
+        position_world: parent.position_world + parent.rotation_world * local,
+        rotation_world: parent.rotation_world * rotation,
     }
 }
 
@@ -108,11 +127,7 @@ pub(crate) fn forward_kinematics_subset_into(
         } else {
             j.offset
         };
-        let p = out[j.parent.unwrap_or(0)];
-        out[i] = WorldTransform {
-            position_world: p.position_world + p.rotation_world * local,
-            rotation_world: p.rotation_world * pose.rotations[i],
-        };
+        out[i] = child(out[j.parent.unwrap_or(0)], local, pose.rotations[i]);
     }
 }
 

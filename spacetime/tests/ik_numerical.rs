@@ -82,6 +82,15 @@ fn goals_of(sk: &Skeleton, pose: &Pose, with_orientation: bool) -> Vec<Constrain
     cs
 }
 
+/// The end-effector goals of `pose` displaced by a root shift and the
+/// rotation vectors `d` (reachable by construction).
+fn perturbed_goals(sk: &Skeleton, pose: &Pose, d: Vec<DVec3>) -> Vec<Constraint> {
+    let mut dv = vec![DVec3::new(0.02, -0.03, 0.01)];
+    dv.extend(d);
+    let target = pose.oplus(&Displacement::new(dv));
+    goals_of(sk, &target, true)
+}
+
 fn objective_at(solver_opts: NumericalOptions, problem: &IkProblem<'_>) -> IkSolution {
     let mut s = NumericalSolver::new(solver_opts);
     let mut out = IkSolution::new();
@@ -224,10 +233,7 @@ proptest! {
     #[test]
     fn reachable_goals_are_reached(pose in random_pose(), d in proptest::collection::vec(rotation_vector(0.3), 20)) {
         let sk = figure();
-        let mut dv = vec![DVec3::new(0.02, -0.03, 0.01)];
-        dv.extend(d);
-        let target = pose.oplus(&Displacement::new(dv));
-        let cs = goals_of(&sk, &target, true);
+        let cs = perturbed_goals(&sk, &pose, d);
         let rig = Rigidity::for_skeleton(&sk);
         let p = IkProblem { skeleton: &sk, reference: &pose, translations: &[], constraints: &cs, limits: &[], rigidity: &rig, length_scale: H };
         for backend in [Backend::LevenbergMarquardt, Backend::ConjugateGradient] {
@@ -253,10 +259,7 @@ proptest! {
     #[test]
     fn stop_when_reached_meets_the_goals_sooner(pose in random_pose(), d in proptest::collection::vec(rotation_vector(0.3), 20)) {
         let sk = figure();
-        let mut dv = vec![DVec3::new(0.02, -0.03, 0.01)];
-        dv.extend(d);
-        let target = pose.oplus(&Displacement::new(dv));
-        let cs = goals_of(&sk, &target, true);
+        let cs = perturbed_goals(&sk, &pose, d);
         let rig = Rigidity::for_skeleton(&sk);
         let p = IkProblem { skeleton: &sk, reference: &pose, translations: &[], constraints: &cs, limits: &[], rigidity: &rig, length_scale: H };
         let full = objective_at(NumericalOptions::default(), &p);
@@ -324,14 +327,46 @@ fn unreachable_goal_is_a_compromise_with_its_residual() {
     }
 }
 
-#[test]
-fn joint_limits_hold_within_the_penalty_slack() {
-    let sk = figure();
+/// The figure standing straight (identity rotations) and its joints.
+fn standing(sk: &Skeleton) -> (Pose, Vec<spacetime::WorldTransform>) {
     let pose = Pose::new(
         DVec3::new(0.0, 1.0, 0.0),
         Pose::identity(sk.len()).rotations,
     );
-    let w = forward_kinematics(&sk, &pose, &[]);
+    let w = forward_kinematics(sk, &pose, &[]);
+    (pose, w)
+}
+
+/// Rigidity 1e3 everywhere but `joint` (1): goals then ask that joint to
+/// move.
+fn stiff_but(sk: &Skeleton, joint: usize) -> Rigidity {
+    let mut rig = Rigidity::uniform(sk.len(), 1e3).unwrap();
+    rig.set(1 + joint, 1.0).unwrap();
+    rig
+}
+
+fn one_joint_problem<'a>(
+    sk: &'a Skeleton,
+    pose: &'a Pose,
+    cs: &'a [Constraint],
+    limits: &'a [JointLimit],
+    rig: &'a Rigidity,
+) -> IkProblem<'a> {
+    IkProblem {
+        skeleton: sk,
+        reference: pose,
+        translations: &[],
+        constraints: cs,
+        limits,
+        rigidity: rig,
+        length_scale: H,
+    }
+}
+
+#[test]
+fn joint_limits_hold_within_the_penalty_slack() {
+    let sk = figure();
+    let (pose, w) = standing(&sk);
     let hand = sk.find("hand").unwrap();
     let elbow = sk.find("elbow").unwrap();
     // Pull the hand toward the shoulder: the elbow wants to bend a lot.
@@ -347,17 +382,9 @@ fn joint_limits_hold_within_the_penalty_slack() {
     )
     .unwrap();
     // Everything but the elbow stiff, so the goal asks the elbow to bend.
-    let mut rig = Rigidity::uniform(sk.len(), 1e3).unwrap();
-    rig.set(1 + elbow, 1.0).unwrap();
-    let p = IkProblem {
-        skeleton: &sk,
-        reference: &pose,
-        translations: &[],
-        constraints: &cs,
-        limits: &[limit],
-        rigidity: &rig,
-        length_scale: H,
-    };
+    let rig = stiff_but(&sk, elbow);
+    let limits = [limit];
+    let p = one_joint_problem(&sk, &pose, &cs, &limits, &rig);
     for backend in [Backend::LevenbergMarquardt, Backend::ConjugateGradient] {
         let out = objective_at(NumericalOptions::default().backend(backend), &p);
         let q = out.pose.rotations[elbow];
@@ -387,11 +414,7 @@ fn joint_limits_hold_within_the_penalty_slack() {
 #[test]
 fn axis_limit_makes_a_hinge() {
     let sk = figure();
-    let pose = Pose::new(
-        DVec3::new(0.0, 1.0, 0.0),
-        Pose::identity(sk.len()).rotations,
-    );
-    let w = forward_kinematics(&sk, &pose, &[]);
+    let (pose, w) = standing(&sk);
     let toe = sk.find("toe").unwrap();
     let knee = sk.find("knee").unwrap();
     let cs = vec![
@@ -404,17 +427,9 @@ fn axis_limit_makes_a_hinge() {
     let axis = DVec3::new(1.0, 0.0, 0.3).normalize();
     let limit = JointLimit::new(knee, JointLimitKind::Axis { axis_local: axis }).unwrap();
     // Everything but the knee stiff, so the goal asks the knee to turn.
-    let mut rig = Rigidity::uniform(sk.len(), 1e3).unwrap();
-    rig.set(1 + knee, 1.0).unwrap();
-    let p = IkProblem {
-        skeleton: &sk,
-        reference: &pose,
-        translations: &[],
-        constraints: &cs,
-        limits: &[limit],
-        rigidity: &rig,
-        length_scale: H,
-    };
+    let rig = stiff_but(&sk, knee);
+    let limits = [limit];
+    let p = one_joint_problem(&sk, &pose, &cs, &limits, &rig);
     for backend in [Backend::LevenbergMarquardt, Backend::ConjugateGradient] {
         let out = objective_at(NumericalOptions::default().backend(backend), &p);
         let v = quatmap::log(out.pose.rotations[knee]);

@@ -97,14 +97,7 @@ impl Objective {
             mark.clear();
             mark.resize(nj, false);
             for c in problem.constraints {
-                let mut k = Some(c.joint());
-                while let Some(a) = k {
-                    if mark[a] {
-                        break;
-                    }
-                    mark[a] = true;
-                    k = sk.parent(a);
-                }
+                crate::fk::mark_chain(sk, c.joint(), &mut mark);
             }
             self.fk_joints
                 .extend(mark.iter().enumerate().filter(|(_, m)| **m).map(|(j, _)| j));
