@@ -23,10 +23,9 @@ pub struct BenchOptions {
     pub terrain_amplitude: f64,
     /// The terrain seed (1).
     pub seed: u64,
-    /// The fitter options (the paper's: 16 frames per knot, 4 levels; the
-    /// hybrid IK with closed-form limbs where the torso need not move,
-    /// else numerical LM until the constraints are met), run
-    /// single-threaded unless `parallel` is set.
+    /// The fitter options (the defaults: the paper's 16 frames per knot
+    /// and 4 levels, [`FitOptions::default_ik`]), run single-threaded
+    /// unless `parallel` is set.
     pub fit: FitOptions,
     /// Also run the single large optimisation baseline (on).
     pub baseline: bool,
@@ -40,13 +39,7 @@ impl Default for BenchOptions {
             runs: 5,
             terrain_amplitude: 0.1,
             seed: 1,
-            fit: FitOptions::default()
-                .parallel(false)
-                .ik(crate::IkBackend::Hybrid(
-                    crate::ik::HybridOptions::default()
-                        .iterate_numerically(true)
-                        .stop_when_reached(true),
-                )),
+            fit: FitOptions::default().parallel(false),
             baseline: true,
             baseline_seconds: 120.0,
         }

@@ -508,6 +508,26 @@ fn run(rng: &mut Rng, text: &[u8], at: usize) -> usize {
     (at + 1 + rng.below(max)).min(text.len())
 }
 
+/// Byte edit `kind` (0: flip a bit, 1: replace a byte by one of
+/// `alphabet`, 2: delete a short run, 3: duplicate a short run) of the
+/// non-empty `text`.
+fn byte_edit(rng: &mut Rng, text: &mut Vec<u8>, kind: usize, alphabet: &[u8]) {
+    let at = rng.below(text.len());
+    match kind {
+        0 => text[at] ^= 1 << rng.below(8),
+        1 => text[at] = *rng.pick(alphabet),
+        2 => {
+            let end = run(rng, text, at);
+            text.drain(at..end);
+        }
+        _ => {
+            let end = run(rng, text, at);
+            let dup = text[at..end].to_vec();
+            text.splice(at..at, dup);
+        }
+    }
+}
+
 /// One to four random edits of `text`: byte flips, replacements,
 /// deletions and duplications; token replacements (by grammar words,
 /// interesting numbers or other tokens of the text), deletions and
@@ -521,25 +541,7 @@ pub fn mutate_bvh(rng: &mut Rng, text: &mut Vec<u8>) {
             text.extend_from_slice(b"HIERARCHY\n");
         }
         match rng.below(14) {
-            0 => {
-                let at = rng.below(text.len());
-                text[at] ^= 1 << rng.below(8);
-            }
-            1 => {
-                let at = rng.below(text.len());
-                text[at] = *rng.pick(BVH_BYTES);
-            }
-            2 => {
-                let at = rng.below(text.len());
-                let end = run(rng, text, at);
-                text.drain(at..end);
-            }
-            3 => {
-                let at = rng.below(text.len());
-                let end = run(rng, text, at);
-                let dup = text[at..end].to_vec();
-                text.splice(at..at, dup);
-            }
+            k @ 0..=3 => byte_edit(rng, text, k, BVH_BYTES),
             4..=7 => {
                 let toks = tokens(text);
                 if toks.is_empty() {
@@ -1509,25 +1511,7 @@ pub fn mutate_json(rng: &mut Rng, text: &mut Vec<u8>) {
             text.push(b'{');
         }
         match rng.below(8) {
-            0 => {
-                let at = rng.below(text.len());
-                text[at] ^= 1 << rng.below(8);
-            }
-            1 => {
-                let at = rng.below(text.len());
-                text[at] = *rng.pick(b"0123456789.-+eE ,:[]{}\"\\\n");
-            }
-            2 => {
-                let at = rng.below(text.len());
-                let end = run(rng, text, at);
-                text.drain(at..end);
-            }
-            3 => {
-                let at = rng.below(text.len());
-                let end = run(rng, text, at);
-                let dup = text[at..end].to_vec();
-                text.splice(at..at, dup);
-            }
+            k @ 0..=3 => byte_edit(rng, text, k, b"0123456789.-+eE ,:[]{}\"\\\n"),
             4 | 5 => {
                 // Replace a number (a run of number characters).
                 let starts: Vec<usize> = (0..text.len())

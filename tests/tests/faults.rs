@@ -749,13 +749,20 @@ fn constructors_reject_non_finite_and_degenerate_targets() {
     }
 }
 
-#[test]
-fn solvers_and_fitter_reject_malformed_problems() {
-    let mut rng = Rng(77);
+/// A random humanoid from `seed`: the generator (to draw more from), the
+/// skeleton, its humanoid map, a random pose and the default rigidity.
+fn random_humanoid(seed: u64) -> (Rng, Skeleton, HumanoidMap, Pose, Rigidity) {
+    let mut rng = Rng(seed);
     let sk = random_skeleton(&mut rng, Shape::Humanoid);
     let map = HumanoidMap::detect(&sk);
     let pose = random_pose(&mut rng, &sk);
     let rig = Rigidity::for_skeleton(&sk);
+    (rng, sk, map, pose, rig)
+}
+
+#[test]
+fn solvers_and_fitter_reject_malformed_problems() {
+    let (mut rng, sk, map, pose, rig) = random_humanoid(77);
     let good = [Constraint::position(BodyPoint::joint(3), DVec3::ONE).unwrap()];
     let out_of_range = [Constraint::position(BodyPoint::joint(sk.len()), DVec3::ONE).unwrap()];
     let mut nan_pose = pose.clone();
@@ -880,11 +887,7 @@ fn solvers_and_fitter_reject_malformed_problems() {
 /// constraint vacuous and the orientation goal NaN) and solved finitely.
 #[test]
 fn extreme_finite_numbers_are_rejected_or_solved_finitely() {
-    let mut rng = Rng(0xE_F1_E7);
-    let sk = random_skeleton(&mut rng, Shape::Humanoid);
-    let map = HumanoidMap::detect(&sk);
-    let reference = random_pose(&mut rng, &sk);
-    let rig = Rigidity::for_skeleton(&sk);
+    let (_, sk, map, reference, rig) = random_humanoid(0xE_F1_E7);
     let hand = sk.find("LeftHand").unwrap();
     let p = BodyPoint::joint(hand);
     let mut solved = 0;

@@ -18,7 +18,7 @@
 
 mod fuzz_harness;
 
-use fuzz_harness::{Run, run_cases};
+use fuzz_harness::run_cases;
 use tests::fuzz::{Verdict, bvh_prefix, check_bvh, mutate_bvh, random_bvh, read_error};
 use tests::{Rng, mocap_clips};
 
@@ -54,11 +54,7 @@ fn fuzz_bvh_reader() {
     for (s, p) in seeds.iter().zip(mocap_clips()) {
         assert_eq!(check_bvh(s), Verdict::Accepted, "{}", p.display());
     }
-    let Run {
-        accepted,
-        rejected,
-        cases,
-    } = run_cases(
+    run_cases(
         "bvh",
         "bvh",
         3000,
@@ -73,14 +69,8 @@ fn fuzz_bvh_reader() {
             );
             verdict
         },
-    );
-    // The harness is only useful if it reaches both outcomes often.
-    if cases >= 1000 {
-        assert!(
-            accepted * 5 > cases && rejected * 5 > cases,
-            "{accepted} accepted and {rejected} rejected of {cases}: the inputs are too one-sided"
-        );
-    }
+    )
+    .assert_two_sided(5);
 }
 
 /// The crashes and property failures the fuzzers found, kept as

@@ -20,7 +20,7 @@
 
 mod fuzz_harness;
 
-use fuzz_harness::{Run, run_cases};
+use fuzz_harness::run_cases;
 use spacetime::apps::edit::{EditSpec, edit_clip};
 use spacetime::{Clip, example_walk, read_bvh};
 use tests::Rng;
@@ -96,11 +96,7 @@ fn fuzz_constraint_file_reader() {
         }
         text
     };
-    let Run {
-        accepted,
-        rejected,
-        cases,
-    } = run_cases("edit", "json", 3000, make, |k, bytes| {
+    run_cases("edit", "json", 3000, make, |k, bytes| {
         let c = &clips[clip_of(k)];
         // The CLI reads files as UTF-8 text; invalid bytes are replaced.
         let json = String::from_utf8_lossy(bytes);
@@ -109,13 +105,8 @@ fn fuzz_constraint_file_reader() {
             check_edit(c, &json);
         }
         verdict
-    });
-    if cases >= 1000 {
-        assert!(
-            accepted * 10 > cases && rejected * 10 > cases,
-            "{accepted} accepted and {rejected} rejected of {cases}: the inputs are too one-sided"
-        );
-    }
+    })
+    .assert_two_sided(10);
 }
 
 /// The crashes and property failures the fuzzers found, kept as

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use spacetime::ik::{Backend, HybridOptions, NumericalOptions};
 use spacetime::{
-    BenchOptions, BenchReport, ExampleWalkOptions, IkBackend, InitialGuess, example_walk_with,
-    morphing, retarget_with_hands, terrain_walk, transition_scenario,
+    BenchOptions, BenchReport, ExampleWalkOptions, FitOptions, IkBackend, InitialGuess,
+    example_walk_with, morphing, retarget_with_hands, terrain_walk, transition_scenario,
 };
 
 use super::output::{print_levels, read_clip};
@@ -118,11 +118,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             IkBackend::Numerical(NumericalOptions::default().backend(Backend::ConjugateGradient))
         }
         IkChoice::Hybrid => IkBackend::Hybrid(HybridOptions::default().stop_when_reached(true)),
-        IkChoice::HybridLm => IkBackend::Hybrid(
-            HybridOptions::default()
-                .iterate_numerically(true)
-                .stop_when_reached(true),
-        ),
+        IkChoice::HybridLm => FitOptions::default_ik(),
     };
     options.fit = options.fit.parallel(args.parallel).ik(ik);
     options.fit = match args.guess {

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use glam::{DQuat, DVec3};
 
-use crate::fit::{FitOptions, FitReport, IkBackend, IncrementalFitter};
-use crate::ik::{BodyPoint, Constraint, HybridOptions};
+use crate::fit::{FitOptions, FitReport, IncrementalFitter};
+use crate::ik::{BodyPoint, Constraint};
 use crate::{
     Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, WorldTransform, character_height,
     detect_contacts_with_height, end_site_world, forward_kinematics_into,
@@ -282,11 +282,7 @@ impl EditorOptions {
             // numerical LM until the pins are met (the nearest such pose
             // costs several times the iterations and changes the edit by
             // far less than the fit's own error).
-            .ik(IkBackend::Hybrid(
-                HybridOptions::default()
-                    .iterate_numerically(true)
-                    .stop_when_reached(true),
-            ))
+            .ik(FitOptions::default_ik())
     }
 
     fn validate(&self) -> Result<(), Error> {

@@ -73,9 +73,10 @@ pub struct HybridOptions {
     /// When the closed-form limbs cannot meet the goals with the reference
     /// torso, hand the whole problem to the numerical solver instead of
     /// iterating over the reduced unknowns (false). On the `ik` benchmark
-    /// (four limbs, 31 joints) a numerical Levenberg–Marquardt iteration
-    /// costs about half a reduced one, at the same iteration count, so the
-    /// fitter and the editor prefer this.
+    /// (`cargo bench -p spacetime --bench ik`: four limbs, 31 joints) the
+    /// numerical solver takes about half the hybrid's time per frame at
+    /// about the same iteration count, so the fitter and the editor
+    /// prefer this.
     pub iterate_numerically: bool,
     /// Stop the iterations over the reduced unknowns at the first iterate
     /// that meets every constraint (off; see
@@ -221,6 +222,22 @@ fn one_sided_limits(rp: &ReferencePose) -> Option<HingeLimits> {
     HingeLimits::new(straight, straight + pi).ok()
 }
 
+/// The goal of a limb whose upper joint is at `s_world` below a parent at
+/// world rotation `r_parent`: the wrist at `wrist_target`, turned to
+/// `wrist_rotation` when given.
+fn limb_goal(
+    s_world: DVec3,
+    r_parent: DQuat,
+    wrist_target: DVec3,
+    wrist_rotation: Option<DQuat>,
+) -> LimbGoal {
+    let goal = LimbGoal::new(s_world, r_parent, wrist_target);
+    match wrist_rotation {
+        Some(q) => goal.with_wrist_rotation_world(q),
+        None => goal,
+    }
+}
+
 /// Copies `src` into `dst` without reallocating.
 fn copy_pose(dst: &mut Pose, src: &Pose) {
     dst.root_position = src.root_position;
@@ -356,14 +373,12 @@ impl Model {
             let so = self.swivel_offset();
             for k in 0..self.plans.len() {
                 let plan = &self.plans[k];
-                let mut goal = LimbGoal::new(
+                let goal = limb_goal(
                     self.world[plan.upper].position_world,
                     self.world[plan.parent].rotation_world,
                     plan.wrist_target,
+                    plan.wrist_rotation,
                 );
-                if let Some(q) = plan.wrist_rotation {
-                    goal = goal.with_wrist_rotation_world(q);
-                }
                 let Ok(sol) = plan.limb.solve(&goal, y[so + k], &plan.options) else {
                     return false;
                 };
@@ -407,10 +422,7 @@ impl Model {
         theta: f64,
     ) -> Option<[DVec3; 3]> {
         let plan = &self.plans[k];
-        let mut goal = LimbGoal::new(s_world, r_parent, plan.wrist_target);
-        if let Some(q) = plan.wrist_rotation {
-            goal = goal.with_wrist_rotation_world(q);
-        }
+        let goal = limb_goal(s_world, r_parent, plan.wrist_target, plan.wrist_rotation);
         let sol = plan.limb.solve(&goal, theta, &plan.options).ok()?;
         let r = problem.reference;
         // The chain's other joints keep their reference rotations.
@@ -487,14 +499,12 @@ impl Model {
             let plan = self.plans[k];
             y[so + k] = plan.swivel0;
             let parent_world = self.world[plan.parent].rotation_world;
-            let mut goal = LimbGoal::new(
+            let goal = limb_goal(
                 self.world[plan.upper].position_world,
                 parent_world,
                 plan.wrist_target,
+                plan.wrist_rotation,
             );
-            if let Some(q) = plan.wrist_rotation {
-                goal = goal.with_wrist_rotation_world(q);
-            }
             let two = plan.swivel_toward != plan.swivel0;
             let mut best: Option<(f64, f64, [DQuat; 3])> = None;
             for swivel in
@@ -665,14 +675,12 @@ impl Model {
                 .wrap_inside(limb.reference_hinge_angle())
                 .unwrap_or(limb.reference_hinge_angle());
             let opts = SolveOptions::default().preferred_hinge_angle(preferred);
-            let mut goal = LimbGoal::new(
+            let goal = limb_goal(
                 w[upper].position_world,
                 w[parent].rotation_world,
                 wrist_target,
+                wrist_rotation,
             );
-            if let Some(q) = wrist_rotation {
-                goal = goal.with_wrist_rotation_world(q);
-            }
             let swivel0 = limb
                 .swivel_of(
                     problem.reference.rotations[upper],

@@ -91,18 +91,13 @@ impl Objective {
             self.slot_of[0] = 0;
         }
         // The joints forward kinematics needs, ascending.
-        self.fk_joints.clear();
-        {
-            let mut mark = std::mem::take(&mut self.fk_mark);
-            mark.clear();
-            mark.resize(nj, false);
-            for c in problem.constraints {
-                crate::fk::mark_chain(sk, c.joint(), &mut mark);
-            }
-            self.fk_joints
-                .extend(mark.iter().enumerate().filter(|(_, m)| **m).map(|(j, _)| j));
-            self.fk_mark = mark;
+        self.fk_mark.clear();
+        self.fk_mark.resize(nj, false);
+        for c in problem.constraints {
+            crate::fk::mark_chain(sk, c.joint(), &mut self.fk_mark);
         }
+        self.fk_joints.clear();
+        self.fk_joints.extend((0..nj).filter(|&j| self.fk_mark[j]));
         self.slots.clear();
         for d in 0..=nj {
             if self.slot_of[d] != NONE {

@@ -23,6 +23,28 @@ pub(crate) struct Run {
     pub(crate) rejected: u64,
 }
 
+impl Run {
+    /// The harness is only useful if it reaches both outcomes often: with
+    /// at least 1000 cases, each of accepted and rejected is more than a
+    /// `1/parts` share.
+    ///
+    /// # Panics
+    /// When one outcome is rarer than that.
+    pub(crate) fn assert_two_sided(&self, parts: u64) {
+        let Self {
+            cases,
+            accepted,
+            rejected,
+        } = *self;
+        if cases >= 1000 {
+            assert!(
+                accepted * parts > cases && rejected * parts > cases,
+                "{accepted} accepted and {rejected} rejected of {cases}: the inputs are too one-sided"
+            );
+        }
+    }
+}
+
 fn env_u64(name: &str, default: u64) -> u64 {
     match std::env::var(name) {
         Ok(v) => v
