@@ -14,4 +14,4 @@ pub use limb::{
     MIN_SEGMENT_LENGTH, ReferencePose,
 };
 pub use limits::HingeLimits;
-pub use solve::{LimbGoal, LimbSolution, LimbStatus, SolveOptions};
+pub use solve::{LimbGoal, LimbSolution, LimbStatus, PreparedLimbGoal, SolveOptions};

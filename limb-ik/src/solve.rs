@@ -127,6 +127,18 @@ pub struct LimbSolution {
     pub status: LimbStatus,
 }
 
+/// A goal validated and reduced to one limb's parent frame, with its hinge
+/// angle: what [`Limb::solve`] computes before it uses the swivel angle.
+/// Made by [`Limb::prepare_goal`]; solving several swivels of one goal
+/// ([`Limb::solve_prepared`]) does that work once.
+#[derive(Clone, Copy, Debug)]
+pub struct PreparedLimbGoal {
+    pub(crate) shoulder_position_world: DVec3,
+    pub(crate) goal_rotation: Option<DQuat>,
+    pub(crate) reach_tolerance: f64,
+    pub(crate) prepared: PreparedGoal,
+}
+
 /// A validated goal reduced to the parent frame, with its hinge angle.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PreparedGoal {
@@ -203,11 +215,54 @@ impl Limb {
                 what: "swivel angle",
             });
         }
+        let prepared = self.prepare_goal(goal, options)?;
+        self.solve_prepared(&prepared, swivel)
+    }
+
+    /// Validates `goal` and reduces it to the parent frame with its hinge
+    /// angle (step 1 of [`Limb::solve`]), for solves at several swivel
+    /// angles ([`Limb::solve_prepared`], [`Limb::swivel_toward_elbow_prepared`])
+    /// that then do that work once. The result belongs to this limb.
+    ///
+    /// # Errors
+    ///
+    /// As [`Limb::solve`], for the goal and options.
+    pub fn prepare_goal(
+        &self,
+        goal: &LimbGoal,
+        options: &SolveOptions,
+    ) -> Result<PreparedLimbGoal, LimbIkError> {
         let goal_rotation = match goal.wrist_rotation_world {
             Some(q) => Some(unit_quat(q, "wrist goal rotation")?),
             None => None,
         };
         let prepared = self.prepare(goal, options)?;
+        Ok(PreparedLimbGoal {
+            shoulder_position_world: goal.shoulder_position_world,
+            goal_rotation,
+            reach_tolerance: options.reach_tolerance,
+            prepared,
+        })
+    }
+
+    /// [`Limb::solve`] for a goal prepared by this limb's
+    /// [`Limb::prepare_goal`]: the same solution, bit for bit.
+    ///
+    /// # Errors
+    ///
+    /// [`LimbIkError::NonFinite`] for a non-finite swivel angle.
+    pub fn solve_prepared(
+        &self,
+        goal: &PreparedLimbGoal,
+        swivel: f64,
+    ) -> Result<LimbSolution, LimbIkError> {
+        if !swivel.is_finite() {
+            return Err(LimbIkError::NonFinite {
+                what: "swivel angle",
+            });
+        }
+        let prepared = goal.prepared;
+        let goal_rotation = goal.goal_rotation;
         let beta = prepared.hinge_angle;
         // One sin_cos for both R(a, β) (half angle) and the wrist (full).
         let (sh, ch) = (0.5 * beta).sin_cos();
@@ -231,7 +286,7 @@ impl Limb {
         };
         let shoulder = goal.shoulder_position_world;
         let residual = (prepared.distance - frame.length).abs();
-        let status = if residual <= options.reach_tolerance * (self.l1 + self.l2) {
+        let status = if residual <= goal.reach_tolerance * (self.l1 + self.l2) {
             LimbStatus::Reached
         } else {
             match prepared.case {

@@ -45,7 +45,7 @@ use glam::{DQuat, DVec3};
 
 use crate::finite::{direction_and_length, unit_quat};
 use crate::limits::wrap_pi;
-use crate::{Limb, LimbGoal, LimbIkError, SolveOptions};
+use crate::{Limb, LimbGoal, LimbIkError, PreparedLimbGoal, SolveOptions};
 
 /// The limb's own frame in the upper frame at one hinge angle.
 #[derive(Clone, Copy, Debug)]
@@ -174,7 +174,22 @@ impl Limb {
         elbow_target_world: DVec3,
         options: &SolveOptions,
     ) -> Result<f64, LimbIkError> {
-        let prepared = self.prepare(goal, options)?;
+        let prepared = self.prepare_goal(goal, options)?;
+        self.swivel_toward_elbow_prepared(&prepared, elbow_target_world)
+    }
+
+    /// [`Limb::swivel_toward_elbow`] for a goal prepared by this limb's
+    /// [`Limb::prepare_goal`]: the same angle, bit for bit.
+    ///
+    /// # Errors
+    ///
+    /// [`LimbIkError::NonFinite`] for the target.
+    pub fn swivel_toward_elbow_prepared(
+        &self,
+        goal: &PreparedLimbGoal,
+        elbow_target_world: DVec3,
+    ) -> Result<f64, LimbIkError> {
+        let prepared = goal.prepared;
         let target_parent = prepared.parent.inverse()
             * crate::finite::finite_vec(
                 elbow_target_world - goal.shoulder_position_world,

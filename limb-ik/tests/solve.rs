@@ -116,6 +116,34 @@ proptest! {
         prop_assert!(d < 1e-6, "β {beta} not among {b1}, {b2}");
     }
 
+    /// A goal prepared once answers every swivel exactly as a fresh solve
+    /// does, reachable or not, and gives the same elbow-nearest swivel.
+    #[test]
+    fn prepared_goals_solve_bit_for_bit(
+        c in case(),
+        far in 0.0..3.0f64,
+        thetas in proptest::collection::vec(-4.0..4.0f64, 1..4),
+        elbow in position(),
+    ) {
+        let limb = c.g.limb();
+        let mut goal = c.goal();
+        // Scale the goal out, past reach for larger `far`.
+        goal.wrist_position_world = goal.shoulder_position_world
+            + (goal.wrist_position_world - goal.shoulder_position_world) * (0.2 + far);
+        let opts = SolveOptions::default().preferred_hinge_angle(c.beta);
+        let prepared = limb.prepare_goal(&goal, &opts).unwrap();
+        for &theta in &thetas {
+            let fresh = limb.solve(&goal, theta, &opts).unwrap();
+            let again = limb.solve_prepared(&prepared, theta).unwrap();
+            prop_assert_eq!(fresh, again);
+        }
+        prop_assert_eq!(
+            limb.swivel_toward_elbow(&goal, elbow, &opts).unwrap().to_bits(),
+            limb.swivel_toward_elbow_prepared(&prepared, elbow).unwrap().to_bits()
+        );
+        prop_assert!(limb.solve_prepared(&prepared, f64::NAN).is_err());
+    }
+
     /// Reachable goals at a random θ: the answer's FK meets the goal.
     #[test]
     fn reachable_goals_are_met(c in case(), theta in -4.0..4.0f64) {
