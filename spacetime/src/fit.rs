@@ -467,11 +467,19 @@ fn fit_motion_cached(
     mut cache: Option<&mut FitCache>,
 ) -> Result<(Motion, FitReport), Error> {
     let t_start = Instant::now();
-    validate(skeleton, motion, constraints, height, options)?;
     let rigidity = options
         .rigidity
         .clone()
         .unwrap_or_else(|| default_rigidity(skeleton));
+    validate(
+        skeleton,
+        motion,
+        constraints,
+        limits,
+        &rigidity,
+        height,
+        options,
+    )?;
     let frames: Vec<usize> = constraints.frames().collect();
     let error_joints = constrained_joints(skeleton, constraints);
     let nj = skeleton.len();
@@ -632,9 +640,13 @@ fn fit_motion_cached(
             }
             _ => todo.extend(0..frames.len()),
         }
-        todo_frames.clear();
-        todo_frames.extend(todo.iter().map(|&j| frames[j]));
-        todo_rows.resize(todo.len() * dim, 0.0);
+        // Every frame to solve (`todo` is then 0..n): straight into `rows`.
+        let every = todo.len() == frames.len();
+        if !every {
+            todo_frames.clear();
+            todo_frames.extend(todo.iter().map(|&j| frames[j]));
+            todo_rows.resize(todo.len() * dim, 0.0);
+        }
         let (iterations, iterated, max_unknowns) = solve_frames(
             skeleton,
             motion,
@@ -643,12 +655,14 @@ fn fit_motion_cached(
             limits,
             &rigidity,
             height,
-            &todo_frames,
-            &mut todo_rows,
+            if every { &frames } else { &todo_frames },
+            if every { &mut rows } else { &mut todo_rows },
             options,
         )?;
-        for (k, &j) in todo.iter().enumerate() {
-            rows[j * dim..(j + 1) * dim].copy_from_slice(&todo_rows[k * dim..(k + 1) * dim]);
+        if !every {
+            for (k, &j) in todo.iter().enumerate() {
+                rows[j * dim..(j + 1) * dim].copy_from_slice(&todo_rows[k * dim..(k + 1) * dim]);
+            }
         }
         if cache.is_some() && !is_inc {
             input.clone_from(&poses);
@@ -837,6 +851,8 @@ fn validate(
     skeleton: &Skeleton,
     motion: &Motion,
     constraints: &FrameConstraints,
+    limits: &[JointLimit],
+    rigidity: &Rigidity,
     height: f64,
     options: &FitOptions,
 ) -> Result<(), Error> {
@@ -857,6 +873,38 @@ fn validate(
         return bad(format!(
             "tolerance {}% is not a non-negative number",
             options.tolerance_percent
+        ));
+    }
+    // What `IkProblem::validate` checks per frame, once for the whole fit:
+    // the solvers skip it (a motion's poses are finite and all of one
+    // length, its translations one count per frame).
+    if motion.pose(0).len() != skeleton.len()
+        || motion.frame_translations(0).len() != skeleton.translated_joints().len()
+    {
+        return bad(format!(
+            "the motion's poses have {} rotations and {} translations, the skeleton has {} joints ({} translated)",
+            motion.pose(0).len(),
+            motion.frame_translations(0).len(),
+            skeleton.len(),
+            skeleton.translated_joints().len()
+        ));
+    }
+    if rigidity.weights().len() != skeleton.len() + 1 {
+        return bad(format!(
+            "rigidity has {} weights, the skeleton needs {}",
+            rigidity.weights().len(),
+            skeleton.len() + 1
+        ));
+    }
+    if let Some((i, l)) = limits
+        .iter()
+        .enumerate()
+        .find(|(_, l)| l.joint() >= skeleton.len())
+    {
+        return bad(format!(
+            "joint limit {i} names joint {} but the skeleton has {} joints",
+            l.joint(),
+            skeleton.len()
         ));
     }
     for (f, cs) in constraints.iter() {
@@ -918,9 +966,19 @@ fn solve_frames(
             rigidity,
             length_scale: height,
         };
+        // The fit's constraints, limits and rigidity were validated once
+        // (`validate`) and every pose it builds is finite (inputs are, and
+        // each level's map is fitted only to finite answers), so the
+        // solvers skip the per-problem check.
         let unknowns = match (solver, map) {
             (FrameSolver::Hybrid(s), Some(map)) => {
-                s.solve(&problem, map, sol)?;
+                s.solve_validated(&problem, map, sol);
+                // Answered in closed form: the solver has the displacement
+                // (the same numbers `ominus_into` would compute).
+                if !s.closed_form_displacement(row) {
+                    sol.pose.ominus_into(&poses[f], d);
+                    d.write_flat(row);
+                }
                 s.unknowns()
             }
             (FrameSolver::Hybrid(_), None) => {
@@ -928,12 +986,12 @@ fn solve_frames(
                 0
             }
             (FrameSolver::Numerical(s), _) => {
-                s.solve(&problem, sol)?;
+                s.solve_validated(&problem, None, sol);
+                sol.pose.ominus_into(&poses[f], d);
+                d.write_flat(row);
                 s.unknowns()
             }
         };
-        sol.pose.ominus_into(&poses[f], d);
-        d.write_flat(row);
         Ok((sol.iterations, usize::from(sol.iterations > 0), unknowns))
     };
     let init = || {
@@ -1209,6 +1267,11 @@ impl IncrementalFitter {
             &skeleton,
             &original,
             &FrameConstraints::new(),
+            &[],
+            &options
+                .rigidity
+                .clone()
+                .unwrap_or_else(|| default_rigidity(&skeleton)),
             height,
             &options,
         )?;
@@ -1259,6 +1322,11 @@ impl IncrementalFitter {
             &self.skeleton,
             &self.original,
             &FrameConstraints::new(),
+            &[],
+            &options
+                .rigidity
+                .clone()
+                .unwrap_or_else(|| default_rigidity(&self.skeleton)),
             self.height,
             &options,
         )?;

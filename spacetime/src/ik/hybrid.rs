@@ -14,7 +14,9 @@
 //! the limb solve alone).
 
 use glam::{DQuat, DVec3};
-use limb_ik::{HingeLimits, LimbBuilder, LimbGoal, LimbSolution, ReferencePose, SolveOptions};
+use limb_ik::{
+    HingeLimits, LimbBuilder, LimbGoal, LimbSolution, PreparedLimbGoal, ReferencePose, SolveOptions,
+};
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 use quatmap::{Pose, exp, log, right_jacobian};
 
@@ -160,6 +162,8 @@ struct LimbPlan {
     swivel0: f64,
     /// The swivel that puts the elbow nearest the reference elbow.
     swivel_toward: f64,
+    /// The goal at the reference torso, prepared (`None` when invalid).
+    start_goal: Option<PreparedLimbGoal>,
     /// The hinge axis in the middle joint's own frame: every solution's
     /// middle-joint displacement lies on it.
     hinge_axis_middle: DVec3,
@@ -399,11 +403,30 @@ impl Model {
     fn write_limb(&mut self, problem: &IkProblem<'_>, k: usize, rots: &[DQuat; 3]) {
         let plan = &self.plans[k];
         let r = problem.reference;
-        for (j, &q) in [plan.upper, plan.middle, plan.lower].into_iter().zip(rots) {
+        let joints = [plan.upper, plan.middle, plan.lower];
+        let disp = std::array::from_fn(|i| {
+            if self.slot_of[1 + joints[i]] == NONE || rots[i] == r.rotations[joints[i]] {
+                DVec3::ZERO
+            } else {
+                log(r.rotations[joints[i]].conjugate() * rots[i])
+            }
+        });
+        self.write_limb_displaced(k, rots, &disp);
+    }
+
+    /// [`Model::write_limb`] with the displacements `log(q_ref⁻¹·q)` of
+    /// the joints that have slots already computed (by
+    /// [`Model::limb_cost`]).
+    fn write_limb_displaced(&mut self, k: usize, rots: &[DQuat; 3], disp: &[DVec3; 3]) {
+        let plan = &self.plans[k];
+        for ((j, &q), v) in [plan.upper, plan.middle, plan.lower]
+            .into_iter()
+            .zip(rots)
+            .zip(disp)
+        {
             self.obj.pose.rotations[j] = q;
             let s = self.slot_of[1 + j];
             if s != NONE {
-                let v = log(r.rotations[j].conjugate() * q);
                 self.xfull[3 * s..3 * s + 3].copy_from_slice(&v.to_array());
             }
         }
@@ -436,25 +459,38 @@ impl Model {
     /// The part of Eq. 6 that limb `k` changes at a fixed torso: its
     /// joints' regularisation and limits and its position constraint (its
     /// orientation constraint is met exactly by any solution). Constraints
-    /// below the limb are not included (see [`LimbPlan::below`]).
+    /// below the limb are not included (see [`LimbPlan::below`]). Also
+    /// returns the joints' displacements `log(q_ref⁻¹·q)` (zero for joints
+    /// without a slot), for [`Model::write_limb_displaced`].
     fn limb_cost(
         &self,
         problem: &IkProblem<'_>,
         k: usize,
         rots: &[DQuat; 3],
         sol: &LimbSolution,
-    ) -> f64 {
+    ) -> (f64, [DVec3; 3]) {
         let plan = &self.plans[k];
         let r = problem.reference;
         let mut cost = 0.0;
+        let mut disp = [DVec3::ZERO; 3];
         let mut vals = [(0.0, DVec3::ZERO); 2];
-        for (j, &q) in [plan.upper, plan.middle, plan.lower].into_iter().zip(rots) {
+        for (i, (j, &q)) in [plan.upper, plan.middle, plan.lower]
+            .into_iter()
+            .zip(rots)
+            .enumerate()
+        {
             let s = self.slot_of[1 + j];
             if s == NONE {
                 continue;
             }
             let a = self.obj.reg[3 * s];
-            let v = log(r.rotations[j].conjugate() * q);
+            // As `Pose::ominus_into` takes it (an unchanged joint is 0).
+            let v = if q == r.rotations[j] {
+                DVec3::ZERO
+            } else {
+                log(r.rotations[j].conjugate() * q)
+            };
+            disp[i] = v;
             cost += 0.5 * a * a * v.length_squared();
             for l in problem.limits.iter().filter(|l| l.joint() == j) {
                 if let Some(across) = l.displacement_rows() {
@@ -481,7 +517,7 @@ impl Model {
                     .map_or(DVec3::ZERO, |q| q * point.offset_local);
             cost += c.weight() * ((p - *target_world) / problem.length_scale).length_squared();
         }
-        cost
+        (cost, disp)
     }
 
     /// Starts every limb at the reference torso (where limbs are
@@ -499,33 +535,30 @@ impl Model {
             let plan = self.plans[k];
             y[so + k] = plan.swivel0;
             let parent_world = self.world[plan.parent].rotation_world;
-            let goal = limb_goal(
-                self.world[plan.upper].position_world,
-                parent_world,
-                plan.wrist_target,
-                plan.wrist_rotation,
-            );
+            let Some(goal) = plan.start_goal else {
+                return f64::INFINITY;
+            };
             let two = plan.swivel_toward != plan.swivel0;
-            let mut best: Option<(f64, f64, [DQuat; 3])> = None;
+            let mut best: Option<(f64, f64, [DQuat; 3], [DVec3; 3])> = None;
             for swivel in
                 [plan.swivel0, plan.swivel_toward]
                     .into_iter()
                     .take(if two { 2 } else { 1 })
             {
-                let Ok(sol) = plan.limb.solve(&goal, swivel, &plan.options) else {
+                let Ok(sol) = plan.limb.solve_prepared(&goal, swivel) else {
                     continue;
                 };
                 let rots = limb_rotations(&plan, &sol, parent_world, &problem.reference.rotations);
-                let cost = self.limb_cost(problem, k, &rots, &sol);
+                let (cost, disp) = self.limb_cost(problem, k, &rots, &sol);
                 if best.is_none_or(|b| cost < b.0) {
-                    best = Some((cost, swivel, rots));
+                    best = Some((cost, swivel, rots, disp));
                 }
             }
-            let Some((_, swivel, rots)) = best else {
+            let Some((_, swivel, rots, disp)) = best else {
                 return f64::INFINITY;
             };
             y[so + k] = swivel;
-            self.write_limb(problem, k, &rots);
+            self.write_limb_displaced(k, &rots, &disp);
             compare_fully |= two && plan.below;
         }
         if !compare_fully {
@@ -687,8 +720,14 @@ impl Model {
                     limb.reference_hinge_angle(),
                 )
                 .unwrap_or(0.0);
-            let swivel_toward = limb
-                .swivel_toward_elbow(&goal, w[middle].position_world, &opts)
+            // Prepared once for the swivel toward the reference elbow and
+            // both of [`Model::start`]'s solves at the reference torso.
+            let start_goal = limb.prepare_goal(&goal, &opts).ok();
+            let swivel_toward = start_goal
+                .and_then(|g| {
+                    limb.swivel_toward_elbow_prepared(&g, w[middle].position_world)
+                        .ok()
+                })
                 .unwrap_or(swivel0);
             self.consumed[pi] = true;
             if let Some(oi) = ori {
@@ -715,6 +754,7 @@ impl Model {
                 wrist_rotation,
                 swivel0,
                 swivel_toward,
+                start_goal,
             });
         }
         if self.plans.is_empty() {
@@ -795,6 +835,8 @@ pub struct HybridSolver {
     h: DMatrix<f64>,
     m: DMatrix<f64>,
     rhs: DVector<f64>,
+    /// The last solve was answered by the closed-form limbs alone.
+    closed_form_answer: bool,
 }
 
 impl HybridSolver {
@@ -858,8 +900,37 @@ impl HybridSolver {
         out: &mut IkSolution,
     ) -> Result<(), Error> {
         problem.validate()?;
+        self.solve_validated(problem, map, out);
+        Ok(())
+    }
+
+    /// When the last solve was answered by the closed-form limbs alone,
+    /// writes its displacement from the reference, flat as
+    /// [`quatmap::Displacement::write_flat`] lays it out (`row` holds
+    /// `3·(joints + 1)` numbers), and returns true: the same numbers as
+    /// `out.pose ⊖ reference`, without computing the logs again.
+    pub(crate) fn closed_form_displacement(&self, row: &mut [f64]) -> bool {
+        if !self.closed_form_answer {
+            return false;
+        }
+        row.fill(0.0);
+        for (s, &d) in self.model.obj.slots.iter().enumerate() {
+            row[3 * d..3 * d + 3].copy_from_slice(&self.model.xfull[3 * s..3 * s + 3]);
+        }
+        true
+    }
+
+    /// [`HybridSolver::solve`] for a problem already validated.
+    pub(crate) fn solve_validated(
+        &mut self,
+        problem: &IkProblem<'_>,
+        map: &HumanoidMap,
+        out: &mut IkSolution,
+    ) {
+        self.closed_form_answer = false;
         if !self.model.prepare(problem, map, &self.options) {
-            return self.numerical.solve(problem, out);
+            self.numerical.solve_validated(problem, None, out);
+            return;
         }
         let n = self.model.n();
         let m = self.model.m();
@@ -878,10 +949,12 @@ impl HybridSolver {
             out.objective = g0;
             out.iterations = 0;
             out.status = IkStatus::Reached;
-            return Ok(());
+            self.closed_form_answer = true;
+            return;
         }
         if self.options.iterate_numerically {
-            return self.numerical.solve(problem, out);
+            self.numerical.solve_validated(problem, None, out);
+            return;
         }
         let iterations = if self.options.spine == SpineMode::Free && !map.spine().is_empty() {
             // Warm start: the shared-spine solve (fewer unknowns, a
@@ -938,7 +1011,6 @@ impl HybridSolver {
         } else {
             IkStatus::Compromise
         };
-        Ok(())
     }
 
     /// Writes the constraint violations at the model's current pose into

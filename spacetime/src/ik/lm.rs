@@ -46,7 +46,7 @@ pub(crate) fn damped_solve(
 /// `(JᵀJ + Λ)⁻¹ g = Λ⁻¹g − Λ⁻¹Jᵀ (I + J Λ⁻¹ Jᵀ)⁻¹ J Λ⁻¹ g`,
 ///
 /// an `m × m` Cholesky instead of an `n × n` one. `jtj_diag` is
-/// `diag(JᵀJ)`, `reg2` the `reg²`; `s`, `u`, `w` are scratch. Returns false
+/// `diag(JᵀJ)`, `reg2` the `reg²`; `s`, `w`, `lam`, `scaled` are scratch. Returns false
 /// when a `Λ` entry is not positive or the small system is not positive
 /// definite (the caller then damps more).
 #[allow(clippy::too_many_arguments)]
@@ -60,9 +60,11 @@ pub(crate) fn damped_solve_low_rank(
     s: &mut DMatrix<f64>,
     w: &mut DVector<f64>,
     lam: &mut Vec<f64>,
+    scaled: &mut Vec<f64>,
     rhs: &mut DVector<f64>,
 ) -> bool {
     let n = grad.len();
+    // `lam` holds Λ⁻¹: one division per unknown, none in the m² products.
     lam.clear();
     for a in 0..n {
         let h = jtj_diag[a] + reg2[a];
@@ -70,7 +72,7 @@ pub(crate) fn damped_solve_low_rank(
         if !(l > 0.0 && l.is_finite()) {
             return false;
         }
-        lam.push(l);
+        lam.push(1.0 / l);
     }
     if s.nrows() != m_rows {
         *s = DMatrix::zeros(m_rows, m_rows);
@@ -78,19 +80,20 @@ pub(crate) fn damped_solve_low_rank(
     }
     // u = Λ⁻¹ g (kept in rhs), w = J u, S = I + J Λ⁻¹ Jᵀ.
     for a in 0..n {
-        rhs[a] = grad[a] / lam[a];
+        rhs[a] = grad[a] * lam[a];
     }
+    // Rows of J Λ⁻¹, so each entry of S is one plain dot product.
+    scaled.clear();
+    scaled.extend(
+        jac[..m_rows * n]
+            .chunks_exact(n)
+            .flat_map(|row| row.iter().zip(lam.iter()).map(|(j, l)| j * l)),
+    );
     for i in 0..m_rows {
-        let ji = &jac[i * n..(i + 1) * n];
-        w[i] = ji.iter().zip(rhs.iter()).map(|(j, u)| j * u).sum();
+        let si = &scaled[i * n..(i + 1) * n];
+        w[i] = dot(si, grad);
         for k in 0..=i {
-            let jk = &jac[k * n..(k + 1) * n];
-            let mut v: f64 = ji
-                .iter()
-                .zip(jk)
-                .zip(lam.iter())
-                .map(|((a, b), l)| a * b / l)
-                .sum();
+            let mut v = dot(si, &jac[k * n..(k + 1) * n]);
             if i == k {
                 v += 1.0;
             }
@@ -106,11 +109,38 @@ pub(crate) fn damped_solve_low_rank(
     c.solve_mut(w);
     *s = c.unpack();
     // d = −(u − Λ⁻¹ Jᵀ z), z = w.
+    // Jᵀz row by row into the (no longer needed) scaled rows' first n.
+    if scaled.len() < n {
+        scaled.resize(n, 0.0);
+    }
+    let jtz = &mut scaled[..n];
+    jtz.fill(0.0);
+    for (row, &z) in jac[..m_rows * n].chunks_exact(n).zip(w.iter()) {
+        for (t, j) in jtz.iter_mut().zip(row) {
+            *t += j * z;
+        }
+    }
     for a in 0..n {
-        let jtz: f64 = (0..m_rows).map(|i| jac[i * n + a] * w[i]).sum();
-        rhs[a] = -(rhs[a] - jtz / lam[a]);
+        rhs[a] = -(rhs[a] - jtz[a] * lam[a]);
     }
     rhs.iter().all(|v| v.is_finite())
+}
+
+/// `Σ aᵢ·bᵢ` with four running sums (the additions of one sum would wait
+/// on each other).
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (a4, a1) = a.split_at(a.len() - a.len() % 4);
+    let mut acc = [0.0; 4];
+    for (x, y) in a4.chunks_exact(4).zip(b.chunks_exact(4)) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in a1.iter().zip(&b[a4.len()..]) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// A Levenberg–Marquardt step that lowered the objective.

@@ -113,6 +113,7 @@ pub struct NumericalSolver {
     jtj_diag: Vec<f64>,
     reg2: Vec<f64>,
     lam: Vec<f64>,
+    scaled: Vec<f64>,
     small: DMatrix<f64>,
     w: DVector<f64>,
 }
@@ -151,10 +152,28 @@ impl NumericalSolver {
     /// skeleton (see [`IkProblem::validate`]).
     pub fn solve(&mut self, problem: &IkProblem<'_>, out: &mut IkSolution) -> Result<(), Error> {
         problem.validate()?;
+        self.solve_validated(problem, None, out);
+        Ok(())
+    }
+
+    /// [`NumericalSolver::solve`] for a validated problem, started from
+    /// the displacement `start` (in the objective's slot layout, as the
+    /// hybrid solver's model keeps it) instead of the reference.
+    pub(crate) fn solve_validated(
+        &mut self,
+        problem: &IkProblem<'_>,
+        start: Option<&[f64]>,
+        out: &mut IkSolution,
+    ) {
         self.obj.prepare(problem);
         let n = self.obj.n();
         self.x.clear();
-        self.x.resize(n, 0.0);
+        match start {
+            Some(x0) if x0.len() == n && x0.iter().all(|v| v.is_finite()) => {
+                self.x.extend_from_slice(x0);
+            }
+            _ => self.x.resize(n, 0.0),
+        }
         let iterations = if n == 0 {
             self.obj.evaluate(problem, &self.x, false);
             0
@@ -178,7 +197,6 @@ impl NumericalSolver {
         } else {
             IkStatus::Compromise
         };
-        Ok(())
     }
 
     fn run_lm(&mut self, problem: &IkProblem<'_>) -> usize {
@@ -225,7 +243,12 @@ impl NumericalSolver {
                 self.reg2.clear();
                 self.reg2.extend(self.obj.reg.iter().map(|r| r * r));
                 let (jac, jtj, reg2, grad) = (&self.jac, &self.jtj_diag, &self.reg2, &self.grad);
-                let (small, w, lam) = (&mut self.small, &mut self.w, &mut self.lam);
+                let (small, w, lam, scaled) = (
+                    &mut self.small,
+                    &mut self.w,
+                    &mut self.lam,
+                    &mut self.scaled,
+                );
                 let obj = &mut self.obj;
                 damped_descent_with(
                     &self.x,
@@ -234,7 +257,9 @@ impl NumericalSolver {
                     &mut lambda,
                     &mut self.rhs,
                     |l, rhs| {
-                        damped_solve_low_rank(jac, rows, jtj, reg2, grad, l, small, w, lam, rhs)
+                        damped_solve_low_rank(
+                            jac, rows, jtj, reg2, grad, l, small, w, lam, scaled, rhs,
+                        )
                     },
                     |t| obj.evaluate(problem, t, false),
                 )
