@@ -26,7 +26,7 @@ use quatmap::{Displacement, Pose};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::fk::{WorldTransform, forward_kinematics_into, forward_kinematics_subset_into};
+use crate::fk::{WorldTransform, forward_kinematics_subset_into};
 use crate::ik::{
     Constraint, ConstraintKind, HybridOptions, HybridSolver, IkProblem, IkSolution, JointLimit,
     NumericalOptions, NumericalSolver, Rigidity, constraint_violation,
@@ -488,7 +488,15 @@ fn fit_motion_cached(
     let mut poses: Vec<Pose> = motion.poses().to_vec();
 
     if options.initial_guess {
-        shift_root(skeleton, motion, &mut poses, constraints, &frames, options)?;
+        shift_root(
+            skeleton,
+            motion,
+            &mut poses,
+            constraints,
+            &frames,
+            &error_joints,
+            options,
+        )?;
     }
     let mut report = FitReport {
         height,
@@ -531,6 +539,16 @@ fn fit_motion_cached(
     }
     report.preprocessing_seconds = t_start.elapsed().as_secs_f64();
 
+    // The hybrid IK's humanoid map, detected once for every level.
+    let detected;
+    let map = match (&options.ik, &options.humanoid) {
+        (IkBackend::Hybrid(_), Some(m)) => Some(m),
+        (IkBackend::Hybrid(_), None) => {
+            detected = HumanoidMap::detect(skeleton);
+            Some(&detected)
+        }
+        (IkBackend::Numerical(_), _) => None,
+    };
     let domain = Domain::frames(len);
     let mut rows = vec![0.0; frames.len() * dim];
     let params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
@@ -657,6 +675,7 @@ fn fit_motion_cached(
             height,
             if every { &frames } else { &todo_frames },
             if every { &mut rows } else { &mut todo_rows },
+            map,
             options,
         )?;
         if !every {
@@ -941,18 +960,10 @@ fn solve_frames(
     height: f64,
     frames: &[usize],
     rows: &mut [f64],
+    map: Option<&HumanoidMap>,
     options: &FitOptions,
 ) -> Result<(usize, usize, usize), Error> {
     let dim = 3 * (skeleton.len() + 1);
-    let detected;
-    let map = match (&options.ik, &options.humanoid) {
-        (IkBackend::Hybrid(_), Some(m)) => Some(m),
-        (IkBackend::Hybrid(_), None) => {
-            detected = HumanoidMap::detect(skeleton);
-            Some(&detected)
-        }
-        (IkBackend::Numerical(_), _) => None,
-    };
     let solve_one = |state: &mut (FrameSolver, IkSolution, Displacement),
                      (&f, row): (&usize, &mut [f64])|
      -> Result<(usize, usize, usize), Error> {
@@ -1167,23 +1178,26 @@ fn aggregate_errors(per_frame: &[FrameError], height: f64) -> (f64, f64, f64) {
 /// propagate the shifts to every frame smoothly: one Eq. 2 B-spline at the
 /// coarsest spacing. (A fit down to the finest level follows the average's
 /// jumps where a foot's contact starts or ends, which makes the later
-/// levels' errors rise and the pelvis jerk.)
+/// levels' errors rise and the pelvis jerk.) Forward kinematics covers
+/// `joints`, those of [`constrained_joints`].
 fn shift_root(
     skeleton: &Skeleton,
     motion: &Motion,
     poses: &mut [Pose],
     constraints: &FrameConstraints,
     frames: &[usize],
+    joints: &[usize],
     options: &FitOptions,
 ) -> Result<(), Error> {
     let mut params = Vec::new();
     let mut values = Vec::new();
     let mut world = Vec::new();
     for &f in frames {
-        forward_kinematics_into(
+        forward_kinematics_subset_into(
             skeleton,
             &poses[f],
             motion.frame_translations(f),
+            joints,
             &mut world,
         );
         let (mut sum, mut n, mut low) = (DVec3::ZERO, 0, f64::INFINITY);

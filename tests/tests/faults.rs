@@ -877,6 +877,39 @@ fn solvers_and_fitter_reject_malformed_problems() {
     let mut bad_joint = FrameConstraints::new();
     bad_joint.add(1, out_of_range[0].clone());
     assert!(fit(&bad_joint, 1.0, FitOptions::default()).contains("joint"));
+    // What the per-frame IK no longer checks is checked once per fit: the
+    // rigidity's length, the limits' joints, a motion of another rig.
+    assert!(fit(&fc, 1.0, FitOptions::default().rigidity(short_rig.clone())).contains("rigidity"));
+    let limit = JointLimit::new(
+        sk.len(),
+        JointLimitKind::Hinge {
+            axis_local: DVec3::X,
+            min: -1.0,
+            max: 1.0,
+        },
+    )
+    .unwrap();
+    for o in [
+        FitOptions::default(),
+        FitOptions::default().ik(IkBackend::Numerical(Default::default())),
+    ] {
+        let e = fit_motion(&sk, m, &fc, std::slice::from_ref(&limit), 1.0, &o)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("joint limit 0"), "{e}");
+    }
+    let fewer = Skeleton::new(sk.joints()[..sk.len() - 1].to_vec()).unwrap();
+    let e = fit_motion(
+        &fewer,
+        m,
+        &FrameConstraints::new(),
+        &[],
+        1.0,
+        &FitOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("rotations"), "{e}");
 }
 
 /// Finite but extreme numbers. Coordinates beyond ±10¹² and weights above

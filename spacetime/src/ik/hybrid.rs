@@ -152,6 +152,8 @@ struct LimbPlan {
     chain_len: usize,
     /// The position constraint (index in the problem) the limb meets.
     position: usize,
+    /// The orientation constraint on the lower joint it meets, if any.
+    orientation: Option<usize>,
     /// Some constraint below `lower` is left to the numerical solve.
     below: bool,
     /// Wrist (lower joint) goal position, world.
@@ -300,6 +302,48 @@ struct Model {
     needed: Vec<bool>,
     /// Per constraint: consumed by a closed-form limb.
     consumed: Vec<bool>,
+    /// Every constraint is consumed by a limb and every limit is on a
+    /// limb's upper, middle or lower joint: at the reference torso, Eq. 6
+    /// and the violations follow from the limb solutions alone.
+    limbs_only: bool,
+    /// Per plan, at [`Model::start`]'s answer: the position constraint's
+    /// point and the lower joint's world rotation (when it has an
+    /// orientation goal).
+    limb_ends: Vec<(DVec3, Option<DQuat>)>,
+    /// The limbs the problem's structure allows (see [`Model::scan_limbs`]).
+    candidates: Vec<LimbCandidate>,
+    /// The map `candidates` were found with.
+    scanned_map: Option<HumanoidMap>,
+}
+
+/// One of [`Model::start`]'s swivel candidates for a limb: its part of
+/// Eq. 6, swivel, joint rotations and displacements, and the position
+/// constraint's point.
+struct StartCandidate {
+    cost: f64,
+    swivel: f64,
+    rots: [DQuat; 3],
+    disp: [DVec3; 3],
+    point: DVec3,
+}
+
+/// A limb a problem's structure lets the closed form solve (the numbers
+/// of [`LimbPlan`] come per problem).
+#[derive(Clone, Copy, Debug)]
+struct LimbCandidate {
+    /// Index in [`LimbId::ALL`].
+    li: usize,
+    upper: usize,
+    middle: usize,
+    lower: usize,
+    parent: usize,
+    chain: [usize; MAX_CHAIN],
+    len: usize,
+    /// The position constraint on the lower joint.
+    pi: usize,
+    /// The orientation constraint on the lower joint.
+    ori: Option<usize>,
+    below: bool,
 }
 
 impl Model {
@@ -468,7 +512,7 @@ impl Model {
         k: usize,
         rots: &[DQuat; 3],
         sol: &LimbSolution,
-    ) -> (f64, [DVec3; 3]) {
+    ) -> (f64, [DVec3; 3], DVec3) {
         let plan = &self.plans[k];
         let r = problem.reference;
         let mut cost = 0.0;
@@ -506,18 +550,18 @@ impl Model {
             }
         }
         let c = &problem.constraints[plan.position];
+        let mut p = sol.wrist_position_world;
         if let ConstraintKind::Position {
             point,
             target_world,
         } = c.kind()
         {
-            let p = sol.wrist_position_world
-                + plan
-                    .wrist_rotation
-                    .map_or(DVec3::ZERO, |q| q * point.offset_local);
+            p += plan
+                .wrist_rotation
+                .map_or(DVec3::ZERO, |q| q * point.offset_local);
             cost += c.weight() * ((p - *target_world) / problem.length_scale).length_squared();
         }
-        (cost, disp)
+        (cost, disp, p)
     }
 
     /// Starts every limb at the reference torso (where limbs are
@@ -531,6 +575,11 @@ impl Model {
         copy_pose(&mut self.obj.pose, problem.reference);
         self.xfull.iter_mut().for_each(|v| *v = 0.0);
         let mut compare_fully = false;
+        // Eq. 6 when `limbs_only`: the limbs' costs and orientation terms
+        // (everything else is at the reference, displacement 0).
+        let mut g_limbs = 0.0;
+        self.limb_ends.clear();
+        self.limb_ends.resize(self.plans.len(), (DVec3::ZERO, None));
         for k in 0..self.plans.len() {
             let plan = self.plans[k];
             y[so + k] = plan.swivel0;
@@ -539,7 +588,7 @@ impl Model {
                 return f64::INFINITY;
             };
             let two = plan.swivel_toward != plan.swivel0;
-            let mut best: Option<(f64, f64, [DQuat; 3], [DVec3; 3])> = None;
+            let mut best: Option<StartCandidate> = None;
             for swivel in
                 [plan.swivel0, plan.swivel_toward]
                     .into_iter()
@@ -549,19 +598,54 @@ impl Model {
                     continue;
                 };
                 let rots = limb_rotations(&plan, &sol, parent_world, &problem.reference.rotations);
-                let (cost, disp) = self.limb_cost(problem, k, &rots, &sol);
-                if best.is_none_or(|b| cost < b.0) {
-                    best = Some((cost, swivel, rots, disp));
+                let (cost, disp, point) = self.limb_cost(problem, k, &rots, &sol);
+                if best.as_ref().is_none_or(|b| cost < b.cost) {
+                    best = Some(StartCandidate {
+                        cost,
+                        swivel,
+                        rots,
+                        disp,
+                        point,
+                    });
                 }
             }
-            let Some((_, swivel, rots, disp)) = best else {
+            let Some(StartCandidate {
+                cost,
+                swivel,
+                rots,
+                disp,
+                point: p,
+            }) = best
+            else {
                 return f64::INFINITY;
             };
             y[so + k] = swivel;
             self.write_limb_displaced(k, &rots, &disp);
+            if self.limbs_only {
+                // The lower joint's world rotation, as forward kinematics
+                // composes it.
+                let lower_world = plan.wrist_rotation.map(|_| {
+                    let mut rw = parent_world;
+                    for &j in &plan.chain[..plan.chain_len] {
+                        rw *= self.obj.pose.rotations[j];
+                    }
+                    rw * rots[2]
+                });
+                self.limb_ends[k] = (p, lower_world);
+                g_limbs += cost;
+                if let (Some(oi), Some(r)) = (plan.orientation, lower_world) {
+                    let c = &problem.constraints[oi];
+                    if let ConstraintKind::Orientation { target_world, .. } = c.kind() {
+                        g_limbs += c.weight() * log(target_world.conjugate() * r).length_squared();
+                    }
+                }
+            }
             compare_fully |= two && plan.below;
         }
         if !compare_fully {
+            if self.limbs_only {
+                return g_limbs;
+            }
             return self.obj.evaluate_posed(problem, &self.xfull, false);
         }
         // Constraints below a limb depend on its swivel too: compare those
@@ -588,33 +672,22 @@ impl Model {
         self.eval(problem, y, None)
     }
 
-    /// Sets up the reduced unknowns. Returns false when no limb can be
-    /// solved in closed form (the caller then solves numerically).
-    fn prepare(
-        &mut self,
-        problem: &IkProblem<'_>,
-        map: &HumanoidMap,
-        options: &HybridOptions,
-    ) -> bool {
+    /// The limbs `problem` can solve in closed form, found from its
+    /// structure alone: kept from the last problem while
+    /// [`IkProblem::structure_key`] (`structure_changed` false) and the
+    /// map stay the same.
+    fn scan_limbs(&mut self, problem: &IkProblem<'_>, map: &HumanoidMap, structure_changed: bool) {
+        if !structure_changed && self.scanned_map.as_ref() == Some(map) {
+            return;
+        }
+        match &mut self.scanned_map {
+            Some(m) => m.clone_from(map),
+            None => self.scanned_map = Some(map.clone()),
+        }
         let sk = problem.skeleton;
         let nj = sk.len();
-        self.obj.prepare(problem);
-        self.slot_of.clear();
-        self.slot_of.resize(nj + 1, NONE);
-        for (s, &d) in self.obj.slots.iter().enumerate() {
-            self.slot_of[d] = s;
-        }
-        self.plans.clear();
-        self.consumed.clear();
-        self.consumed.resize(problem.constraints.len(), false);
-        forward_kinematics_subset_into(
-            sk,
-            problem.reference,
-            problem.translations,
-            self.obj.fk_joints(),
-            &mut self.world,
-        );
         let cs = problem.constraints;
+        self.candidates.clear();
         for (li, id) in LimbId::ALL.into_iter().enumerate() {
             let Some(limb) = map.limb(id) else { continue };
             let (upper, middle, lower) = (limb.upper(), limb.middle(), limb.lower());
@@ -649,25 +722,18 @@ impl Model {
                 }
             }
             let Some(pi) = pos else { continue };
-            let ConstraintKind::Position {
-                point,
-                target_world,
-            } = cs[pi].kind()
-            else {
+            let ConstraintKind::Position { point, .. } = cs[pi].kind() else {
                 continue;
             };
-            let wrist_rotation = match ori.map(|i| cs[i].kind()) {
-                Some(ConstraintKind::Orientation { target_world, .. }) => Some(*target_world),
-                _ => None,
-            };
-            if !ok || (below && wrist_rotation.is_none()) {
+            // Without a goal orientation the wrist target is the point
+            // itself, so it must be the joint; constraints below the limb
+            // need the lower joint's rotation fixed.
+            if !ok
+                || (below && ori.is_none())
+                || (ori.is_none() && point.offset_local != DVec3::ZERO)
+            {
                 continue;
             }
-            let wrist_target = match wrist_rotation {
-                Some(q) => *target_world - q * point.offset_local,
-                None if point.offset_local == DVec3::ZERO => *target_world,
-                None => continue,
-            };
             // The chain upper → parent(lower).
             let mut chain = [0usize; MAX_CHAIN];
             let mut len = 0;
@@ -689,6 +755,103 @@ impl Model {
                 continue;
             }
             chain[..len].reverse();
+            self.candidates.push(LimbCandidate {
+                li,
+                upper,
+                middle,
+                lower,
+                parent,
+                chain,
+                len,
+                pi,
+                ori,
+                below,
+            });
+        }
+    }
+
+    /// The violations at [`Model::start`]'s answer when `limbs_only`
+    /// (every constraint is a limb's): from the limb solutions, without
+    /// another forward kinematics pass. False (and `out` untouched) when
+    /// not `limbs_only`.
+    fn limb_violations(&self, problem: &IkProblem<'_>, out: &mut Vec<f64>) -> bool {
+        if !self.limbs_only {
+            return false;
+        }
+        out.clear();
+        out.resize(problem.constraints.len(), 0.0);
+        for (plan, &(p, lower_world)) in self.plans.iter().zip(&self.limb_ends) {
+            if let ConstraintKind::Position { target_world, .. } =
+                problem.constraints[plan.position].kind()
+            {
+                out[plan.position] = (p - *target_world).length();
+            }
+            if let (Some(oi), Some(r)) = (plan.orientation, lower_world)
+                && let ConstraintKind::Orientation { target_world, .. } =
+                    problem.constraints[oi].kind()
+            {
+                out[oi] = log(target_world.conjugate() * r).length();
+            }
+        }
+        true
+    }
+
+    /// Sets up the reduced unknowns. Returns false when no limb can be
+    /// solved in closed form (the caller then solves numerically).
+    fn prepare(
+        &mut self,
+        problem: &IkProblem<'_>,
+        map: &HumanoidMap,
+        options: &HybridOptions,
+    ) -> bool {
+        let sk = problem.skeleton;
+        let nj = sk.len();
+        let structure_changed = self.obj.prepare(problem);
+        self.slot_of.clear();
+        self.slot_of.resize(nj + 1, NONE);
+        for (s, &d) in self.obj.slots.iter().enumerate() {
+            self.slot_of[d] = s;
+        }
+        self.plans.clear();
+        self.consumed.clear();
+        self.consumed.resize(problem.constraints.len(), false);
+        forward_kinematics_subset_into(
+            sk,
+            problem.reference,
+            problem.translations,
+            self.obj.fk_joints(),
+            &mut self.world,
+        );
+        self.scan_limbs(problem, map, structure_changed);
+        let cs = problem.constraints;
+        for ci in 0..self.candidates.len() {
+            let LimbCandidate {
+                li,
+                upper,
+                middle,
+                lower,
+                parent,
+                chain,
+                len,
+                pi,
+                ori,
+                below,
+            } = self.candidates[ci];
+            let ConstraintKind::Position {
+                point,
+                target_world,
+            } = cs[pi].kind()
+            else {
+                continue;
+            };
+            let wrist_rotation = match ori.map(|i| cs[i].kind()) {
+                Some(ConstraintKind::Orientation { target_world, .. }) => Some(*target_world),
+                _ => None,
+            };
+            let wrist_target = match wrist_rotation {
+                Some(q) => *target_world - q * point.offset_local,
+                None => *target_world,
+            };
             let w = &self.world;
             let rp = ReferencePose {
                 parent_rotation_world: w[parent].rotation_world,
@@ -743,6 +906,7 @@ impl Model {
                 limb,
                 options: opts,
                 position: pi,
+                orientation: ori,
                 below,
                 upper,
                 middle,
@@ -760,6 +924,12 @@ impl Model {
         if self.plans.is_empty() {
             return false;
         }
+        self.limbs_only = self.consumed.iter().all(|&c| c)
+            && problem.limits.iter().all(|l| {
+                self.plans
+                    .iter()
+                    .any(|p| [p.upper, p.middle, p.lower].contains(&l.joint()))
+            });
         self.in_chain.clear();
         self.in_chain.resize(nj, false);
         for p in &self.plans {
@@ -941,7 +1111,7 @@ impl HybridSolver {
         let limit = self.options.max_iterations.max(1);
         if self.options.skip_iterations_when_reached
             && g0.is_finite()
-            && self.fill_violations(problem, out)
+            && self.fill_start_violations(problem, out)
         {
             // The closed-form limbs meet every goal with the reference
             // torso: answer without iterating.
@@ -1017,6 +1187,16 @@ impl HybridSolver {
     /// `out.residuals`; returns whether all are met.
     fn fill_violations(&self, problem: &IkProblem<'_>, out: &mut IkSolution) -> bool {
         self.model.obj.violations(problem, &mut out.residuals);
+        super::all_met(problem, &out.residuals, self.options.reached_tolerance)
+    }
+
+    /// [`HybridSolver::fill_violations`] right after [`Model::start`],
+    /// from the limb solutions when the limbs meet every constraint.
+    fn fill_start_violations(&self, problem: &IkProblem<'_>, out: &mut IkSolution) -> bool {
+        if !self.model.limb_violations(problem, &mut out.residuals) {
+            // `start` evaluated Eq. 6 there: its forward kinematics stands.
+            self.model.obj.violations(problem, &mut out.residuals);
+        }
         super::all_met(problem, &out.residuals, self.options.reached_tolerance)
     }
 
@@ -1237,6 +1417,140 @@ mod tests {
     use super::*;
     use crate::ik::{BodyPoint, Constraint, Rigidity};
     use crate::{character_height, example_walk, forward_kinematics};
+
+    /// One solver reused over problems whose structure changes (feet
+    /// planted and lifted, a hand added, offset points, a knee limit, a
+    /// rescaled skeleton with the same joints) answers every one exactly
+    /// as a fresh solver does: the kept set-up never leaks from one
+    /// structure, or one skeleton's numbers, into the next.
+    #[test]
+    fn a_reused_solver_answers_as_a_fresh_one() {
+        let clip = example_walk();
+        let (sk0, m) = (&clip.skeleton, &clip.motion);
+        let big = sk0.scaled(1.3);
+        let map = HumanoidMap::detect(sk0);
+        let h = character_height(sk0, Some(m));
+        let rig = Rigidity::for_skeleton(sk0);
+        let foot = |id| map.limb(id).unwrap().lower();
+        let (lf, rf) = (foot(LimbId::LeftLeg), foot(LimbId::RightLeg));
+        let hand = map.limb(LimbId::LeftArm).unwrap().lower();
+        let knee = map.limb(LimbId::LeftLeg).unwrap().middle();
+        let limits = [crate::ik::JointLimit::new(
+            knee,
+            crate::ik::JointLimitKind::Hinge {
+                axis_local: DVec3::X,
+                min: -2.5,
+                max: 0.0,
+            },
+        )
+        .unwrap()];
+        type Case<'a> = (
+            &'a crate::Skeleton,
+            usize,
+            Vec<(usize, bool, bool, f64)>,
+            bool,
+        );
+        // (skeleton, frame, [(joint, orientation too, offset point, shift)], knee limit)
+        let cases: Vec<Case> = vec![
+            (
+                sk0,
+                10,
+                vec![(lf, true, false, 0.02), (rf, true, false, -0.01)],
+                false,
+            ),
+            (
+                sk0,
+                11,
+                vec![(lf, true, false, 0.03), (rf, true, false, 0.0)],
+                false,
+            ),
+            (sk0, 12, vec![(lf, true, false, 0.02)], false),
+            (
+                sk0,
+                13,
+                vec![(lf, true, true, 0.02), (hand, false, false, 0.05)],
+                false,
+            ),
+            (sk0, 14, vec![(rf, false, false, -0.2)], false),
+            (
+                sk0,
+                15,
+                vec![(lf, true, false, 0.02), (rf, true, false, 0.01)],
+                true,
+            ),
+            (
+                &big,
+                16,
+                vec![(lf, true, false, 0.02), (rf, true, false, 0.01)],
+                false,
+            ),
+            (
+                sk0,
+                17,
+                vec![(lf, true, false, 0.02), (rf, true, false, 0.01)],
+                false,
+            ),
+        ];
+        let mut reused = HybridSolver::new(HybridOptions::default());
+        let mut reused_iterating = HybridSolver::new(
+            HybridOptions::default()
+                .iterate_numerically(true)
+                .stop_when_reached(true),
+        );
+        let mut reused_numerical = NumericalSolver::default();
+        let (mut a, mut b) = (IkSolution::new(), IkSolution::new());
+        let same = |a: &IkSolution, b: &IkSolution, what: &str| {
+            assert_eq!(a.pose, b.pose, "{what}: poses differ");
+            assert_eq!(a.residuals, b.residuals, "{what}: residuals differ");
+            assert_eq!(a.objective.to_bits(), b.objective.to_bits(), "{what}");
+            assert_eq!((a.iterations, a.status), (b.iterations, b.status), "{what}");
+        };
+        for (k, (sk, f, goals, limited)) in cases.iter().enumerate() {
+            let reference = m.pose(*f).clone();
+            let w = forward_kinematics(sk, &reference, &[]);
+            let mut cs = Vec::new();
+            for &(j, ori, offset, shift) in goals {
+                let off = if offset {
+                    DVec3::new(0.0, 0.0, 0.05 * h)
+                } else {
+                    DVec3::ZERO
+                };
+                let point = BodyPoint::at(j, off);
+                let p = w[j].position_world + w[j].rotation_world * off;
+                let target = p + DVec3::new(0.3 * shift, shift, -0.5 * shift) * h;
+                cs.push(Constraint::position(point, target).unwrap());
+                if ori {
+                    let q = DQuat::from_rotation_y(2.0 * shift) * w[j].rotation_world;
+                    cs.push(Constraint::orientation(j, q).unwrap());
+                }
+            }
+            let p = IkProblem {
+                skeleton: sk,
+                reference: &reference,
+                translations: &[],
+                constraints: &cs,
+                limits: if *limited { &limits } else { &[] },
+                rigidity: &rig,
+                length_scale: h,
+            };
+            for (solver, options) in [
+                (&mut reused, HybridOptions::default()),
+                (
+                    &mut reused_iterating,
+                    HybridOptions::default()
+                        .iterate_numerically(true)
+                        .stop_when_reached(true),
+                ),
+            ] {
+                solver.solve(&p, &map, &mut a).unwrap();
+                HybridSolver::new(options).solve(&p, &map, &mut b).unwrap();
+                same(&a, &b, &format!("hybrid, case {k}"));
+            }
+            reused_numerical.solve(&p, &mut a).unwrap();
+            NumericalSolver::default().solve(&p, &mut b).unwrap();
+            same(&a, &b, &format!("numerical, case {k}"));
+        }
+    }
 
     /// The residual Jacobian over the reduced unknowns (closed-form limb
     /// response by the chain rule) equals central differences of the

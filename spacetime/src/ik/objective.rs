@@ -46,6 +46,10 @@ pub(crate) struct Objective {
     pub(crate) jac: Vec<f64>,
     /// Regularisation: per unknown, √α (its residual is `reg·x`).
     pub(crate) reg: Vec<f64>,
+    /// [`IkProblem::structure_key`] of the problem the slots, forward
+    /// kinematics joints and rows were set up for (empty: none yet).
+    key: Vec<usize>,
+    key_scratch: Vec<usize>,
 }
 
 impl Objective {
@@ -60,8 +64,29 @@ impl Objective {
     }
 
     /// Sets up the active parameters for `problem` (no allocation once the
-    /// buffers have grown to size).
-    pub(crate) fn prepare(&mut self, problem: &IkProblem<'_>) {
+    /// buffers have grown to size). The structural part is kept from the
+    /// last problem when their [`IkProblem::structure_key`]s agree; returns
+    /// whether it was redone.
+    pub(crate) fn prepare(&mut self, problem: &IkProblem<'_>) -> bool {
+        problem.structure_key(&mut self.key_scratch);
+        let changed = self.key != self.key_scratch;
+        if changed {
+            self.prepare_structure(problem);
+            std::mem::swap(&mut self.key, &mut self.key_scratch);
+        }
+        self.reg.clear();
+        for &d in &self.slots {
+            let a = problem.rigidity.weights()[d].sqrt();
+            let a = if d == 0 { a / problem.length_scale } else { a };
+            self.reg.extend([a, a, a]);
+        }
+        self.pose.clone_from(problem.reference);
+        changed
+    }
+
+    /// The part of [`Objective::prepare`] that depends only on the
+    /// problem's [`IkProblem::structure_key`].
+    fn prepare_structure(&mut self, problem: &IkProblem<'_>) {
         let sk = problem.skeleton;
         let nj = sk.len();
         self.slot_of.clear();
@@ -105,13 +130,6 @@ impl Objective {
                 self.slots.push(d);
             }
         }
-        self.reg.clear();
-        for &d in &self.slots {
-            let a = problem.rigidity.weights()[d].sqrt();
-            let a = if d == 0 { a / problem.length_scale } else { a };
-            self.reg.extend([a, a, a]);
-        }
-        self.pose.clone_from(problem.reference);
         // Sized only: `jr`, `frames` and `jac` are written by
         // `evaluate_posed` with the Jacobian before anything reads them.
         self.jr.resize(nj, DMat3::IDENTITY);

@@ -37,6 +37,36 @@ pub struct IkProblem<'a> {
 }
 
 impl IkProblem<'_> {
+    /// Writes into `out` everything the solvers' set-up reads besides
+    /// numbers that change from frame to frame: the skeleton's parents,
+    /// each constraint's kind, joint and whether its point is offset from
+    /// the joint, each limit's joint and row count. Two problems with the
+    /// same key have the same active joints, slots and residual rows, so
+    /// a solver may keep that set-up from one to the next.
+    pub(crate) fn structure_key(&self, out: &mut Vec<usize>) {
+        out.clear();
+        let sk = self.skeleton;
+        out.push(sk.len());
+        out.extend((0..sk.len()).map(|j| sk.parent(j).unwrap_or(usize::MAX)));
+        out.push(self.constraints.len());
+        for c in self.constraints {
+            let (tag, offset) = match c.kind() {
+                ConstraintKind::Position { point, .. } => (0, point.offset_local != DVec3::ZERO),
+                ConstraintKind::Orientation { .. } => (1, false),
+                ConstraintKind::AbovePlane { point, .. } => (2, point.offset_local != DVec3::ZERO),
+                ConstraintKind::AboveSurface { point, .. } => {
+                    (3, point.offset_local != DVec3::ZERO)
+                }
+                ConstraintKind::BelowHeight { point, .. } => (4, point.offset_local != DVec3::ZERO),
+            };
+            out.extend([tag, usize::from(offset), c.joint()]);
+        }
+        out.push(self.limits.len());
+        for l in self.limits {
+            out.extend([l.joint(), l.rows()]);
+        }
+    }
+
     /// Checks the problem against its skeleton.
     ///
     /// # Errors
