@@ -997,7 +997,7 @@ fn solve_frames(
                 0
             }
             (FrameSolver::Numerical(s), _) => {
-                s.solve_validated(&problem, None, sol);
+                s.solve_validated(&problem, sol);
                 sol.pose.ominus_into(&poses[f], d);
                 d.write_flat(row);
                 s.unknowns()

@@ -1099,7 +1099,7 @@ impl HybridSolver {
     ) {
         self.closed_form_answer = false;
         if !self.model.prepare(problem, map, &self.options) {
-            self.numerical.solve_validated(problem, None, out);
+            self.numerical.solve_validated(problem, out);
             return;
         }
         let n = self.model.n();
@@ -1123,7 +1123,7 @@ impl HybridSolver {
             return;
         }
         if self.options.iterate_numerically {
-            self.numerical.solve_validated(problem, None, out);
+            self.numerical.solve_validated(problem, out);
             return;
         }
         let iterations = if self.options.spine == SpineMode::Free && !map.spine().is_empty() {

@@ -147,6 +147,9 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 pub(crate) struct Accepted {
     /// `g(x) − g(x + δ)`.
     pub(crate) decrease: f64,
+    /// `g(x + δ)` (the last `eval`, so an objective that keeps state is at
+    /// the accepted point).
+    pub(crate) value: f64,
     /// `max |δ|`.
     pub(crate) step: f64,
 }
@@ -177,6 +180,7 @@ pub(crate) fn damped_descent_with(
                 *lambda = (*lambda * 0.3).max(1e-12);
                 return Some(Accepted {
                     decrease: g - gt,
+                    value: gt,
                     step: rhs.iter().fold(0.0f64, |a, v| a.max(v.abs())),
                 });
             }

@@ -152,31 +152,19 @@ impl NumericalSolver {
     /// skeleton (see [`IkProblem::validate`]).
     pub fn solve(&mut self, problem: &IkProblem<'_>, out: &mut IkSolution) -> Result<(), Error> {
         problem.validate()?;
-        self.solve_validated(problem, None, out);
+        self.solve_validated(problem, out);
         Ok(())
     }
 
-    /// [`NumericalSolver::solve`] for a validated problem, started from
-    /// the displacement `start` (in the objective's slot layout, as the
-    /// hybrid solver's model keeps it) instead of the reference.
-    pub(crate) fn solve_validated(
-        &mut self,
-        problem: &IkProblem<'_>,
-        start: Option<&[f64]>,
-        out: &mut IkSolution,
-    ) {
+    /// [`NumericalSolver::solve`] for a problem already validated.
+    pub(crate) fn solve_validated(&mut self, problem: &IkProblem<'_>, out: &mut IkSolution) {
         self.obj.prepare(problem);
         let n = self.obj.n();
         self.x.clear();
-        match start {
-            Some(x0) if x0.len() == n && x0.iter().all(|v| v.is_finite()) => {
-                self.x.extend_from_slice(x0);
-            }
-            _ => self.x.resize(n, 0.0),
-        }
-        let iterations = if n == 0 {
-            self.obj.evaluate(problem, &self.x, false);
-            0
+        self.x.resize(n, 0.0);
+        // Each leaves the objective at the answer and returns Eq. 6 there.
+        let (iterations, g) = if n == 0 {
+            (0, self.obj.evaluate(problem, &self.x, false))
         } else {
             match self.options.backend {
                 Backend::ConjugateGradient => self.run_cg(problem),
@@ -184,7 +172,6 @@ impl NumericalSolver {
             }
         };
         let limit = self.options.iteration_limit();
-        let g = self.obj.evaluate(problem, &self.x, false);
         out.pose.clone_from(&self.obj.pose);
         self.obj.violations(problem, &mut out.residuals);
         out.objective = g;
@@ -199,7 +186,9 @@ impl NumericalSolver {
         };
     }
 
-    fn run_lm(&mut self, problem: &IkProblem<'_>) -> usize {
+    /// Levenberg–Marquardt from `self.x`: the iterations and Eq. 6 at the
+    /// answer, where the objective's pose and forward kinematics are left.
+    fn run_lm(&mut self, problem: &IkProblem<'_>) -> (usize, f64) {
         let n = self.obj.n();
         let limit = self.options.iteration_limit();
         if self.h.nrows() != n {
@@ -213,7 +202,7 @@ impl NumericalSolver {
         let stop = self.options.stop_when_reached;
         let tol = self.options.reached_tolerance;
         if stop && self.obj.all_met(problem, tol) {
-            return 0;
+            return (0, g);
         }
         let mut lambda = 1e-3;
         let mut it = 0;
@@ -225,7 +214,7 @@ impl NumericalSolver {
                 .iter()
                 .all(|v| v.abs() < self.options.gradient_tolerance)
             {
-                return it;
+                return (it, g);
             }
             let rows = self.obj.rows();
             let accepted = if 2 * rows < n {
@@ -280,22 +269,25 @@ impl NumericalSolver {
             };
             let Some(a) = accepted else {
                 // No descent left at machine precision.
-                self.obj.evaluate(problem, &self.x, true);
-                return it;
+                let g = self.obj.evaluate(problem, &self.x, false);
+                return (it, g);
             };
             let size = self.x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
             std::mem::swap(&mut self.x, &mut self.x_trial);
-            g = self.obj.evaluate(problem, &self.x, true);
+            // The objective is at the accepted point (its last evaluation):
+            // stop there, or evaluate its Jacobian to go on.
+            g = a.value;
             if stop && self.obj.all_met(problem, tol) {
-                return it;
+                return (it, g);
             }
             if a.decrease <= self.options.relative_tolerance * g.max(1e-300)
                 || a.step <= 1e-13 * size
             {
-                return it;
+                return (it, g);
             }
+            g = self.obj.evaluate(problem, &self.x, true);
         }
-        it
+        (it, g)
     }
 
     /// `H = diag(reg²) + JᵀJ` at the current iterate.
@@ -328,7 +320,7 @@ impl NumericalSolver {
         }
     }
 
-    fn run_cg(&mut self, problem: &IkProblem<'_>) -> usize {
+    fn run_cg(&mut self, problem: &IkProblem<'_>) -> (usize, f64) {
         let limit = self.options.iteration_limit();
         let mut f = ObjectiveCg {
             obj: &mut self.obj,
@@ -344,8 +336,8 @@ impl NumericalSolver {
             },
         );
         // Leave the objective at the answer.
-        self.obj.evaluate(problem, &self.x, true);
-        it
+        let g = self.obj.evaluate(problem, &self.x, false);
+        (it, g)
     }
 }
 
