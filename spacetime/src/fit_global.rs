@@ -39,7 +39,8 @@ pub struct GlobalFitReport {
 
 /// Fits one displacement spline at `spacing` frames per knot to all
 /// constraints at once, stopping when the max length violation is at most
-/// `target_max_error_percent` of `height` (checked every 25 iterations) or
+/// `target_max_error_percent` of `height` (checked every 5 iterations of
+/// one conjugate-gradient run) or
 /// after `max_iterations` or `max_seconds`.
 ///
 /// # Errors
@@ -104,29 +105,30 @@ pub fn fit_motion_global(
         reg,
         xj: Vec::new(),
         gj: Vec::new(),
+        stop: None,
     };
     let mut b = vec![0.0; knots.control_count() * dim];
     let mut cg = Cg::default();
     let mut iterations = 0;
     let mut max_error = f.max_error_percent(&b);
-    while max_error > target_max_error_percent
-        && iterations < max_iterations
-        && t0.elapsed().as_secs_f64() < max_seconds
-    {
-        let it = cg.minimize(
+    if max_error > target_max_error_percent {
+        // One CG run (restarts every n iterations, as CG does), checked
+        // against the target every `CHECK_EVERY` iterations.
+        f.stop = Some(StopRule {
+            target: target_max_error_percent,
+            started: t0,
+            max_seconds,
+        });
+        iterations = cg.minimize(
             &mut f,
             &mut b,
             &CgOptions {
-                max_iterations: 25,
+                max_iterations,
                 gradient_tolerance: 1e-14,
                 relative_tolerance: 1e-14,
             },
         );
-        iterations += it;
         max_error = f.max_error_percent(&b);
-        if it < 25 {
-            break; // converged
-        }
     }
     let spline = UniformSpline::from_control(knots, dim, b)?;
     let mut field = vec![0.0; len * dim];
@@ -159,6 +161,19 @@ struct GlobalObjective<'a> {
     reg: Vec<f64>,
     xj: Vec<f64>,
     gj: Vec<f64>,
+    stop: Option<StopRule>,
+}
+
+/// Iterations between checks of the max error against the target (each
+/// check is one forward-kinematics pass over the constrained frames, a
+/// few percent of an iteration).
+const CHECK_EVERY: usize = 5;
+
+/// When the baseline stops: the max error at the target, or out of time.
+struct StopRule {
+    target: f64,
+    started: Instant,
+    max_seconds: f64,
 }
 
 impl<'a> GlobalObjective<'a> {
@@ -214,6 +229,20 @@ impl<'a> GlobalObjective<'a> {
 }
 
 impl CgFunction for GlobalObjective<'_> {
+    fn should_stop(&mut self, b: &[f64], iteration: usize) -> bool {
+        let Some(rule) = &self.stop else {
+            return false;
+        };
+        if rule.started.elapsed().as_secs_f64() >= rule.max_seconds {
+            return true;
+        }
+        if iteration % CHECK_EVERY != 0 {
+            return false;
+        }
+        let target = rule.target;
+        self.max_error_percent(b) <= target
+    }
+
     fn value_gradient(&mut self, b: &[f64], grad: &mut [f64]) -> f64 {
         let mut g = 0.0;
         for (k, (gk, bk)) in grad.iter_mut().zip(b).enumerate() {
@@ -270,5 +299,91 @@ impl CgFunction for GlobalObjective<'_> {
         for o in out.iter_mut() {
             *o = if *o > 0.0 { 1.0 / *o } else { 1.0 };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+    use glam::DVec3;
+
+    use super::*;
+    use crate::ik::{BodyPoint, Constraint};
+    use crate::{HumanoidMap, LimbId, character_height, example_walk, forward_kinematics};
+
+    /// Both feet held 3 % of the height above where they are, frames
+    /// 100..160 of the built-in walk.
+    fn raised_feet() -> (crate::Clip, FrameConstraints, f64) {
+        let clip = example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let h = character_height(sk, Some(m));
+        let mut fc = FrameConstraints::new();
+        for f in 100..160 {
+            let w = forward_kinematics(sk, m.pose(f), m.frame_translations(f));
+            for id in [LimbId::LeftLeg, LimbId::RightLeg] {
+                let j = map.limb(id).unwrap().lower();
+                let target = w[j].position_world + DVec3::Y * 0.03 * h;
+                fc.add(
+                    f,
+                    Constraint::position(BodyPoint::joint(j), target).unwrap(),
+                );
+            }
+        }
+        (clip, fc, h)
+    }
+
+    /// The max length violation of `motion` against `fc`, % of `h`, by
+    /// forward kinematics of the output (not the optimiser's own check).
+    fn max_error(clip: &crate::Clip, motion: &Motion, fc: &FrameConstraints, h: f64) -> f64 {
+        let mut max = 0.0f64;
+        for (f, cs) in fc.iter() {
+            let w =
+                forward_kinematics(&clip.skeleton, motion.pose(f), motion.frame_translations(f));
+            for c in cs {
+                if let crate::ik::ConstraintKind::Position {
+                    point,
+                    target_world,
+                } = c.kind()
+                {
+                    let p = w[point.joint].position_world
+                        + w[point.joint].rotation_world * point.offset_local;
+                    max = max.max((p - *target_world).length());
+                }
+            }
+        }
+        100.0 * max / h
+    }
+
+    /// The baseline stops at the first check (every 5 iterations) where
+    /// the output's error, measured independently, is at the target; an
+    /// unreachable target runs to the iteration limit and says so.
+    #[test]
+    fn baseline_stops_at_the_target_and_reports_misses() {
+        let (clip, fc, h) = raised_feet();
+        let m = &clip.motion;
+        let start = max_error(&clip, m, &fc, h);
+        assert!(start > 2.9, "start error {start} %");
+        let target = 0.2;
+        let (out, r) =
+            fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, target, 10_000, 60.0).unwrap();
+        let e = max_error(&clip, &out, &fc, h);
+        assert!(r.reached_target, "{r:?}");
+        assert!(
+            e <= target && (e - r.max_error_percent).abs() < 1e-9,
+            "{e} vs {r:?}"
+        );
+        assert!(r.iterations > 0 && r.iterations % CHECK_EVERY == 0, "{r:?}");
+        // A looser target is met sooner, and the error there is above the
+        // tight one's.
+        let (loose_out, loose) =
+            fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, 1.0, 10_000, 60.0).unwrap();
+        assert!(loose.iterations < r.iterations, "{loose:?} vs {r:?}");
+        assert!(max_error(&clip, &loose_out, &fc, h) > e);
+        // Out of iterations before an unreachable target.
+        let (_, miss) = fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, 0.0, 7, 60.0).unwrap();
+        assert!(!miss.reached_target && miss.iterations == 7, "{miss:?}");
+        assert!(miss.max_error_percent > 0.0 && miss.max_error_percent < start);
     }
 }

@@ -10,6 +10,11 @@ pub(crate) trait CgFunction {
     /// The inverse diagonal preconditioner at the last evaluated point
     /// (all ones for none).
     fn inverse_preconditioner(&mut self, out: &mut [f64]);
+    /// Asked after each accepted iteration (`iteration` from 1) at the new
+    /// `x`: true stops the minimiser there. Never, by default.
+    fn should_stop(&mut self, _x: &[f64], _iteration: usize) -> bool {
+        false
+    }
 }
 
 /// Stopping rules.
@@ -106,6 +111,9 @@ impl Cg {
             }
             for i in 0..n {
                 self.dir[i] = -self.precond[i] * self.grad[i] + beta * self.dir[i];
+            }
+            if f.should_stop(x, it) {
+                return it;
             }
             if dec <= o.relative_tolerance * g.abs().max(1e-300) {
                 small_steps += 1;
