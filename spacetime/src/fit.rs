@@ -846,7 +846,7 @@ fn fit_motion_cached(
 /// cubic B-spline already interpolates data at distinct integer frames (the
 /// exact finish), so finer spacings change nothing at the frames and cost
 /// four more knots per frame at every halving.
-const FINEST_SPACING: f64 = 0.25;
+pub(crate) const FINEST_SPACING: f64 = 0.25;
 
 /// The root translation's rigidity in the fitter's default [`Rigidity`]
 /// (per unit of character height; [`Rigidity::for_skeleton`] gives 4).

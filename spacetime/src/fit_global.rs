@@ -41,7 +41,8 @@ pub struct GlobalFitReport {
 /// constraints at once, stopping when the max length violation is at most
 /// `target_max_error_percent` of `height` (checked every 5 iterations of
 /// one conjugate-gradient run) or
-/// after `max_iterations` or `max_seconds`.
+/// after `max_iterations` or `max_seconds`. Spacings below ¼ frame per
+/// knot are fitted at ¼, as [`crate::fit_motion`]'s levels are.
 ///
 /// # Errors
 /// As [`crate::fit_motion`] for bad frames, joints or spacing.
@@ -61,6 +62,11 @@ pub fn fit_motion_global(
     let nj = skeleton.len();
     let dim = 3 * (nj + 1);
     let len = motion.len();
+    // As the fitter's levels: never finer than ¼ frame per knot (finer
+    // only adds knots; 1e-6 frames per knot asked for billions).
+    let spacing = KnotSpacing::new(spacing)?
+        .frames()
+        .max(crate::fit::FINEST_SPACING);
     let knots = Knots::new(Domain::frames(len), KnotSpacing::new(spacing)?)?;
     let frames: Vec<usize> = constraints.frames().collect();
     if let Some(&f) = frames.iter().find(|&&f| f >= len) {
@@ -385,5 +391,14 @@ mod tests {
         let (_, miss) = fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, 0.0, 7, 60.0).unwrap();
         assert!(!miss.reached_target && miss.iterations == 7, "{miss:?}");
         assert!(miss.max_error_percent > 0.0 && miss.max_error_percent < start);
+        // A spacing of 1e-6 frames per knot is fitted at ¼ (it used to
+        // ask for billions of control points and abort).
+        let dim = 3 * (clip.skeleton.len() + 1);
+        let (_, tiny) = fit_motion_global(&clip.skeleton, m, &fc, h, 1e-6, 10.0, 1, 60.0).unwrap();
+        let quarter = Knots::new(Domain::frames(m.len()), KnotSpacing::new(0.25).unwrap()).unwrap();
+        assert_eq!(tiny.unknowns, quarter.control_count() * dim);
+        for bad in [0.0, -1.0, f64::NAN] {
+            assert!(fit_motion_global(&clip.skeleton, m, &fc, h, bad, 1.0, 1, 1.0).is_err());
+        }
     }
 }
