@@ -137,6 +137,9 @@ pub struct PreparedLimbGoal {
     pub(crate) goal_rotation: Option<DQuat>,
     pub(crate) reach_tolerance: f64,
     pub(crate) prepared: PreparedGoal,
+    pub(crate) frame: crate::swivel::FrameUpper,
+    pub(crate) swivel_basis: (DVec3, DVec3),
+    pub(crate) elbow_local: DQuat,
 }
 
 /// A validated goal reduced to the parent frame, with its hinge angle.
@@ -237,11 +240,23 @@ impl Limb {
             None => None,
         };
         let prepared = self.prepare(goal, options)?;
+        // What the solve needs that does not depend on the swivel: the
+        // limb frame at the hinge angle, the elbow rotation, the swivel's
+        // reference directions.
+        let beta = prepared.hinge_angle;
+        // One sin_cos for both R(a, β) (half angle) and the wrist (full).
+        let (sh, ch) = (0.5 * beta).sin_cos();
+        let frame =
+            self.frame_upper_at(self.wrist_upper_sin_cos(2.0 * sh * ch, (ch - sh) * (ch + sh)));
+        let swivel_basis = self.swivel_basis_parent(prepared.axis_parent);
         Ok(PreparedLimbGoal {
             shoulder_position_world: goal.shoulder_position_world,
             goal_rotation,
             reach_tolerance: options.reach_tolerance,
             prepared,
+            frame,
+            swivel_basis,
+            elbow_local: self.hinge_quat(sh, ch) * self.elbow_rest,
         })
     }
 
@@ -264,20 +279,17 @@ impl Limb {
         let prepared = goal.prepared;
         let goal_rotation = goal.goal_rotation;
         let beta = prepared.hinge_angle;
-        // One sin_cos for both R(a, β) (half angle) and the wrist (full).
-        let (sh, ch) = (0.5 * beta).sin_cos();
-        let frame =
-            self.frame_upper_at(self.wrist_upper_sin_cos(2.0 * sh * ch, (ch - sh) * (ch + sh)));
+        let frame = goal.frame;
 
         let x = prepared.axis_parent;
-        let (u, v) = self.swivel_basis_parent(x);
+        let (u, v) = goal.swivel_basis;
         let (s, c) = swivel.sin_cos();
         let bend_parent = c * u + s * v;
         let goal_frame = DMat3::from_cols(x, bend_parent, x.cross(bend_parent));
         let limb_frame = DMat3::from_cols(frame.axis, frame.bend, frame.axis.cross(frame.bend));
         let shoulder_local = DQuat::from_mat3(&(goal_frame * limb_frame.transpose())).normalize();
 
-        let elbow_local = self.hinge_quat(sh, ch) * self.elbow_rest;
+        let elbow_local = goal.elbow_local;
         let upper_world = prepared.parent * shoulder_local;
         let lower_world = upper_world * elbow_local;
         let wrist_local = match goal_rotation {
