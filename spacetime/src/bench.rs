@@ -6,7 +6,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::apps::terrain::contacts_on_surface;
-use crate::fit::{FitOptions, LevelReport, fit_motion};
+use crate::fit::{FitOptions, FrameConstraints, LevelReport, fit_motion};
 use crate::fit_global::fit_motion_global;
 use crate::{
     Clip, ContactOptions, Error, HumanoidMap, Terrain, TerrainOptions, character_height,
@@ -117,28 +117,10 @@ pub fn terrain_walk(
     options: &BenchOptions,
 ) -> Result<ScenarioReport, Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
-    let map = HumanoidMap::detect(sk);
-    let h = character_height(sk, Some(m));
-    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
-    // The terrain spans the walk.
-    let (mut lo, mut hi) = (
-        glam::DVec2::splat(f64::INFINITY),
-        glam::DVec2::splat(f64::NEG_INFINITY),
-    );
-    for p in m.poses() {
-        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
-        lo = lo.min(q);
-        hi = hi.max(q);
-    }
-    let ground = contacts.ground_toe.min(contacts.ground_heel);
-    let terrain = Terrain::random(
-        lo.x - h,
-        hi.x + h,
-        lo.y - h,
-        hi.y + h,
-        &TerrainOptions::for_height(h, options.terrain_amplitude, ground, options.seed),
-    )?;
-    let (constraints, _) = contacts_on_surface(sk, m, &contacts, &terrain, ground)?;
+    let TerrainWalkProblem {
+        constraints,
+        height: h,
+    } = terrain_walk_problem(clip, options)?;
     let parameters = 3 * (sk.len() + 1);
     let mut scenario = timed_scenario(
         "walk on rough terrain",
@@ -176,6 +158,56 @@ pub fn terrain_walk(
         });
     }
     Ok(scenario)
+}
+
+/// The terrain walk's constraints (see [`terrain_walk`]) and the
+/// character height, for timing the fit directly (the criterion bench).
+#[derive(Clone, Debug)]
+pub struct TerrainWalkProblem {
+    /// Feet in position and orientation through every contact, on the
+    /// terrain.
+    pub constraints: FrameConstraints,
+    /// The character height the errors are measured in.
+    pub height: f64,
+}
+
+/// The constraints of [`terrain_walk`]: the clip's detected foot contacts
+/// moved onto a seeded terrain (`options.terrain_amplitude`,
+/// `options.seed`).
+///
+/// # Errors
+/// When the clip has no legs for contacts or the terrain cannot be made.
+pub fn terrain_walk_problem(
+    clip: &Clip,
+    options: &BenchOptions,
+) -> Result<TerrainWalkProblem, Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let map = HumanoidMap::detect(sk);
+    let h = character_height(sk, Some(m));
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
+    // The terrain spans the walk.
+    let (mut lo, mut hi) = (
+        glam::DVec2::splat(f64::INFINITY),
+        glam::DVec2::splat(f64::NEG_INFINITY),
+    );
+    for p in m.poses() {
+        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    let ground = contacts.ground_toe.min(contacts.ground_heel);
+    let terrain = Terrain::random(
+        lo.x - h,
+        hi.x + h,
+        lo.y - h,
+        hi.y + h,
+        &TerrainOptions::for_height(h, options.terrain_amplitude, ground, options.seed),
+    )?;
+    let (constraints, _) = contacts_on_surface(sk, m, &contacts, &terrain, ground)?;
+    Ok(TerrainWalkProblem {
+        constraints,
+        height: h,
+    })
 }
 
 /// Runs `fit` `runs` times and builds the scenario's column group from the

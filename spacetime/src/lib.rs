@@ -22,8 +22,8 @@ mod terrain;
 
 pub use atomic::{write_atomic, write_file_atomic};
 pub use bench::{
-    BaselineReport, BenchOptions, BenchReport, ScenarioReport, morphing, retarget_with_hands,
-    terrain_walk, transition_scenario,
+    BaselineReport, BenchOptions, BenchReport, ScenarioReport, TerrainWalkProblem, morphing,
+    retarget_with_hands, terrain_walk, terrain_walk_problem, transition_scenario,
 };
 pub use bvh::{
     BvhRead, Warning, is_same_file, read_bvh, read_bvh_file, read_bvh_str, write_bvh,
