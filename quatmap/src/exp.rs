@@ -3,8 +3,13 @@
 
 use glam::{DQuat, DVec3};
 
-/// Below this angle (radians) the series branches are used.
-const SMALL_ANGLE: f64 = 1e-4;
+/// Below this `θ/2` (θ < 11.5°) [`exp`] sums the sine's and cosine's
+/// series instead of calling `sin_cos`.
+const EXP_SERIES_HALF: f64 = 0.1;
+
+/// Below this `tan(θ/2)` (θ < 11.4°, the size of most displacements)
+/// [`log`] sums the arctangent's series instead of calling `atan2`.
+const LOG_SERIES_TAN: f64 = 0.1;
 
 /// The Euclidean norm of `v`, without overflow or underflow for any finite
 /// input (a plain `sqrt(x² + y² + z²)` overflows to infinity near `1e155`).
@@ -29,9 +34,11 @@ pub(crate) fn robust_norm(v: DVec3) -> f64 {
 /// ```
 ///
 /// This is `glam::DQuat::from_scaled_axis` made exact near zero: for
-/// `|v| < 1e-4` the factor `sin(|v|/2)/|v|` is evaluated by its Taylor series
-/// `1/2 − |v|²/48 + |v|⁴/3840`, so `exp` is smooth (and never divides by
-/// zero) at the identity. Every finite `v` gives a unit quaternion; the
+/// `|v| < 0.2` the factors `sin(|v|/2)/|v|` and `cos(|v|/2)` are evaluated
+/// by their Taylor series (six terms each, `1/2 − |v|²/48 + |v|⁴/3840 − …`
+/// and `1 − |v|²/8 + |v|⁴/384 − …`), so `exp` is smooth (and never divides
+/// by zero) at the identity, and the small rotations of displacement maps
+/// need no `sin_cos`. Every finite `v` gives a unit quaternion; the
 /// result is never NaN for finite input, however large `|v|` is.
 ///
 /// ```
@@ -52,13 +59,31 @@ pub fn exp(v: DVec3) -> DQuat {
     let u = v / m;
     let n = u.length(); // in [1, √3]
     let half = (0.5 * m) * n; // θ/2, finite for every finite v
-    if half < 0.5 * SMALL_ANGLE {
-        let theta = 2.0 * half;
-        let t2 = theta * theta;
-        let k = 0.5 - t2 / 48.0 + t2 * t2 / 3840.0;
-        let w = 1.0 - t2 / 8.0 + t2 * t2 / 384.0;
-        let xyz = v * k;
-        DQuat::from_xyzw(xyz.x, xyz.y, xyz.z, w)
+    if half < EXP_SERIES_HALF {
+        // sin(h)/h = Σₖ (−1)ᵏ h²ᵏ/(2k+1)!, cos(h) = Σₖ (−1)ᵏ h²ᵏ/(2k)!,
+        // k = 0..5: the first terms left out, h¹²/13! and h¹²/12! (< 2.1e-21
+        // at h = 0.1), are far below the rounding of the sums.
+        const SIN: [f64; 6] = [
+            1.0,
+            1.0 / 6.0,
+            1.0 / 120.0,
+            1.0 / 5040.0,
+            1.0 / 362_880.0,
+            1.0 / 39_916_800.0,
+        ];
+        const COS: [f64; 6] = [
+            1.0,
+            1.0 / 2.0,
+            1.0 / 24.0,
+            1.0 / 720.0,
+            1.0 / 40_320.0,
+            1.0 / 3_628_800.0,
+        ];
+        let h2 = half * half;
+        let series = |c: &[f64; 6]| c[..5].iter().rev().fold(c[5], |t, &ck| ck - h2 * t);
+        // exp(v) = (sin(h)/h · v/2, cos(h)).
+        let xyz = v * (0.5 * series(&SIN));
+        DQuat::from_xyzw(xyz.x, xyz.y, xyz.z, series(&COS))
     } else {
         let axis = u / n;
         let (s, c) = half.sin_cos();
@@ -76,8 +101,8 @@ pub fn exp(v: DVec3) -> DQuat {
 /// ```
 ///
 /// `atan2` keeps the angle accurate at both ends: near the identity
-/// (`|xyz| → 0`, where `2·atan2(s, w)/s` is evaluated as
-/// `(2/w)·(1 − s²/(3w²))`) and near a half turn (`w → 0`, where the angle
+/// (`|xyz| → 0`: for `r = s/w = tan(θ/2) < 0.1`, `2·atan2(s, w)/s` is
+/// evaluated as `(2/w)·Σₖ (−1)ᵏ r²ᵏ/(2k+1)`, nine terms) and near a half turn (`w → 0`, where the angle
 /// tends to `π` continuously and the direction stays that of `xyz`). At
 /// exactly `w = 0` the two rotation vectors `±π·axis` are the same rotation;
 /// the one along `+xyz` is returned.
@@ -104,10 +129,27 @@ pub fn log(q: DQuat) -> DVec3 {
         return DVec3::ZERO;
     }
     let r = s / w; // tan(θ/2); +inf when w == 0
-    if r < SMALL_ANGLE {
-        // 2·atan(r)/s = (2/w)·atan(r)/r, atan(r)/r = 1 − r²/3 + r⁴/5.
+    if r < LOG_SERIES_TAN {
+        // 2·atan2(s, w)/s = (2/w)·atan(r)/r with the alternating series
+        // atan(r)/r = Σₖ (−1)ᵏ r²ᵏ/(2k+1), k = 0..8: the first term left
+        // out, r¹⁸/19 < 6e-20, is far below the rounding of the sum.
+        const INV_ODD: [f64; 9] = [
+            1.0,
+            1.0 / 3.0,
+            1.0 / 5.0,
+            1.0 / 7.0,
+            1.0 / 9.0,
+            1.0 / 11.0,
+            1.0 / 13.0,
+            1.0 / 15.0,
+            1.0 / 17.0,
+        ];
         let r2 = r * r;
-        xyz * ((2.0 / w) * (1.0 - r2 / 3.0 + r2 * r2 / 5.0))
+        let t = INV_ODD[..8]
+            .iter()
+            .rev()
+            .fold(INV_ODD[8], |t, &c| c - r2 * t);
+        xyz * ((2.0 / w) * t)
     } else {
         let theta = 2.0 * s.atan2(w);
         let axis = xyz / s;

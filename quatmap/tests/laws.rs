@@ -236,10 +236,67 @@ fn log_at_pi_plus_minus_1e_12() {
 
 #[test]
 fn log_is_continuous_across_small_angles() {
-    // Across the series/closed-form switch the result must not jump.
+    // Across the series/closed-form switches (exp at |v| = 0.2, log at
+    // tan(θ/2) = 0.1) the result must not jump.
     let axis = DVec3::new(0.3, -0.4, 0.5).normalize();
     for t in [0.99e-4, 1e-4, 1.01e-4, 2e-4] {
         let v = axis * t;
         assert!((log(exp(v)) - v).length() < 1e-19, "t = {t}");
     }
+    let at = 2.0 * 0.1f64.atan();
+    for t in [0.2 - 1e-12, 0.2, 0.2 + 1e-12, at - 1e-12, at, at + 1e-12] {
+        let v = axis * t;
+        assert!((log(exp(v)) - v).length() < 1e-16, "t = {t}");
+    }
+}
+
+/// The sine and cosine series `exp` sums below `|v| = 0.2` agree with
+/// `sin_cos` to a few ulps on both sides of the switch.
+#[test]
+fn exp_series_matches_sin_cos() {
+    let mut worst = 0.0f64;
+    for i in 0..20_000 {
+        let t = 0.3 * f64::from(i) / 20_000.0;
+        let axis = DVec3::new(1.0, f64::from(i % 7) - 3.0, 0.5).normalize();
+        let q = exp(axis * t);
+        let (s, c) = (0.5 * t).sin_cos();
+        let r = DQuat::from_xyzw(axis.x * s, axis.y * s, axis.z * s, c);
+        worst = worst.max((q - r).length());
+    }
+    assert!(worst < 4e-16, "worst difference {worst:e}");
+}
+
+/// The arctangent series `log` sums below `tan(θ/2) = 0.1` agrees with
+/// `2·atan2(s, w)·xyz/s` to a few ulps, on both sides of the switch and
+/// at the angles displacements have, and round-trips through `exp`.
+#[test]
+fn log_series_matches_atan2() {
+    let mut worst = 0.0f64;
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for i in 0..20_000 {
+        let axis = DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+        // θ up to 0.3 rad (tan(θ/2) up to 0.15): the series and atan2.
+        let theta = if i % 2 == 0 {
+            0.3 * next()
+        } else {
+            2.0 * 0.1f64.atan() * (0.999 + 0.002 * next())
+        };
+        let q = DQuat::from_axis_angle(axis, theta);
+        let xyz = DVec3::new(q.x, q.y, q.z);
+        let s = xyz.length();
+        let reference = xyz * (2.0 * s.atan2(q.w) / s);
+        let v = log(q);
+        worst = worst.max((v - reference).length() / reference.length());
+        assert!(
+            (exp(v) * DVec3::X - q * DVec3::X).length() < 4e-16,
+            "{theta}"
+        );
+    }
+    assert!(worst < 1e-15, "worst relative difference {worst:e}");
 }
