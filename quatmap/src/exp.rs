@@ -15,6 +15,14 @@ const LOG_SERIES_TAN: f64 = 0.1;
 /// input (a plain `sqrt(x² + y² + z²)` overflows to infinity near `1e155`).
 #[must_use]
 pub(crate) fn robust_norm(v: DVec3) -> f64 {
+    // The plain norm when its square is a normal number: no overflow and
+    // no underflow to lose digits (every component's square is then at
+    // most the sum, so none overflowed, and a lost tiny square is below
+    // the sum's rounding).
+    let l2 = v.length_squared();
+    if (1e-290..1e290).contains(&l2) {
+        return l2.sqrt();
+    }
     let m = v.abs().max_element();
     if m == 0.0 || !m.is_finite() {
         return m;
@@ -124,15 +132,14 @@ pub fn log(q: DQuat) -> DVec3 {
     } else {
         (DVec3::new(q.x, q.y, q.z), q.w)
     };
-    let s = robust_norm(xyz);
-    if s == 0.0 {
-        return DVec3::ZERO;
-    }
-    let r = s / w; // tan(θ/2); +inf when w == 0
-    if r < LOG_SERIES_TAN {
-        // 2·atan2(s, w)/s = (2/w)·atan(r)/r with the alternating series
-        // atan(r)/r = Σₖ (−1)ᵏ r²ᵏ/(2k+1), k = 0..8: the first term left
-        // out, r¹⁸/19 < 6e-20, is far below the rounding of the sum.
+    let s2 = xyz.length_squared();
+    // tan²(θ/2) = s²/w² below 0.1² (w > 0.995 there): the series, which
+    // needs neither |xyz| nor atan2. Tiny or huge s² (underflow, non-unit
+    // input) take the general branch with its careful norm.
+    if s2 >= 1e-290 && s2 < (LOG_SERIES_TAN * LOG_SERIES_TAN) * (w * w) {
+        // 2·atan2(s, w)/s = (2/w)·atan(r)/r, r = s/w, with the alternating
+        // series atan(r)/r = Σₖ (−1)ᵏ r²ᵏ/(2k+1), k = 0..8: the first term
+        // left out, r¹⁸/19 < 6e-20, is far below the rounding of the sum.
         const INV_ODD: [f64; 9] = [
             1.0,
             1.0 / 3.0,
@@ -144,21 +151,25 @@ pub fn log(q: DQuat) -> DVec3 {
             1.0 / 15.0,
             1.0 / 17.0,
         ];
-        let r2 = r * r;
+        let inv_w = 1.0 / w;
+        let r2 = s2 * (inv_w * inv_w);
         let t = INV_ODD[..8]
             .iter()
             .rev()
             .fold(INV_ODD[8], |t, &c| c - r2 * t);
-        xyz * ((2.0 / w) * t)
-    } else {
-        let theta = 2.0 * s.atan2(w);
-        let axis = xyz / s;
-        let axis = if axis.is_finite() {
-            axis
-        } else {
-            let m = xyz.abs().max_element();
-            (xyz / m).normalize()
-        };
-        axis * theta
+        return xyz * ((2.0 * inv_w) * t);
     }
+    let s = robust_norm(xyz);
+    if s == 0.0 {
+        return DVec3::ZERO;
+    }
+    let theta = 2.0 * s.atan2(w);
+    let axis = xyz / s;
+    let axis = if axis.is_finite() {
+        axis
+    } else {
+        let m = xyz.abs().max_element();
+        (xyz / m).normalize()
+    };
+    axis * theta
 }

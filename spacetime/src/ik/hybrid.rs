@@ -572,7 +572,8 @@ impl Model {
     /// forward kinematics left in `self.world` by [`Model::prepare`].
     fn start(&mut self, problem: &IkProblem<'_>, y: &mut [f64]) -> f64 {
         let so = self.swivel_offset();
-        copy_pose(&mut self.obj.pose, problem.reference);
+        // `self.obj.pose` is the reference (as `Objective::prepare` left it,
+        // right before): only the limbs' joints are written below.
         self.xfull.iter_mut().for_each(|v| *v = 0.0);
         let mut compare_fully = false;
         // Eq. 6 when `limbs_only`: the limbs' costs and orientation terms

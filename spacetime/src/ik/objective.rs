@@ -49,7 +49,6 @@ pub(crate) struct Objective {
     /// [`IkProblem::structure_key`] of the problem the slots, forward
     /// kinematics joints and rows were set up for (empty: none yet).
     key: Vec<usize>,
-    key_scratch: Vec<usize>,
 }
 
 impl Objective {
@@ -68,11 +67,10 @@ impl Objective {
     /// last problem when their [`IkProblem::structure_key`]s agree; returns
     /// whether it was redone.
     pub(crate) fn prepare(&mut self, problem: &IkProblem<'_>) -> bool {
-        problem.structure_key(&mut self.key_scratch);
-        let changed = self.key != self.key_scratch;
+        let changed = self.key.is_empty() || !problem.has_structure_key(&self.key);
         if changed {
             self.prepare_structure(problem);
-            std::mem::swap(&mut self.key, &mut self.key_scratch);
+            problem.structure_key(&mut self.key);
         }
         self.reg.clear();
         for &d in &self.slots {

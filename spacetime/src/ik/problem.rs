@@ -45,10 +45,54 @@ impl IkProblem<'_> {
     /// a solver may keep that set-up from one to the next.
     pub(crate) fn structure_key(&self, out: &mut Vec<usize>) {
         out.clear();
+        self.each_structure_key(true, |k| {
+            out.push(k);
+            true
+        });
+    }
+
+    /// Whether `key` is this problem's [`IkProblem::structure_key`],
+    /// compared as it is produced (nothing written).
+    pub(crate) fn has_structure_key(&self, key: &[usize]) -> bool {
+        // The skeleton's part first, as a plain slice comparison.
         let sk = self.skeleton;
-        out.push(sk.len());
-        out.extend((0..sk.len()).map(|j| sk.parent(j).unwrap_or(usize::MAX)));
-        out.push(self.constraints.len());
+        let n = sk.len();
+        if key.len() < n + 1
+            || key[0] != n
+            || !sk
+                .joints()
+                .iter()
+                .zip(&key[1..=n])
+                .all(|(j, &p)| j.parent.unwrap_or(usize::MAX) == p)
+        {
+            return false;
+        }
+        let mut i = n + 1;
+        self.each_structure_key(false, |k| {
+            let same = key.get(i) == Some(&k);
+            i += 1;
+            same
+        }) && i == key.len()
+    }
+
+    /// Feeds the structure key to `f` number by number while `f` returns
+    /// true (without its skeleton part, the joint count and parents, unless
+    /// `skeleton`); returns whether it got to the end.
+    fn each_structure_key(&self, skeleton: bool, mut f: impl FnMut(usize) -> bool) -> bool {
+        let sk = self.skeleton;
+        if skeleton {
+            if !f(sk.len()) {
+                return false;
+            }
+            for j in 0..sk.len() {
+                if !f(sk.parent(j).unwrap_or(usize::MAX)) {
+                    return false;
+                }
+            }
+        }
+        if !f(self.constraints.len()) {
+            return false;
+        }
         for c in self.constraints {
             let (tag, offset) = match c.kind() {
                 ConstraintKind::Position { point, .. } => (0, point.offset_local != DVec3::ZERO),
@@ -59,12 +103,14 @@ impl IkProblem<'_> {
                 }
                 ConstraintKind::BelowHeight { point, .. } => (4, point.offset_local != DVec3::ZERO),
             };
-            out.extend([tag, usize::from(offset), c.joint()]);
+            if !(f(tag) && f(usize::from(offset)) && f(c.joint())) {
+                return false;
+            }
         }
-        out.push(self.limits.len());
-        for l in self.limits {
-            out.extend([l.joint(), l.rows()]);
+        if !f(self.limits.len()) {
+            return false;
         }
+        self.limits.iter().all(|l| f(l.joint()) && f(l.rows()))
     }
 
     /// Checks the problem against its skeleton.
