@@ -582,10 +582,11 @@ impl Model {
         self.limb_ends.clear();
         self.limb_ends.resize(self.plans.len(), (DVec3::ZERO, None));
         for k in 0..self.plans.len() {
-            let plan = self.plans[k];
+            // Borrowed, not copied (a plan holds its limb and goal).
+            let plan = &self.plans[k];
             y[so + k] = plan.swivel0;
             let parent_world = self.world[plan.parent].rotation_world;
-            let Some(goal) = plan.start_goal else {
+            let Some(goal) = plan.start_goal.as_ref() else {
                 return f64::INFINITY;
             };
             let two = plan.swivel_toward != plan.swivel0;
@@ -595,10 +596,10 @@ impl Model {
                     .into_iter()
                     .take(if two { 2 } else { 1 })
             {
-                let Ok(sol) = plan.limb.solve_prepared(&goal, swivel) else {
+                let Ok(sol) = plan.limb.solve_prepared(goal, swivel) else {
                     continue;
                 };
-                let rots = limb_rotations(&plan, &sol, parent_world, &problem.reference.rotations);
+                let rots = limb_rotations(plan, &sol, parent_world, &problem.reference.rotations);
                 let (cost, disp, point) = self.limb_cost(problem, k, &rots, &sol);
                 if best.as_ref().is_none_or(|b| cost < b.cost) {
                     best = Some(StartCandidate {
@@ -621,7 +622,9 @@ impl Model {
                 return f64::INFINITY;
             };
             y[so + k] = swivel;
+            let below = two && plan.below;
             self.write_limb_displaced(k, &rots, &disp);
+            let plan = &self.plans[k];
             if self.limbs_only {
                 // The lower joint's world rotation, as forward kinematics
                 // composes it.
@@ -632,7 +635,6 @@ impl Model {
                     }
                     rw * rots[2]
                 });
-                self.limb_ends[k] = (p, lower_world);
                 g_limbs += cost;
                 if let (Some(oi), Some(r)) = (plan.orientation, lower_world) {
                     let c = &problem.constraints[oi];
@@ -640,8 +642,9 @@ impl Model {
                         g_limbs += c.weight() * log(target_world.conjugate() * r).length_squared();
                     }
                 }
+                self.limb_ends[k] = (p, lower_world);
             }
-            compare_fully |= two && plan.below;
+            compare_fully |= below;
         }
         if !compare_fully {
             if self.limbs_only {
@@ -653,15 +656,16 @@ impl Model {
         // limbs' candidates on the whole objective.
         let mut g = self.eval(problem, y, None);
         for k in 0..self.plans.len() {
-            let plan = self.plans[k];
+            let plan = &self.plans[k];
             if !plan.below || plan.swivel_toward == plan.swivel0 {
                 continue;
             }
+            let (swivel0, swivel_toward) = (plan.swivel0, plan.swivel_toward);
             let keep = y[so + k];
-            y[so + k] = if keep == plan.swivel0 {
-                plan.swivel_toward
+            y[so + k] = if keep == swivel0 {
+                swivel_toward
             } else {
-                plan.swivel0
+                swivel0
             };
             let gb = self.eval(problem, y, None);
             if gb < g {
