@@ -195,12 +195,13 @@ impl Limb {
                 elbow_target_world - goal.shoulder_position_world,
                 "elbow target",
             )?;
-        let (u, v) = self.swivel_basis_parent(prepared.axis_parent);
+        // The solve's own limb frame and swivel basis for this goal.
+        let (u, v) = goal.swivel_basis;
         let t = match direction_and_length(target_parent) {
             Some((d, _)) => d,
             None => u,
         };
-        let frame = self.frame_upper(prepared.hinge_angle);
+        let frame = goal.frame;
         let e = self.elbow_upper;
         let elbow_angle = e.dot(frame.axis.cross(frame.bend)).atan2(e.dot(frame.bend));
         Ok(wrap_pi(t.dot(v).atan2(t.dot(u)) - elbow_angle))

@@ -882,12 +882,11 @@ impl Model {
                 wrist_target,
                 wrist_rotation,
             );
-            let swivel0 = limb
-                .swivel_of(
-                    problem.reference.rotations[upper],
-                    limb.reference_hinge_angle(),
-                )
-                .unwrap_or(0.0);
+            // A limb built from the reference pose takes the reference bend
+            // as its pole: the reference's own swivel is 0 by construction
+            // (`LimbBuilder::from_reference_pose`; `Limb::swivel_of` gives
+            // 0 to rounding).
+            let swivel0 = 0.0;
             // Prepared once for the swivel toward the reference elbow and
             // both of [`Model::start`]'s solves at the reference torso.
             let start_goal = limb.prepare_goal(&goal, &opts).ok();
