@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::apps::terrain::contacts_on_surface;
+use crate::apps::terrain::{contacts_on_surface, root_extent_xz};
 use crate::fit::{FitOptions, FrameConstraints, LevelReport, fit_motion};
 use crate::fit_global::fit_motion_global;
 use crate::{
@@ -186,15 +186,7 @@ pub fn terrain_walk_problem(
     let h = character_height(sk, Some(m));
     let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
     // The terrain spans the walk.
-    let (mut lo, mut hi) = (
-        glam::DVec2::splat(f64::INFINITY),
-        glam::DVec2::splat(f64::NEG_INFINITY),
-    );
-    for p in m.poses() {
-        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
-        lo = lo.min(q);
-        hi = hi.max(q);
-    }
+    let (lo, hi) = root_extent_xz(m);
     let ground = contacts.ground_toe.min(contacts.ground_heel);
     let terrain = Terrain::random(
         lo.x - h,

@@ -403,6 +403,21 @@ pub fn head_point(skeleton: &Skeleton, map: &HumanoidMap) -> Option<BodyPoint> {
     })
 }
 
+/// The smallest and largest root positions of `motion` over the ground
+/// plane (x, z).
+pub(crate) fn root_extent_xz(motion: &Motion) -> (glam::DVec2, glam::DVec2) {
+    let (mut lo, mut hi) = (
+        glam::DVec2::splat(f64::INFINITY),
+        glam::DVec2::splat(f64::NEG_INFINITY),
+    );
+    for p in motion.poses() {
+        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    (lo, hi)
+}
+
 /// A foot's toe point as a body point.
 fn toe_point(skeleton: &Skeleton, toe: Option<ToePoint>) -> Option<BodyPoint> {
     match toe? {
@@ -481,15 +496,7 @@ pub fn terrain_edit(
     let ground = contacts.ground_toe.min(contacts.ground_heel);
 
     // The walk's horizontal extent.
-    let (mut lo, mut hi) = (
-        glam::DVec2::splat(f64::INFINITY),
-        glam::DVec2::splat(f64::NEG_INFINITY),
-    );
-    for p in m.poses() {
-        let q = glam::DVec2::new(p.root_position.x, p.root_position.z);
-        lo = lo.min(q);
-        hi = hi.max(q);
-    }
+    let (lo, hi) = root_extent_xz(m);
     let terrain = match &options.terrain {
         TerrainSource::Random {
             amplitude,
