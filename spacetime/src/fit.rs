@@ -537,9 +537,9 @@ fn fit_motion_cached(
         c.input.clone_from(&poses);
         c.errors = e0_frames;
     }
-    report.preprocessing_seconds = t_start.elapsed().as_secs_f64();
-
-    // The hybrid IK's humanoid map, detected once for every level.
+    // The hybrid IK's humanoid map, detected once for every level, and
+    // the hinge axes the input's bent knees and elbows show, for the
+    // frames where a limb is straight.
     let detected;
     let map = match (&options.ik, &options.humanoid) {
         (IkBackend::Hybrid(_), Some(m)) => Some(m),
@@ -549,6 +549,13 @@ fn fit_motion_cached(
         }
         (IkBackend::Numerical(_), _) => None,
     };
+    let ik = match (options.ik, map) {
+        (IkBackend::Hybrid(o), Some(map)) => {
+            IkBackend::Hybrid(o.with_hinge_axes_of(skeleton, motion, map))
+        }
+        (ik, _) => ik,
+    };
+    report.preprocessing_seconds = t_start.elapsed().as_secs_f64();
     let domain = Domain::frames(len);
     let mut rows = vec![0.0; frames.len() * dim];
     let params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
@@ -676,6 +683,7 @@ fn fit_motion_cached(
             if every { &frames } else { &todo_frames },
             if every { &mut rows } else { &mut todo_rows },
             map,
+            ik,
             options,
         )?;
         if !every {
@@ -961,6 +969,7 @@ fn solve_frames(
     frames: &[usize],
     rows: &mut [f64],
     map: Option<&HumanoidMap>,
+    ik: IkBackend,
     options: &FitOptions,
 ) -> Result<(usize, usize, usize), Error> {
     let dim = 3 * (skeleton.len() + 1);
@@ -1006,7 +1015,7 @@ fn solve_frames(
         Ok((sol.iterations, usize::from(sol.iterations > 0), unknowns))
     };
     let init = || {
-        let solver = match options.ik {
+        let solver = match ik {
             IkBackend::Numerical(o) => FrameSolver::Numerical(Box::new(NumericalSolver::new(o))),
             IkBackend::Hybrid(o) => FrameSolver::Hybrid(Box::new(HybridSolver::new(o))),
         };

@@ -65,7 +65,7 @@ impl LimbId {
         }
     }
 
-    fn index(self) -> usize {
+    pub(crate) fn index(self) -> usize {
         match self {
             LimbId::LeftArm => 0,
             LimbId::RightArm => 1,

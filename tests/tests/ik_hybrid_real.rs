@@ -13,8 +13,8 @@
 #![allow(clippy::unwrap_used)]
 
 use spacetime::ik::{
-    HybridOptions, HybridSolver, IkProblem, IkSolution, IkStatus, JointLimit, JointLimitKind,
-    NumericalOptions, NumericalSolver, Rigidity, SpineMode,
+    BodyPoint, Constraint, HybridOptions, HybridSolver, IkProblem, IkSolution, IkStatus,
+    JointLimit, JointLimitKind, NumericalOptions, NumericalSolver, Rigidity, SpineMode,
 };
 use spacetime::{HumanoidMap, LimbId, character_height, forward_kinematics, read_bvh_file};
 
@@ -228,4 +228,148 @@ fn hybrid_configurations_report() {
             return;
         }
     }
+}
+
+/// The hinge axes `hinge_axes_from_motion` measures are the knees' own:
+/// unit, across the thigh (to 1e-4: some rigs translate their joints a
+/// little every frame), and the bend-plane normal of nearly every bent
+/// frame lies within 25° of it (captured knees are 3-DOF rotations, so
+/// not exactly; the worst clip here has 96 %). A straight knee (its
+/// rotation the identity, which in these rigs' rest poses is a straight
+/// leg) is then solved in closed form on that axis, bending the way the
+/// clip's knees bend, where without the axis the limb cannot be built and
+/// the problem goes to the numerical solver.
+#[test]
+fn straight_knees_solve_in_closed_form_on_the_measured_hinge_axis() {
+    let clips = tests::mocap_clips();
+    if clips.is_empty() {
+        eprintln!("skipped: no mocap clips (set SPACETIME_MOCAP_DIR)");
+        return;
+    }
+    let options = HybridOptions::default()
+        .iterate_numerically(true)
+        .stop_when_reached(true);
+    let mut straight_cases = 0;
+    for path in &clips {
+        let name = tests::clip_name(path);
+        let clip = read_bvh_file(path).unwrap().clip;
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let axes = spacetime::ik::hinge_axes_from_motion(sk, m, &map);
+        let h = character_height(sk, Some(m));
+        let rig = Rigidity::for_skeleton(sk);
+        for (li, id) in LimbId::ALL.into_iter().enumerate() {
+            let Some(limb) = map.limb(id) else {
+                assert!(axes[li].is_none(), "{name}: an axis for a missing limb");
+                continue;
+            };
+            let (u, mid, low) = (limb.upper(), limb.middle(), limb.lower());
+            let a = axes[li].unwrap_or_else(|| panic!("{name} {}: no axis", id.name()));
+            assert!((a.length() - 1.0).abs() < 1e-12, "{name} {}", id.name());
+            let bone = sk.joint(mid).offset.normalize();
+            assert!(
+                a.dot(bone).abs() < 1e-4,
+                "{name} {}: axis {a} not across the bone",
+                id.name()
+            );
+            if !matches!(id, LimbId::LeftLeg | LimbId::RightLeg) {
+                continue;
+            }
+            let (mut bent, mut close) = (0usize, 0usize);
+            for f in 0..m.len() {
+                let w = forward_kinematics(sk, m.pose(f), m.frame_translations(f));
+                let ub = w[mid].position_world - w[u].position_world;
+                let lb = w[low].position_world - w[mid].position_world;
+                let n = ub.cross(lb);
+                if n.length() <= 0.1 * ub.length() * lb.length() {
+                    continue;
+                }
+                bent += 1;
+                if (w[u].rotation_world.inverse() * n).normalize().dot(a) > 25f64.to_radians().cos()
+                {
+                    close += 1;
+                }
+            }
+            assert!(
+                close as f64 >= 0.9 * bent as f64 && bent > 0,
+                "{name} {}: only {close} of {bent} bent frames within 25° of the axis",
+                id.name()
+            );
+
+            // The knee straightened at a mid-clip frame, the ankle pulled
+            // 5 % of the leg toward the hip, its orientation kept.
+            let f = m.len() / 2;
+            let mut reference = m.pose(f).clone();
+            reference.rotations[mid] = glam::DQuat::IDENTITY;
+            let tr = m.frame_translations(f);
+            let w = forward_kinematics(sk, &reference, tr);
+            let (hip, knee, ankle) = (
+                w[u].position_world,
+                w[mid].position_world,
+                w[low].position_world,
+            );
+            let (ub, lb) = (knee - hip, ankle - knee);
+            if ub.cross(lb).length() > 1e-9 * ub.length() * lb.length() {
+                continue; // this rig's rest knee is not straight
+            }
+            straight_cases += 1;
+            let target = hip + 0.95 * (ankle - hip);
+            let cs = [
+                Constraint::position(BodyPoint::joint(low), target).unwrap(),
+                Constraint::orientation(low, w[low].rotation_world).unwrap(),
+            ];
+            let problem = IkProblem {
+                skeleton: sk,
+                reference: &reference,
+                translations: tr,
+                constraints: &cs,
+                limits: &[],
+                rigidity: &rig,
+                length_scale: h,
+            };
+            let mut out = IkSolution::new();
+            let mut without = HybridSolver::new(options);
+            without.solve(&problem, &map, &mut out).unwrap();
+            assert_eq!(
+                without.closed_form_limbs(),
+                0,
+                "{name} {}: built without an axis",
+                id.name()
+            );
+            let mut with = HybridSolver::new(options.fallback_hinge_axes(axes));
+            with.solve(&problem, &map, &mut out).unwrap();
+            assert_eq!(with.closed_form_limbs(), 1, "{name} {}", id.name());
+            assert_eq!(
+                out.iterations,
+                0,
+                "{name} {}: not answered in closed form",
+                id.name()
+            );
+            assert_eq!(out.status, IkStatus::Reached, "{name} {}", id.name());
+            // Independent forward kinematics of the answer.
+            let wo = forward_kinematics(sk, &out.pose, tr);
+            assert!(
+                (wo[low].position_world - target).length() < 1e-6 * h,
+                "{name} {}",
+                id.name()
+            );
+            let turn = quatmap::log(w[low].rotation_world.conjugate() * wo[low].rotation_world);
+            assert!(
+                turn.length() < 1e-9,
+                "{name} {}: ankle turned {turn}",
+                id.name()
+            );
+            let ub = wo[mid].position_world - wo[u].position_world;
+            let lb = wo[low].position_world - wo[mid].position_world;
+            let n = wo[u].rotation_world.inverse() * ub.cross(lb);
+            assert!(
+                n.normalize().dot(a) > 1.0 - 1e-9,
+                "{name} {}: the knee bent about {} (axis {a})",
+                id.name(),
+                n.normalize()
+            );
+        }
+    }
+    assert!(straight_cases > 0, "no rig with a straight rest knee");
+    eprintln!("{straight_cases} straight knees solved in closed form");
 }

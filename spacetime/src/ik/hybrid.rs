@@ -24,7 +24,7 @@ use super::lm::damped_descent;
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
 use crate::fk::{WorldTransform, forward_kinematics_subset_into};
-use crate::{Error, HumanoidMap, LimbId};
+use crate::{Error, HumanoidMap, LimbId, Motion, Skeleton};
 
 const NONE: usize = usize::MAX;
 /// Longest upper → lower joint chain handled in closed form.
@@ -67,7 +67,12 @@ pub struct HybridOptions {
     pub skip_iterations_when_reached: bool,
     /// Per limb (in [`LimbId::ALL`] order), a hinge axis in the upper
     /// segment's frame for a reference limb that is straight (`None`: the
-    /// axis of the elbow's own rotation).
+    /// axis of the elbow's own rotation). Its sign says which way the limb
+    /// bends: by a positive turn about it, so that the bend's plane normal
+    /// `(E − S) × (W − E)` points along it, as
+    /// [`hinge_axes_from_motion`] measures it. Without one, a straight
+    /// reference limb whose middle joint has no rotation of its own
+    /// (a knee at 0°) cannot be solved in closed form.
     pub fallback_hinge_axes: [Option<DVec3>; 4],
     /// Options of the numerical solver used when no limb can be solved
     /// in closed form.
@@ -135,6 +140,108 @@ impl HybridOptions {
         self.skip_iterations_when_reached = skip;
         self
     }
+
+    /// Sets the hinge axes for straight reference limbs (see
+    /// [`HybridOptions::fallback_hinge_axes`]).
+    #[must_use]
+    pub fn fallback_hinge_axes(mut self, axes: [Option<DVec3>; 4]) -> Self {
+        self.fallback_hinge_axes = axes;
+        self
+    }
+
+    /// Fills the fallback hinge axes not already set with those that
+    /// `motion` shows ([`hinge_axes_from_motion`]).
+    #[must_use]
+    pub fn with_hinge_axes_of(
+        mut self,
+        skeleton: &Skeleton,
+        motion: &Motion,
+        map: &HumanoidMap,
+    ) -> Self {
+        if self.fallback_hinge_axes.iter().any(Option::is_none) {
+            let measured = hinge_axes_from_motion(skeleton, motion, map);
+            for (a, m) in self.fallback_hinge_axes.iter_mut().zip(measured) {
+                if a.is_none() {
+                    *a = m;
+                }
+            }
+        }
+        self
+    }
+}
+
+/// A limb counts as bent, for [`hinge_axes_from_motion`], when the sine of
+/// the angle between its bones exceeds this (about 6°).
+const BENT_SINE: f64 = 0.1;
+
+/// Per limb of `map` (in [`LimbId::ALL`] order), the hinge axis that the
+/// limb's bends in `motion` show, in the upper segment's frame: the mean
+/// of the unit bend-plane normals `n = (E − S) × (W − E)` (the axis
+/// [`LimbBuilder::from_reference_pose`] takes for a bent limb, here
+/// turned into the upper joint's frame, `R_upper⁻¹·n/|n|`) over the frames
+/// where the limb is bent (the sine of the angle between its bones above
+/// 0.1), normalised. A hinge bends one way, so these normals agree; the
+/// mean is `None` when no frame bends the limb or the normals disagree
+/// (their mean shorter than 0.5), and for limbs the map lacks.
+///
+/// A knee or elbow at exactly 0° gives the limb solver no axis of its own;
+/// this is the one to use there ([`HybridOptions::fallback_hinge_axes`]).
+#[must_use]
+pub fn hinge_axes_from_motion(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    map: &HumanoidMap,
+) -> [Option<DVec3>; 4] {
+    let nj = skeleton.len();
+    let limbs: [Option<(usize, usize, usize)>; 4] = LimbId::ALL.map(|id| {
+        map.limb(id)
+            .map(|l| (l.upper(), l.middle(), l.lower()))
+            .filter(|&(u, m, l)| u < nj && m < nj && l < nj)
+    });
+    let mut mark = vec![false; nj];
+    for &(_, _, lower) in limbs.iter().flatten() {
+        crate::fk::mark_chain(skeleton, lower, &mut mark);
+    }
+    let joints: Vec<usize> = (0..nj).filter(|&j| mark[j]).collect();
+    let mut sums = [DVec3::ZERO; 4];
+    let mut counts = [0usize; 4];
+    let mut world = Vec::with_capacity(nj);
+    for f in 0..motion.len() {
+        let pose = motion.pose(f);
+        if pose.len() != nj
+            || motion.frame_translations(f).len() != skeleton.translated_joints().len()
+        {
+            return [None; 4];
+        }
+        forward_kinematics_subset_into(
+            skeleton,
+            pose,
+            motion.frame_translations(f),
+            &joints,
+            &mut world,
+        );
+        for (k, limb) in limbs.iter().enumerate() {
+            let Some((upper, middle, lower)) = *limb else {
+                continue;
+            };
+            let u = world[middle].position_world - world[upper].position_world;
+            let l = world[lower].position_world - world[middle].position_world;
+            let n = u.cross(l);
+            let (ul, ll, nl) = (u.length(), l.length(), n.length());
+            if !(nl > BENT_SINE * ul * ll && nl.is_finite()) {
+                continue;
+            }
+            let a = world[upper].rotation_world.inverse() * (n / nl);
+            if a.is_finite() {
+                sums[k] += a;
+                counts[k] += 1;
+            }
+        }
+    }
+    std::array::from_fn(|k| {
+        let mean = sums[k] / counts[k].max(1) as f64;
+        (counts[k] > 0 && mean.length() > 0.5).then(|| mean.normalize())
+    })
 }
 
 /// One closed-form limb of the current solve.
@@ -193,7 +300,9 @@ fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkE
         .rem_euclid(std::f64::consts::TAU)
         - std::f64::consts::PI;
     let pi = std::f64::consts::PI;
-    let limits = if side >= 0.0 {
+    // A straight reference (side 0 to rounding) bends the positive way,
+    // the convention of `HybridOptions::fallback_hinge_axes`.
+    let limits = if side >= -1e-6 {
         limb_ik::HingeLimits::new(straight, straight + pi)?
     } else {
         limb_ik::HingeLimits::new(straight - pi, straight)?
@@ -1421,6 +1530,75 @@ mod tests {
     use super::*;
     use crate::ik::{BodyPoint, Constraint, Rigidity};
     use crate::{character_height, example_walk, forward_kinematics};
+
+    /// The example walk's knees bend about one axis each (its legs are
+    /// generated with hinge knees): measured to rounding. Knees that never
+    /// bend give no axis, nor do knees bent as often one way as the
+    /// mirrored way (their normals cancel), nor a motion of the wrong
+    /// skeleton.
+    #[test]
+    fn hinge_axes_come_from_bent_frames_that_agree() {
+        let clip = example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let axes = hinge_axes_from_motion(sk, m, &map);
+        for id in [LimbId::LeftLeg, LimbId::RightLeg] {
+            let limb = map.limb(id).unwrap();
+            let a = axes[id.index()].unwrap();
+            // Every bent frame's plane normal, in the thigh's frame, is the axis.
+            let mut bent = 0;
+            for f in 0..m.len() {
+                let w = forward_kinematics(sk, m.pose(f), m.frame_translations(f));
+                let u = w[limb.middle()].position_world - w[limb.upper()].position_world;
+                let l = w[limb.lower()].position_world - w[limb.middle()].position_world;
+                let n = u.cross(l);
+                if n.length() > BENT_SINE * u.length() * l.length() {
+                    bent += 1;
+                    let nu = (w[limb.upper()].rotation_world.inverse() * n).normalize();
+                    assert!(
+                        nu.dot(a) > 1.0 - 1e-9,
+                        "{} frame {f}: {nu} vs {a}",
+                        id.name()
+                    );
+                }
+            }
+            assert!(bent > m.len() / 4, "{}: {bent} bent frames", id.name());
+        }
+        // Straight knees only: no axis for the legs.
+        let rest = m.pose(0).clone();
+        let mut straight = rest.clone();
+        let knees = [LimbId::LeftLeg, LimbId::RightLeg].map(|id| map.limb(id).unwrap().middle());
+        for &k in &knees {
+            straight.rotations[k] = DQuat::IDENTITY;
+        }
+        let still = m.with_poses(sk, vec![straight; m.len()]).unwrap();
+        let none = hinge_axes_from_motion(sk, &still, &map);
+        assert!(
+            none[LimbId::LeftLeg.index()].is_none() && none[LimbId::RightLeg.index()].is_none()
+        );
+        // Half the frames bent forward, half the mirrored way.
+        let poses: Vec<Pose> = (0..m.len())
+            .map(|f| {
+                let mut p = m.pose(f).clone();
+                if f % 2 == 1 {
+                    for &k in &knees {
+                        p.rotations[k] = p.rotations[k].conjugate();
+                    }
+                }
+                p
+            })
+            .collect();
+        let mixed = m.with_poses(sk, poses).unwrap();
+        let mixed_axes = hinge_axes_from_motion(sk, &mixed, &map);
+        assert!(
+            mixed_axes[LimbId::LeftLeg.index()].is_none(),
+            "{:?}",
+            mixed_axes[LimbId::LeftLeg.index()]
+        );
+        // A map from a bigger skeleton than the motion's: nothing.
+        let other = crate::Skeleton::new(sk.joints()[..1].to_vec()).unwrap();
+        assert_eq!(hinge_axes_from_motion(&other, m, &map), [None; 4]);
+    }
 
     /// One solver reused over problems whose structure changes (feet
     /// planted and lifted, a hand added, offset points, a knee limit, a

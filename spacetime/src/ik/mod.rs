@@ -16,7 +16,7 @@ pub(crate) use constraint::normalize_quat;
 pub use constraint::{
     BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, FlatGround, HeightField,
 };
-pub use hybrid::{HybridOptions, HybridSolver, SpineMode};
+pub use hybrid::{HybridOptions, HybridSolver, SpineMode, hinge_axes_from_motion};
 pub use limits::{JointLimit, JointLimitKind};
 pub use numerical::{Backend, NumericalOptions, NumericalSolver};
 pub use problem::{IkProblem, IkSolution, IkStatus};
