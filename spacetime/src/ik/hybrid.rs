@@ -193,47 +193,50 @@ pub fn hinge_axes_from_motion(
     map: &HumanoidMap,
 ) -> [Option<DVec3>; 4] {
     let nj = skeleton.len();
-    let limbs: [Option<(usize, usize, usize)>; 4] = LimbId::ALL.map(|id| {
-        map.limb(id)
-            .map(|l| (l.upper(), l.middle(), l.lower()))
-            .filter(|&(u, m, l)| u < nj && m < nj && l < nj)
+    let translated = skeleton.translated_joints();
+    // Each limb's joints from its middle joint down to its lower one (the
+    // upper joint is `middle`'s parent): the bend is measured in the
+    // upper joint's frame, so only these joints' local transforms matter.
+    let paths: [Option<Vec<usize>>; 4] = LimbId::ALL.map(|id| {
+        let l = map.limb(id)?;
+        let (upper, lower) = (l.upper(), l.lower());
+        if upper >= nj || lower >= nj || skeleton.parent(l.middle()) != Some(upper) {
+            return None;
+        }
+        let mut path = vec![lower];
+        let mut j = skeleton.parent(lower)?;
+        while j != upper {
+            path.push(j);
+            j = skeleton.parent(j)?;
+        }
+        path.reverse();
+        Some(path)
     });
-    let mut mark = vec![false; nj];
-    for &(_, _, lower) in limbs.iter().flatten() {
-        crate::fk::mark_chain(skeleton, lower, &mut mark);
-    }
-    let joints: Vec<usize> = (0..nj).filter(|&j| mark[j]).collect();
     let mut sums = [DVec3::ZERO; 4];
     let mut counts = [0usize; 4];
-    let mut world = Vec::with_capacity(nj);
     for f in 0..motion.len() {
-        let pose = motion.pose(f);
-        if pose.len() != nj
-            || motion.frame_translations(f).len() != skeleton.translated_joints().len()
-        {
+        let (pose, tr) = (motion.pose(f), motion.frame_translations(f));
+        if pose.len() != nj || tr.len() != translated.len() {
             return [None; 4];
         }
-        forward_kinematics_subset_into(
-            skeleton,
-            pose,
-            motion.frame_translations(f),
-            &joints,
-            &mut world,
-        );
-        for (k, limb) in limbs.iter().enumerate() {
-            let Some((upper, middle, lower)) = *limb else {
-                continue;
-            };
-            let u = world[middle].position_world - world[upper].position_world;
-            let l = world[lower].position_world - world[middle].position_world;
+        let local = |j: usize| match translated.binary_search(&j) {
+            Ok(k) => tr[k],
+            Err(_) => skeleton.joint(j).offset,
+        };
+        for (k, path) in paths.iter().enumerate() {
+            let Some(path) = path else { continue };
+            // Forward kinematics in the upper joint's frame.
+            let u = local(path[0]);
+            let (mut p, mut r) = (u, pose.rotations[path[0]]);
+            for &j in &path[1..] {
+                p += r * local(j);
+                r *= pose.rotations[j];
+            }
+            let l = p - u;
             let n = u.cross(l);
             let (ul, ll, nl) = (u.length(), l.length(), n.length());
-            if !(nl > BENT_SINE * ul * ll && nl.is_finite()) {
-                continue;
-            }
-            let a = world[upper].rotation_world.inverse() * (n / nl);
-            if a.is_finite() {
-                sums[k] += a;
+            if nl > BENT_SINE * ul * ll && nl.is_finite() {
+                sums[k] += n / nl;
                 counts[k] += 1;
             }
         }
