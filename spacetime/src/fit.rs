@@ -235,7 +235,9 @@ impl Default for FitOptions {
 impl FitOptions {
     /// The fitter's default IK: [`HybridOptions`] with
     /// [`iterate_numerically`](HybridOptions::iterate_numerically) and
-    /// [`stop_when_reached`](HybridOptions::stop_when_reached). Each
+    /// [`stop_when_reached`](HybridOptions::stop_when_reached), limbs
+    /// started at their reference swivel alone (no
+    /// [`elbow_candidate`](HybridOptions::elbow_candidate)). Each
     /// level needs IK answers that meet the constraints near the current
     /// motion, not the exact minimiser of Eq. 6: on the terrain walk this is
     /// about 10x faster than converged numerical LM at the same or lower
@@ -245,7 +247,8 @@ impl FitOptions {
         IkBackend::Hybrid(
             HybridOptions::default()
                 .iterate_numerically(true)
-                .stop_when_reached(true),
+                .stop_when_reached(true)
+                .elbow_candidate(false),
         )
     }
 
