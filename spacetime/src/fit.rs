@@ -29,7 +29,7 @@ use serde::Serialize;
 use crate::fk::{WorldTransform, forward_kinematics_subset_into};
 use crate::ik::{
     Constraint, ConstraintKind, HybridOptions, HybridSolver, IkProblem, IkSolution, JointLimit,
-    NumericalOptions, NumericalSolver, Rigidity, constraint_violation,
+    NumericalOptions, NumericalSolver, Rigidity, constraint_violation, hinge_axes_from_motion,
 };
 use crate::{Error, HumanoidMap, Motion, Skeleton};
 
@@ -438,6 +438,8 @@ struct FitCache {
     initial: InitialCache,
     /// Each level's.
     levels: Vec<LevelCache>,
+    /// The hinge axes the input shows ([`hinge_axes_from_motion`]).
+    hinge_axes: Option<[Option<glam::DVec3>; 4]>,
 }
 
 /// The constraint errors before the first level, per constrained frame,
@@ -553,8 +555,15 @@ fn fit_motion_cached(
         (IkBackend::Numerical(_), _) => None,
     };
     let ik = match (options.ik, map) {
-        (IkBackend::Hybrid(o), Some(map)) => {
-            IkBackend::Hybrid(o.with_hinge_axes_of(skeleton, motion, map))
+        (IkBackend::Hybrid(o), Some(map)) if o.fallback_hinge_axes.iter().any(Option::is_none) => {
+            // The input, skeleton and options are a cache's for its life.
+            let measured = match cache.as_deref_mut() {
+                Some(c) => *c
+                    .hinge_axes
+                    .get_or_insert_with(|| hinge_axes_from_motion(skeleton, motion, map)),
+                None => hinge_axes_from_motion(skeleton, motion, map),
+            };
+            IkBackend::Hybrid(o.or_fallback_hinge_axes(measured))
         }
         (ik, _) => ik,
     };

@@ -166,24 +166,30 @@ impl HybridOptions {
         self
     }
 
+    /// Fills the fallback hinge axes not already set from `axes`.
+    #[must_use]
+    pub fn or_fallback_hinge_axes(mut self, axes: [Option<DVec3>; 4]) -> Self {
+        for (a, m) in self.fallback_hinge_axes.iter_mut().zip(axes) {
+            if a.is_none() {
+                *a = m;
+            }
+        }
+        self
+    }
+
     /// Fills the fallback hinge axes not already set with those that
     /// `motion` shows ([`hinge_axes_from_motion`]).
     #[must_use]
     pub fn with_hinge_axes_of(
-        mut self,
+        self,
         skeleton: &Skeleton,
         motion: &Motion,
         map: &HumanoidMap,
     ) -> Self {
-        if self.fallback_hinge_axes.iter().any(Option::is_none) {
-            let measured = hinge_axes_from_motion(skeleton, motion, map);
-            for (a, m) in self.fallback_hinge_axes.iter_mut().zip(measured) {
-                if a.is_none() {
-                    *a = m;
-                }
-            }
+        if self.fallback_hinge_axes.iter().all(Option::is_some) {
+            return self;
         }
-        self
+        self.or_fallback_hinge_axes(hinge_axes_from_motion(skeleton, motion, map))
     }
 }
 
