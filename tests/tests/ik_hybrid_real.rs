@@ -16,7 +16,10 @@ use spacetime::ik::{
     BodyPoint, Constraint, HybridOptions, HybridSolver, IkProblem, IkSolution, IkStatus,
     JointLimit, JointLimitKind, NumericalOptions, NumericalSolver, Rigidity, SpineMode,
 };
-use spacetime::{HumanoidMap, LimbId, character_height, forward_kinematics, read_bvh_file};
+use spacetime::{
+    FitOptions, HumanoidMap, IkBackend as FitIk, LimbId, character_height, fit_motion,
+    forward_kinematics, read_bvh_file,
+};
 
 /// Objective ratios hybrid / numerical (sorted) and the worst goal error
 /// (fraction of the height) for one hybrid configuration over the
@@ -372,4 +375,77 @@ fn straight_knees_solve_in_closed_form_on_the_measured_hinge_axis() {
     }
     assert!(straight_cases > 0, "no rig with a straight rest knee");
     eprintln!("{straight_cases} straight knees solved in closed form");
+}
+
+/// The fitter's IK leaves out the elbow-nearest start candidate
+/// (`HybridOptions::elbow_candidate`); on the real terrain walk
+/// (`spacetime bench`'s problem) the fit with it differs from the fit
+/// without by under 0.001 percentage points of max and mean error at
+/// every level, and under 0.01° of orientation error, and every joint of
+/// every frame by under 0.005 rad (0.0017 measured, about 0.1°): the
+/// candidate wins rarely and by little.
+#[test]
+fn the_fit_needs_no_elbow_candidate_on_the_terrain_walk() {
+    let Some(path) = tests::mocap_clip("cmu_max_131_01_start_walk_stop.bvh") else {
+        eprintln!("skipped: no mocap clips (set SPACETIME_MOCAP_DIR)");
+        return;
+    };
+    let clip = read_bvh_file(&path).unwrap().clip;
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let walk = spacetime::terrain_walk_problem(&clip, &spacetime::BenchOptions::default()).unwrap();
+    let FitIk::Hybrid(fitters) = FitOptions::default_ik() else {
+        panic!("the fitter's IK is not the hybrid");
+    };
+    assert!(!fitters.elbow_candidate);
+    let fit = |o: HybridOptions| {
+        let options = FitOptions {
+            ik: FitIk::Hybrid(o),
+            parallel: false,
+            ..FitOptions::default()
+        };
+        fit_motion(sk, m, &walk.constraints, &[], walk.height, &options).unwrap()
+    };
+    let (without, rw) = fit(fitters);
+    let (with, rc) = fit(fitters.elbow_candidate(true));
+    assert_eq!(rw.levels.len(), rc.levels.len());
+    for (k, (a, b)) in rw.levels.iter().zip(&rc.levels).enumerate() {
+        eprintln!(
+            "level {}: max {:.4} / {:.4} %, mean {:.4} / {:.4} %, orientation {:.3} / {:.3}°",
+            k + 1,
+            a.max_error_percent,
+            b.max_error_percent,
+            a.mean_error_percent,
+            b.mean_error_percent,
+            a.max_orientation_error_degrees,
+            b.max_orientation_error_degrees
+        );
+        assert!(
+            (a.max_error_percent - b.max_error_percent).abs() < 1e-3,
+            "level {}",
+            k + 1
+        );
+        assert!(
+            (a.mean_error_percent - b.mean_error_percent).abs() < 1e-3,
+            "level {}",
+            k + 1
+        );
+        assert!(
+            (a.max_orientation_error_degrees - b.max_orientation_error_degrees).abs() < 1e-2,
+            "level {}",
+            k + 1
+        );
+    }
+    let mut worst = 0.0f64;
+    for f in 0..m.len() {
+        for (p, q) in without
+            .pose(f)
+            .rotations
+            .iter()
+            .zip(&with.pose(f).rotations)
+        {
+            worst = worst.max(quatmap::log(p.conjugate() * *q).length());
+        }
+    }
+    eprintln!("largest joint difference {worst:.2e} rad");
+    assert!(worst < 5e-3, "a joint differs by {worst} rad");
 }
