@@ -157,19 +157,27 @@ impl Limb {
     }
 
     /// `σ` for the bend direction: `+1` if at `β` (else at the middle of the
-    /// limits) the elbow lies on the side of `b = (n × x)`, `−1` if opposite.
-    pub(crate) fn bend_sign_at(&self, hinge_angle: f64) -> f64 {
-        for beta in [hinge_angle, self.limits.midpoint(), PI / 2.0 - self.psi0] {
+    /// limits) the elbow lies on the side of `b = (n × x)`, `−1` if opposite;
+    /// `(x, m)` is `unsigned_bend_upper(β)`.
+    pub(crate) fn bend_sign_from(&self, x: DVec3, m: Option<DVec3>) -> f64 {
+        if let Some(sign) = self.side_sign(x, m) {
+            return sign;
+        }
+        for beta in [self.limits.midpoint(), PI / 2.0 - self.psi0] {
             let (x, m) = self.unsigned_bend_upper(beta);
-            let e = self.elbow_upper;
-            let e_perp = e - e.dot(x) * x;
-            if let Some(m) = m {
-                let side = e_perp.dot(m);
-                if side.abs() > 1e-9 * self.l1 {
-                    return side.signum();
-                }
+            if let Some(sign) = self.side_sign(x, m) {
+                return sign;
             }
         }
         1.0
+    }
+
+    /// The side of the elbow off the shoulder→wrist axis `x` along `m`,
+    /// when clear of it.
+    fn side_sign(&self, x: DVec3, m: Option<DVec3>) -> Option<f64> {
+        let e = self.elbow_upper;
+        let e_perp = e - e.dot(x) * x;
+        let side = e_perp.dot(m?);
+        (side.abs() > 1e-9 * self.l1).then(|| side.signum())
     }
 }

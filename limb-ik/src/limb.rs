@@ -347,6 +347,14 @@ impl LimbBuilder {
         })
     }
 
+    /// The reference hinge angle `β_ref` (radians): the twist of the
+    /// reference elbow rotation about the hinge axis (0 for
+    /// [`LimbBuilder::new`]).
+    #[must_use]
+    pub fn reference_hinge_angle(&self) -> f64 {
+        self.reference_hinge_angle
+    }
+
     /// Hinge limits (default unlimited).
     #[must_use]
     pub fn hinge_limits(mut self, limits: HingeLimits) -> Self {
@@ -462,9 +470,13 @@ impl LimbBuilder {
             rest_direction_parent: DVec3::X,
         };
         limb.compile_reach();
-        limb.bend_sign = limb.bend_sign_at(self.reference_hinge_angle);
+        // The limb frame at the reference hinge angle, computed once for
+        // the bend sign and the rest frame.
+        let wrist_ref = limb.wrist_upper(self.reference_hinge_angle);
+        let (x_ref, len_ref, m_ref) = limb.axis_and_unsigned_bend(wrist_ref);
+        limb.bend_sign = limb.bend_sign_from(x_ref, m_ref);
 
-        let rest_frame = limb.frame_upper(self.reference_hinge_angle);
+        let rest_frame = limb.frame_upper_from(wrist_ref, x_ref, len_ref, m_ref);
         limb.rest_direction_parent = reference_shoulder_local * rest_frame.axis;
         let (pole, fallback) = match self.poles_parent {
             Some((p, f)) => (unit_vec(p, "pole")?, unit_vec(f, "fallback pole")?),

@@ -64,7 +64,7 @@ impl Limb {
     /// `x_u` and the unsigned `n_u × x_u` (`None` when the hinge axis is
     /// along the shoulder–wrist axis) for a wrist position (upper frame).
     #[inline]
-    fn axis_and_unsigned_bend(&self, wrist: DVec3) -> (DVec3, f64, Option<DVec3>) {
+    pub(crate) fn axis_and_unsigned_bend(&self, wrist: DVec3) -> (DVec3, f64, Option<DVec3>) {
         let (axis, length) = match direction_and_length(wrist) {
             Some((d, l)) if l > 1e-12 * (self.l1 + self.l2) => (d, l),
             // Wrist on the shoulder: any axis is consistent; take the hinge
@@ -93,6 +93,19 @@ impl Limb {
     #[inline]
     pub(crate) fn frame_upper_at(&self, wrist: DVec3) -> FrameUpper {
         let (axis, length, m) = self.axis_and_unsigned_bend(wrist);
+        self.frame_upper_from(wrist, axis, length, m)
+    }
+
+    /// [`Limb::frame_upper_at`] from what
+    /// [`Limb::axis_and_unsigned_bend`] gave for `wrist`.
+    #[inline]
+    pub(crate) fn frame_upper_from(
+        &self,
+        wrist: DVec3,
+        axis: DVec3,
+        length: f64,
+        m: Option<DVec3>,
+    ) -> FrameUpper {
         let bend = match m {
             Some(m) => self.bend_sign * m,
             None => {

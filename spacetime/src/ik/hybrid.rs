@@ -309,7 +309,7 @@ struct LimbPlan {
 /// picks the mirrored bend (the same elbow point at swivel `θ + π`).
 fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkError> {
     let builder = LimbBuilder::from_reference_pose(rp)?;
-    if let Some(limits) = one_sided_limits(rp) {
+    if let Some(limits) = one_sided_limits(rp, builder.reference_hinge_angle()) {
         if let Ok(limb) = builder.hinge_limits(limits).build() {
             return Ok(limb);
         }
@@ -340,11 +340,11 @@ fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkE
 /// reference pose, so the limb is built once: when the reference limb is
 /// bent, the hinge axis is the normal `a ∝ (E − S) × (W − E)` of its plane
 /// (as [`LimbBuilder::from_reference_pose`] takes it), the reference hinge
-/// angle is the twist of the elbow rotation about `a`, and the limb is
-/// straight `∠(E − S, W − E)` below it. `None` for a (nearly) straight
-/// reference limb, where the builder picks another axis.
-fn one_sided_limits(rp: &ReferencePose) -> Option<HingeLimits> {
-    let pi = std::f64::consts::PI;
+/// angle `reference_hinge_angle` (the builder's) is the twist of the elbow
+/// rotation about `a`, and the limb is straight `∠(E − S, W − E)` below
+/// it. `None` for a (nearly) straight reference limb, where the builder
+/// picks another axis.
+fn one_sided_limits(rp: &ReferencePose, reference_hinge_angle: f64) -> Option<HingeLimits> {
     let u = rp.elbow_position_world - rp.shoulder_position_world;
     let l = rp.wrist_position_world - rp.elbow_position_world;
     let n = u.cross(l);
@@ -354,13 +354,8 @@ fn one_sided_limits(rp: &ReferencePose) -> Option<HingeLimits> {
     if !(ul > 0.0 && ll > 0.0 && nl > 1e-5 * ul * ll && nl.is_finite()) {
         return None;
     }
-    let upper_world = (rp.parent_rotation_world * rp.shoulder_local).normalize();
-    let a = upper_world.inverse() * (n / nl);
-    let q = rp.elbow_local.normalize();
-    let beta = 2.0 * q.xyz().dot(a).atan2(q.w);
-    let beta = (beta + pi).rem_euclid(std::f64::consts::TAU) - pi;
-    let straight = beta - nl.atan2(u.dot(l));
-    HingeLimits::new(straight, straight + pi).ok()
+    let straight = reference_hinge_angle - nl.atan2(u.dot(l));
+    HingeLimits::new(straight, straight + std::f64::consts::PI).ok()
 }
 
 /// The goal of a limb whose upper joint is at `s_world` below a parent at
