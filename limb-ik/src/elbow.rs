@@ -54,7 +54,12 @@ impl Limb {
     /// at hinge angle `β` (radians, limits ignored).
     #[must_use]
     pub fn distance_for_hinge_angle(&self, hinge_angle: f64) -> f64 {
-        let l2 = self.k0 - 2.0 * self.r1 * self.r2 * (self.psi0 + hinge_angle).cos();
+        self.distance_for_cos((self.psi0 + hinge_angle).cos())
+    }
+
+    /// The shoulder–wrist distance where `cos(ψ0 + β)` is `c`.
+    pub(crate) fn distance_for_cos(&self, c: f64) -> f64 {
+        let l2 = self.k0 - 2.0 * self.r1 * self.r2 * c;
         l2.max(0.0).sqrt()
     }
 

@@ -509,16 +509,24 @@ impl Limb {
         } else {
             self.limits.max()
         };
-        let mut candidates = [lo, hi, lo, lo];
+        // (angle, distance): at the straightest and most folded angles
+        // `cos(ψ0 + β)` is ∓1 (to far below rounding: the angle is π or 0
+        // plus whole turns, give or take an ulp, where cos is flat).
+        let d_lo = self.distance_for_hinge_angle(lo);
+        let d_hi = if hi == lo {
+            d_lo
+        } else {
+            self.distance_for_hinge_angle(hi)
+        };
+        let mut candidates = [(lo, d_lo), (hi, d_hi), (lo, d_lo), (lo, d_lo)];
         if let Some(b) = self.limits.wrap_inside(PI - self.psi0) {
-            candidates[2] = b;
+            candidates[2] = (b, self.distance_for_cos(-1.0));
         }
         if let Some(b) = self.limits.wrap_inside(-self.psi0) {
-            candidates[3] = b;
+            candidates[3] = (b, self.distance_for_cos(1.0));
         }
         let (mut min_l, mut max_l) = (f64::INFINITY, f64::NEG_INFINITY);
-        for b in candidates {
-            let l = self.distance_for_hinge_angle(b);
+        for (b, l) in candidates {
             if l < min_l {
                 min_l = l;
                 self.hinge_at_reach_min = b;
