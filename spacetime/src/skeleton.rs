@@ -115,6 +115,9 @@ impl Joint {
 pub struct Skeleton {
     joints: Vec<Joint>,
     children: Vec<Vec<usize>>,
+    /// Each joint's parent index, `usize::MAX` for the root (a plain slice
+    /// for comparisons).
+    parents: Vec<usize>,
     /// Non-root joints with position channels, in joint order.
     translated: Vec<usize>,
 }
@@ -171,9 +174,14 @@ impl Skeleton {
         let translated = (1..joints.len())
             .filter(|&i| joints[i].has_position_channels())
             .collect();
+        let parents = joints
+            .iter()
+            .map(|j| j.parent.unwrap_or(usize::MAX))
+            .collect();
         Ok(Self {
             joints,
             children,
+            parents,
             translated,
         })
     }
@@ -209,6 +217,12 @@ impl Skeleton {
     #[must_use]
     pub fn parent(&self, i: usize) -> Option<usize> {
         self.joints[i].parent
+    }
+
+    /// Every joint's parent index in joint order, `usize::MAX` for the
+    /// root.
+    pub(crate) fn parent_indices(&self) -> &[usize] {
+        &self.parents
     }
 
     /// The children of joint `i`, in order.

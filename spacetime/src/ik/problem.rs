@@ -57,14 +57,7 @@ impl IkProblem<'_> {
         // The skeleton's part first, as a plain slice comparison.
         let sk = self.skeleton;
         let n = sk.len();
-        if key.len() < n + 1
-            || key[0] != n
-            || !sk
-                .joints()
-                .iter()
-                .zip(&key[1..=n])
-                .all(|(j, &p)| j.parent.unwrap_or(usize::MAX) == p)
-        {
+        if key.len() < n + 1 || key[0] != n || sk.parent_indices() != &key[1..=n] {
             return false;
         }
         let mut i = n + 1;
