@@ -571,7 +571,7 @@ fn fit_motion_cached(
     let domain = Domain::frames(len);
     let mut rows = vec![0.0; frames.len() * dim];
     let params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
-    let mut field = vec![0.0; len * dim];
+    let mut level_scratch = LevelScratch::default();
     let mut scratch = FitScratch::new();
     let (mut todo, mut todo_frames, mut todo_rows) = (Vec::new(), Vec::new(), Vec::new());
     let (mut dirty, mut changed_controls, mut moved) = (Vec::new(), Vec::new(), Vec::new());
@@ -786,9 +786,16 @@ fn fit_motion_cached(
                 sp
             }
             None => {
-                let sp = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch)?;
-                sp.eval_frames_into(0..len, &mut field);
-                compose(&mut poses, &field, dim, options.parallel);
+                let sp = fit_and_compose(
+                    knots,
+                    dim,
+                    &params,
+                    &rows,
+                    &mut poses,
+                    &mut level_scratch,
+                    &mut scratch,
+                    options.parallel,
+                )?;
                 moved.resize(len, true);
                 sp
             }
@@ -1087,6 +1094,103 @@ pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: b
             .for_each(apply);
     } else {
         poses.iter_mut().zip(field.chunks(dim)).for_each(apply);
+    }
+}
+
+/// Buffers of [`fit_and_compose`], kept across levels.
+#[derive(Debug, Default)]
+struct LevelScratch {
+    /// The displacement columns some IK answer moves.
+    cols: Vec<usize>,
+    /// The rows cut down to them.
+    compact: Vec<f64>,
+    /// The map at every frame.
+    field: Vec<f64>,
+}
+
+/// One level's displacement map fitted (Eq. 2) to the IK answers `rows`
+/// (`dim` wide, at `params`) and composed onto every pose, `m ← m ⊕ d`.
+/// Eq. 2 and the map's evaluation are linear and column by column: a
+/// column no answer moves (a joint no frame's solve turned) has a zero
+/// map, so only the moved columns are fitted, evaluated and composed, bit
+/// for bit the numbers of the full width. Returns the full-width map.
+#[allow(clippy::too_many_arguments)]
+fn fit_and_compose(
+    knots: Knots,
+    dim: usize,
+    params: &[f64],
+    rows: &[f64],
+    poses: &mut [Pose],
+    buf: &mut LevelScratch,
+    scratch: &mut FitScratch,
+    parallel: bool,
+) -> Result<UniformSpline, Error> {
+    let len = poses.len();
+    let LevelScratch {
+        cols,
+        compact,
+        field,
+    } = buf;
+    cols.clear();
+    cols.extend((0..dim).filter(|&c| rows.chunks_exact(dim).any(|r| r[c] != 0.0)));
+    let k = cols.len();
+    if k == 0 {
+        // No frame moved (every constraint already met).
+        return Ok(UniformSpline::zero(knots, dim)?);
+    }
+    if 4 * k >= 3 * dim {
+        let sp = UniformSpline::fit_with(knots, dim, params, rows, scratch)?;
+        field.resize(len * dim, 0.0);
+        sp.eval_frames_into(0..len, field);
+        compose(poses, field, dim, parallel);
+        return Ok(sp);
+    }
+    compact.clear();
+    for r in rows.chunks_exact(dim) {
+        compact.extend(cols.iter().map(|&c| r[c]));
+    }
+    let sc = UniformSpline::fit_with(knots, k, params, compact, scratch)?;
+    field.resize(len * k, 0.0);
+    sc.eval_frames_into(0..len, &mut field[..len * k]);
+    compose_columns(poses, &field[..len * k], cols, dim, parallel);
+    // The full map, for the cache and the report.
+    let mut control = vec![0.0; knots.control_count() * dim];
+    for (full, part) in control
+        .chunks_exact_mut(dim)
+        .zip(sc.control().chunks_exact(k))
+    {
+        for (&c, &v) in cols.iter().zip(part) {
+            full[c] = v;
+        }
+    }
+    Ok(UniformSpline::from_control(knots, dim, control)?)
+}
+
+/// [`compose`] for a field of only the columns `cols` of the `dim`-wide
+/// rows (the others zero).
+fn compose_columns(poses: &mut [Pose], field: &[f64], cols: &[usize], dim: usize, parallel: bool) {
+    let k = cols.len();
+    if k == 0 {
+        return;
+    }
+    let apply = |row: &mut Vec<f64>, (pose, part): (&mut Pose, &[f64])| {
+        row.clear();
+        row.resize(dim, 0.0);
+        for (&c, &v) in cols.iter().zip(part) {
+            row[c] = v;
+        }
+        compose_pose(pose, row);
+    };
+    if parallel {
+        poses
+            .par_iter_mut()
+            .zip(field.par_chunks(k))
+            .for_each_init(Vec::new, apply);
+    } else {
+        let mut row = Vec::new();
+        for x in poses.iter_mut().zip(field.chunks(k)) {
+            apply(&mut row, x);
+        }
     }
 }
 
@@ -1412,5 +1516,81 @@ impl IncrementalFitter {
     #[must_use]
     pub fn current(&self) -> Option<(&Motion, &FitReport)> {
         self.result.as_ref().map(|(m, r)| (m, r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+    use super::*;
+
+    /// Fitting, evaluating and composing only the moved columns gives the
+    /// poses and the map of the full-width fit, bit for bit (including
+    /// columns that hold only −0), and the full width when most columns
+    /// move or none.
+    #[test]
+    fn fitting_only_the_moved_columns_changes_no_bit() {
+        let clip = crate::example_walk();
+        let m = &clip.motion;
+        let len = m.len();
+        let dim = 3 * (clip.skeleton.len() + 1);
+        let knots = Knots::new(Domain::frames(len), KnotSpacing::new(4.0).unwrap()).unwrap();
+        let frames: Vec<usize> = (0..len).step_by(3).collect();
+        let params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
+        let few = vec![0usize, 1, 2, 4, 9, 10, 11, dim - 1];
+        let most: Vec<usize> = (0..dim).filter(|c| c % 7 != 0).collect();
+        for moved in [few, most, Vec::new()] {
+            let mut rows = vec![0.0; frames.len() * dim];
+            for (i, r) in rows.chunks_exact_mut(dim).enumerate() {
+                for (n, &c) in moved.iter().enumerate() {
+                    r[c] = 0.02 * ((i * 7 + n * 3) as f64).sin();
+                }
+                r[7] = -0.0;
+            }
+            let mut scratch = FitScratch::new();
+            let full = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch).unwrap();
+            let mut field = vec![0.0; len * dim];
+            full.eval_frames_into(0..len, &mut field);
+            let mut expected = m.poses().to_vec();
+            compose(&mut expected, &field, dim, false);
+            for parallel in [false, true] {
+                let mut poses = m.poses().to_vec();
+                let mut buf = LevelScratch::default();
+                let sp = fit_and_compose(
+                    knots,
+                    dim,
+                    &params,
+                    &rows,
+                    &mut poses,
+                    &mut buf,
+                    &mut scratch,
+                    parallel,
+                )
+                .unwrap();
+                assert_eq!(buf.cols.len(), moved.len());
+                let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(sp.control()),
+                    bits(full.control()),
+                    "{} moved",
+                    moved.len()
+                );
+                for (f, (a, b)) in poses.iter().zip(&expected).enumerate() {
+                    assert_eq!(
+                        a.root_position.to_array().map(f64::to_bits),
+                        b.root_position.to_array().map(f64::to_bits),
+                        "frame {f}"
+                    );
+                    for (qa, qb) in a.rotations.iter().zip(&b.rotations) {
+                        assert_eq!(
+                            qa.to_array().map(f64::to_bits),
+                            qb.to_array().map(f64::to_bits),
+                            "frame {f}"
+                        );
+                    }
+                }
+            }
+        }
     }
 }
