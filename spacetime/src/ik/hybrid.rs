@@ -222,8 +222,8 @@ pub fn hinge_axes_from_motion(
     // upper joint's frame, so only these joints' local transforms matter.
     let paths: [Option<Vec<usize>>; 4] = LimbId::ALL.map(|id| {
         let l = map.limb(id)?;
-        let (upper, lower) = (l.upper(), l.lower());
-        if upper >= nj || lower >= nj || skeleton.parent(l.middle()) != Some(upper) {
+        let (upper, middle, lower) = (l.upper(), l.middle(), l.lower());
+        if upper >= nj || middle >= nj || lower >= nj || skeleton.parent(middle) != Some(upper) {
             return None;
         }
         let mut path = vec![lower];
@@ -233,7 +233,8 @@ pub fn hinge_axes_from_motion(
             j = skeleton.parent(j)?;
         }
         path.reverse();
-        Some(path)
+        // The chain upper → lower runs through the middle joint.
+        (path[0] == middle).then_some(path)
     });
     let mut sums = [DVec3::ZERO; 4];
     let mut counts = [0usize; 4];
