@@ -1166,13 +1166,10 @@ fn fit_and_compose(
     Ok(UniformSpline::from_control(knots, dim, control)?)
 }
 
-/// [`compose`] for a field of only the columns `cols` of the `dim`-wide
-/// rows (the others zero).
+/// [`compose`] for a field of only the columns `cols` (at least one) of
+/// the `dim`-wide rows (the others zero).
 fn compose_columns(poses: &mut [Pose], field: &[f64], cols: &[usize], dim: usize, parallel: bool) {
     let k = cols.len();
-    if k == 0 {
-        return;
-    }
     let apply = |row: &mut Vec<f64>, (pose, part): (&mut Pose, &[f64])| {
         row.clear();
         row.resize(dim, 0.0);

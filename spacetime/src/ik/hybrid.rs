@@ -88,9 +88,11 @@ pub struct HybridOptions {
     /// Start each limb at the better (on Eq. 6) of its reference swivel and
     /// the swivel that puts the elbow nearest the reference elbow (on);
     /// off, at the reference swivel alone, one limb solve instead of two
-    /// plus the elbow-nearest swivel. On the terrain walk the second
-    /// candidate wins 106 of 5216 limb starts, every time by less than
-    /// 0.01 rad of swivel, so the fitter's IK
+    /// plus the elbow-nearest swivel. On the real terrain walk the fits
+    /// with and without it agree to 1e-3 percentage points of error per
+    /// level and 0.0017 rad per joint (the test
+    /// `the_fit_needs_no_elbow_candidate_on_the_terrain_walk` in
+    /// `tests/tests/ik_hybrid_real.rs` prints both), so the fitter's IK
     /// ([`crate::FitOptions::default_ik`]) turns it off.
     pub elbow_candidate: bool,
     /// Stop the iterations over the reduced unknowns at the first iterate
@@ -1624,8 +1626,9 @@ mod tests {
             }
         }
         assert!(both_closed > 10, "{both_closed} closed-form answers");
-        // On this walk the candidate rarely helps (the terrain walk: 106 of
-        // 5216 limb starts, by under 0.01 rad of swivel).
+        // On this walk the candidate rarely or never helps; the real
+        // terrain walk's fits with and without it are compared in
+        // `tests/tests/ik_hybrid_real.rs`.
         eprintln!("the elbow candidate lowered Eq. 6 in {better} of {both_closed} answers");
     }
 

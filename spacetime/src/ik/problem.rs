@@ -77,8 +77,9 @@ impl IkProblem<'_> {
             if !f(sk.len()) {
                 return false;
             }
-            for j in 0..sk.len() {
-                if !f(sk.parent(j).unwrap_or(usize::MAX)) {
+            // The same numbers `has_structure_key` compares as a slice.
+            for &p in sk.parent_indices() {
+                if !f(p) {
                     return false;
                 }
             }
