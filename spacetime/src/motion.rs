@@ -80,21 +80,7 @@ impl Motion {
                 });
             }
             for (j, q) in p.rotations.iter_mut().enumerate() {
-                let n = q.length();
-                if (n - 1.0).abs() > 1e-6 {
-                    return Err(Error::InvalidMotion {
-                        frame: f,
-                        what: format!(
-                            "joint '{}' rotation is not a unit quaternion (norm {n})",
-                            skeleton.joint(j).name
-                        ),
-                    });
-                }
-                // Renormalise, but leave already-unit quaternions bit for bit
-                // (an edit that does not touch a frame must not change it).
-                if (n - 1.0).abs() > 4.0 * f64::EPSILON {
-                    *q /= n;
-                }
+                unit_rotation(skeleton, f, j, q)?;
             }
         }
         if let Some(f) = translations.iter().position(|t| !t.is_finite()) {
@@ -115,8 +101,13 @@ impl Motion {
 
     fn make_hemisphere_continuous(&mut self) {
         let n = self.poses[0].len();
+        self.make_joints_hemisphere_continuous(0..n);
+    }
+
+    /// [`Motion::make_hemisphere_continuous`] for the tracks of `joints`.
+    fn make_joints_hemisphere_continuous(&mut self, joints: impl Iterator<Item = usize>) {
         let mut track = Vec::with_capacity(self.poses.len());
-        for j in 0..n {
+        for j in joints {
             track.clear();
             track.extend(self.poses.iter().map(|p| p.rotations[j]));
             if make_hemisphere_continuous(&mut track) > 0 {
@@ -191,14 +182,58 @@ impl Motion {
     ///
     /// # Errors
     /// As [`Motion::new`], when the poses do not fit the skeleton.
-    pub fn with_poses(&self, skeleton: &Skeleton, poses: Vec<Pose>) -> Result<Motion, Error> {
+    ///
+    /// The same motion as [`Motion::new`] would build from these poses. Only
+    /// the joints whose quaternion track differs from this motion's at some
+    /// frame are checked, renormalised and made hemisphere-continuous: the
+    /// others are this motion's tracks, which already are (an edit usually
+    /// moves a few joints of many).
+    pub fn with_poses(&self, skeleton: &Skeleton, mut poses: Vec<Pose>) -> Result<Motion, Error> {
         if poses.len() != self.len() {
             return Err(Error::InvalidMotion {
                 frame: 0,
                 what: format!("{} poses given for {} frames", poses.len(), self.len()),
             });
         }
-        Motion::new(skeleton, self.frame_time, poses, self.translations.clone())
+        let nj = skeleton.len();
+        if self.poses[0].len() != nj || poses.iter().any(|p| p.len() != nj) {
+            // Not this motion's joints: the full check names what is wrong.
+            return Motion::new(skeleton, self.frame_time, poses, self.translations.clone());
+        }
+        // Bitwise the same rotation is unchanged (NaN never is).
+        let mut changed = vec![false; nj];
+        for (p, q) in poses.iter().zip(&self.poses) {
+            for ((c, a), b) in changed.iter_mut().zip(&p.rotations).zip(&q.rotations) {
+                *c |= a != b;
+            }
+        }
+        let moved: Vec<usize> = (0..nj).filter(|&j| changed[j]).collect();
+        for (f, p) in poses.iter_mut().enumerate() {
+            if !p.root_position.is_finite() {
+                return Err(Error::InvalidMotion {
+                    frame: f,
+                    what: "non-finite value in pose".into(),
+                });
+            }
+            for &j in &moved {
+                let q = &mut p.rotations[j];
+                if !q.is_finite() {
+                    return Err(Error::InvalidMotion {
+                        frame: f,
+                        what: "non-finite value in pose".into(),
+                    });
+                }
+                unit_rotation(skeleton, f, j, q)?;
+            }
+        }
+        let mut m = Self {
+            frame_time: self.frame_time,
+            poses,
+            translations: self.translations.clone(),
+            translations_per_frame: self.translations_per_frame,
+        };
+        m.make_joints_hemisphere_continuous(moved.into_iter());
+        Ok(m)
     }
 
     /// The pose at the fractional frame `t` (clamped to `[0, len − 1]`):
@@ -320,6 +355,32 @@ pub struct Clip {
     pub motion: Motion,
 }
 
+/// Checks that rotation `q` of joint `j` at frame `f` is a unit
+/// quaternion (within 1e-6) and renormalises it, leaving an already-unit
+/// quaternion bit for bit (an edit that does not touch a frame must not
+/// change it).
+fn unit_rotation(
+    skeleton: &Skeleton,
+    f: usize,
+    j: usize,
+    q: &mut glam::DQuat,
+) -> Result<(), Error> {
+    let n = q.length();
+    if (n - 1.0).abs() > 1e-6 {
+        return Err(Error::InvalidMotion {
+            frame: f,
+            what: format!(
+                "joint '{}' rotation is not a unit quaternion (norm {n})",
+                skeleton.joint(j).name
+            ),
+        });
+    }
+    if (n - 1.0).abs() > 4.0 * f64::EPSILON {
+        *q /= n;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -428,5 +489,60 @@ mod tests {
         let mut bad = poses;
         bad[0].rotations.pop();
         assert!(Motion::new(sk, 1.0 / 30.0, bad, vec![]).is_err());
+    }
+
+    #[test]
+    fn with_poses_checks_only_the_changed_tracks_and_builds_what_new_builds() {
+        let clip = example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let n = m.len();
+        let full =
+            |poses: Vec<Pose>| Motion::new(sk, m.frame_time(), poses, m.translations().to_vec());
+        // Joint 3 moved at some frames (one of them to −q, one slightly off
+        // unit), joint 5 flipped from frame 10 on, the root moved.
+        let mut poses = m.poses().to_vec();
+        let turn = DQuat::from_rotation_x(0.3);
+        for p in &mut poses[4..9] {
+            p.rotations[3] = turn * p.rotations[3];
+        }
+        poses[6].rotations[3] = -poses[6].rotations[3];
+        poses[7].rotations[3] *= 1.0 + 1e-9;
+        for p in &mut poses[10..] {
+            p.rotations[5] = -p.rotations[5];
+        }
+        poses[2].root_position.y += 0.5;
+        let edited = m.with_poses(sk, poses.clone()).unwrap();
+        assert_eq!(edited, full(poses.clone()).unwrap());
+        assert_ne!(edited.pose(6).rotations[3], poses[6].rotations[3]);
+        assert_eq!(edited.pose(12).rotations[5], m.pose(12).rotations[5]);
+        // Unchanged poses give the same motion back, bit for bit.
+        assert_eq!(m.with_poses(sk, m.poses().to_vec()).unwrap(), *m);
+        // Bad values in a changed track, and bad shapes, are errors naming
+        // the frame, as from `Motion::new`.
+        for (f, j, q) in [
+            (7, 3, DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0)),
+            (n - 1, 8, DQuat::from_xyzw(f64::NAN, 0.0, 0.0, 1.0)),
+        ] {
+            let mut bad = poses.clone();
+            bad[f].rotations[j] = q;
+            let e = m.with_poses(sk, bad.clone()).unwrap_err().to_string();
+            assert_eq!(e, full(bad).unwrap_err().to_string());
+            assert!(e.contains(&format!("frame {f}")), "{e}");
+        }
+        let mut bad = poses.clone();
+        bad[9].root_position.z = f64::INFINITY;
+        assert!(
+            m.with_poses(sk, bad)
+                .unwrap_err()
+                .to_string()
+                .contains("frame 9")
+        );
+        let mut bad = poses.clone();
+        bad[1].rotations.pop();
+        assert_eq!(
+            m.with_poses(sk, bad.clone()).unwrap_err().to_string(),
+            full(bad).unwrap_err().to_string()
+        );
+        assert!(m.with_poses(sk, poses[1..].to_vec()).is_err());
     }
 }
