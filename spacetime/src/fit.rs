@@ -423,7 +423,8 @@ struct LevelCache {
     output: Vec<Pose>,
     /// The level's displacement map.
     spline: Option<UniformSpline>,
-    /// Per constrained frame, its errors after the level.
+    /// Per constrained frame, its errors before and after the level.
+    input_errors: Vec<FrameError>,
     errors: Vec<FrameError>,
     /// Which fit stored this level ([`FitCache::fits`] then).
     fit: u64,
@@ -434,22 +435,10 @@ struct LevelCache {
 struct FitCache {
     /// The number of fits that stored into this cache.
     fits: u64,
-    /// The errors before the first level.
-    initial: InitialCache,
     /// Each level's.
     levels: Vec<LevelCache>,
     /// The hinge axes the input shows ([`hinge_axes_from_motion`]).
     hinge_axes: Option<[Option<glam::DVec3>; 4]>,
-}
-
-/// The constraint errors before the first level, per constrained frame,
-/// with the stamps and poses they were measured at.
-#[derive(Clone, Debug, Default)]
-struct InitialCache {
-    frames: Vec<usize>,
-    stamps: Vec<u64>,
-    input: Vec<Pose>,
-    errors: Vec<FrameError>,
 }
 
 /// One frame's constraint errors: max and sum of the length violations,
@@ -512,36 +501,6 @@ fn fit_motion_cached(
         levels: Vec::new(),
         level_maps: Vec::new(),
     };
-    // The errors before the first level, per constrained frame (cached
-    // where the frame's pose and constraints are the last fit's).
-    let initial = cache
-        .as_deref()
-        .map(|c| &c.initial)
-        .filter(|c| c.frames == frames && c.input.len() == len);
-    let e0_frames = errors_reusing(
-        skeleton,
-        motion,
-        &poses,
-        constraints,
-        &frames,
-        &error_joints,
-        |j, f| {
-            initial
-                .filter(|c| c.stamps[j] == constraints.stamp(f) && c.input[f] == poses[f])
-                .map(|c| c.errors[j])
-        },
-        options.parallel,
-    );
-    report.initial_max_error_percent = aggregate_errors(&e0_frames, height).0;
-    if let Some(c) = cache.as_deref_mut() {
-        let c = &mut c.initial;
-        c.frames.clone_from(&frames);
-        c.stamps.clear();
-        c.stamps
-            .extend(frames.iter().map(|&f| constraints.stamp(f)));
-        c.input.clone_from(&poses);
-        c.errors = e0_frames;
-    }
     // The hybrid IK's humanoid map, detected once for every level, and
     // the hinge axes the input's bent knees and elbows show, for the
     // frames where a limb is straight.
@@ -574,6 +533,12 @@ fn fit_motion_cached(
     let mut level_scratch = LevelScratch::default();
     let mut scratch = FitScratch::new();
     let (mut todo, mut todo_frames, mut todo_rows) = (Vec::new(), Vec::new(), Vec::new());
+    // Per constrained frame, the errors at `poses` before the level: from
+    // the level's IK solves (which run forward kinematics at those poses
+    // anyway), or the cached level's for the frames it does not re-solve.
+    let (mut input_errors, mut todo_errors) = (Vec::new(), Vec::new());
+    // The last level's errors after it are these (not measured after it).
+    let mut deferred = false;
     let (mut dirty, mut changed_controls, mut moved) = (Vec::new(), Vec::new(), Vec::new());
     let mut input: Vec<Pose> = Vec::new();
     let mut recycled: Vec<Pose> = Vec::new();
@@ -644,22 +609,27 @@ fn fit_motion_cached(
         // Frames whose reference pose and constraints are those of the
         // cached fit reuse its IK answer (bit for bit the same result).
         todo.clear();
+        input_errors.clear();
+        input_errors.resize(frames.len(), (0.0, 0.0, 0, 0.0));
         let mut reused = 0;
         match prev.as_mut() {
-            Some(c) if is_inc => {
+            Some(c) if is_inc && c.input_errors.len() == frames.len() => {
                 // The same frames in the same order: the cached answers are
                 // taken whole (swapped, not copied) and the re-solved ones
                 // overwritten below.
                 std::mem::swap(&mut rows, &mut c.rows);
                 for (j, &f) in frames.iter().enumerate() {
                     if !dirty[f] && c.stamps[j] == constraints.stamp(f) {
+                        input_errors[j] = c.input_errors[j];
                         reused += 1;
                     } else {
                         todo.push(j);
                     }
                 }
             }
-            Some(c) if c.input.len() == len => {
+            Some(c)
+                if !is_inc && c.input.len() == len && c.input_errors.len() == c.frames.len() =>
+            {
                 for (j, &f) in frames.iter().enumerate() {
                     let hit =
                         c.frames.binary_search(&f).ok().filter(|&i| {
@@ -669,6 +639,7 @@ fn fit_motion_cached(
                         Some(i) => {
                             rows[j * dim..(j + 1) * dim]
                                 .copy_from_slice(&c.rows[i * dim..(i + 1) * dim]);
+                            input_errors[j] = c.input_errors[i];
                             reused += 1;
                         }
                         None => todo.push(j),
@@ -683,6 +654,7 @@ fn fit_motion_cached(
             todo_frames.clear();
             todo_frames.extend(todo.iter().map(|&j| frames[j]));
             todo_rows.resize(todo.len() * dim, 0.0);
+            todo_errors.resize(todo.len(), (0.0, 0.0, 0, 0.0));
         }
         let (iterations, iterated, max_unknowns) = solve_frames(
             skeleton,
@@ -694,6 +666,12 @@ fn fit_motion_cached(
             height,
             if every { &frames } else { &todo_frames },
             if every { &mut rows } else { &mut todo_rows },
+            if every {
+                &mut input_errors
+            } else {
+                &mut todo_errors
+            },
+            &error_joints,
             map,
             ik,
             options,
@@ -701,6 +679,24 @@ fn fit_motion_cached(
         if !every {
             for (k, &j) in todo.iter().enumerate() {
                 rows[j * dim..(j + 1) * dim].copy_from_slice(&todo_rows[k * dim..(k + 1) * dim]);
+                input_errors[j] = todo_errors[k];
+            }
+        }
+        if level == 0 {
+            report.initial_max_error_percent = aggregate_errors(&input_errors, height).0;
+        } else if deferred {
+            // The level above's errors after it.
+            let (max_e, mean_e, max_o) = aggregate_errors(&input_errors, height);
+            if let Some(r) = report.levels.last_mut() {
+                r.max_error_percent = max_e;
+                r.mean_error_percent = mean_e;
+                r.max_orientation_error_degrees = max_o;
+            }
+            if let Some(c) = cache
+                .as_deref_mut()
+                .and_then(|c| c.levels.get_mut(level - 1))
+            {
+                c.errors.clone_from(&input_errors);
             }
         }
         if cache.is_some() && !is_inc {
@@ -801,21 +797,33 @@ fn fit_motion_cached(
             }
         };
         // The constraint errors after the level, per constrained frame
-        // (cached where neither the pose nor the constraints changed).
-        let mut frame_errors = errors_reusing(
-            skeleton,
-            motion,
-            &poses,
-            constraints,
-            &frames,
-            &error_joints,
-            |j, f| {
-                inc.filter(|c| !moved[f] && c.stamps[j] == constraints.stamp(f))
-                    .map(|c| c.errors[j])
-            },
-            options.parallel,
-        );
-        let (max_e, mean_e, max_o) = aggregate_errors(&frame_errors, height);
+        // (cached where neither the pose nor the constraints changed):
+        // measured here after the last level, or when the tolerance may
+        // stop the fit; otherwise the next level's IK measures them at its
+        // input poses (these) and they are filled in there.
+        deferred = level + 1 < total_levels && options.tolerance_percent <= 0.0;
+        let mut frame_errors = if deferred {
+            Vec::new()
+        } else {
+            errors_reusing(
+                skeleton,
+                motion,
+                &poses,
+                constraints,
+                &frames,
+                &error_joints,
+                |j, f| {
+                    inc.filter(|c| !moved[f] && c.stamps[j] == constraints.stamp(f))
+                        .and_then(|c| c.errors.get(j).copied())
+                },
+                options.parallel,
+            )
+        };
+        let (max_e, mean_e, max_o) = if deferred {
+            (f64::NAN, f64::NAN, f64::NAN)
+        } else {
+            aggregate_errors(&frame_errors, height)
+        };
         report.levels.push(LevelReport {
             frames_per_knot: spacing,
             seconds: t_level.elapsed().as_secs_f64(),
@@ -851,6 +859,7 @@ fn fit_motion_cached(
             }
             lc.output.clone_from(&poses);
             std::mem::swap(&mut lc.errors, &mut frame_errors);
+            std::mem::swap(&mut lc.input_errors, &mut input_errors);
             if options.keep_levels {
                 report.level_maps.push(spline.clone());
             }
@@ -974,7 +983,9 @@ fn validate(
 }
 
 /// IK at every constrained frame from the current poses; row `i` of
-/// `rows` gets `m^{t_i} ⊖ m(t_i)`. Returns the summed iterations and the
+/// `rows` gets `m^{t_i} ⊖ m(t_i)` and `errors[i]` the frame's constraint
+/// errors at `m(t_i)` (those of [`frame_error`], forward kinematics over
+/// `error_joints`). Returns the summed iterations and the
 /// number of frames that iterated, and the most unknowns of any frame.
 #[allow(clippy::too_many_arguments)]
 fn solve_frames(
@@ -987,15 +998,17 @@ fn solve_frames(
     height: f64,
     frames: &[usize],
     rows: &mut [f64],
+    errors: &mut [FrameError],
+    error_joints: &[usize],
     map: Option<&HumanoidMap>,
     ik: IkBackend,
     options: &FitOptions,
 ) -> Result<(usize, usize, usize), Error> {
     let dim = 3 * (skeleton.len() + 1);
-    let solve_one = |state: &mut (FrameSolver, IkSolution, Displacement),
-                     (&f, row): (&usize, &mut [f64])|
+    let solve_one = |state: &mut FrameState,
+                     ((&f, row), error): ((&usize, &mut [f64]), &mut FrameError)|
      -> Result<(usize, usize, usize), Error> {
-        let (solver, sol, d) = state;
+        let (solver, sol, d, world) = state;
         let problem = IkProblem {
             skeleton,
             reference: &poses[f],
@@ -1009,6 +1022,10 @@ fn solve_frames(
         // (`validate`) and every pose it builds is finite (inputs are, and
         // each level's map is fitted only to finite answers), so the
         // solvers skip the per-problem check.
+        // The frame's errors before the level, from the solver's forward
+        // kinematics of the reference pose where it kept them (the same
+        // numbers `frame_error` computes), else from a pass of its own.
+        let mut reference_world = None;
         let unknowns = match (solver, map) {
             (FrameSolver::Hybrid(s), Some(map)) => {
                 s.solve_validated(&problem, map, sol);
@@ -1018,6 +1035,7 @@ fn solve_frames(
                     sol.pose.ominus_into(&poses[f], d);
                     d.write_flat(row);
                 }
+                reference_world = s.reference_world();
                 s.unknowns()
             }
             (FrameSolver::Hybrid(_), None) => {
@@ -1031,6 +1049,10 @@ fn solve_frames(
                 s.unknowns()
             }
         };
+        *error = match reference_world {
+            Some(w) => errors_in_world(problem.constraints, w),
+            None => frame_error(skeleton, motion, poses, constraints, f, error_joints, world),
+        };
         Ok((sol.iterations, usize::from(sol.iterations > 0), unknowns))
     };
     let init = || {
@@ -1038,12 +1060,18 @@ fn solve_frames(
             IkBackend::Numerical(o) => FrameSolver::Numerical(Box::new(NumericalSolver::new(o))),
             IkBackend::Hybrid(o) => FrameSolver::Hybrid(Box::new(HybridSolver::new(o))),
         };
-        (solver, IkSolution::new(), Displacement::default())
+        (
+            solver,
+            IkSolution::new(),
+            Displacement::default(),
+            Vec::new(),
+        )
     };
     if options.parallel {
         frames
             .par_iter()
             .zip(rows.par_chunks_mut(dim))
+            .zip(errors.par_iter_mut())
             .map_init(init, solve_one)
             .try_reduce(
                 || (0, 0, 0),
@@ -1052,13 +1080,21 @@ fn solve_frames(
     } else {
         let mut state = init();
         let mut total = (0, 0, 0);
-        for item in frames.iter().zip(rows.chunks_mut(dim)) {
+        for item in frames
+            .iter()
+            .zip(rows.chunks_mut(dim))
+            .zip(errors.iter_mut())
+        {
             let (i, f, u) = solve_one(&mut state, item)?;
             total = (total.0 + i, total.1 + f, total.2.max(u));
         }
         Ok(total)
     }
 }
+
+/// One worker's IK solver, answer, displacement and forward-kinematics
+/// scratch.
+type FrameState = (FrameSolver, IkSolution, Displacement, Vec<WorldTransform>);
 
 /// One worker's IK solver.
 enum FrameSolver {
@@ -1255,8 +1291,14 @@ fn frame_error(
         joints,
         world,
     );
+    errors_in_world(constraints.at(f), world)
+}
+
+/// The errors of `constraints` given the world transforms of their joints
+/// and ancestors.
+fn errors_in_world(constraints: &[Constraint], world: &[WorldTransform]) -> FrameError {
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
-    for c in constraints.at(f) {
+    for c in constraints {
         let v = constraint_violation(
             c,
             |j, off| world[j].position_world + world[j].rotation_world * off,
@@ -1521,6 +1563,67 @@ mod tests {
     #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
     use super::*;
+
+    /// A level's errors, measured by the next level's IK at its input
+    /// poses, are those a pass of forward kinematics after the level gives,
+    /// bit for bit: the same as after the last level of a shorter fit, and
+    /// as when a tolerance makes the fit measure them after every level.
+    #[test]
+    fn errors_measured_by_the_next_level_are_those_measured_after_it() {
+        let clip = crate::example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let p = crate::terrain_walk_problem(&clip, &crate::BenchOptions::default()).unwrap();
+        let bits = |l: &LevelReport| {
+            [
+                l.max_error_percent,
+                l.mean_error_percent,
+                l.max_orientation_error_degrees,
+            ]
+            .map(f64::to_bits)
+        };
+        for ik in [
+            FitOptions::default_ik(),
+            IkBackend::Numerical(NumericalOptions::default()),
+        ] {
+            let opts = FitOptions::default().ik(ik).parallel(false);
+            let (out, full) = fit_motion(sk, m, &p.constraints, &[], p.height, &opts).unwrap();
+            assert!(full.levels.iter().all(|l| l.max_error_percent > 0.0));
+            for k in 1..=opts.levels {
+                let (_, short) = fit_motion(
+                    sk,
+                    m,
+                    &p.constraints,
+                    &[],
+                    p.height,
+                    &opts.clone().levels(k),
+                )
+                .unwrap();
+                assert_eq!(
+                    bits(&short.levels[k - 1]),
+                    bits(&full.levels[k - 1]),
+                    "level {k}"
+                );
+                assert_eq!(
+                    short.initial_max_error_percent.to_bits(),
+                    full.initial_max_error_percent.to_bits()
+                );
+            }
+            let (out_t, tol) = fit_motion(
+                sk,
+                m,
+                &p.constraints,
+                &[],
+                p.height,
+                &opts.clone().tolerance_percent(1e-9),
+            )
+            .unwrap();
+            assert_eq!(out_t, out);
+            assert_eq!(tol.levels.len(), full.levels.len());
+            for (a, b) in tol.levels.iter().zip(&full.levels) {
+                assert_eq!(bits(a), bits(b));
+            }
+        }
+    }
 
     /// Fitting, evaluating and composing only the moved columns gives the
     /// poses and the map of the full-width fit, bit for bit (including

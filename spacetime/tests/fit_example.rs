@@ -176,6 +176,7 @@ fn incremental_refits_equal_fresh_fits_and_reuse_untouched_frames() {
     *inc.constraints_mut() = fc.clone();
     let (first, r0) = inc.refit().unwrap();
     let first = first.clone();
+    let r0 = r0.clone();
     assert!(r0.levels.iter().all(|l| l.reused_frames == 0));
     // Drag the right hand at one frame.
     let hand = sk.find("RightHand").unwrap();
@@ -192,11 +193,14 @@ fn incremental_refits_equal_fresh_fits_and_reuse_untouched_frames() {
     let r1 = r1.clone();
     let mut fresh_c = fc.clone();
     fresh_c.add(f, pin);
-    let (fresh, _) = spacetime::fit_motion(sk, m, &fresh_c, &[], h, &opts).unwrap();
+    let (fresh, fresh_r) = spacetime::fit_motion(sk, m, &fresh_c, &[], h, &opts).unwrap();
     assert!(
         edited == fresh,
         "an incremental refit must equal a fresh fit"
     );
+    // And report the same errors, bit for bit: those of reused frames come
+    // from the cache, the others are measured again.
+    assert_eq!(error_bits(&r1), error_bits(&fresh_r));
     for l in &r1.levels {
         assert!(
             l.reused_frames > 0,
@@ -231,4 +235,21 @@ fn incremental_refits_equal_fresh_fits_and_reuse_untouched_frames() {
         "removing the edit must restore the first fit"
     );
     assert!(r2.levels[0].reused_frames > 0);
+    assert_eq!(error_bits(r2), error_bits(&r0));
+}
+
+/// A report's errors (before the levels and after each), as bits.
+fn error_bits(r: &spacetime::FitReport) -> Vec<u64> {
+    let mut out = vec![r.initial_max_error_percent.to_bits()];
+    for l in &r.levels {
+        out.extend(
+            [
+                l.max_error_percent,
+                l.mean_error_percent,
+                l.max_orientation_error_degrees,
+            ]
+            .map(f64::to_bits),
+        );
+    }
+    out
 }

@@ -440,13 +440,17 @@ struct Model {
     /// and the violations follow from the limb solutions alone.
     limbs_only: bool,
     /// Per plan, at [`Model::start`]'s answer: the position constraint's
-    /// point and the lower joint's world rotation (when it has an
-    /// orientation goal).
-    limb_ends: Vec<(DVec3, Option<DQuat>)>,
+    /// point and, for an orientation constraint, `log(target⁻¹·R)` of the
+    /// lower joint's world rotation `R` (its violation is the length).
+    limb_ends: Vec<(DVec3, Option<DVec3>)>,
     /// The limbs the problem's structure allows (see [`Model::scan_limbs`]).
     candidates: Vec<LimbCandidate>,
     /// The map `candidates` were found with.
     scanned_map: Option<HumanoidMap>,
+    /// `world` holds the reference pose's forward kinematics (set by
+    /// [`Model::prepare`], cleared when [`Model::displace`] moves the
+    /// torso).
+    world_is_reference: bool,
 }
 
 /// One of [`Model::start`]'s swivel candidates for a limb: its part of
@@ -518,6 +522,7 @@ impl Model {
     /// unknowns `y`, solving the limbs in closed form. False when a limb
     /// solve fails.
     fn displace(&mut self, problem: &IkProblem<'_>, y: &[f64]) -> bool {
+        self.world_is_reference = false;
         let r = problem.reference;
         copy_pose(&mut self.obj.pose, r);
         self.xfull.iter_mut().for_each(|v| *v = 0.0);
@@ -769,13 +774,16 @@ impl Model {
                     rw * rots[2]
                 });
                 g_limbs += cost;
+                let mut turn = None;
                 if let (Some(oi), Some(r)) = (plan.orientation, lower_world) {
                     let c = &problem.constraints[oi];
                     if let ConstraintKind::Orientation { target_world, .. } = c.kind() {
-                        g_limbs += c.weight() * log(target_world.conjugate() * r).length_squared();
+                        let v = log(target_world.conjugate() * r);
+                        g_limbs += c.weight() * v.length_squared();
+                        turn = Some(v);
                     }
                 }
-                self.limb_ends[k] = (p, lower_world);
+                self.limb_ends[k] = (p, turn);
             }
             compare_fully |= below;
         }
@@ -918,17 +926,14 @@ impl Model {
         }
         out.clear();
         out.resize(problem.constraints.len(), 0.0);
-        for (plan, &(p, lower_world)) in self.plans.iter().zip(&self.limb_ends) {
+        for (plan, &(p, turn)) in self.plans.iter().zip(&self.limb_ends) {
             if let ConstraintKind::Position { target_world, .. } =
                 problem.constraints[plan.position].kind()
             {
                 out[plan.position] = (p - *target_world).length();
             }
-            if let (Some(oi), Some(r)) = (plan.orientation, lower_world)
-                && let ConstraintKind::Orientation { target_world, .. } =
-                    problem.constraints[oi].kind()
-            {
-                out[oi] = log(target_world.conjugate() * r).length();
+            if let (Some(oi), Some(v)) = (plan.orientation, turn) {
+                out[oi] = v.length();
             }
         }
         true
@@ -960,6 +965,7 @@ impl Model {
             self.obj.fk_joints(),
             &mut self.world,
         );
+        self.world_is_reference = true;
         self.scan_limbs(problem, map, structure_changed);
         let cs = problem.constraints;
         for ci in 0..self.candidates.len() {
@@ -1229,6 +1235,17 @@ impl HybridSolver {
     }
 
     /// [`HybridSolver::solve`] for a problem already validated.
+    /// After a solve: the world transforms of the reference pose at its
+    /// constrained joints and their ancestors (the others are stale), when
+    /// the solve left them (it did unless it moved the torso itself); the
+    /// same numbers [`crate::fk::forward_kinematics_subset_into`] gives
+    /// there.
+    pub(crate) fn reference_world(&self) -> Option<&[WorldTransform]> {
+        self.model
+            .world_is_reference
+            .then_some(self.model.world.as_slice())
+    }
+
     pub(crate) fn solve_validated(
         &mut self,
         problem: &IkProblem<'_>,
