@@ -779,7 +779,7 @@ fn fit_motion_cached(
                     &mut input,
                     std::mem::replace(&mut poses, std::mem::take(&mut out)),
                 );
-                sp
+                Some(sp)
             }
             None => {
                 let sp = fit_and_compose(
@@ -791,6 +791,7 @@ fn fit_motion_cached(
                     &mut level_scratch,
                     &mut scratch,
                     options.parallel,
+                    cache.is_some() || options.keep_levels,
                 )?;
                 moved.resize(len, true);
                 sp
@@ -861,12 +862,12 @@ fn fit_motion_cached(
             std::mem::swap(&mut lc.errors, &mut frame_errors);
             std::mem::swap(&mut lc.input_errors, &mut input_errors);
             if options.keep_levels {
-                report.level_maps.push(spline.clone());
+                report.level_maps.extend(spline.clone());
             }
-            lc.spline = Some(spline);
+            lc.spline = spline;
             c[level] = lc;
         } else if options.keep_levels {
-            report.level_maps.push(spline);
+            report.level_maps.extend(spline);
         }
         above_fit = this_fit;
         if options.tolerance_percent > 0.0 && max_e <= options.tolerance_percent {
@@ -1149,7 +1150,8 @@ struct LevelScratch {
 /// Eq. 2 and the map's evaluation are linear and column by column: a
 /// column no answer moves (a joint no frame's solve turned) has a zero
 /// map, so only the moved columns are fitted, evaluated and composed, bit
-/// for bit the numbers of the full width. Returns the full-width map.
+/// for bit the numbers of the full width. Returns the full-width map when
+/// `want_map` (else it may return `None`).
 #[allow(clippy::too_many_arguments)]
 fn fit_and_compose(
     knots: Knots,
@@ -1160,7 +1162,8 @@ fn fit_and_compose(
     buf: &mut LevelScratch,
     scratch: &mut FitScratch,
     parallel: bool,
-) -> Result<UniformSpline, Error> {
+    want_map: bool,
+) -> Result<Option<UniformSpline>, Error> {
     let len = poses.len();
     let LevelScratch {
         cols,
@@ -1168,18 +1171,30 @@ fn fit_and_compose(
         field,
     } = buf;
     cols.clear();
-    cols.extend((0..dim).filter(|&c| rows.chunks_exact(dim).any(|r| r[c] != 0.0)));
-    let k = cols.len();
+    cols.resize(dim, 0);
+    for r in rows.chunks_exact(dim) {
+        for (m, &v) in cols.iter_mut().zip(r) {
+            *m |= usize::from(v != 0.0);
+        }
+    }
+    let mut k = 0;
+    for c in 0..dim {
+        if cols[c] != 0 {
+            cols[k] = c;
+            k += 1;
+        }
+    }
+    cols.truncate(k);
     if k == 0 {
         // No frame moved (every constraint already met).
-        return Ok(UniformSpline::zero(knots, dim)?);
+        return Ok(Some(UniformSpline::zero(knots, dim)?));
     }
     if 4 * k >= 3 * dim {
         let sp = UniformSpline::fit_with(knots, dim, params, rows, scratch)?;
         field.resize(len * dim, 0.0);
         sp.eval_frames_into(0..len, field);
         compose(poses, field, dim, parallel);
-        return Ok(sp);
+        return Ok(Some(sp));
     }
     compact.clear();
     for r in rows.chunks_exact(dim) {
@@ -1188,7 +1203,10 @@ fn fit_and_compose(
     let sc = UniformSpline::fit_with(knots, k, params, compact, scratch)?;
     field.resize(len * k, 0.0);
     sc.eval_frames_into(0..len, &mut field[..len * k]);
-    compose_columns(poses, &field[..len * k], cols, dim, parallel);
+    compose_columns(poses, &field[..len * k], cols, parallel);
+    if !want_map {
+        return Ok(None);
+    }
     // The full map, for the cache and the report.
     let mut control = vec![0.0; knots.control_count() * dim];
     for (full, part) in control
@@ -1199,31 +1217,47 @@ fn fit_and_compose(
             full[c] = v;
         }
     }
-    Ok(UniformSpline::from_control(knots, dim, control)?)
+    Ok(Some(UniformSpline::from_control(knots, dim, control)?))
 }
 
-/// [`compose`] for a field of only the columns `cols` (at least one) of
-/// the `dim`-wide rows (the others zero).
-fn compose_columns(poses: &mut [Pose], field: &[f64], cols: &[usize], dim: usize, parallel: bool) {
+/// [`compose`] for a field of only the columns `cols` (ascending, at
+/// least one) of the full rows (the others zero): only the root and the
+/// joints with a moved column are composed, as [`compose_pose`] does them.
+fn compose_columns(poses: &mut [Pose], field: &[f64], cols: &[usize], parallel: bool) {
+    const NONE: usize = usize::MAX;
     let k = cols.len();
-    let apply = |row: &mut Vec<f64>, (pose, part): (&mut Pose, &[f64])| {
-        row.clear();
-        row.resize(dim, 0.0);
-        for (&c, &v) in cols.iter().zip(part) {
-            row[c] = v;
+    // Per moved joint (0 the root translation, 1 + j joint j): its three
+    // components' places in a field row (`NONE` for a zero component).
+    // The root is always there: `compose_pose` adds its zeros too (which
+    // turn a −0 coordinate into +0).
+    let mut groups: Vec<(usize, [usize; 3])> = vec![(0, [NONE; 3])];
+    for (i, &c) in cols.iter().enumerate() {
+        let g = c / 3;
+        if groups.last().is_none_or(|&(h, _)| h != g) {
+            groups.push((g, [NONE; 3]));
         }
-        compose_pose(pose, row);
+        if let Some(last) = groups.last_mut() {
+            last.1[c % 3] = i;
+        }
+    }
+    let apply = |(pose, part): (&mut Pose, &[f64])| {
+        for &(g, at) in &groups {
+            let v = DVec3::from_array(at.map(|i| if i == NONE { 0.0 } else { part[i] }));
+            if g == 0 {
+                pose.root_position += v;
+            } else if v != DVec3::ZERO {
+                let q = &mut pose.rotations[g - 1];
+                *q = (*q * quatmap::exp(v)).normalize();
+            }
+        }
     };
     if parallel {
         poses
             .par_iter_mut()
             .zip(field.par_chunks(k))
-            .for_each_init(Vec::new, apply);
+            .for_each(apply);
     } else {
-        let mut row = Vec::new();
-        for x in poses.iter_mut().zip(field.chunks(k)) {
-            apply(&mut row, x);
-        }
+        poses.iter_mut().zip(field.chunks(k)).for_each(apply);
     }
 }
 
@@ -1627,8 +1661,9 @@ mod tests {
 
     /// Fitting, evaluating and composing only the moved columns gives the
     /// poses and the map of the full-width fit, bit for bit (including
-    /// columns that hold only −0), and the full width when most columns
-    /// move or none.
+    /// columns that hold only −0 and a −0 root coordinate), and the full
+    /// width when most columns move or none; the map is built only when
+    /// asked for.
     #[test]
     fn fitting_only_the_moved_columns_changes_no_bit() {
         let clip = crate::example_walk();
@@ -1652,10 +1687,16 @@ mod tests {
             let full = UniformSpline::fit_with(knots, dim, &params, &rows, &mut scratch).unwrap();
             let mut field = vec![0.0; len * dim];
             full.eval_frames_into(0..len, &mut field);
-            let mut expected = m.poses().to_vec();
-            compose(&mut expected, &field, dim, false);
-            for parallel in [false, true] {
-                let mut poses = m.poses().to_vec();
+            // A −0 root coordinate (+0 after composing its zero).
+            let mut input = m.poses().to_vec();
+            input[5].root_position.x = -0.0;
+            let mut expected = input.clone();
+            if !moved.is_empty() {
+                // (With nothing moved the poses are left as they are.)
+                compose(&mut expected, &field, dim, false);
+            }
+            for (parallel, want_map) in [(false, true), (true, true), (false, false)] {
+                let mut poses = input.clone();
                 let mut buf = LevelScratch::default();
                 let sp = fit_and_compose(
                     knots,
@@ -1666,16 +1707,23 @@ mod tests {
                     &mut buf,
                     &mut scratch,
                     parallel,
+                    want_map,
                 )
                 .unwrap();
                 assert_eq!(buf.cols.len(), moved.len());
                 let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                 assert_eq!(
-                    bits(sp.control()),
-                    bits(full.control()),
-                    "{} moved",
-                    moved.len()
+                    sp.is_some(),
+                    want_map || moved.is_empty() || 4 * moved.len() >= 3 * dim
                 );
+                if let Some(sp) = sp {
+                    assert_eq!(
+                        bits(sp.control()),
+                        bits(full.control()),
+                        "{} moved",
+                        moved.len()
+                    );
+                }
                 for (f, (a, b)) in poses.iter().zip(&expected).enumerate() {
                     assert_eq!(
                         a.root_position.to_array().map(f64::to_bits),
