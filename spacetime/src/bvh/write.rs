@@ -70,9 +70,27 @@ fn rest_size(skeleton: &Skeleton) -> f64 {
 /// well within 1e-6 of the figure's size.
 ///
 /// # Errors
-/// [`Error::Io`] (path `<output>`) when `w` fails.
+/// [`Error::Io`] (path `<output>`) when `w` fails;
+/// [`Error::InvalidSkeleton`] for a skeleton without a single channel
+/// (its frame lines would be empty, and no reader can count them).
 pub fn write_bvh<W: Write>(w: W, clip: &Clip) -> Result<(), Error> {
+    check_writable(clip)?;
     write_impl(w, clip).map_err(|e| io_error(Path::new("<output>"), e))
+}
+
+/// A BVH file needs at least one channel: the frames are counted by their
+/// lines of values.
+fn check_writable(clip: &Clip) -> Result<(), Error> {
+    let sk = &clip.skeleton;
+    if sk.channel_count() == 0 {
+        return Err(Error::InvalidSkeleton {
+            joint: sk.joint(0).name.clone(),
+            what: "no joint has a channel, so the BVH frame lines would be empty and \
+                   unreadable; give the root its position and rotation channels"
+                .into(),
+        });
+    }
+    Ok(())
 }
 
 fn write_impl<W: Write>(mut w: W, clip: &Clip) -> io::Result<()> {
@@ -248,12 +266,14 @@ fn close(skeleton: &Skeleton, i: usize, depth: usize, text: &mut String) {
 /// # Errors
 /// [`Error::Io`] naming `path` when it exists and `overwrite` is false
 /// (kind [`io::ErrorKind::AlreadyExists`]), or when creating, writing or
-/// renaming fails.
+/// renaming fails; [`Error::InvalidSkeleton`] as [`write_bvh`] (nothing is
+/// written).
 pub fn write_bvh_file_atomic(
     path: impl AsRef<Path>,
     clip: &Clip,
     overwrite: bool,
 ) -> Result<(), Error> {
+    check_writable(clip)?;
     crate::atomic::write_atomic(path, overwrite, |w| write_impl(w, clip))
 }
 
@@ -282,6 +302,57 @@ pub fn is_same_file(a: impl AsRef<Path>, b: impl AsRef<Path>) -> bool {
 #[cfg(test)]
 mod tests {
     use super::push_fixed;
+    use crate::{Clip, Joint, Motion, Skeleton};
+    use glam::DVec3;
+    use quatmap::Pose;
+
+    /// A skeleton without a single channel has empty frame lines, which no
+    /// reader can count: writing it is an error naming the problem, and
+    /// no file is left behind. One channel anywhere makes it readable.
+    #[test]
+    fn a_skeleton_without_channels_is_refused() {
+        let joint = |name: &str, parent, channels| Joint {
+            name: name.to_owned(),
+            parent,
+            offset: DVec3::new(0.0, 1.0, 0.0),
+            channels,
+            end_site: Some(DVec3::Y),
+        };
+        let clip = |channels: Vec<crate::Channel>| {
+            let sk = Skeleton::new(vec![
+                joint("Hips", None, vec![]),
+                joint("Chest", Some(0), channels),
+            ])
+            .unwrap();
+            let poses = vec![Pose::identity(2); 3];
+            let motion = Motion::new(&sk, 1.0 / 30.0, poses, vec![]).unwrap();
+            Clip {
+                skeleton: sk,
+                motion,
+            }
+        };
+        let bare = clip(vec![]);
+        let mut out = Vec::new();
+        let e = super::write_bvh(&mut out, &bare).unwrap_err().to_string();
+        assert!(
+            e.contains("Hips") && e.contains("no joint has a channel"),
+            "{e}"
+        );
+        // (What would have been written does not read back.)
+        super::write_impl(&mut out, &bare).unwrap();
+        assert!(crate::read_bvh_str(std::str::from_utf8(&out).unwrap()).is_err());
+        let dir = std::env::temp_dir().join(format!("spacetime-nochan-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bare.bvh");
+        assert!(super::write_bvh_file_atomic(&path, &bare, false).is_err());
+        assert!(!path.exists());
+        let one = clip(vec![crate::Channel::Zrotation]);
+        out.clear();
+        super::write_bvh(&mut out, &one).unwrap();
+        let back = crate::read_bvh_str(std::str::from_utf8(&out).unwrap()).unwrap();
+        assert_eq!(back.clip.motion.len(), 3);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn fixed_formatting_matches_format_to_the_last_place() {
