@@ -110,6 +110,8 @@ pub struct LimbBuilder {
     poles_parent: Option<(DVec3, DVec3)>,
     reference_shoulder_local: DQuat,
     reference_hinge_angle: f64,
+    /// `(sin β_ref, cos β_ref)`.
+    reference_hinge_sin_cos: (f64, f64),
 }
 
 /// A reference pose of a captured (mocap) limb whose elbow is a ball joint:
@@ -254,6 +256,7 @@ impl LimbBuilder {
             poles_parent: None,
             reference_shoulder_local: DQuat::IDENTITY,
             reference_hinge_angle: 0.0,
+            reference_hinge_sin_cos: (0.0, 1.0),
         }
     }
 
@@ -332,8 +335,31 @@ impl LimbBuilder {
             }
         };
 
-        let beta_ref = wrap_pi(2.0 * elbow_local.xyz().dot(axis_upper).atan2(elbow_local.w));
-        let elbow_rest = (DQuat::from_axis_angle(axis_upper, -beta_ref) * elbow_local).normalize();
+        // β_ref = 2·atan2(s, c) (wrapped to (−π, π]), s = q_xyz·a, c = q_w:
+        // its half angle's sine and cosine are (s, c)/|(s, c)|, negated where
+        // the wrap turned the half angle by π, and give R(a, −β_ref) and
+        // sin β_ref, cos β_ref without evaluating them again.
+        let (s, c) = (elbow_local.xyz().dot(axis_upper), elbow_local.w);
+        let beta_ref = wrap_pi(2.0 * s.atan2(c));
+        let r = (s * s + c * c).sqrt();
+        let (sin_half, cos_half) = if r > 1e-150 {
+            let sign = if c < 0.0 || (c == 0.0 && s < 0.0) {
+                -1.0
+            } else {
+                1.0
+            };
+            (sign * s / r, sign * c / r)
+        } else {
+            (0.5 * beta_ref).sin_cos()
+        };
+        let turn_back = axis_upper * -sin_half;
+        let elbow_rest = (DQuat::from_xyzw(turn_back.x, turn_back.y, turn_back.z, cos_half)
+            * elbow_local)
+            .normalize();
+        let reference_hinge_sin_cos = (
+            2.0 * sin_half * cos_half,
+            (cos_half - sin_half) * (cos_half + sin_half),
+        );
         Ok(Self {
             elbow_upper,
             hinge_axis_upper: axis_upper,
@@ -344,6 +370,7 @@ impl LimbBuilder {
             poles_parent: None,
             reference_shoulder_local: shoulder_local,
             reference_hinge_angle: beta_ref,
+            reference_hinge_sin_cos,
         })
     }
 
@@ -472,7 +499,8 @@ impl LimbBuilder {
         limb.compile_reach();
         // The limb frame at the reference hinge angle, computed once for
         // the bend sign and the rest frame.
-        let wrist_ref = limb.wrist_upper(self.reference_hinge_angle);
+        let (sin_ref, cos_ref) = self.reference_hinge_sin_cos;
+        let wrist_ref = limb.wrist_upper_sin_cos(sin_ref, cos_ref);
         let (x_ref, len_ref, m_ref) = limb.axis_and_unsigned_bend(wrist_ref);
         limb.bend_sign = limb.bend_sign_from(x_ref, m_ref);
 

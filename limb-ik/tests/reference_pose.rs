@@ -4,6 +4,8 @@
 mod common;
 
 use common::*;
+use std::f64::consts::PI;
+
 use glam::{DQuat, DVec3};
 use limb_ik::{LimbBuilder, LimbGoal, LimbIkError, ReferencePose, SolveOptions};
 use proptest::prelude::*;
@@ -143,4 +145,90 @@ fn straight_reference_limb() {
         .unwrap();
     assert!(quat_angle(s.elbow_local, r.elbow_local) < 1e-7);
     assert!(quat_angle(s.shoulder_local, r.shoulder_local) < 1e-7);
+}
+
+/// The reference hinge angle and the rest rotation come from the elbow
+/// rotation's half angle without evaluating it again: at hinge angles
+/// next to ±π (where the angle wraps and the half angle turns by π), for
+/// both signs of the quaternion, and for an elbow turned by π about an
+/// axis across the hinge (no twist about it at all), the limb still
+/// reproduces the elbow rotation at its reference hinge angle, and its
+/// wrist there is the reference pose's.
+#[test]
+fn reference_hinge_angle_at_the_wrap_and_without_twist() {
+    let base = ReferencePose {
+        parent_rotation_world: DQuat::from_rotation_z(0.3),
+        shoulder_position_world: DVec3::new(0.1, 1.4, 0.0),
+        elbow_position_world: DVec3::new(0.4, 1.2, 0.05),
+        wrist_position_world: DVec3::new(0.5, 0.9, 0.2),
+        shoulder_local: DQuat::from_rotation_y(0.2),
+        elbow_local: DQuat::IDENTITY,
+        wrist_local: DQuat::from_rotation_x(0.1),
+        fallback_hinge_axis_upper: None,
+    };
+    let a = LimbBuilder::from_reference_pose(&base)
+        .unwrap()
+        .build()
+        .unwrap()
+        .hinge_axis_upper();
+    let swing = DQuat::from_axis_angle(a.any_orthonormal_vector(), 0.4);
+    let eps = 1e-9;
+    let mut cases = Vec::new();
+    for beta in [PI - eps, -PI + eps, PI, 0.5 * PI, -0.5 * PI, 0.3] {
+        let q = DQuat::from_axis_angle(a, beta) * swing;
+        cases.push((q, Some(beta)));
+        cases.push((-q, Some(beta)));
+    }
+    // π about an axis across the hinge: no twist about the hinge (the
+    // half angle's sine and cosine are both at rounding level, so β_ref is
+    // whatever they give; the rest rotation must still undo it).
+    let across = DQuat::from_axis_angle(a.any_orthonormal_vector(), PI);
+    cases.push((across, None));
+    cases.push((-across, None));
+    // The same exactly (s = c = 0): a bend in the z = 0 plane with
+    // unrotated parent and shoulder has the hinge axis ±z, and the elbow
+    // turns by π about x.
+    let planar = ReferencePose {
+        parent_rotation_world: DQuat::IDENTITY,
+        shoulder_position_world: DVec3::new(0.0, 1.0, 0.0),
+        elbow_position_world: DVec3::new(0.3, 0.8, 0.0),
+        wrist_position_world: DVec3::new(0.4, 0.5, 0.0),
+        shoulder_local: DQuat::IDENTITY,
+        ..base
+    };
+    let flat = LimbBuilder::from_reference_pose(&planar)
+        .unwrap()
+        .build()
+        .unwrap();
+    assert_eq!(flat.hinge_axis_upper().x, 0.0);
+    assert_eq!(flat.hinge_axis_upper().y, 0.0);
+    let mut all: Vec<_> = cases.into_iter().map(|(q, b)| (base, q, b)).collect();
+    all.push((planar, DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0), Some(0.0)));
+    all.push((planar, DQuat::from_xyzw(0.0, -1.0, 0.0, 0.0), Some(0.0)));
+    for (pose, q, beta) in all {
+        let r = ReferencePose {
+            elbow_local: q,
+            ..pose
+        };
+        let builder = LimbBuilder::from_reference_pose(&r).unwrap();
+        let limb = builder.build().unwrap();
+        let b = limb.reference_hinge_angle();
+        assert!(b > -PI && b <= PI, "{b}");
+        if let Some(beta) = beta {
+            assert!(wrap(b - beta).abs() < 1e-9, "β_ref {b} for {beta}");
+        }
+        assert!(
+            quat_angle(limb.elbow_local(b), q) < 1e-12,
+            "{q:?}: elbow at β_ref {:?}",
+            limb.elbow_local(b)
+        );
+        let s = limb
+            .solve(
+                &goal_of(&r),
+                0.0,
+                &SolveOptions::default().preferred_hinge_angle(b),
+            )
+            .unwrap();
+        assert!(quat_angle(s.elbow_local, q) < 1e-7, "{q:?}");
+    }
 }
