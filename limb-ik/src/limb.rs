@@ -428,6 +428,36 @@ impl LimbBuilder {
     /// * [`LimbIkError::ParallelPoles`] if `|pole × fallback| <`
     ///   [`MIN_POLE_SINE`] (unit vectors).
     pub fn build(&self) -> Result<Limb, LimbIkError> {
+        self.build_limited(|_| Ok(self.hinge_limits))
+    }
+
+    /// [`LimbBuilder::build`] with the hinge limited to the reference's
+    /// side of straight, in place of the builder's limits: `[β_s, β_s + π]`
+    /// when the reference hinge angle lies on that side of the straight
+    /// angle `β_s = π − ψ0` (or within 1e-6 rad of it: a straight
+    /// reference bends the positive way), else `[β_s − π, β_s]`. Elbows and
+    /// knees bend one way; so limited, a solve never picks the mirrored
+    /// bend (the same elbow point at swivel `θ + π`).
+    ///
+    /// # Errors
+    ///
+    /// As [`LimbBuilder::build`].
+    pub fn build_one_sided(&self) -> Result<Limb, LimbIkError> {
+        self.build_limited(|psi0| {
+            let straight = wrap_pi(PI - psi0);
+            if wrap_pi(self.reference_hinge_angle - straight) >= -1e-6 {
+                HingeLimits::new(straight, straight + PI)
+            } else {
+                HingeLimits::new(straight - PI, straight)
+            }
+        })
+    }
+
+    /// The build, with the hinge limits `limits(ψ0)`.
+    fn build_limited(
+        &self,
+        limits: impl FnOnce(f64) -> Result<HingeLimits, LimbIkError>,
+    ) -> Result<Limb, LimbIkError> {
         let e = finite_vec(self.elbow_upper, "elbow position (upper frame)")?;
         let w = finite_vec(self.wrist_lower, "wrist position (lower frame)")?;
         let a = unit_vec(self.hinge_axis_upper, "hinge axis")?;
@@ -474,7 +504,7 @@ impl LimbBuilder {
             wrist_lower: w,
             elbow_rest,
             wrist_rest,
-            limits: self.hinge_limits,
+            limits: limits(psi0)?,
             pole_parent: DVec3::X,
             fallback_pole_parent: DVec3::Y,
             reference_hinge_angle: self.reference_hinge_angle,

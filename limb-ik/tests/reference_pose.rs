@@ -232,3 +232,34 @@ fn reference_hinge_angle_at_the_wrap_and_without_twist() {
         assert!(quat_angle(s.elbow_local, q) < 1e-7, "{q:?}");
     }
 }
+
+proptest! {
+    /// `build_one_sided` limits the hinge to the reference's side of
+    /// straight: the reference hinge angle is inside, one end is the
+    /// straight angle (the limb's farthest reach, at the bend angle
+    /// ∠(E − S, W − E) below the reference's), the other folds by π, and
+    /// the mirrored bend through straight is outside.
+    #[test]
+    fn one_sided_limits_hold_the_reference_bend(r in reference()) {
+        let builder = LimbBuilder::from_reference_pose(&r).unwrap();
+        let limb = builder.build_one_sided().unwrap();
+        let lim = limb.hinge_limits();
+        let beta = limb.reference_hinge_angle();
+        prop_assert!(lim.wrap_inside(beta).is_some());
+        prop_assert!((lim.max() - lim.min() - PI).abs() < 1e-12);
+        let l = limb.upper_length() + limb.lower_length();
+        prop_assert!((limb.distance_for_hinge_angle(lim.min()) - limb.reach().1).abs() < 1e-9 * l);
+        // A bent reference bends the positive way about its plane normal:
+        // straight lies its bend angle below it.
+        let u = r.elbow_position_world - r.shoulder_position_world;
+        let w = r.wrist_position_world - r.elbow_position_world;
+        let bend = u.cross(w).length().atan2(u.dot(w));
+        prop_assert!(wrap(beta - bend - lim.min()).abs() < 1e-9, "min {} β {beta} bend {bend}", lim.min());
+        let mirrored = 2.0 * lim.min() - beta;
+        if bend > 1e-3 && bend < PI - 1e-3 {
+            prop_assert!(lim.wrap_inside(mirrored).is_none());
+        }
+        // The builder's own limits are untouched by it.
+        prop_assert!(builder.build().unwrap().hinge_limits().is_unlimited());
+    }
+}

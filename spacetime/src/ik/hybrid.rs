@@ -14,9 +14,7 @@
 //! the limb solve alone).
 
 use glam::{DQuat, DVec3};
-use limb_ik::{
-    HingeLimits, LimbBuilder, LimbGoal, LimbSolution, PreparedLimbGoal, ReferencePose, SolveOptions,
-};
+use limb_ik::{LimbBuilder, LimbGoal, LimbSolution, PreparedLimbGoal, ReferencePose, SolveOptions};
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 use quatmap::{Pose, exp, log, right_jacobian};
 
@@ -308,57 +306,12 @@ struct LimbPlan {
 }
 
 /// The limb of a reference pose, its hinge limited to the reference's
-/// side of straight (elbows and knees bend one way), so a solve never
-/// picks the mirrored bend (the same elbow point at swivel `θ + π`).
+/// side of straight ([`LimbBuilder::build_one_sided`]: elbows and knees
+/// bend one way, so a solve never picks the mirrored bend; a straight
+/// reference bends the positive way, the convention of
+/// `HybridOptions::fallback_hinge_axes`).
 fn build_one_sided(rp: &ReferencePose) -> Result<limb_ik::Limb, limb_ik::LimbIkError> {
-    let builder = LimbBuilder::from_reference_pose(rp)?;
-    if let Some(limits) = one_sided_limits(rp, builder.reference_hinge_angle()) {
-        if let Ok(limb) = builder.hinge_limits(limits).build() {
-            return Ok(limb);
-        }
-    }
-    let limb = builder.build()?;
-    let a = limb.hinge_axis_upper();
-    let e = limb.elbow_upper();
-    let w = limb.elbow_rest_local() * limb.wrist_lower();
-    let e_perp = e - e.dot(a) * a;
-    let w_perp = w - w.dot(a) * a;
-    // The straight angle turns w⊥ onto e⊥ about a.
-    let straight = a.dot(w_perp.cross(e_perp)).atan2(w_perp.dot(e_perp));
-    let side = (limb.reference_hinge_angle() - straight + std::f64::consts::PI)
-        .rem_euclid(std::f64::consts::TAU)
-        - std::f64::consts::PI;
-    let pi = std::f64::consts::PI;
-    // A straight reference (side 0 to rounding) bends the positive way,
-    // the convention of `HybridOptions::fallback_hinge_axes`.
-    let limits = if side >= -1e-6 {
-        limb_ik::HingeLimits::new(straight, straight + pi)?
-    } else {
-        limb_ik::HingeLimits::new(straight - pi, straight)?
-    };
-    builder.hinge_limits(limits).build()
-}
-
-/// The one-sided hinge limits of [`build_one_sided`] straight from the
-/// reference pose, so the limb is built once: when the reference limb is
-/// bent, the hinge axis is the normal `a ∝ (E − S) × (W − E)` of its plane
-/// (as [`LimbBuilder::from_reference_pose`] takes it), the reference hinge
-/// angle `reference_hinge_angle` (the builder's) is the twist of the elbow
-/// rotation about `a`, and the limb is straight `∠(E − S, W − E)` below
-/// it. `None` for a (nearly) straight reference limb, where the builder
-/// picks another axis.
-fn one_sided_limits(rp: &ReferencePose, reference_hinge_angle: f64) -> Option<HingeLimits> {
-    let u = rp.elbow_position_world - rp.shoulder_position_world;
-    let l = rp.wrist_position_world - rp.elbow_position_world;
-    let n = u.cross(l);
-    let (ul, ll, nl) = (u.length(), l.length(), n.length());
-    // The builder uses the plane normal when the sine exceeds 1e-6; stay
-    // clear of that threshold.
-    if !(ul > 0.0 && ll > 0.0 && nl > 1e-5 * ul * ll && nl.is_finite()) {
-        return None;
-    }
-    let straight = reference_hinge_angle - nl.atan2(u.dot(l));
-    HingeLimits::new(straight, straight + std::f64::consts::PI).ok()
+    LimbBuilder::from_reference_pose(rp)?.build_one_sided()
 }
 
 /// The goal of a limb whose upper joint is at `s_world` below a parent at
