@@ -428,7 +428,7 @@ impl LimbBuilder {
     /// * [`LimbIkError::ParallelPoles`] if `|pole × fallback| <`
     ///   [`MIN_POLE_SINE`] (unit vectors).
     pub fn build(&self) -> Result<Limb, LimbIkError> {
-        self.build_limited(|_| Ok(self.hinge_limits))
+        self.build_limited(|_| Ok((self.hinge_limits, None)))
     }
 
     /// [`LimbBuilder::build`] with the hinge limited to the reference's
@@ -445,18 +445,20 @@ impl LimbBuilder {
     pub fn build_one_sided(&self) -> Result<Limb, LimbIkError> {
         self.build_limited(|psi0| {
             let straight = wrap_pi(PI - psi0);
-            if wrap_pi(self.reference_hinge_angle - straight) >= -1e-6 {
-                HingeLimits::new(straight, straight + PI)
+            Ok(if wrap_pi(self.reference_hinge_angle - straight) >= -1e-6 {
+                (HingeLimits::new(straight, straight + PI)?, Some(true))
             } else {
-                HingeLimits::new(straight - PI, straight)
-            }
+                (HingeLimits::new(straight - PI, straight)?, Some(false))
+            })
         })
     }
 
-    /// The build, with the hinge limits `limits(ψ0)`.
+    /// The build, with the hinge limits of `limits(ψ0)`, which also says
+    /// whether they are one-sided with the straight angle at their min
+    /// (`Some(true)`) or max (`Some(false)`).
     fn build_limited(
         &self,
-        limits: impl FnOnce(f64) -> Result<HingeLimits, LimbIkError>,
+        limits: impl FnOnce(f64) -> Result<(HingeLimits, Option<bool>), LimbIkError>,
     ) -> Result<Limb, LimbIkError> {
         let e = finite_vec(self.elbow_upper, "elbow position (upper frame)")?;
         let w = finite_vec(self.wrist_lower, "wrist position (lower frame)")?;
@@ -504,7 +506,7 @@ impl LimbBuilder {
             wrist_lower: w,
             elbow_rest,
             wrist_rest,
-            limits: limits(psi0)?,
+            limits: HingeLimits::unlimited(),
             pole_parent: DVec3::X,
             fallback_pole_parent: DVec3::Y,
             reference_hinge_angle: self.reference_hinge_angle,
@@ -526,7 +528,12 @@ impl LimbBuilder {
             hinge_at_reach_max: 0.0,
             rest_direction_parent: DVec3::X,
         };
-        limb.compile_reach();
+        let (hinge_limits, straight_at_min) = limits(psi0)?;
+        limb.limits = hinge_limits;
+        match straight_at_min {
+            Some(at_min) => limb.compile_reach_one_sided(at_min),
+            None => limb.compile_reach(),
+        }
         // The limb frame at the reference hinge angle, computed once for
         // the bend sign and the rest frame.
         let (sin_ref, cos_ref) = self.reference_hinge_sin_cos;
@@ -597,6 +604,21 @@ impl Limb {
         self.reach_min = min_l;
         self.reach_max = max_l;
     }
+
+    /// [`Limb::compile_reach`] for limits half a turn wide with the
+    /// straight angle (`ψ0 + β = π`) at their min (`at_min`) or max: the
+    /// farthest reach there, the nearest at the other end, which folds the
+    /// limb (`ψ0 + β = 0`). The same numbers: `cos(ψ0 + β)` at the ends is
+    /// ∓1 to far below rounding (the ends are a few ulps from π − ψ0 and
+    /// its half-turn), and ties keep the ends.
+    fn compile_reach_one_sided(&mut self, at_min: bool) {
+        let (lo, hi) = (self.limits.min(), self.limits.max());
+        let (straight, folded) = if at_min { (lo, hi) } else { (hi, lo) };
+        self.reach_max = self.distance_for_cos(-1.0);
+        self.hinge_at_reach_max = straight;
+        self.reach_min = self.distance_for_cos(1.0);
+        self.hinge_at_reach_min = folded;
+    }
 }
 
 fn check_length(v: DVec3, segment: &'static str) -> Result<f64, LimbIkError> {
@@ -610,5 +632,76 @@ fn check_length(v: DVec3, segment: &'static str) -> Result<f64, LimbIkError> {
             min: MIN_SEGMENT_LENGTH,
             max: MAX_SEGMENT_LENGTH,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+    use super::*;
+
+    /// The one-sided reach is bit for bit what the general
+    /// `compile_reach` finds for the same limits, on either side.
+    #[test]
+    fn one_sided_reach_is_the_general_reach() {
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut checked, mut straight_at_max) = (0, 0);
+        for i in 0..2000 {
+            let n: Vec<f64> = (0..25).map(|_| next()).collect();
+            let v = |i: usize| DVec3::new(n[i], n[i + 1], n[i + 2]);
+            let q = |i: usize| DQuat::from_xyzw(n[i], n[i + 1], n[i + 2], n[i + 3]).normalize();
+            // Every fourth reference straight: its axis is the fallback.
+            let (s, d1) = (v(0), v(3));
+            let d2 = if i % 4 == 0 { 0.7 * d1 } else { v(6) };
+            let r = ReferencePose {
+                parent_rotation_world: q(9),
+                shoulder_position_world: s,
+                elbow_position_world: s + d1,
+                wrist_position_world: s + d1 + d2,
+                shoulder_local: q(13),
+                elbow_local: q(17),
+                wrist_local: q(21),
+                fallback_hinge_axis_upper: Some(v(22)),
+            };
+            // And every fourth a builder with β_ref = 0 and its own rest
+            // rotation, which may lie on either side of straight.
+            let b = if i % 4 == 1 {
+                Ok(LimbBuilder::new(d1, v(6), v(9)).elbow_rest_local(q(13)))
+            } else {
+                LimbBuilder::from_reference_pose(&r)
+            };
+            let Ok(b) = b else {
+                continue;
+            };
+            let Ok(limb) = b.build_one_sided() else {
+                continue;
+            };
+            let mut general = limb;
+            general.compile_reach();
+            let bits = |l: &Limb| {
+                [
+                    l.reach_min,
+                    l.reach_max,
+                    l.hinge_at_reach_min,
+                    l.hinge_at_reach_max,
+                ]
+                .map(f64::to_bits)
+            };
+            assert_eq!(bits(&limb), bits(&general), "{r:?}");
+            checked += 1;
+            straight_at_max += usize::from(limb.hinge_at_reach_max == limb.limits.max());
+        }
+        assert!(checked > 1500, "{checked}");
+        assert!(
+            straight_at_max > 50,
+            "{straight_at_max} limbs with straight at the max"
+        );
     }
 }
