@@ -112,6 +112,10 @@ pub struct LimbBuilder {
     reference_hinge_angle: f64,
     /// `(sin β_ref, cos β_ref)`.
     reference_hinge_sin_cos: (f64, f64),
+    /// Every field is as [`LimbBuilder::from_reference_pose`] checked it
+    /// (finite vectors, unit axis and rotations): the build need not check
+    /// them again. Cleared by the setters that replace one.
+    checked: bool,
 }
 
 /// A reference pose of a captured (mocap) limb whose elbow is a ball joint:
@@ -257,6 +261,7 @@ impl LimbBuilder {
             reference_shoulder_local: DQuat::IDENTITY,
             reference_hinge_angle: 0.0,
             reference_hinge_sin_cos: (0.0, 1.0),
+            checked: false,
         }
     }
 
@@ -293,10 +298,13 @@ impl LimbBuilder {
         let w = finite_vec(pose.wrist_position_world, "wrist position")?;
         let upper_bone_world = finite_vec(e - s, "elbow − shoulder")?;
         let lower_bone_world = finite_vec(w - e, "wrist − elbow")?;
-        let upper_world = parent * shoulder_local;
-        let lower_world = upper_world * elbow_local;
-        let elbow_upper = upper_world.inverse() * upper_bone_world;
-        let wrist_lower = lower_world.inverse() * lower_bone_world;
+        // Both bones in the upper frame: the elbow offset, the lower bone
+        // (turned back by the elbow rotation, the wrist offset) and their
+        // plane's normal, from the bones' directions (no overflow).
+        let to_upper = (parent * shoulder_local).inverse();
+        let elbow_upper = to_upper * upper_bone_world;
+        let lower_bone_upper = to_upper * lower_bone_world;
+        let wrist_lower = elbow_local.inverse() * lower_bone_upper;
 
         let bone_dir_upper = direction_and_length(elbow_upper).map(|(d, _)| d);
         let across = |v: DVec3| -> Option<DVec3> {
@@ -308,16 +316,13 @@ impl LimbBuilder {
             let (dir, len) = direction_and_length(p)?;
             (len > 1e-6).then_some(dir)
         };
-        let plane_normal_world = upper_bone_world.cross(lower_bone_world);
-        let sine = match (
-            direction_and_length(upper_bone_world),
-            direction_and_length(lower_bone_world),
-        ) {
-            (Some((u, _)), Some((l, _))) => u.cross(l).length(),
-            _ => 0.0,
+        let normal = match (bone_dir_upper, direction_and_length(lower_bone_upper)) {
+            (Some(u), Some((l, _))) => u.cross(l),
+            _ => DVec3::ZERO,
         };
+        let sine = normal.length();
         let axis_upper = if sine > 1e-6 {
-            direction_and_length(upper_world.inverse() * plane_normal_world).map(|(d, _)| d)
+            Some(normal / sine)
         } else {
             None
         };
@@ -371,6 +376,7 @@ impl LimbBuilder {
             reference_shoulder_local: shoulder_local,
             reference_hinge_angle: beta_ref,
             reference_hinge_sin_cos,
+            checked: true,
         })
     }
 
@@ -394,6 +400,7 @@ impl LimbBuilder {
     #[must_use]
     pub fn elbow_rest_local(mut self, rest: DQuat) -> Self {
         self.elbow_rest_local = rest;
+        self.checked = false;
         self
     }
 
@@ -402,6 +409,7 @@ impl LimbBuilder {
     #[must_use]
     pub fn wrist_rest_local(mut self, rest: DQuat) -> Self {
         self.wrist_rest_local = rest;
+        self.checked = false;
         self
     }
 
@@ -460,20 +468,32 @@ impl LimbBuilder {
         &self,
         limits: impl FnOnce(f64) -> Result<(HingeLimits, Option<bool>), LimbIkError>,
     ) -> Result<Limb, LimbIkError> {
-        let e = finite_vec(self.elbow_upper, "elbow position (upper frame)")?;
-        let w = finite_vec(self.wrist_lower, "wrist position (lower frame)")?;
-        let a = unit_vec(self.hinge_axis_upper, "hinge axis")?;
+        let (e, w, a, elbow_rest, wrist_rest, reference_shoulder_local) = if self.checked {
+            (
+                self.elbow_upper,
+                self.wrist_lower,
+                self.hinge_axis_upper,
+                self.elbow_rest_local,
+                self.wrist_rest_local,
+                self.reference_shoulder_local,
+            )
+        } else {
+            if !self.reference_hinge_angle.is_finite() {
+                return Err(LimbIkError::NonFinite {
+                    what: "reference hinge angle",
+                });
+            }
+            (
+                finite_vec(self.elbow_upper, "elbow position (upper frame)")?,
+                finite_vec(self.wrist_lower, "wrist position (lower frame)")?,
+                unit_vec(self.hinge_axis_upper, "hinge axis")?,
+                unit_quat(self.elbow_rest_local, "elbow rest rotation")?,
+                unit_quat(self.wrist_rest_local, "wrist rest rotation")?,
+                unit_quat(self.reference_shoulder_local, "reference shoulder rotation")?,
+            )
+        };
         let l1 = check_length(e, "upper")?;
         let l2 = check_length(w, "lower")?;
-        let elbow_rest = unit_quat(self.elbow_rest_local, "elbow rest rotation")?;
-        let wrist_rest = unit_quat(self.wrist_rest_local, "wrist rest rotation")?;
-        let reference_shoulder_local =
-            unit_quat(self.reference_shoulder_local, "reference shoulder rotation")?;
-        if !self.reference_hinge_angle.is_finite() {
-            return Err(LimbIkError::NonFinite {
-                what: "reference hinge angle",
-            });
-        }
 
         let shoulder_from_elbow = -e;
         let h1 = shoulder_from_elbow.dot(a);

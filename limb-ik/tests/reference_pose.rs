@@ -263,3 +263,30 @@ proptest! {
         prop_assert!(builder.build().unwrap().hinge_limits().is_unlimited());
     }
 }
+
+/// A builder from a reference pose is checked once; replacing its rest
+/// rotations with bad values is still refused by the build.
+#[test]
+fn replaced_rest_rotations_are_checked_again() {
+    let r = straight(DQuat::from_rotation_z(0.4), None);
+    let b = LimbBuilder::from_reference_pose(&r).unwrap();
+    assert!(b.build().is_ok() && b.build_one_sided().is_ok());
+    let nan = DQuat::from_xyzw(f64::NAN, 0.0, 0.0, 1.0);
+    let zero = DQuat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+    for bad in [b.elbow_rest_local(nan), b.wrist_rest_local(nan)] {
+        assert!(matches!(bad.build(), Err(LimbIkError::NonFinite { .. })));
+        assert!(matches!(
+            bad.build_one_sided(),
+            Err(LimbIkError::NonFinite { .. })
+        ));
+    }
+    for bad in [b.elbow_rest_local(zero), b.wrist_rest_local(zero)] {
+        assert!(matches!(
+            bad.build(),
+            Err(LimbIkError::ZeroQuaternion { .. })
+        ));
+    }
+    // Scaled rotations are normalised, as for any builder.
+    let scaled = b.elbow_rest_local(r.elbow_local * 3.0).build().unwrap();
+    assert!((scaled.elbow_rest_local().length() - 1.0).abs() < 1e-15);
+}
