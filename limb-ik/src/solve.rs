@@ -283,7 +283,12 @@ impl Limb {
 
         let x = prepared.axis_parent;
         let (u, v) = goal.swivel_basis;
-        let (s, c) = swivel.sin_cos();
+        // (sin_cos(+0) is (+0, 1) exactly: the reference swivel skips it.)
+        let (s, c) = if swivel.to_bits() == 0 {
+            (0.0, 1.0)
+        } else {
+            swivel.sin_cos()
+        };
         let bend_parent = c * u + s * v;
         let goal_frame = DMat3::from_cols(x, bend_parent, x.cross(bend_parent));
         let limb_frame = DMat3::from_cols(frame.axis, frame.bend, frame.axis.cross(frame.bend));

@@ -1116,6 +1116,13 @@ fn hybrid_iterations_stay_within_the_limit() {
         solver.solve(&problem, &map, &mut out).unwrap();
         assert_eq!(solver.closed_form_limbs(), 1);
         check_solution(&format!("limit {limit}"), &problem, &out, limit, 1e-5);
-        assert_eq!(out.status, IkStatus::NotConverged, "limit {limit}");
+        // (`check_solution` holds the iterations to the limit and the
+        // status to them.) The small limits stop the warm start itself,
+        // the case of the bug; with 40 it may settle first, on a
+        // compromise: the goal is out of reach.
+        if limit <= 5 {
+            assert_eq!(out.status, IkStatus::NotConverged, "limit {limit}");
+        }
+        assert_ne!(out.status, IkStatus::Reached, "limit {limit}");
     }
 }

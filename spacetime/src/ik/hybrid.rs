@@ -348,6 +348,10 @@ fn limb_rotations(
     rotations: &[DQuat],
 ) -> [DQuat; 3] {
     let lower = match plan.wrist_rotation {
+        // The chain is the limb's own two joints: the limb solve composed
+        // the same rotations in the same order (its parent rotation is
+        // this one, kept bit for bit).
+        Some(_) if plan.chain_len == 2 => sol.wrist_local,
         Some(q) => {
             let mut rw = parent_world;
             for &j in &plan.chain[..plan.chain_len] {
@@ -415,6 +419,8 @@ struct StartCandidate {
     rots: [DQuat; 3],
     disp: [DVec3; 3],
     point: DVec3,
+    /// The lower joint's world rotation as the limb solve composed it.
+    lower_world: DQuat,
 }
 
 /// A limb a problem's structure lets the closed form solve (the numbers
@@ -699,6 +705,7 @@ impl Model {
                         rots,
                         disp,
                         point,
+                        lower_world: sol.wrist_rotation_world,
                     });
                 }
             }
@@ -708,6 +715,7 @@ impl Model {
                 rots,
                 disp,
                 point: p,
+                lower_world: lower_world_of_solve,
             }) = best
             else {
                 return f64::INFINITY;
@@ -720,6 +728,10 @@ impl Model {
                 // The lower joint's world rotation, as forward kinematics
                 // composes it.
                 let lower_world = plan.wrist_rotation.map(|_| {
+                    if plan.chain_len == 2 {
+                        // As the limb solve composed it, in this order.
+                        return lower_world_of_solve;
+                    }
                     let mut rw = parent_world;
                     for &j in &plan.chain[..plan.chain_len] {
                         rw *= self.obj.pose.rotations[j];
