@@ -408,6 +408,9 @@ struct Model {
     /// [`Model::prepare`], cleared when [`Model::displace`] moves the
     /// torso).
     world_is_reference: bool,
+    /// The plans (a bit per candidate) and spine mode that `limbs_only`,
+    /// `in_chain`, `needed`, `free` and `shared` were found for.
+    layout: Option<(u64, SpineMode)>,
 }
 
 /// One of [`Model::start`]'s swivel candidates for a limb: its part of
@@ -787,9 +790,16 @@ impl Model {
     /// structure alone: kept from the last problem while
     /// [`IkProblem::structure_key`] (`structure_changed` false) and the
     /// map stay the same.
-    fn scan_limbs(&mut self, problem: &IkProblem<'_>, map: &HumanoidMap, structure_changed: bool) {
+    /// Returns whether it scanned (else the candidates are the last
+    /// problem's).
+    fn scan_limbs(
+        &mut self,
+        problem: &IkProblem<'_>,
+        map: &HumanoidMap,
+        structure_changed: bool,
+    ) -> bool {
         if !structure_changed && self.scanned_map.as_ref() == Some(map) {
-            return;
+            return false;
         }
         match &mut self.scanned_map {
             Some(m) => m.clone_from(map),
@@ -879,6 +889,7 @@ impl Model {
                 below,
             });
         }
+        true
     }
 
     /// The violations at [`Model::start`]'s answer when `limbs_only`
@@ -915,10 +926,12 @@ impl Model {
         let sk = problem.skeleton;
         let nj = sk.len();
         let structure_changed = self.obj.prepare(problem);
-        self.slot_of.clear();
-        self.slot_of.resize(nj + 1, NONE);
-        for (s, &d) in self.obj.slots.iter().enumerate() {
-            self.slot_of[d] = s;
+        if structure_changed || self.slot_of.len() != nj + 1 {
+            self.slot_of.clear();
+            self.slot_of.resize(nj + 1, NONE);
+            for (s, &d) in self.obj.slots.iter().enumerate() {
+                self.slot_of[d] = s;
+            }
         }
         self.plans.clear();
         self.consumed.clear();
@@ -931,8 +944,12 @@ impl Model {
             &mut self.world,
         );
         self.world_is_reference = true;
-        self.scan_limbs(problem, map, structure_changed);
+        if self.scan_limbs(problem, map, structure_changed) || structure_changed {
+            self.layout = None;
+        }
         let cs = problem.constraints;
+        // Which candidates became plans (bit `ci`).
+        let mut built = 0u64;
         for ci in 0..self.candidates.len() {
             let LimbCandidate {
                 li,
@@ -1010,6 +1027,7 @@ impl Model {
             let hinge_axis_middle = (problem.reference.rotations[middle].conjugate()
                 * limb.hinge_axis_upper())
             .normalize();
+            built |= 1 << ci;
             self.plans.push(LimbPlan {
                 hinge_axis_middle,
                 limb,
@@ -1033,6 +1051,16 @@ impl Model {
         if self.plans.is_empty() {
             return false;
         }
+        self.xfull.clear();
+        self.xfull.resize(self.obj.n(), 0.0);
+        // What follows depends only on the structure, the map, which
+        // candidates became plans and the spine mode: kept from the last
+        // problem while those are the same.
+        let layout = (built, options.spine);
+        if self.layout == Some(layout) {
+            return true;
+        }
+        self.layout = Some(layout);
         self.limbs_only = self.consumed.iter().all(|&c| c)
             && problem.limits.iter().all(|l| {
                 self.plans
@@ -1082,8 +1110,6 @@ impl Model {
                 }
             }
         }
-        self.xfull.clear();
-        self.xfull.resize(self.obj.n(), 0.0);
         true
     }
 }
@@ -1814,6 +1840,39 @@ mod tests {
             reused_numerical.solve(&p, &mut a).unwrap();
             NumericalSolver::default().solve(&p, &mut b).unwrap();
             same(&a, &b, &format!("numerical, case {k}"));
+        }
+        // The same constraints, one frame with the left knee exactly
+        // straight (no hinge axis: that leg is not closed-form, the set of
+        // closed-form limbs changes while the structure does not), then
+        // bent again, then straight again.
+        let lknee = map.limb(LimbId::LeftLeg).unwrap().middle();
+        for (k, straight) in [false, true, false, true].into_iter().enumerate() {
+            let mut reference = m.pose(40).clone();
+            if straight {
+                reference.rotations[lknee] = DQuat::IDENTITY;
+            }
+            let w = forward_kinematics(sk0, &reference, &[]);
+            let mut cs = Vec::new();
+            for (j, shift) in [(lf, 0.02), (rf, -0.01)] {
+                let target = w[j].position_world + DVec3::new(0.0, shift, 0.0) * h;
+                cs.push(Constraint::position(BodyPoint::joint(j), target).unwrap());
+                cs.push(Constraint::orientation(j, w[j].rotation_world).unwrap());
+            }
+            let p = IkProblem {
+                skeleton: sk0,
+                reference: &reference,
+                translations: &[],
+                constraints: &cs,
+                limits: &[],
+                rigidity: &rig,
+                length_scale: h,
+            };
+            reused.solve(&p, &map, &mut a).unwrap();
+            assert_eq!(reused.closed_form_limbs(), if straight { 1 } else { 2 });
+            HybridSolver::new(HybridOptions::default())
+                .solve(&p, &map, &mut b)
+                .unwrap();
+            same(&a, &b, &format!("hybrid, knee case {k}"));
         }
     }
 
