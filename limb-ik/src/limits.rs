@@ -80,7 +80,7 @@ impl HingeLimits {
     /// The representative of `angle + 2πk` inside the limits, if any.
     #[must_use]
     pub fn wrap_inside(&self, angle: f64) -> Option<f64> {
-        let x = self.min + (angle - self.min).rem_euclid(TAU);
+        let x = self.min + rem_tau(angle - self.min);
         if self.is_unlimited() || x <= self.max {
             Some(x.min(self.min + TAU).max(self.min))
         } else {
@@ -92,7 +92,7 @@ impl HingeLimits {
     /// else the nearer limit (nearer going either way around the circle).
     #[must_use]
     pub fn clamp(&self, angle: f64) -> f64 {
-        let x = self.min + (angle - self.min).rem_euclid(TAU);
+        let x = self.min + rem_tau(angle - self.min);
         if self.is_unlimited() || x <= self.max {
             x
         } else if x - self.max <= self.min + TAU - x {
@@ -105,6 +105,50 @@ impl HingeLimits {
 
 /// `x` wrapped into `(-π, π]`.
 pub(crate) fn wrap_pi(x: f64) -> f64 {
-    let y = (x + PI).rem_euclid(TAU) - PI;
+    let y = rem_tau(x + PI) - PI;
     if y <= -PI { y + TAU } else { y }
+}
+
+/// `x.rem_euclid(2π)`, without the division for `x` already in `[0, 2π)`
+/// (where it is `x` exactly): most angles here are.
+#[inline]
+fn rem_tau(x: f64) -> f64 {
+    if (0.0..TAU).contains(&x) {
+        x
+    } else {
+        x.rem_euclid(TAU)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shortcut is `rem_euclid(2π)` bit for bit, inside `[0, 2π)` and
+    /// out, at the ends and for signed zeros.
+    #[test]
+    fn rem_tau_is_rem_euclid() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut values = vec![
+            0.0,
+            -0.0,
+            TAU,
+            -TAU,
+            PI,
+            -PI,
+            TAU - 1e-15,
+            1e-300,
+            -1e-300,
+            7.0 * TAU,
+        ];
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            values.push(((x >> 11) as f64 / (1u64 << 53) as f64 - 0.3) * 30.0);
+        }
+        for v in values {
+            assert_eq!(rem_tau(v).to_bits(), v.rem_euclid(TAU).to_bits(), "{v}");
+        }
+    }
 }
