@@ -1059,7 +1059,12 @@ fn solve_frames(
     let init = || {
         let solver = match ik {
             IkBackend::Numerical(o) => FrameSolver::Numerical(Box::new(NumericalSolver::new(o))),
-            IkBackend::Hybrid(o) => FrameSolver::Hybrid(Box::new(HybridSolver::new(o))),
+            IkBackend::Hybrid(o) => {
+                let mut s = HybridSolver::new(o);
+                // The rows come from `closed_form_displacement` then.
+                s.closed_form_without_pose(true);
+                FrameSolver::Hybrid(Box::new(s))
+            }
         };
         (
             solver,

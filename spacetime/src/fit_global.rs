@@ -88,7 +88,7 @@ pub fn fit_motion_global(
         p.validate()?;
         let mut o = Objective::default();
         o.prepare(&p);
-        o.reg.iter_mut().for_each(|r| *r = 0.0);
+        o.zero_regularisation();
         objs.push(o);
     }
     let reg: Vec<f64> = (0..dim)

@@ -628,9 +628,17 @@ impl Model {
                 continue;
             }
             let a = self.obj.reg[3 * s];
-            // As `Pose::ominus_into` takes it (an unchanged joint is 0).
+            // As `Pose::ominus_into` takes it (an unchanged joint is 0). The
+            // middle joint turns about its hinge: elbow(β) = R(a, β − β_ref)·
+            // q_ref, so log(q_ref⁻¹·elbow(β)) is (β − β_ref)·q_ref⁻¹a, the
+            // angle wrapped into [−π, π] as log takes it.
             let v = if q == r.rotations[j] {
                 DVec3::ZERO
+            } else if i == 1 {
+                let turn = sol.hinge_angle - plan.limb.reference_hinge_angle();
+                let turn = (turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                turn * plan.hinge_axis_middle
             } else {
                 log(r.rotations[j].conjugate() * q)
             };
@@ -1142,6 +1150,9 @@ pub struct HybridSolver {
     rhs: DVector<f64>,
     /// The last solve was answered by the closed-form limbs alone.
     closed_form_answer: bool,
+    /// Such an answer leaves `out.pose` as it was (the caller takes
+    /// [`HybridSolver::closed_form_displacement`] instead).
+    closed_form_without_pose: bool,
 }
 
 impl HybridSolver {
@@ -1209,6 +1220,12 @@ impl HybridSolver {
         Ok(())
     }
 
+    /// Closed-form answers leave `out.pose` untouched (stale) when `on`:
+    /// for a caller that only takes [`HybridSolver::closed_form_displacement`].
+    pub(crate) fn closed_form_without_pose(&mut self, on: bool) {
+        self.closed_form_without_pose = on;
+    }
+
     /// When the last solve was answered by the closed-form limbs alone,
     /// writes its displacement from the reference, flat as
     /// [`quatmap::Displacement::write_flat`] lays it out (`row` holds
@@ -1261,7 +1278,9 @@ impl HybridSolver {
         {
             // The closed-form limbs meet every goal with the reference
             // torso: answer without iterating.
-            copy_pose(&mut out.pose, &self.model.obj.pose);
+            if !self.closed_form_without_pose {
+                copy_pose(&mut out.pose, &self.model.obj.pose);
+            }
             out.objective = g0;
             out.iterations = 0;
             out.status = IkStatus::Reached;
@@ -1563,11 +1582,71 @@ mod tests {
     use super::*;
     use crate::ik::{BodyPoint, Constraint, Rigidity};
     use crate::{character_height, example_walk, forward_kinematics};
+    use quatmap::Displacement;
 
     /// The elbow-nearest start candidate never raises Eq. 6 at a
     /// closed-form answer (the start takes the better of two swivels, one
     /// of them the reference's, which is all it takes with the candidate
     /// off), over feet and hands moved about within reach.
+    /// A closed-form answer hands over its displacement (the fitter's
+    /// IK row): that is the answer's pose ⊖ the reference, the knee's taken
+    /// about its hinge axis, to rounding, for feet with and without goal
+    /// orientations and hands, over many frames.
+    #[test]
+    fn closed_form_displacements_are_the_answer_minus_the_reference() {
+        let clip = example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let h = character_height(sk, Some(m));
+        let rig = Rigidity::for_skeleton(sk);
+        let mut solver = HybridSolver::new(
+            HybridOptions::default()
+                .iterate_numerically(true)
+                .stop_when_reached(true),
+        );
+        let mut out = IkSolution::new();
+        let (mut d, mut row) = (Displacement::default(), vec![0.0; 3 * (sk.len() + 1)]);
+        let mut checked = 0;
+        for f in (0..m.len()).step_by(3) {
+            let w = forward_kinematics(sk, m.pose(f), m.frame_translations(f));
+            let mut cs = Vec::new();
+            for (i, id) in LimbId::ALL.into_iter().enumerate() {
+                let limb = map.limb(id).unwrap();
+                let (j, s) = (limb.lower(), w[limb.upper()].position_world);
+                let t = (f * 3 + i) as f64;
+                // Moved about and 4 % toward the upper joint: in reach.
+                let shift = 0.02 * h * DVec3::new(t.sin(), (1.7 * t).cos(), (0.3 * t).sin());
+                let target = s + 0.96 * (w[j].position_world + shift - s);
+                cs.push(Constraint::position(BodyPoint::joint(j), target).unwrap());
+                if i % 2 == f % 2 {
+                    let q = DQuat::from_rotation_y(0.2 * t.cos()) * w[j].rotation_world;
+                    cs.push(Constraint::orientation(j, q).unwrap());
+                }
+            }
+            let p = IkProblem {
+                skeleton: sk,
+                reference: m.pose(f),
+                translations: m.frame_translations(f),
+                constraints: &cs,
+                limits: &[],
+                rigidity: &rig,
+                length_scale: h,
+            };
+            solver.solve(&p, &map, &mut out).unwrap();
+            if !solver.closed_form_displacement(&mut row) {
+                continue;
+            }
+            out.pose.ominus_into(m.pose(f), &mut d);
+            let mut flat = vec![0.0; row.len()];
+            d.write_flat(&mut flat);
+            for (c, (a, b)) in row.iter().zip(&flat).enumerate() {
+                assert!((a - b).abs() < 1e-12, "frame {f}, column {c}: {a} vs {b}");
+            }
+            checked += 1;
+        }
+        assert!(checked > 50, "{checked} closed-form frames");
+    }
+
     #[test]
     fn the_elbow_candidate_never_raises_the_objective() {
         let clip = example_walk();

@@ -46,12 +46,23 @@ pub(crate) struct Objective {
     pub(crate) jac: Vec<f64>,
     /// Regularisation: per unknown, √α (its residual is `reg·x`).
     pub(crate) reg: Vec<f64>,
+    /// The rigidity weights and length scale `reg` was computed from (for
+    /// the slots of `key`).
+    reg_weights: Vec<f64>,
+    reg_scale: f64,
     /// [`IkProblem::structure_key`] of the problem the slots, forward
     /// kinematics joints and rows were set up for (empty: none yet).
     key: Vec<usize>,
 }
 
 impl Objective {
+    /// Drops the regularisation (every `reg` 0) until the next
+    /// [`Objective::prepare`], which computes it again.
+    pub(crate) fn zero_regularisation(&mut self) {
+        self.reg.iter_mut().for_each(|r| *r = 0.0);
+        self.reg_weights.clear();
+    }
+
     /// Number of unknowns.
     pub(crate) fn n(&self) -> usize {
         3 * self.slots.len()
@@ -72,11 +83,20 @@ impl Objective {
             self.prepare_structure(problem);
             problem.structure_key(&mut self.key);
         }
-        self.reg.clear();
-        for &d in &self.slots {
-            let a = problem.rigidity.weights()[d].sqrt();
-            let a = if d == 0 { a / problem.length_scale } else { a };
-            self.reg.extend([a, a, a]);
+        let weights = problem.rigidity.weights();
+        if changed
+            || self.reg_scale.to_bits() != problem.length_scale.to_bits()
+            || self.reg_weights.as_slice() != weights
+        {
+            self.reg.clear();
+            for &d in &self.slots {
+                let a = weights[d].sqrt();
+                let a = if d == 0 { a / problem.length_scale } else { a };
+                self.reg.extend([a, a, a]);
+            }
+            self.reg_weights.clear();
+            self.reg_weights.extend_from_slice(weights);
+            self.reg_scale = problem.length_scale;
         }
         self.pose.clone_from(problem.reference);
         changed
