@@ -537,7 +537,8 @@ fn fit_motion_cached(
     // the level's IK solves (which run forward kinematics at those poses
     // anyway), or the cached level's for the frames it does not re-solve.
     let (mut input_errors, mut todo_errors) = (Vec::new(), Vec::new());
-    // The last level's errors after it are these (not measured after it).
+    // The level above's errors after it were left to this level's IK
+    // (`input_errors` are they).
     let mut deferred = false;
     let (mut dirty, mut changed_controls, mut moved) = (Vec::new(), Vec::new(), Vec::new());
     let mut input: Vec<Pose> = Vec::new();
@@ -1119,23 +1120,40 @@ fn unreachable_backend() -> Result<(), Error> {
 fn compose_pose(pose: &mut Pose, row: &[f64]) {
     pose.root_position += DVec3::new(row[0], row[1], row[2]);
     for (q, v) in pose.rotations.iter_mut().zip(row[3..].chunks_exact(3)) {
-        let v = DVec3::new(v[0], v[1], v[2]);
-        if v != DVec3::ZERO {
-            *q = (*q * quatmap::exp(v)).normalize();
-        }
+        turn(q, DVec3::new(v[0], v[1], v[2]));
+    }
+}
+
+/// `q ← q·exp(v)`, renormalised; `q` untouched for `v = 0`.
+fn turn(q: &mut glam::DQuat, v: DVec3) {
+    if v != DVec3::ZERO {
+        *q = (*q * quatmap::exp(v)).normalize();
     }
 }
 
 /// `m(t) ← m(t) ⊕ d(t)` at every frame, `d` given as flat rows.
 pub(crate) fn compose(poses: &mut [Pose], field: &[f64], dim: usize, parallel: bool) {
-    let apply = |(pose, row): (&mut Pose, &[f64])| compose_pose(pose, row);
+    each_frame(poses, field, dim, parallel, compose_pose);
+}
+
+/// `apply(pose, row)` for every frame's pose and its `width`-wide row of
+/// `field`, on all cores when `parallel`.
+fn each_frame(
+    poses: &mut [Pose],
+    field: &[f64],
+    width: usize,
+    parallel: bool,
+    apply: impl Fn(&mut Pose, &[f64]) + Sync,
+) {
     if parallel {
         poses
             .par_iter_mut()
-            .zip(field.par_chunks(dim))
-            .for_each(apply);
+            .zip(field.par_chunks(width))
+            .for_each(|(p, r)| apply(p, r));
     } else {
-        poses.iter_mut().zip(field.chunks(dim)).for_each(apply);
+        for (p, r) in poses.iter_mut().zip(field.chunks(width)) {
+            apply(p, r);
+        }
     }
 }
 
@@ -1245,25 +1263,16 @@ fn compose_columns(poses: &mut [Pose], field: &[f64], cols: &[usize], parallel: 
             last.1[c % 3] = i;
         }
     }
-    let apply = |(pose, part): (&mut Pose, &[f64])| {
+    each_frame(poses, field, k, parallel, |pose, part| {
         for &(g, at) in &groups {
             let v = DVec3::from_array(at.map(|i| if i == NONE { 0.0 } else { part[i] }));
             if g == 0 {
                 pose.root_position += v;
-            } else if v != DVec3::ZERO {
-                let q = &mut pose.rotations[g - 1];
-                *q = (*q * quatmap::exp(v)).normalize();
+            } else {
+                turn(&mut pose.rotations[g - 1], v);
             }
         }
-    };
-    if parallel {
-        poses
-            .par_iter_mut()
-            .zip(field.par_chunks(k))
-            .for_each(apply);
-    } else {
-        poses.iter_mut().zip(field.chunks(k)).for_each(apply);
-    }
+    });
 }
 
 /// [`FrameError`] of each of `frames`, in order, except where

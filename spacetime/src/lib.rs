@@ -1,6 +1,7 @@
 //! Hierarchical motion editing of motion-capture clips (Lee & Shin,
 //! SIGGRAPH 99): skeletons, motions, BVH files, forward kinematics.
 
+mod angle;
 pub mod apps;
 mod atomic;
 mod bench;

@@ -209,21 +209,14 @@ impl Motion {
         }
         let moved: Vec<usize> = (0..nj).filter(|&j| changed[j]).collect();
         for (f, p) in poses.iter_mut().enumerate() {
-            if !p.root_position.is_finite() {
+            if !(p.root_position.is_finite() && moved.iter().all(|&j| p.rotations[j].is_finite())) {
                 return Err(Error::InvalidMotion {
                     frame: f,
                     what: "non-finite value in pose".into(),
                 });
             }
             for &j in &moved {
-                let q = &mut p.rotations[j];
-                if !q.is_finite() {
-                    return Err(Error::InvalidMotion {
-                        frame: f,
-                        what: "non-finite value in pose".into(),
-                    });
-                }
-                unit_rotation(skeleton, f, j, q)?;
+                unit_rotation(skeleton, f, j, &mut p.rotations[j])?;
             }
         }
         let mut m = Self {

@@ -7,9 +7,11 @@
 //! among the equivalent angle triples the one nearest the previous frame's
 //! so that the written curves are continuous.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 use glam::{DMat3, DQuat};
+
+use crate::angle::{unwrap_near, wrap_pi};
 
 /// `cos β` below this is treated as gimbal lock: only `α ± γ` is
 /// determined there, so `α` keeps the previous frame's value (the
@@ -38,19 +40,6 @@ pub(super) fn quat_from_euler(axes_angles: &[(usize, f64)]) -> DQuat {
         .fold(DQuat::IDENTITY, |q, &(axis, angle)| {
             q * axis_quat(axis, angle)
         })
-}
-
-/// `x + 2πk` for the integer `k` that brings it nearest `reference`.
-#[must_use]
-pub(super) fn unwrap_near(x: f64, reference: f64) -> f64 {
-    x + TAU * ((reference - x) / TAU).round()
-}
-
-/// `x` wrapped into `(−π, π]`.
-#[must_use]
-fn wrap_pi(x: f64) -> f64 {
-    let y = unwrap_near(x, 0.0);
-    if y <= -PI { y + TAU } else { y }
 }
 
 /// The angle `θ` (radians) of the rotation about unit axis `axis` nearest

@@ -21,6 +21,7 @@ use quatmap::{Pose, exp, log, right_jacobian};
 use super::lm::damped_descent;
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
+use crate::angle::wrap_pi;
 use crate::fk::{WorldTransform, forward_kinematics_subset_into};
 use crate::{Error, HumanoidMap, LimbId, Motion, Skeleton};
 
@@ -349,8 +350,8 @@ fn limb_rotations(
 ) -> [DQuat; 3] {
     let lower = match plan.wrist_rotation {
         // The chain is the limb's own two joints: the limb solve composed
-        // the same rotations in the same order (its parent rotation is
-        // this one, kept bit for bit).
+        // the same rotations in the same order (from this parent rotation,
+        // renormalised only when it is off unit by more than rounding).
         Some(_) if plan.chain_len == 2 => sol.wrist_local,
         Some(q) => {
             let mut rw = parent_world;
@@ -635,10 +636,8 @@ impl Model {
             let v = if q == r.rotations[j] {
                 DVec3::ZERO
             } else if i == 1 {
-                let turn = sol.hinge_angle - plan.limb.reference_hinge_angle();
-                let turn = (turn + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                    - std::f64::consts::PI;
-                turn * plan.hinge_axis_middle
+                wrap_pi(sol.hinge_angle - plan.limb.reference_hinge_angle())
+                    * plan.hinge_axis_middle
             } else {
                 log(r.rotations[j].conjugate() * q)
             };
@@ -1242,7 +1241,6 @@ impl HybridSolver {
         true
     }
 
-    /// [`HybridSolver::solve`] for a problem already validated.
     /// After a solve: the world transforms of the reference pose at its
     /// constrained joints and their ancestors (the others are stale), when
     /// the solve left them (it did unless it moved the torso itself); the
@@ -1254,6 +1252,7 @@ impl HybridSolver {
             .then_some(self.model.world.as_slice())
     }
 
+    /// [`HybridSolver::solve`] for a problem already validated.
     pub(crate) fn solve_validated(
         &mut self,
         problem: &IkProblem<'_>,
@@ -1584,10 +1583,6 @@ mod tests {
     use crate::{character_height, example_walk, forward_kinematics};
     use quatmap::Displacement;
 
-    /// The elbow-nearest start candidate never raises Eq. 6 at a
-    /// closed-form answer (the start takes the better of two swivels, one
-    /// of them the reference's, which is all it takes with the candidate
-    /// off), over feet and hands moved about within reach.
     /// A closed-form answer hands over its displacement (the fitter's
     /// IK row): that is the answer's pose ⊖ the reference, the knee's taken
     /// about its hinge axis, to rounding, for feet with and without goal
@@ -1647,6 +1642,10 @@ mod tests {
         assert!(checked > 50, "{checked} closed-form frames");
     }
 
+    /// The elbow-nearest start candidate never raises Eq. 6 at a
+    /// closed-form answer (the start takes the better of two swivels, one
+    /// of them the reference's, which is all it takes with the candidate
+    /// off), over feet and hands moved about within reach.
     #[test]
     fn the_elbow_candidate_never_raises_the_objective() {
         let clip = example_walk();
