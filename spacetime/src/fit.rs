@@ -348,6 +348,13 @@ pub struct LevelReport {
     pub mean_error_percent: f64,
     /// The largest orientation violation after the level, degrees.
     pub max_orientation_error_degrees: f64,
+    /// The frame of [`max_error_percent`](Self::max_error_percent) (the
+    /// first such frame); `None` without length-type constraints.
+    pub max_error_frame: Option<usize>,
+    /// The frame of
+    /// [`max_orientation_error_degrees`](Self::max_orientation_error_degrees);
+    /// `None` when no orientation constraint is violated at all.
+    pub max_orientation_error_frame: Option<usize>,
 }
 
 /// What [`fit_motion`] did.
@@ -361,6 +368,8 @@ pub struct FitReport {
     pub constraints: usize,
     /// The max error before any level (after the initial guess), % height.
     pub initial_max_error_percent: f64,
+    /// The frame of [`initial_max_error_percent`](Self::initial_max_error_percent).
+    pub initial_max_error_frame: Option<usize>,
     /// Time for validation and the initial guess, seconds.
     pub preprocessing_seconds: f64,
     /// One entry per level run.
@@ -497,6 +506,7 @@ fn fit_motion_cached(
         constrained_frames: frames.len(),
         constraints: constraints.len(),
         initial_max_error_percent: 0.0,
+        initial_max_error_frame: None,
         preprocessing_seconds: 0.0,
         levels: Vec::new(),
         level_maps: Vec::new(),
@@ -684,14 +694,13 @@ fn fit_motion_cached(
             }
         }
         if level == 0 {
-            report.initial_max_error_percent = aggregate_errors(&input_errors, height).0;
+            let e = aggregate_errors(&input_errors, &frames, height);
+            report.initial_max_error_percent = e.max_percent;
+            report.initial_max_error_frame = e.max_frame;
         } else if deferred {
             // The level above's errors after it.
-            let (max_e, mean_e, max_o) = aggregate_errors(&input_errors, height);
             if let Some(r) = report.levels.last_mut() {
-                r.max_error_percent = max_e;
-                r.mean_error_percent = mean_e;
-                r.max_orientation_error_degrees = max_o;
+                aggregate_errors(&input_errors, &frames, height).fill(r);
             }
             if let Some(c) = cache
                 .as_deref_mut()
@@ -821,22 +830,24 @@ fn fit_motion_cached(
                 options.parallel,
             )
         };
-        let (max_e, mean_e, max_o) = if deferred {
-            (f64::NAN, f64::NAN, f64::NAN)
-        } else {
-            aggregate_errors(&frame_errors, height)
-        };
-        report.levels.push(LevelReport {
+        let mut level_report = LevelReport {
             frames_per_knot: spacing,
             seconds: t_level.elapsed().as_secs_f64(),
             ik_iterations: iterations,
             iterated_frames: iterated,
             max_unknowns,
             reused_frames: reused,
-            max_error_percent: max_e,
-            mean_error_percent: mean_e,
-            max_orientation_error_degrees: max_o,
-        });
+            max_error_percent: f64::NAN,
+            mean_error_percent: f64::NAN,
+            max_orientation_error_degrees: f64::NAN,
+            max_error_frame: None,
+            max_orientation_error_frame: None,
+        };
+        if !deferred {
+            aggregate_errors(&frame_errors, &frames, height).fill(&mut level_report);
+        }
+        let max_e = level_report.max_error_percent;
+        report.levels.push(level_report);
         if let Some(c) = cache.as_deref_mut().map(|c| &mut c.levels) {
             if c.len() <= level {
                 c.resize_with(level + 1, LevelCache::default);
@@ -1363,26 +1374,61 @@ fn errors_in_world(constraints: &[Constraint], world: &[WorldTransform]) -> Fram
     (max_l, sum_l, n_l, max_o)
 }
 
+/// The errors of a level, aggregated over its constrained frames.
+struct ErrorSummary {
+    /// Max length-type violation, % of height.
+    max_percent: f64,
+    /// Mean length-type violation, % of height.
+    mean_percent: f64,
+    /// Max orientation violation, degrees.
+    max_orientation_degrees: f64,
+    /// The (first) frame of `max_percent`.
+    max_frame: Option<usize>,
+    /// The (first) frame of `max_orientation_degrees`, if it is above 0.
+    max_orientation_frame: Option<usize>,
+}
+
+impl ErrorSummary {
+    /// Writes the summary into a level's report.
+    fn fill(&self, r: &mut LevelReport) {
+        r.max_error_percent = self.max_percent;
+        r.mean_error_percent = self.mean_percent;
+        r.max_orientation_error_degrees = self.max_orientation_degrees;
+        r.max_error_frame = self.max_frame;
+        r.max_orientation_error_frame = self.max_orientation_frame;
+    }
+}
+
 /// Max and mean length violation (% of height) and max orientation
-/// violation (degrees) of per-frame errors.
-fn aggregate_errors(per_frame: &[FrameError], height: f64) -> (f64, f64, f64) {
+/// violation (degrees) of per-frame errors, `per_frame[j]` at `frames[j]`,
+/// with the frames of the maxima.
+fn aggregate_errors(per_frame: &[FrameError], frames: &[usize], height: f64) -> ErrorSummary {
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
-    for &(a, b, c, d) in per_frame {
-        max_l = max_l.max(a);
+    let (mut frame_l, mut frame_o) = (None, None);
+    for (&(a, b, c, d), &f) in per_frame.iter().zip(frames) {
+        if c > 0 && (frame_l.is_none() || a > max_l) {
+            max_l = a;
+            frame_l = Some(f);
+        }
         sum_l += b;
         n_l += c;
-        max_o = max_o.max(d);
+        if d > max_o {
+            max_o = d;
+            frame_o = Some(f);
+        }
     }
     let pct = 100.0 / height;
-    (
-        max_l * pct,
-        if n_l > 0 {
+    ErrorSummary {
+        max_percent: max_l * pct,
+        mean_percent: if n_l > 0 {
             sum_l / n_l as f64 * pct
         } else {
             0.0
         },
-        max_o.to_degrees(),
-    )
+        max_orientation_degrees: max_o.to_degrees(),
+        max_frame: frame_l,
+        max_orientation_frame: frame_o,
+    }
 }
 
 /// Sec. 4.5: shift the root at each constrained frame by the average shift

@@ -107,6 +107,91 @@ fn tolerance_stops_early() {
     assert!(early.final_max_error_percent() <= tol);
 }
 
+/// The largest position and orientation violations of `fc` on `motion`,
+/// with their frames, from this test's own forward kinematics and
+/// violation formulas (|p − target| and the angle of q_target⁻¹·q).
+fn worst_by_fk(
+    sk: &spacetime::Skeleton,
+    motion: &spacetime::Motion,
+    fc: &FrameConstraints,
+) -> ((f64, usize), (f64, usize)) {
+    use spacetime::ik::ConstraintKind;
+    let (mut pos, mut ori) = ((0.0f64, usize::MAX), (0.0f64, usize::MAX));
+    for (f, cs) in fc.iter() {
+        let w = spacetime::forward_kinematics(sk, motion.pose(f), motion.frame_translations(f));
+        for c in cs {
+            match c.kind() {
+                ConstraintKind::Position {
+                    point,
+                    target_world,
+                } => {
+                    let t = &w[point.joint];
+                    let p = t.position_world + t.rotation_world * point.offset_local;
+                    let e = (p - *target_world).length();
+                    if e > pos.0 {
+                        pos = (e, f);
+                    }
+                }
+                ConstraintKind::Orientation {
+                    joint,
+                    target_world,
+                } => {
+                    let d = target_world.conjugate() * w[*joint].rotation_world;
+                    let e = 2.0 * d.xyz().length().atan2(d.w.abs());
+                    if e > ori.0 {
+                        ori = (e, f);
+                    }
+                }
+                other => panic!("the terrain problem has no {other:?}"),
+            }
+        }
+    }
+    (pos, ori)
+}
+
+#[test]
+fn reports_name_the_frames_of_the_largest_errors() {
+    let (clip, fc, h) = terrain_problem();
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    // Without the initial guess the errors before level 1 are the clip's.
+    let opts = FitOptions::default().initial_guess(false);
+    let (_, r0) = spacetime::fit_motion(sk, m, &fc, &[], h, &opts.clone().levels(1)).unwrap();
+    let ((e0, f0), _) = worst_by_fk(sk, m, &fc);
+    assert_eq!(r0.initial_max_error_frame, Some(f0));
+    assert!((r0.initial_max_error_percent - 100.0 * e0 / h).abs() < 1e-9);
+    // After each level: the levels' worst frames move as the fit goes on
+    // (so the frame is not just the first level's carried along).
+    let mut frames = Vec::new();
+    for n in 1..=4 {
+        let (out, r) =
+            spacetime::fit_motion(sk, &m.clone(), &fc, &[], h, &opts.clone().levels(n)).unwrap();
+        let ((ep, fp), (eo, fo)) = worst_by_fk(sk, &out, &fc);
+        let last = r.levels.last().unwrap();
+        assert_eq!(last.max_error_frame, Some(fp), "level {n}");
+        assert_eq!(last.max_orientation_error_frame, Some(fo), "level {n}");
+        assert!(
+            (last.max_error_percent - 100.0 * ep / h).abs() < 1e-9,
+            "level {n}"
+        );
+        assert!(
+            (last.max_orientation_error_degrees - eo.to_degrees()).abs() < 1e-7,
+            "level {n}"
+        );
+        frames.push(fp);
+        // The deferred errors of the inner levels are those of the fits
+        // that stop there.
+        if n == 4 {
+            for (k, l) in r.levels.iter().enumerate() {
+                assert_eq!(l.max_error_frame, Some(frames[k]), "level {} of 4", k + 1);
+            }
+        }
+    }
+    assert!(
+        frames.windows(2).any(|w| w[0] != w[1]) || frames[0] != f0,
+        "worst frames {frames:?} never move"
+    );
+}
+
 #[test]
 fn no_constraints_leave_the_motion_unchanged() {
     let clip = example_walk();

@@ -48,18 +48,24 @@ pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
     Ok(read.clip)
 }
 
-/// Prints the per-level table of a fit (the paper's Table 1 columns).
+/// Prints the per-level table of a fit (the paper's Table 1 columns, and
+/// the frame of each level's largest error).
 pub(crate) fn print_levels(levels: &[spacetime::LevelReport]) {
-    println!("  level  frames/knot  time (ms)  max error (%)  mean error (%)  max orient. (deg)");
+    println!(
+        "  level  frames/knot  time (ms)  max error (%)  at frame  mean error (%)  max orient. (deg)  at frame"
+    );
+    let frame = |f: Option<usize>| f.map_or_else(|| "-".to_owned(), |f| f.to_string());
     for (k, l) in levels.iter().enumerate() {
         println!(
-            "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>14.4}  {:>17.3}",
+            "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>8}  {:>14.4}  {:>17.3}  {:>8}",
             k + 1,
             l.frames_per_knot,
             1e3 * l.seconds,
             l.max_error_percent,
+            frame(l.max_error_frame),
             l.mean_error_percent,
-            l.max_orientation_error_degrees
+            l.max_orientation_error_degrees,
+            frame(l.max_orientation_error_frame),
         );
     }
 }
@@ -67,11 +73,14 @@ pub(crate) fn print_levels(levels: &[spacetime::LevelReport]) {
 /// A fit's constraint count, initial error and per-level table.
 pub(crate) fn print_fit(report: &spacetime::FitReport) {
     println!(
-        "  {} constraints on {} frames; error before level 1 {:.4} % of height {:.3}",
+        "  {} constraints on {} frames; error before level 1 {:.4} % of height {:.3}{}",
         report.constraints,
         report.constrained_frames,
         report.initial_max_error_percent,
-        report.height
+        report.height,
+        report
+            .initial_max_error_frame
+            .map_or_else(String::new, |f| format!(" (at frame {f})"))
     );
     print_levels(&report.levels);
 }
