@@ -48,19 +48,20 @@ pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
     Ok(read.clip)
 }
 
-/// Prints the per-level table of a fit (the paper's Table 1 columns, and
-/// the frame of each level's largest error).
+/// Prints the per-level table of a fit (the paper's Table 1 columns, the IK
+/// iterations, and the frame of each level's largest error).
 pub(crate) fn print_levels(levels: &[spacetime::LevelReport]) {
     println!(
-        "  level  frames/knot  time (ms)  max error (%)  at frame  mean error (%)  max orient. (deg)  at frame"
+        "  level  frames/knot  time (ms)  IK iter.  max error (%)  at frame  mean error (%)  max orient. (deg)  at frame"
     );
     let frame = |f: Option<usize>| f.map_or_else(|| "-".to_owned(), |f| f.to_string());
     for (k, l) in levels.iter().enumerate() {
         println!(
-            "  {:>5}  {:>11}  {:>9.3}  {:>13.4}  {:>8}  {:>14.4}  {:>17.3}  {:>8}",
+            "  {:>5}  {:>11}  {:>9.3}  {:>8}  {:>13.4}  {:>8}  {:>14.4}  {:>17.3}  {:>8}",
             k + 1,
             l.frames_per_knot,
             1e3 * l.seconds,
+            l.ik_iterations,
             l.max_error_percent,
             frame(l.max_error_frame),
             l.mean_error_percent,
