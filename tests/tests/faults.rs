@@ -730,6 +730,10 @@ fn constructors_reject_non_finite_and_degenerate_targets() {
         (DVec3::X, f64::NAN, 1.0),
         (DVec3::X, 0.0, f64::INFINITY),
         (DVec3::X, 1.0, 0.0),
+        // Beyond the twist's (−π, π]: degrees for radians.
+        (DVec3::X, -10.0, 150.0),
+        (DVec3::X, 1e300, 1e300),
+        (DVec3::X, -4.0, 0.0),
     ] {
         let e = JointLimit::new(
             0,
@@ -743,6 +747,23 @@ fn constructors_reject_non_finite_and_degenerate_targets() {
             e.is_err_and(|e| e.to_string().contains("joint limit on joint 0")),
             "hinge {axis} {min} {max}"
         );
+    }
+    let pi = std::f64::consts::PI;
+    for (twist_min, twist_max, ok) in [(-pi, pi, true), (-0.1, 3.5, false), (-1e300, 0.0, false)] {
+        let e = JointLimit::new(
+            2,
+            JointLimitKind::Cone {
+                axis_local: DVec3::Y,
+                max_swing: 1.0,
+                twist_min,
+                twist_max,
+            },
+        );
+        assert_eq!(e.is_ok(), ok, "twist {twist_min}..{twist_max}");
+        if let Err(e) = e {
+            let e = e.to_string();
+            assert!(e.contains("joint 2") && e.contains("twist range"), "{e}");
+        }
     }
     for a in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(Rigidity::uniform(3, a).is_err(), "rigidity {a}");

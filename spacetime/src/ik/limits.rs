@@ -63,13 +63,18 @@ impl JointLimit {
     ///
     /// # Errors
     /// [`Error::InvalidArgument`] for a zero or non-finite axis, a range
-    /// with `min > max`, or non-finite bounds.
+    /// with `min > max`, or bounds that are not finite or lie outside
+    /// `[−π, π]` (the twist angle's range: a bound beyond it is either
+    /// never reached or never met, and most likely degrees given for
+    /// radians).
     pub fn new(joint: usize, kind: JointLimitKind) -> Result<Self, Error> {
         let bad = |what: &str| {
             Err(Error::InvalidArgument(format!(
                 "joint limit on joint {joint}: {what}"
             )))
         };
+        let pi = std::f64::consts::PI;
+        let in_turn = |a: f64, b: f64| (-pi..=pi).contains(&a) && (-pi..=pi).contains(&b);
         let kind = match kind {
             JointLimitKind::Hinge {
                 axis_local,
@@ -81,6 +86,11 @@ impl JointLimit {
                 }
                 if !(min.is_finite() && max.is_finite() && min <= max) {
                     return bad("hinge range must be finite with min <= max");
+                }
+                if !in_turn(min, max) {
+                    return bad(&format!(
+                        "hinge range {min}..{max} must lie in [-pi, pi] radians (degrees given?)"
+                    ));
                 }
                 JointLimitKind::Hinge {
                     axis_local: axis_local.normalize(),
@@ -110,6 +120,11 @@ impl JointLimit {
                 }
                 if !(twist_min.is_finite() && twist_max.is_finite() && twist_min <= twist_max) {
                     return bad("twist range must be finite with min <= max");
+                }
+                if !in_turn(twist_min, twist_max) {
+                    return bad(&format!(
+                        "twist range {twist_min}..{twist_max} must lie in [-pi, pi] radians (degrees given?)"
+                    ));
                 }
                 JointLimitKind::Cone {
                     axis_local: axis_local.normalize(),
