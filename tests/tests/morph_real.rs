@@ -1,6 +1,6 @@
 //! Character morphing (Sec. 6, Figure 5(d)) on real clips: bone lengths
-//! change over time, the stride follows the leg scale and the heels stay
-//! planted. Every check re-reads the written BVH and runs forward
+//! change over time, the stride follows the leg scale (of the time the
+//! body travelled it) and the heels stay planted. Every check re-reads the written BVH and runs forward
 //! kinematics on it.
 #![allow(clippy::unwrap_used)]
 
@@ -45,10 +45,27 @@ fn check(name: &str, keys: &str) -> Option<(f64, f64, f64)> {
     let h = character_height(sk, Some(m));
     let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default()).unwrap();
     let floor = contacts.ground_toe.min(contacts.ground_heel);
+    // A stride's scale: the leg scale averaged over the body's horizontal
+    // travel between the two contacts' mid frames (the root's, or the
+    // pelvis's where the root stands still, as on the Bandai rig).
+    let root_moves = (1..m.len()).any(|f| m.pose(f).root_position != m.pose(0).root_position);
+    let carrier = if root_moves { 0 } else { map.pelvis() };
+    let path: Vec<DVec3> = (0..m.len())
+        .map(|f| flat(ankle_world(&clip, carrier, f)))
+        .collect();
+    let stride_scale = |a: usize, b: usize| {
+        let (mut d, mut ds) = (0.0, 0.0);
+        for f in a + 1..=b {
+            let step = path[f].distance(path[f - 1]);
+            d += step;
+            ds += curve.at(f as f64 - 0.5) * step;
+        }
+        if d > 0.0 { ds / d } else { curve.at(b as f64) }
+    };
     let (mut worst_stride, mut worst_height, mut worst_slide) = (0.0f64, 0.0f64, 0.0f64);
     for foot in Foot::BOTH {
         let ankle = contacts.foot(foot).heel_joint;
-        let mut prev: Option<(DVec3, DVec3)> = None; // (original mean, output mean)
+        let mut prev: Option<(DVec3, DVec3, usize)> = None; // (original mean, output mean, mid frame)
         for r in &contacts.foot(foot).heel {
             let len = r.len() as f64;
             let orig = r
@@ -58,7 +75,8 @@ fn check(name: &str, keys: &str) -> Option<(f64, f64, f64)> {
                 / len;
             let outs: Vec<DVec3> = r.clone().map(|f| ankle_world(&back, ankle, f)).collect();
             let mean = outs.iter().copied().sum::<DVec3>() / len;
-            let s = curve.at(((r.start + r.end - 1) / 2) as f64);
+            let mid = (r.start + r.end - 1) / 2;
+            let s = curve.at(mid as f64);
             // Planted: no sliding over the contact.
             let slide = outs.iter().map(|p| p.distance(mean)).fold(0.0, f64::max) / h * 100.0;
             // At the target height: the original height above the floor, scaled.
@@ -75,8 +93,8 @@ fn check(name: &str, keys: &str) -> Option<(f64, f64, f64)> {
             );
             worst_slide = worst_slide.max(slide);
             worst_height = worst_height.max(dh);
-            if let Some((po, pm)) = prev {
-                let target = s * flat(orig - po).length();
+            if let Some((po, pm, pmid)) = prev {
+                let target = stride_scale(pmid, mid) * flat(orig - po).length();
                 let got = flat(mean - pm).length();
                 let err = if target > 0.1 * h {
                     (got - target).abs() / target * 100.0
@@ -90,7 +108,7 @@ fn check(name: &str, keys: &str) -> Option<(f64, f64, f64)> {
                 );
                 worst_stride = worst_stride.max(err);
             }
-            prev = Some((orig, mean));
+            prev = Some((orig, mean, mid));
         }
     }
     // No jitter from the fit: per joint, the largest rotation per frame

@@ -26,13 +26,18 @@
 //!    rotation stiff).
 //! 4. **Stride.** The heel (ankle) contacts of the input
 //!    ([`detect_contacts_with_height`], default options) become
-//!    footprints: `P_c` the ankle's mean position over contact `c`,
-//!    `s_c = s(mid frame of c)`. The first footprint of each foot is
-//!    placed around the new carrier position, `Q_0 = r'(m) + s_0·(P_0 − r(m))`, the
-//!    next ones by the scaled stride, `Q_{c+1} = Q_c + s_{c+1}·(P_{c+1} −
-//!    P_c)` (horizontally), so each stride is the original one times the
-//!    leg scale at the contact it ends in. The height of a footprint above
-//!    the floor is scaled by `s_c`.
+//!    footprints: `P_c` the ankle's mean position over contact `c`, `m_c`
+//!    its mid frame, `s_c = s(m_c)`. The first footprint of each foot is
+//!    placed around the new carrier position, `Q_0 = r'(m_0) + s_0·(P_0 −
+//!    r(m_0))`, the next ones by the scaled stride, `Q_{c+1} = Q_c +
+//!    s̄_c·(P_{c+1} − P_c)` (horizontally), with `s̄_c` the leg scale
+//!    averaged over the carrier's travel from `m_c` to `m_{c+1}`,
+//!    `s̄ = Σ_f s(f − ½)·|Δr(f)| / Σ_f |Δr(f)|` (`s(m_{c+1})` if it did not
+//!    travel): each stride is the original one times the leg scale of the
+//!    time the body travelled it, as the carrier's is, so the footprints
+//!    and the carrier stay together even where the scale changes during a
+//!    long contact (a stop). The height of a footprint above the floor is
+//!    scaled by `s_c`.
 //! 5. **Fit.** The ankle is held at its footprint over every frame of the
 //!    contact (position constraints marked [`Constraint::as_contact`]) and
 //!    [`fit_motion`] edits the scaled motion to meet them.
@@ -448,12 +453,35 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
         .collect();
     let scaled_motion = Motion::new(&out_sk, m.frame_time(), poses, translations)?;
 
-    // Footprints: heel contacts, chained by the scaled stride.
+    // Footprints: heel contacts, chained by the scaled stride. `w[f]` and
+    // `ws[f]`: the carrier's horizontal travel up to frame f, unscaled and
+    // scaled by s(f − ½) per frame (for the stride's mean scale).
+    let mut w = Vec::with_capacity(n);
+    let mut ws = Vec::with_capacity(n);
+    let (mut acc, mut acc_s) = (0.0, 0.0);
+    for f in 0..n {
+        if f > 0 {
+            let d = travel(f) - travel(f - 1);
+            let step = DVec3::new(d.x, 0.0, d.z).length();
+            acc += step;
+            acc_s += leg(f as f64 - 0.5) * step;
+        }
+        w.push(acc);
+        ws.push(acc_s);
+    }
+    let stride_scale = |a: usize, b: usize| -> f64 {
+        let d = w[b] - w[a];
+        if d > 1e-9 * h {
+            (ws[b] - ws[a]) / d
+        } else {
+            leg(b as f64)
+        }
+    };
     let mut constraints = FrameConstraints::new();
     for foot in Foot::BOTH {
         let fc = contacts.foot(foot);
         let ankle = fc.heel_joint;
-        let mut last: Option<(DVec3, DVec3)> = None; // (P_c, Q_c) horizontal
+        let mut last: Option<(DVec3, DVec3, usize)> = None; // (P_c, Q_c) horizontal, m_c
         for r in &fc.heel {
             if r.is_empty() || r.end > n {
                 continue;
@@ -472,9 +500,9 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
                     let rp = travel(mid);
                     root_h[mid] + s * (p - DVec3::new(rp.x, 0.0, rp.z))
                 }
-                Some((pp, pq)) => pq + s * (p - pp),
+                Some((pp, pq, pm)) => pq + stride_scale(pm, mid) * (p - pp),
             };
-            last = Some((p, q));
+            last = Some((p, q, mid));
             let target = DVec3::new(q.x, floor + s * (mean.y - floor), q.z);
             constraints.add_interval(r.clone(), |_| {
                 Ok(Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true))
