@@ -285,3 +285,61 @@ fn zero_levels_is_refused_naming_the_flag_and_writes_nothing() {
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
     }
 }
+
+#[test]
+fn bench_json_has_the_table_1_fields_and_an_interleaved_baseline() {
+    let o = run(&[
+        "bench",
+        "--only-terrain",
+        "--runs",
+        "1",
+        "--baseline-runs",
+        "2",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let sc = &v["scenarios"].as_array().unwrap()[0];
+    assert_eq!(sc["name"], "walk on rough terrain");
+    let frames = sc["frames"].as_u64().unwrap();
+    assert!(frames >= 400, "{frames} frames");
+    assert!(sc["constraints"].as_u64().unwrap() > sc["constrained_frames"].as_u64().unwrap());
+    assert!(sc["reduced_parameters"].as_u64().unwrap() < sc["parameters"].as_u64().unwrap());
+    assert!(sc["preprocessing_seconds"].as_f64().unwrap() >= 0.0);
+    let levels = sc["levels"].as_array().unwrap();
+    let spacings: Vec<f64> = levels
+        .iter()
+        .map(|l| l["frames_per_knot"].as_f64().unwrap())
+        .collect();
+    assert_eq!(spacings, [16.0, 8.0, 4.0, 2.0]);
+    let errors: Vec<f64> = levels
+        .iter()
+        .map(|l| l["max_error_percent"].as_f64().unwrap())
+        .collect();
+    assert!(errors.windows(2).all(|w| w[1] < w[0]), "{errors:?}");
+    for l in levels {
+        assert!(l["seconds"].as_f64().unwrap() > 0.0);
+        assert!(
+            l["mean_error_percent"].as_f64().unwrap() <= l["max_error_percent"].as_f64().unwrap()
+        );
+        assert!(l["max_error_frame"].as_u64().unwrap() < frames);
+    }
+    let b = &sc["baselines"].as_array().unwrap()[0];
+    assert_eq!(b["runs"], 2);
+    assert_eq!(b["reached_target"], true);
+    assert!(b["max_error_percent"].as_f64().unwrap() <= errors[3]);
+    let (secs, hier) = (
+        b["seconds"].as_f64().unwrap(),
+        b["hierarchical_seconds"].as_f64().unwrap(),
+    );
+    assert!(secs > 0.0 && hier > 0.0);
+    assert!((b["ratio"].as_f64().unwrap() - secs / hier).abs() < 1e-9 * (secs / hier));
+    // Bad input: a clear error naming the option.
+    let o = run(&["bench", "--amplitude=-1"]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("--amplitude"),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -31,6 +31,10 @@ pub struct BenchOptions {
     pub baseline: bool,
     /// Time limit of the baseline, seconds (120).
     pub baseline_seconds: f64,
+    /// Runs of the baseline (3), each right after one more (warm) run of
+    /// the hierarchical fit, so that the ratio compares medians taken over
+    /// the same stretch of time on a machine whose speed drifts.
+    pub baseline_runs: usize,
 }
 
 impl Default for BenchOptions {
@@ -42,6 +46,7 @@ impl Default for BenchOptions {
             fit: FitOptions::default().parallel(false),
             baseline: true,
             baseline_seconds: 120.0,
+            baseline_runs: 3,
         }
     }
 }
@@ -61,6 +66,14 @@ pub struct BaselineReport {
     pub iterations: usize,
     /// Whether it reached the hierarchical fit's final max error.
     pub reached_target: bool,
+    /// Runs of it; [`seconds`](Self::seconds) is their median.
+    pub runs: usize,
+    /// The median time of the hierarchical fit over the runs interleaved
+    /// with the baseline's, seconds.
+    pub hierarchical_seconds: f64,
+    /// `seconds / hierarchical_seconds`: how many times longer the
+    /// baseline takes.
+    pub ratio: f64,
 }
 
 /// One column group of the table.
@@ -138,24 +151,42 @@ pub fn terrain_walk(
         let final_error = scenario.levels.last().map_or(0.0, |l| l.max_error_percent);
         let finest = options.fit.coarsest_spacing
             / f64::from(1u32 << (options.fit.levels.max(1) - 1).min(20));
-        let (_, g) = fit_motion_global(
-            sk,
-            m,
-            &constraints,
-            h,
-            finest,
-            final_error,
-            usize::MAX,
-            options.baseline_seconds,
-        )?;
-        scenario.baselines.push(BaselineReport {
-            name: format!("single-level spacetime optimisation ({finest} frames/knot, CG, all constraints as penalties)"),
-            seconds: g.seconds,
-            max_error_percent: g.max_error_percent,
-            unknowns: g.unknowns,
-            iterations: g.iterations,
-            reached_target: g.reached_target,
-        });
+        let runs = options.baseline_runs.max(1);
+        let (mut hier, mut base, mut last) = (Vec::new(), Vec::new(), None);
+        for _ in 0..runs {
+            // One untimed run first: the baseline's large arrays leave the
+            // caches and the allocator cold, and the table's times are warm.
+            std::hint::black_box(fit_motion(sk, m, &constraints, &[], h, &options.fit)?);
+            let t = Instant::now();
+            std::hint::black_box(fit_motion(sk, m, &constraints, &[], h, &options.fit)?);
+            hier.push(t.elapsed().as_secs_f64());
+            let (_, g) = fit_motion_global(
+                sk,
+                m,
+                &constraints,
+                h,
+                finest,
+                final_error,
+                usize::MAX,
+                options.baseline_seconds,
+            )?;
+            base.push(g.seconds);
+            last = Some(g);
+        }
+        if let Some(g) = last {
+            let (seconds, hierarchical_seconds) = (median(base), median(hier));
+            scenario.baselines.push(BaselineReport {
+                name: format!("single-level spacetime optimisation ({finest} frames/knot, CG, all constraints as penalties)"),
+                seconds,
+                max_error_percent: g.max_error_percent,
+                unknowns: g.unknowns,
+                iterations: g.iterations,
+                reached_target: g.reached_target,
+                runs,
+                hierarchical_seconds,
+                ratio: seconds / hierarchical_seconds.max(1e-12),
+            });
+        }
     }
     Ok(scenario)
 }

@@ -34,6 +34,10 @@ pub(crate) struct Args {
     /// Time limit of the baseline, seconds.
     #[arg(long, default_value_t = 120.0)]
     baseline_seconds: f64,
+    /// Runs of the baseline, each right after one more run of the fit; the
+    /// ratio compares the two medians.
+    #[arg(long, default_value_t = 3)]
+    baseline_runs: usize,
     /// Run the per-frame IK on all cores (the table's times are single-threaded by default).
     #[arg(long)]
     parallel: bool,
@@ -108,6 +112,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         seed: args.seed,
         baseline: !args.no_baseline,
         baseline_seconds: args.baseline_seconds,
+        baseline_runs: args.baseline_runs.max(1),
         ..BenchOptions::default()
     };
     let ik = match args.ik {
@@ -175,7 +180,7 @@ fn print_table(report: &BenchReport) {
         );
         for b in &s.baselines {
             println!(
-                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.2}x the time of the hierarchical fit",
+                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.2}x the time of the hierarchical fit ({:.3} ms; medians of {} runs, each after one of the fit)",
                 b.name,
                 b.seconds,
                 b.unknowns,
@@ -186,7 +191,9 @@ fn print_table(report: &BenchReport) {
                 } else {
                     "did NOT reach the hierarchical fit's error"
                 },
-                b.seconds / s.total_seconds.max(1e-12)
+                b.ratio,
+                1e3 * b.hierarchical_seconds,
+                b.runs
             );
         }
     }
