@@ -33,7 +33,8 @@ pub struct BenchOptions {
     pub baseline_seconds: f64,
     /// Runs of the baseline (3), each right after one more (warm) run of
     /// the hierarchical fit, so that the ratio compares medians taken over
-    /// the same stretch of time on a machine whose speed drifts.
+    /// the same stretch of time on a machine whose speed drifts. A run that
+    /// stops at its limits without reaching the error is the last.
     pub baseline_runs: usize,
 }
 
@@ -171,9 +172,15 @@ pub fn terrain_walk(
                 options.baseline_seconds,
             )?;
             base.push(g.seconds);
+            let stop = !g.reached_target;
             last = Some(g);
+            if stop {
+                // It ran into its limits: another run would only repeat that.
+                break;
+            }
         }
         if let Some(g) = last {
+            let base_runs = base.len();
             let (seconds, hierarchical_seconds) = (median(base), median(hier));
             scenario.baselines.push(BaselineReport {
                 name: format!("single-level spacetime optimisation ({finest} frames/knot, CG, all constraints as penalties)"),
@@ -182,7 +189,7 @@ pub fn terrain_walk(
                 unknowns: g.unknowns,
                 iterations: g.iterations,
                 reached_target: g.reached_target,
-                runs,
+                runs: base_runs,
                 hierarchical_seconds,
                 ratio: seconds / hierarchical_seconds.max(1e-12),
             });

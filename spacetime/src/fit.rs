@@ -1406,7 +1406,7 @@ fn aggregate_errors(per_frame: &[FrameError], frames: &[usize], height: f64) -> 
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
     let (mut frame_l, mut frame_o) = (None, None);
     for (&(a, b, c, d), &f) in per_frame.iter().zip(frames) {
-        if c > 0 && (frame_l.is_none() || a > max_l) {
+        if c > 0 && !a.is_nan() && (frame_l.is_none() || a > max_l) {
             max_l = a;
             frame_l = Some(f);
         }

@@ -180,7 +180,7 @@ fn print_table(report: &BenchReport) {
         );
         for b in &s.baselines {
             println!(
-                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.2}x the time of the hierarchical fit ({:.3} ms; medians of {} runs, each after one of the fit)",
+                "  baseline: {}: {:.3} s, {} unknowns, {} iterations, max error {:.4} % ({}), {:.2}x the time of the hierarchical fit ({:.3} ms; {})",
                 b.name,
                 b.seconds,
                 b.unknowns,
@@ -193,7 +193,11 @@ fn print_table(report: &BenchReport) {
                 },
                 b.ratio,
                 1e3 * b.hierarchical_seconds,
-                b.runs
+                if b.runs == 1 {
+                    "one run each".to_owned()
+                } else {
+                    format!("medians of {} runs, each after one of the fit", b.runs)
+                }
             );
         }
     }
