@@ -334,6 +334,24 @@ fn bench_json_has_the_table_1_fields_and_an_interleaved_baseline() {
     );
     assert!(secs > 0.0 && hier > 0.0);
     assert!((b["ratio"].as_f64().unwrap() - secs / hier).abs() < 1e-9 * (secs / hier));
+    // A baseline stopped by its time limit runs once, and says so.
+    let o = run(&[
+        "bench",
+        "--only-terrain",
+        "--runs",
+        "1",
+        "--baseline-runs",
+        "3",
+        "--baseline-seconds",
+        "0.001",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let b = &v["scenarios"][0]["baselines"][0];
+    assert_eq!(b["reached_target"], false, "{b}");
+    assert_eq!(b["runs"], 1, "{b}");
+    assert!(b["max_error_percent"].as_f64().unwrap() > errors[3], "{b}");
     // Bad input: a clear error naming the option.
     let o = run(&["bench", "--amplitude=-1"]);
     assert!(!o.status.success());
