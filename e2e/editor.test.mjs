@@ -84,6 +84,13 @@ try {
   if (!(moved > 0.02 * height)) fail(`the drag moved the target only ${moved}`);
   const after = await view.screenshot();
   if (before.equals(after)) fail('the view did not change after the edit');
+  // The levels table names each level's worst frame; a click goes there.
+  const worst = await page.evaluate(() => window.editor.state.fit.levels[0].max_error_frame);
+  if (!Number.isInteger(worst)) fail(`level 1 has no worst frame: ${worst}`);
+  await page.evaluate((w) => window.editor.setFrame(w === 0 ? 1 : 0), worst);
+  await page.locator('#levels-table tbody tr').first().locator('button.frame-link').click();
+  const now = await page.evaluate(() => window.editor.frame);
+  if (now !== worst) fail(`clicking the worst frame ${worst} went to ${now}`);
 
   // A second tab has its own session, untouched by the first's edit.
   const page2 = await browser.newPage({ viewport: { width: 900, height: 600 } });
@@ -98,7 +105,7 @@ try {
   const st = await (await fetch(`${server.url}/api/sessions/${session}?points=0`)).json();
   if (st.pins.length !== 0) fail('the server still has the pin after Undo');
   if (errors.length) fail(`page errors: ${errors.join('; ')}`);
-  console.log(`e2e ok: hand ${d.toExponential(2)} from its target (moved ${moved.toFixed(1)}), view changed, a second tab had its own session, undo removed the pin`);
+  console.log(`e2e ok: hand ${d.toExponential(2)} from its target (moved ${moved.toFixed(1)}), view changed, the worst-frame link went to frame ${worst}, a second tab had its own session, undo removed the pin`);
 } finally {
   await browser.close();
   server.child.kill();

@@ -202,6 +202,12 @@ fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
     let levels = st["fit"]["levels"].as_array().unwrap();
     assert_eq!(levels.len(), 5);
     assert_eq!(levels[0]["frames_per_knot"].as_f64().unwrap(), 16.0);
+    // Each level names the frame of its largest error, a frame of the clip.
+    let frames = st["points"].as_array().unwrap().len() / (3 * points);
+    for l in levels {
+        let f = l["max_error_frame"].as_u64().unwrap() as usize;
+        assert!(f < frames, "worst frame {f} of {frames}: {l}");
+    }
 
     // Undo: back to no pins and the motion before, bit for bit.
     let st = ok(&s, "POST", &format!("/api/sessions/{id}/undo"), None);

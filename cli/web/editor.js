@@ -341,11 +341,28 @@
     tb.textContent = '';
     fit.levels.forEach((l, k) => {
       const tr = document.createElement('tr');
-      for (const v of [k + 1, l.frames_per_knot, l.max_error_percent.toFixed(4), l.milliseconds.toFixed(2)]) {
+      for (const v of [k + 1, l.frames_per_knot, l.max_error_percent.toFixed(4)]) {
         const td = document.createElement('td');
         td.textContent = String(v);
         tr.appendChild(td);
       }
+      // The frame of the level's largest error: a click goes there.
+      const at = document.createElement('td');
+      if (l.max_error_frame === null || l.max_error_frame === undefined) {
+        at.textContent = '-';
+      } else {
+        const b = document.createElement('button');
+        b.type = 'button';
+        b.className = 'frame-link';
+        b.textContent = String(l.max_error_frame);
+        b.title = `go to frame ${l.max_error_frame}`;
+        b.addEventListener('click', () => setFrame(l.max_error_frame));
+        at.appendChild(b);
+      }
+      tr.appendChild(at);
+      const ms = document.createElement('td');
+      ms.textContent = l.milliseconds.toFixed(2);
+      tr.appendChild(ms);
       tb.appendChild(tr);
     });
     const rt = E.lastRoundTripMs === null ? '' : ` · round trip ${E.lastRoundTripMs.toFixed(0)} ms`;

@@ -785,6 +785,9 @@ struct FitJson {
 struct LevelJson {
     frames_per_knot: f64,
     max_error_percent: f64,
+    /// The frame of `max_error_percent` (null without position-type
+    /// constraints).
+    max_error_frame: Option<usize>,
     mean_error_percent: f64,
     milliseconds: f64,
     reused_frames: usize,
@@ -835,6 +838,7 @@ fn state(id: u64, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson 
                 .map(|l| LevelJson {
                     frames_per_knot: l.frames_per_knot,
                     max_error_percent: finite(l.max_error_percent),
+                    max_error_frame: l.max_error_frame,
                     mean_error_percent: finite(l.mean_error_percent),
                     milliseconds: l.seconds * 1e3,
                     reused_frames: l.reused_frames,
