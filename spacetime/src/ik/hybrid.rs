@@ -18,7 +18,7 @@ use limb_ik::{LimbBuilder, LimbGoal, LimbSolution, PreparedLimbGoal, ReferencePo
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 use quatmap::{Pose, exp, log, right_jacobian};
 
-use super::lm::damped_descent;
+use super::lm::{SizedScratch, damped_descent};
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
 use crate::angle::wrap_pi;
@@ -808,9 +808,9 @@ impl Model {
         if !structure_changed && self.scanned_map.as_ref() == Some(map) {
             return false;
         }
-        match &mut self.scanned_map {
-            Some(m) => m.clone_from(map),
-            None => self.scanned_map = Some(map.clone()),
+        // The same map (a new structure): keep it, a clone allocates.
+        if self.scanned_map.as_ref() != Some(map) {
+            self.scanned_map = Some(map.clone());
         }
         let sk = problem.skeleton;
         let nj = sk.len();
@@ -1147,6 +1147,8 @@ pub struct HybridSolver {
     h: DMatrix<f64>,
     m: DMatrix<f64>,
     rhs: DVector<f64>,
+    /// The matrices above of the other sizes met so far.
+    sized: SizedScratch,
     /// The last solve was answered by the closed-form limbs alone.
     closed_form_answer: bool,
     /// Such an answer leaves `out.pose` as it was (the caller takes
@@ -1509,11 +1511,9 @@ impl HybridSolver {
     fn run_lm(&mut self, problem: &IkProblem<'_>, limit: usize) -> usize {
         let n = self.y.len();
         let m = self.res.len();
-        if self.h.nrows() != n {
-            self.h = DMatrix::zeros(n, n);
-            self.m = DMatrix::zeros(n, n);
-            self.rhs = DVector::zeros(n);
-        }
+        self.sized.shape_matrix(&mut self.h, n, n);
+        self.sized.shape_matrix(&mut self.m, n, n);
+        self.sized.shape_vector(&mut self.rhs, n);
         self.grad.resize(n, 0.0);
         self.y_trial.resize(n, 0.0);
         let mut g = self.model.eval(problem, &self.y, Some(&mut self.res));

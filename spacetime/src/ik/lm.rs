@@ -3,6 +3,64 @@
 
 use nalgebra::{DMatrix, DVector};
 
+/// Dense matrices and vectors of the sizes used so far, kept for reuse: a
+/// solver whose problems alternate between sizes (one foot planted, then
+/// two) allocates each size once instead of at every switch. At most
+/// [`SizedScratch::MAX_SPARE`] spares of each kind are kept.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SizedScratch {
+    matrices: Vec<DMatrix<f64>>,
+    vectors: Vec<DVector<f64>>,
+}
+
+impl SizedScratch {
+    /// The most spare matrices (and vectors) kept.
+    pub(crate) const MAX_SPARE: usize = 16;
+
+    /// Makes `m` `rows × cols` (contents unspecified): a spare of that
+    /// shape if there is one, else zeros; the one it was becomes a spare.
+    pub(crate) fn shape_matrix(&mut self, m: &mut DMatrix<f64>, rows: usize, cols: usize) {
+        if m.shape() == (rows, cols) {
+            return;
+        }
+        let fresh = match self.matrices.iter().position(|x| x.shape() == (rows, cols)) {
+            Some(i) => self.matrices.swap_remove(i),
+            None => DMatrix::zeros(rows, cols),
+        };
+        let old = std::mem::replace(m, fresh);
+        keep(&mut self.matrices, old, |x| x.is_empty());
+    }
+
+    /// Makes `v` of length `len` (contents unspecified), as
+    /// [`SizedScratch::shape_matrix`].
+    pub(crate) fn shape_vector(&mut self, v: &mut DVector<f64>, len: usize) {
+        if v.len() == len {
+            return;
+        }
+        let fresh = match self.vectors.iter().position(|x| x.len() == len) {
+            Some(i) => self.vectors.swap_remove(i),
+            None => DVector::zeros(len),
+        };
+        let old = std::mem::replace(v, fresh);
+        keep(&mut self.vectors, old, |x| x.is_empty());
+    }
+}
+
+/// Keeps `old` among `spare` unless it holds nothing, dropping a spare
+/// when there are [`SizedScratch::MAX_SPARE`].
+fn keep<T>(spare: &mut Vec<T>, old: T, empty: impl Fn(&T) -> bool) {
+    if empty(&old) {
+        return;
+    }
+    if spare.capacity() == 0 {
+        spare.reserve_exact(SizedScratch::MAX_SPARE);
+    }
+    if spare.len() >= SizedScratch::MAX_SPARE {
+        spare.swap_remove(0);
+    }
+    spare.push(old);
+}
+
 /// Solves `(H + λ·diag(H))·δ = −g` into `rhs` by Cholesky, with the
 /// diagonal floored at 1e-12 so unconstrained directions stay positive
 /// definite. `m` is scratch of `H`'s size (kept allocated across calls

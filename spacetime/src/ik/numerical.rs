@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::cg::{Cg, CgFunction, CgOptions};
-use super::lm::{damped_descent, damped_descent_with, damped_solve_low_rank};
+use super::lm::{SizedScratch, damped_descent, damped_descent_with, damped_solve_low_rank};
 use super::objective::Objective;
 use super::{IkProblem, IkSolution, IkStatus};
 use crate::Error;
@@ -96,7 +96,8 @@ impl NumericalOptions {
 }
 
 /// The numerical IK solver (Sec. 5.1), with reusable scratch space: after
-/// the first solve of a given size it allocates nothing.
+/// the first solve of each size it allocates nothing, also when the sizes
+/// alternate.
 #[derive(Clone, Debug, Default)]
 pub struct NumericalSolver {
     options: NumericalOptions,
@@ -116,6 +117,8 @@ pub struct NumericalSolver {
     scaled: Vec<f64>,
     small: DMatrix<f64>,
     w: DVector<f64>,
+    /// The matrices above of the other sizes met so far.
+    sized: SizedScratch,
 }
 
 impl NumericalSolver {
@@ -191,11 +194,9 @@ impl NumericalSolver {
     fn run_lm(&mut self, problem: &IkProblem<'_>) -> (usize, f64) {
         let n = self.obj.n();
         let limit = self.options.iteration_limit();
-        if self.h.nrows() != n {
-            self.h = DMatrix::zeros(n, n);
-            self.m = DMatrix::zeros(n, n);
-            self.rhs = DVector::zeros(n);
-        }
+        self.sized.shape_matrix(&mut self.h, n, n);
+        self.sized.shape_matrix(&mut self.m, n, n);
+        self.sized.shape_vector(&mut self.rhs, n);
         self.grad.resize(n, 0.0);
         self.x_trial.resize(n, 0.0);
         let mut g = self.obj.evaluate(problem, &self.x, true);
@@ -231,6 +232,8 @@ impl NumericalSolver {
                 }
                 self.reg2.clear();
                 self.reg2.extend(self.obj.reg.iter().map(|r| r * r));
+                self.sized.shape_matrix(&mut self.small, rows, rows);
+                self.sized.shape_vector(&mut self.w, rows);
                 let (jac, jtj, reg2, grad) = (&self.jac, &self.jtj_diag, &self.reg2, &self.grad);
                 let (small, w, lam, scaled) = (
                     &mut self.small,
