@@ -286,19 +286,18 @@ fn zero_levels_is_refused_naming_the_flag_and_writes_nothing() {
     }
 }
 
+/// `spacetime bench --only-terrain --runs 1 --json` with `extra`, parsed.
+fn bench_json(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["bench", "--only-terrain", "--runs", "1", "--json"];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 #[test]
 fn bench_json_has_the_table_1_fields_and_an_interleaved_baseline() {
-    let o = run(&[
-        "bench",
-        "--only-terrain",
-        "--runs",
-        "1",
-        "--baseline-runs",
-        "2",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = bench_json(&["--baseline-runs", "2"]);
     let sc = &v["scenarios"].as_array().unwrap()[0];
     assert_eq!(sc["name"], "walk on rough terrain");
     let frames = sc["frames"].as_u64().unwrap();
@@ -335,19 +334,7 @@ fn bench_json_has_the_table_1_fields_and_an_interleaved_baseline() {
     assert!(secs > 0.0 && hier > 0.0);
     assert!((b["ratio"].as_f64().unwrap() - secs / hier).abs() < 1e-9 * (secs / hier));
     // A baseline stopped by its time limit runs once, and says so.
-    let o = run(&[
-        "bench",
-        "--only-terrain",
-        "--runs",
-        "1",
-        "--baseline-runs",
-        "3",
-        "--baseline-seconds",
-        "0.001",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = bench_json(&["--baseline-runs", "3", "--baseline-seconds", "0.001"]);
     let b = &v["scenarios"][0]["baselines"][0];
     assert_eq!(b["reached_target"], false, "{b}");
     assert_eq!(b["runs"], 1, "{b}");
