@@ -1583,6 +1583,26 @@ mod tests {
     use crate::{character_height, example_walk, forward_kinematics};
     use quatmap::Displacement;
 
+    /// The problem of `constraints` from `reference`, without joint limits.
+    fn problem<'a>(
+        skeleton: &'a Skeleton,
+        reference: &'a Pose,
+        translations: &'a [DVec3],
+        constraints: &'a [Constraint],
+        rigidity: &'a Rigidity,
+        length_scale: f64,
+    ) -> IkProblem<'a> {
+        IkProblem {
+            skeleton,
+            reference,
+            translations,
+            constraints,
+            limits: &[],
+            rigidity,
+            length_scale,
+        }
+    }
+
     /// A closed-form answer hands over its displacement (the fitter's
     /// IK row): that is the answer's pose ⊖ the reference, the knee's taken
     /// about its hinge axis, to rounding, for feet with and without goal
@@ -1618,15 +1638,7 @@ mod tests {
                     cs.push(Constraint::orientation(j, q).unwrap());
                 }
             }
-            let p = IkProblem {
-                skeleton: sk,
-                reference: m.pose(f),
-                translations: m.frame_translations(f),
-                constraints: &cs,
-                limits: &[],
-                rigidity: &rig,
-                length_scale: h,
-            };
+            let p = problem(sk, m.pose(f), m.frame_translations(f), &cs, &rig, h);
             solver.solve(&p, &map, &mut out).unwrap();
             if !solver.closed_form_displacement(&mut row) {
                 continue;
@@ -1686,15 +1698,7 @@ mod tests {
                     Constraint::position(BodyPoint::joint(j), target).unwrap()
                 })
                 .collect();
-            let p = IkProblem {
-                skeleton: sk,
-                reference: m.pose(f),
-                translations: m.frame_translations(f),
-                constraints: &cs,
-                limits: &[],
-                rigidity: &rig,
-                length_scale: h,
-            };
+            let p = problem(sk, m.pose(f), m.frame_translations(f), &cs, &rig, h);
             on.solve(&p, &map, &mut a).unwrap();
             off.solve(&p, &map, &mut b).unwrap();
             if a.iterations > 0 || b.iterations > 0 {
@@ -1936,15 +1940,7 @@ mod tests {
                 cs.push(Constraint::position(BodyPoint::joint(j), target).unwrap());
                 cs.push(Constraint::orientation(j, w[j].rotation_world).unwrap());
             }
-            let p = IkProblem {
-                skeleton: sk0,
-                reference: &reference,
-                translations: &[],
-                constraints: &cs,
-                limits: &[],
-                rigidity: &rig,
-                length_scale: h,
-            };
+            let p = problem(sk0, &reference, &[], &cs, &rig, h);
             reused.solve(&p, &map, &mut a).unwrap();
             assert_eq!(reused.closed_form_limbs(), if straight { 1 } else { 2 });
             HybridSolver::new(HybridOptions::default())
@@ -1978,15 +1974,7 @@ mod tests {
                 cs.push(Constraint::orientation(j, q).unwrap());
             }
         }
-        let p = IkProblem {
-            skeleton: sk,
-            reference: &reference,
-            translations: &[],
-            constraints: &cs,
-            limits: &[],
-            rigidity: &rig,
-            length_scale: h,
-        };
+        let p = problem(sk, &reference, &[], &cs, &rig, h);
         for spine in [SpineMode::Free, SpineMode::Shared] {
             let options = HybridOptions::default().spine(spine);
             let mut s = HybridSolver::new(options);
