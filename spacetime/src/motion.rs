@@ -73,15 +73,8 @@ impl Motion {
                     ),
                 });
             }
-            if !p.is_finite() {
-                return Err(Error::InvalidMotion {
-                    frame: f,
-                    what: "non-finite value in pose".into(),
-                });
-            }
-            for (j, q) in p.rotations.iter_mut().enumerate() {
-                unit_rotation(skeleton, f, j, q)?;
-            }
+            let n = p.len();
+            check_pose(skeleton, f, p, 0..n)?;
         }
         if let Some(f) = translations.iter().position(|t| !t.is_finite()) {
             return Err(Error::InvalidMotion {
@@ -209,15 +202,7 @@ impl Motion {
         }
         let moved: Vec<usize> = (0..nj).filter(|&j| changed[j]).collect();
         for (f, p) in poses.iter_mut().enumerate() {
-            if !(p.root_position.is_finite() && moved.iter().all(|&j| p.rotations[j].is_finite())) {
-                return Err(Error::InvalidMotion {
-                    frame: f,
-                    what: "non-finite value in pose".into(),
-                });
-            }
-            for &j in &moved {
-                unit_rotation(skeleton, f, j, &mut p.rotations[j])?;
-            }
+            check_pose(skeleton, f, p, moved.iter().copied())?;
         }
         let mut m = Self {
             frame_time: self.frame_time,
@@ -348,28 +333,37 @@ pub struct Clip {
     pub motion: Motion,
 }
 
-/// Checks that rotation `q` of joint `j` at frame `f` is a unit
-/// quaternion (within 1e-6) and renormalises it, leaving an already-unit
-/// quaternion bit for bit (an edit that does not touch a frame must not
-/// change it).
-fn unit_rotation(
+/// Checks frame `f`'s pose at the rotations of `joints`: a finite root
+/// and finite rotations first, then unit quaternions (within 1e-6),
+/// renormalised, an already-unit quaternion left bit for bit (an edit that
+/// does not touch a frame must not change it).
+fn check_pose(
     skeleton: &Skeleton,
     f: usize,
-    j: usize,
-    q: &mut glam::DQuat,
+    p: &mut Pose,
+    joints: impl Iterator<Item = usize> + Clone,
 ) -> Result<(), Error> {
-    let n = q.length();
-    if (n - 1.0).abs() > 1e-6 {
+    if !(p.root_position.is_finite() && joints.clone().all(|j| p.rotations[j].is_finite())) {
         return Err(Error::InvalidMotion {
             frame: f,
-            what: format!(
-                "joint '{}' rotation is not a unit quaternion (norm {n})",
-                skeleton.joint(j).name
-            ),
+            what: "non-finite value in pose".into(),
         });
     }
-    if (n - 1.0).abs() > 4.0 * f64::EPSILON {
-        *q /= n;
+    for j in joints {
+        let q = &mut p.rotations[j];
+        let n = q.length();
+        if (n - 1.0).abs() > 1e-6 {
+            return Err(Error::InvalidMotion {
+                frame: f,
+                what: format!(
+                    "joint '{}' rotation is not a unit quaternion (norm {n})",
+                    skeleton.joint(j).name
+                ),
+            });
+        }
+        if (n - 1.0).abs() > 4.0 * f64::EPSILON {
+            *q /= n;
+        }
     }
     Ok(())
 }
