@@ -112,7 +112,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         seed: args.seed,
         baseline: !args.no_baseline,
         baseline_seconds: args.baseline_seconds,
-        baseline_runs: args.baseline_runs.max(1),
+        baseline_runs: args.baseline_runs,
         ..BenchOptions::default()
     };
     let ik = match args.ik {
