@@ -35,7 +35,7 @@ impl HeightField for FlatGround {
 
 /// A point of the figure: a joint, or a point fixed in a joint's frame
 /// (a heel, a toe tip, a hand's palm).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct BodyPoint {
     /// The joint index.
     pub joint: usize,
@@ -126,6 +126,7 @@ pub struct Constraint {
     kind: ConstraintKind,
     weight: f64,
     contact: bool,
+    ease: f64,
 }
 
 /// The default penalty weight `ω`. Residuals are measured in units of the
@@ -249,6 +250,7 @@ impl Constraint {
             kind,
             weight,
             contact: false,
+            ease: 1.0,
         })
     }
 
@@ -288,6 +290,86 @@ impl Constraint {
     #[must_use]
     pub fn is_contact(&self) -> bool {
         self.contact
+    }
+
+    /// The same constraint eased in or out by `ease ∈ (0, 1]` (1, the
+    /// default, is the constraint in full).
+    ///
+    /// An eased equality asks the pose to move the fraction `ease` of the
+    /// way from its reference towards the goal: the fitter hands the IK at
+    /// each level the goal [`Constraint::eased_from`] the point's (or
+    /// joint's) place in that level's reference pose `m_{k−1}(t_j)`. An
+    /// eased goal guides, it is not a requirement: the fit's error reports
+    /// (and the error `fit_motion_global` stops at) leave it out.
+    /// Ramping `ease` over the frames where a hold begins or ends (a foot
+    /// landing, lifting) lets each level's displacement rise and fall
+    /// smoothly instead of stepping between a constrained frame and the
+    /// next unconstrained one. Given a constraint directly, the numerical
+    /// objective (Eq. 6) weighs its penalty by `ease²` (so the single
+    /// global optimisation of `fit_motion_global` minimises the same
+    /// eased errors) and closed-form limbs meet it in full. Inequalities
+    /// are never moved (`ease` only scales their penalty and error).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for `ease` outside `(0, 1]` or not
+    /// finite.
+    pub fn with_ease(mut self, ease: f64) -> Result<Self, Error> {
+        if !(ease.is_finite() && ease > 0.0 && ease <= 1.0) {
+            return Err(Error::InvalidArgument(format!(
+                "constraint ease {ease} is not in (0, 1]"
+            )));
+        }
+        self.ease = ease;
+        Ok(self)
+    }
+
+    /// Its ease, in `(0, 1]` (see [`Constraint::with_ease`]).
+    #[must_use]
+    pub fn ease(&self) -> f64 {
+        self.ease
+    }
+
+    /// The goal that eases this constraint from where the pose has its
+    /// point (`point_world`, the constrained body point's world position)
+    /// and joint (`rotation_world`, the joint's world rotation), as a
+    /// constraint in full (ease 1):
+    ///
+    /// * position: `p + s·(target − p)`;
+    /// * orientation: `slerp(R, target, s)` (the shorter way);
+    /// * inequalities: themselves.
+    #[must_use]
+    pub fn eased_from(&self, point_world: DVec3, rotation_world: DQuat) -> Constraint {
+        let s = self.ease;
+        let kind = match &self.kind {
+            ConstraintKind::Position {
+                point,
+                target_world,
+            } => ConstraintKind::Position {
+                point: *point,
+                target_world: point_world + s * (*target_world - point_world),
+            },
+            ConstraintKind::Orientation {
+                joint,
+                target_world,
+            } => {
+                let t = if rotation_world.dot(*target_world) < 0.0 {
+                    -*target_world
+                } else {
+                    *target_world
+                };
+                ConstraintKind::Orientation {
+                    joint: *joint,
+                    target_world: normalize_quat(rotation_world.slerp(t, s)),
+                }
+            }
+            k => k.clone(),
+        };
+        Constraint {
+            kind,
+            weight: self.weight,
+            contact: self.contact,
+            ease: 1.0,
+        }
     }
 
     /// What the constraint asks.

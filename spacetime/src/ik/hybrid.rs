@@ -61,7 +61,8 @@ pub struct HybridOptions {
     /// fraction of the length scale (1e-5; radians for orientations).
     pub reached_tolerance: f64,
     /// Answer without iterating when the closed-form limbs meet every
-    /// constraint with the reference torso (true). When false the torso
+    /// constraint with the reference torso, inside every joint limit
+    /// (true). When false the torso
     /// is always optimised too, which lowers the objective further.
     pub skip_iterations_when_reached: bool,
     /// Per limb (in [`LimbId::ALL`] order), a hinge axis in the upper
@@ -394,7 +395,8 @@ struct Model {
     /// Per constraint: consumed by a closed-form limb.
     consumed: Vec<bool>,
     /// Every constraint is consumed by a limb and every limit is on a
-    /// limb's upper, middle or lower joint: at the reference torso, Eq. 6
+    /// limb's upper, middle or lower joint (or on a joint no constraint
+    /// moves, which Eq. 6 leaves out): at the reference torso, Eq. 6
     /// and the violations follow from the limb solutions alone.
     limbs_only: bool,
     /// Per plan, at [`Model::start`]'s answer: the position constraint's
@@ -1068,11 +1070,15 @@ impl Model {
             return true;
         }
         self.layout = Some(layout);
+        // A limit on a joint without a slot (no constraint moves it) is
+        // not in Eq. 6 at all.
         self.limbs_only = self.consumed.iter().all(|&c| c)
             && problem.limits.iter().all(|l| {
-                self.plans
-                    .iter()
-                    .any(|p| [p.upper, p.middle, p.lower].contains(&l.joint()))
+                self.slot_of[1 + l.joint()] == NONE
+                    || self
+                        .plans
+                        .iter()
+                        .any(|p| [p.upper, p.middle, p.lower].contains(&l.joint()))
             });
         self.in_chain.clear();
         self.in_chain.resize(nj, false);
@@ -1276,9 +1282,13 @@ impl HybridSolver {
         if self.options.skip_iterations_when_reached
             && g0.is_finite()
             && self.fill_start_violations(problem, out)
+            && self
+                .model
+                .obj
+                .limits_met(problem, self.options.reached_tolerance)
         {
             // The closed-form limbs meet every goal with the reference
-            // torso: answer without iterating.
+            // torso, within every joint limit: answer without iterating.
             if !self.closed_form_without_pose {
                 copy_pose(&mut out.pose, &self.model.obj.pose);
             }

@@ -56,6 +56,51 @@ pub struct JointLimit {
     joint: usize,
     kind: JointLimitKind,
     weight: f64,
+    /// Numbers of `kind` for the quick test of whether a rotation is
+    /// inside (see [`Bounds`]).
+    bounds: Bounds,
+}
+
+/// Precomputed from a limit's kind: `tan(min/2)` and `tan(max/2)` of its
+/// twist range (for `w > 0` the twist `τ = 2·atan2(s, w)` is at least
+/// `min` exactly when `s ≥ w·tan(min/2)`, so no `atan2` is needed to
+/// see that a rotation is inside) and `cos(max_swing)` of a cone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Bounds {
+    tan_lo: f64,
+    tan_hi: f64,
+    cos_swing: f64,
+}
+
+impl Bounds {
+    fn of(kind: &JointLimitKind) -> Bounds {
+        let (lo, hi, swing) = match *kind {
+            JointLimitKind::Hinge { min, max, .. } => (min, max, std::f64::consts::PI),
+            JointLimitKind::Cone {
+                max_swing,
+                twist_min,
+                twist_max,
+                ..
+            } => (twist_min, twist_max, max_swing),
+            JointLimitKind::Axis { .. } => (0.0, 0.0, 0.0),
+        };
+        Bounds {
+            tan_lo: (0.5 * lo).tan(),
+            tan_hi: (0.5 * hi).tan(),
+            cos_swing: swing.cos(),
+        }
+    }
+
+    /// Whether the twist of `q` about unit `a` is surely inside the range
+    /// (false also where only the exact test can tell).
+    fn twist_inside(&self, q: DQuat, a: DVec3) -> bool {
+        let (s, w) = if q.w < 0.0 {
+            (-a.dot(DVec3::new(q.x, q.y, q.z)), -q.w)
+        } else {
+            (a.dot(DVec3::new(q.x, q.y, q.z)), q.w)
+        };
+        w > 0.0 && s >= w * self.tan_lo && s <= w * self.tan_hi
+    }
 }
 
 impl JointLimit {
@@ -138,6 +183,7 @@ impl JointLimit {
             joint,
             kind,
             weight: super::DEFAULT_CONSTRAINT_WEIGHT,
+            bounds: Bounds::of(&kind),
         })
     }
 
@@ -173,11 +219,84 @@ impl JointLimit {
         self.weight
     }
 
+    /// How far the local rotation `q` is outside this limit, radians: 0
+    /// inside it, else the largest excess of the twist past its range or
+    /// (for a cone) of the swing past its largest. Always 0 for
+    /// [`JointLimitKind::Axis`], which constrains a displacement from the
+    /// IK's reference pose rather than the rotation itself.
+    #[must_use]
+    pub fn violation(&self, q: DQuat) -> f64 {
+        let outside = |t: f64, min: f64, max: f64| (min - t).max(t - max).max(0.0);
+        match self.kind {
+            JointLimitKind::Axis { .. } => 0.0,
+            JointLimitKind::Hinge { axis_local, .. } if self.bounds.twist_inside(q, axis_local) => {
+                0.0
+            }
+            JointLimitKind::Hinge {
+                axis_local,
+                min,
+                max,
+            } => outside(twist(q, axis_local).0, min, max),
+            JointLimitKind::Cone {
+                axis_local,
+                max_swing,
+                twist_min,
+                twist_max,
+            } => {
+                let swing = axis_local.dot(q * axis_local).clamp(-1.0, 1.0).acos();
+                let t = if self.bounds.twist_inside(q, axis_local) {
+                    0.5 * (twist_min + twist_max)
+                } else {
+                    twist(q, axis_local).0
+                };
+                (swing - max_swing)
+                    .max(outside(t, twist_min, twist_max))
+                    .max(0.0)
+            }
+        }
+    }
+
+    /// `q` turned about the limit's axis just far enough that its twist
+    /// lies in the range of a [`Hinge`](JointLimitKind::Hinge) or a
+    /// [`Cone`](JointLimitKind::Cone): `R(a, φ)·q` with `φ` the twist's
+    /// distance to the nearer bound. A turn about `a` on the left adds its
+    /// angle to the twist about `a` and keeps the swing (the angle between
+    /// `a` and `q·a`); on a limb it is the hinge turning about its axis in
+    /// the upper segment's frame. `q` itself when the twist is inside, and
+    /// for [`JointLimitKind::Axis`].
+    #[must_use]
+    pub fn clamped(&self, q: DQuat) -> DQuat {
+        let (axis, min, max) = match self.kind {
+            JointLimitKind::Hinge {
+                axis_local,
+                min,
+                max,
+            } => (axis_local, min, max),
+            JointLimitKind::Cone {
+                axis_local,
+                twist_min,
+                twist_max,
+                ..
+            } => (axis_local, twist_min, twist_max),
+            JointLimitKind::Axis { .. } => return q,
+        };
+        if self.bounds.twist_inside(q, axis) {
+            return q;
+        }
+        let t = twist(q, axis).0;
+        if (min..=max).contains(&t) {
+            return q;
+        }
+        (DQuat::from_axis_angle(axis, t.clamp(min, max) - t) * q).normalize()
+    }
+
     /// The constraint values `c ≥ 0` of this limit for the local rotation
     /// `q` (one for a hinge, two for a cone: swing, then twist), each with
     /// its gradient with respect to a local rotation `ω` applied on the
     /// right (`q·exp(ω)`). A value below zero is a violation, in radians
-    /// (swing: in `cos` units). None for [`JointLimitKind::Axis`], which
+    /// (swing: in `cos` units); a met value's gradient may be left zero,
+    /// and a twist well inside its range is reported as 0 without being
+    /// computed (callers use only the violated values). None for [`JointLimitKind::Axis`], which
     /// acts on the displacement ([`JointLimit::displacement_rows`]).
     pub(crate) fn evaluate(&self, q: DQuat, out: &mut [(f64, DVec3); 2]) -> usize {
         match self.kind {
@@ -187,23 +306,24 @@ impl JointLimit {
                 min,
                 max,
             } => {
-                let (t, g) = twist(q, axis_local);
-                out[0] = range_value(t, g, min, max);
+                out[0] = self.twist_value(q, axis_local, min, max);
                 1
             }
             JointLimitKind::Cone {
                 axis_local,
-                max_swing,
                 twist_min,
                 twist_max,
+                ..
             } => {
                 // c = cos(swing) − cos(max_swing) = a·(q a) − cos(max_swing).
                 // d(a·R a) for R → R·exp(ω): a·R(ω × a) = ω·(a × Rᵀa).
-                let ra = q * axis_local;
-                let rta = q.conjugate() * axis_local;
-                out[0] = (axis_local.dot(ra) - max_swing.cos(), axis_local.cross(rta));
-                let (t, g) = twist(q, axis_local);
-                out[1] = range_value(t, g, twist_min, twist_max);
+                let c = axis_local.dot(q * axis_local) - self.bounds.cos_swing;
+                out[0] = if c < 0.0 {
+                    (c, axis_local.cross(q.conjugate() * axis_local))
+                } else {
+                    (c, DVec3::ZERO)
+                };
+                out[1] = self.twist_value(q, axis_local, twist_min, twist_max);
                 2
             }
         }
@@ -211,6 +331,17 @@ impl JointLimit {
 }
 
 impl JointLimit {
+    /// The twist row of [`JointLimit::evaluate`]: `(0, 0)` where the quick
+    /// test finds the twist inside, else the active side's value and
+    /// gradient.
+    fn twist_value(&self, q: DQuat, axis: DVec3, min: f64, max: f64) -> (f64, DVec3) {
+        if self.bounds.twist_inside(q, axis) {
+            return (0.0, DVec3::ZERO);
+        }
+        let (t, g) = twist(q, axis);
+        range_value(t, g, min, max)
+    }
+
     /// The number of residual rows of this limit in Eq. 6.
     pub(crate) fn rows(&self) -> usize {
         match self.kind {
@@ -238,7 +369,7 @@ impl JointLimit {
 /// and its gradient with respect to a right-applied local rotation `ω`:
 /// with `dq = ½·q·(ω, 0)`, `dτ = ω · (w·(w·a + a × v) + s·v) / (s² + w²)`,
 /// `s = a·v`.
-fn twist(q: DQuat, a: DVec3) -> (f64, DVec3) {
+pub(crate) fn twist(q: DQuat, a: DVec3) -> (f64, DVec3) {
     let q = if q.w < 0.0 { -q } else { q };
     let v = DVec3::new(q.x, q.y, q.z);
     let w = q.w;

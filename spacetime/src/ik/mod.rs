@@ -4,6 +4,7 @@
 
 pub(crate) mod cg;
 mod constraint;
+mod humanoid_limits;
 mod hybrid;
 mod limits;
 mod lm;
@@ -15,6 +16,11 @@ mod rigidity;
 pub(crate) use constraint::normalize_quat;
 pub use constraint::{
     BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, FlatGround, HeightField,
+};
+pub(crate) use humanoid_limits::clamp_twists;
+pub use humanoid_limits::{
+    HumanoidLimitOptions, LimitRange, LimitSummary, backward_bends, frames_over_limits,
+    hinge_angles, humanoid_limits, limits_for, worst_limit_violation,
 };
 pub use hybrid::{HybridOptions, HybridSolver, SpineMode, hinge_axes_from_motion};
 pub use limits::{JointLimit, JointLimitKind};

@@ -40,7 +40,9 @@ pub struct NumericalOptions {
     /// fraction of the length scale (1e-5; radians for orientations).
     pub reached_tolerance: f64,
     /// Stop at the first iterate (the reference pose included) that meets
-    /// every constraint, instead of going on to lower the objective along
+    /// every constraint and lies inside every joint limit (each limit value
+    /// within `reached_tolerance` radians), instead of going on to lower
+    /// the objective along
     /// the constraints (off). The answer then meets the goals near the
     /// reference but is not the nearest such pose: this is what the
     /// motion fitter needs (the hybrid solver's closed-form answer is of
@@ -217,12 +219,25 @@ impl NumericalSolver {
             {
                 return (it, g);
             }
-            let rows = self.obj.rows();
+            // Met joint limits' rows are 0: only the live rows count.
+            let all = self.obj.rows();
+            let rows = if self.obj.has_limit_rows() {
+                self.obj.live_rows().count()
+            } else {
+                all
+            };
             let accepted = if 2 * rows < n {
                 // Few residual rows: the damped step by Woodbury, an
                 // rows × rows system instead of n × n.
                 self.jac.clear();
-                self.jac.extend_from_slice(&self.obj.jac[..rows * n]);
+                if rows == all {
+                    self.jac.extend_from_slice(&self.obj.jac[..all * n]);
+                } else {
+                    for i in self.obj.live_rows() {
+                        self.jac
+                            .extend_from_slice(&self.obj.jac[i * n..(i + 1) * n]);
+                    }
+                }
                 self.jtj_diag.clear();
                 self.jtj_diag.resize(n, 0.0);
                 for row in self.jac.chunks_exact(n) {

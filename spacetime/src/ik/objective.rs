@@ -44,6 +44,8 @@ pub(crate) struct Objective {
     pub(crate) r: Vec<f64>,
     /// Row-major Jacobian of r_c: rows × n.
     pub(crate) jac: Vec<f64>,
+    /// The first joint-limit row (the constraints' rows come first).
+    limit_rows_from: usize,
     /// Regularisation: per unknown, √α (its residual is `reg·x`).
     pub(crate) reg: Vec<f64>,
     /// The rigidity weights and length scale `reg` was computed from (for
@@ -71,6 +73,19 @@ impl Objective {
     /// Number of constraint residual rows.
     pub(crate) fn rows(&self) -> usize {
         self.r.len()
+    }
+
+    /// The rows of the last evaluation that can be non-zero: every
+    /// constraint row and the violated joint-limit rows (a met limit's row
+    /// is 0 in the residual and the Jacobian, so it adds nothing to a
+    /// step).
+    pub(crate) fn live_rows(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.r.len()).filter(|&i| i < self.limit_rows_from || self.r[i] != 0.0)
+    }
+
+    /// Whether the problem set up has joint-limit rows.
+    pub(crate) fn has_limit_rows(&self) -> bool {
+        self.limit_rows_from < self.r.len()
     }
 
     /// Sets up the active parameters for `problem` (no allocation once the
@@ -152,11 +167,12 @@ impl Objective {
         // `evaluate_posed` with the Jacobian before anything reads them.
         self.jr.resize(nj, DMat3::IDENTITY);
         self.frames.resize(nj, DMat3::IDENTITY);
-        let rows: usize = problem
+        self.limit_rows_from = problem
             .constraints
             .iter()
             .map(|c| c.residual_len())
-            .sum::<usize>()
+            .sum::<usize>();
+        let rows: usize = self.limit_rows_from
             + problem
                 .limits
                 .iter()
@@ -246,7 +262,7 @@ impl Objective {
         }
         let mut row = 0;
         for c in problem.constraints {
-            let sw = (2.0 * c.weight()).sqrt();
+            let sw = (2.0 * c.weight()).sqrt() * c.ease();
             match c.kind() {
                 ConstraintKind::Position {
                     point,
@@ -497,7 +513,8 @@ impl Objective {
     }
 
     /// Whether every constraint is met at the current pose: its violation
-    /// at most `tol` times the length scale (radians for orientations).
+    /// at most `tol` times the length scale (radians for orientations),
+    /// and every joint limit holds ([`Objective::limits_met`]).
     pub(crate) fn all_met(&self, problem: &IkProblem<'_>, tol: f64) -> bool {
         let world = &self.world;
         problem.constraints.iter().all(|c| {
@@ -507,6 +524,25 @@ impl Objective {
                 |j| world[j].rotation_world,
             );
             v <= tol * met_scale(c, problem)
+        }) && self.limits_met(problem, tol)
+    }
+
+    /// Whether every joint limit on a joint of this objective holds at
+    /// the current pose, each value within `tol` (radians; cosine units
+    /// for a swing). A limit on a joint without a slot is not in Eq. 6
+    /// and counts as held; so do [`JointLimitKind::Axis`] limits, which
+    /// the penalty keeps on the displacement.
+    ///
+    /// [`JointLimitKind::Axis`]: super::JointLimitKind::Axis
+    #[inline]
+    pub(crate) fn limits_met(&self, problem: &IkProblem<'_>, tol: f64) -> bool {
+        let mut vals = [(0.0, DVec3::ZERO); 2];
+        problem.limits.iter().all(|l| {
+            if self.slot_of[1 + l.joint()] == NONE {
+                return true;
+            }
+            let count = l.evaluate(self.pose.rotations[l.joint()], &mut vals);
+            vals[..count].iter().all(|&(c, _)| c >= -tol)
         })
     }
 }
