@@ -377,3 +377,92 @@ fn bad_inputs_write_nothing() {
     assert!(read_bvh_file(dir.join("missing.bvh")).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// On the Bandai rig `joint_Root` stays at the origin while `Hips` walks
+/// on its own position channels: the link between them is travel, not a
+/// bone, and the still root is no part of the figure. Every other bone is
+/// drawn, and the figure alone sets the framing (the origin does not).
+#[test]
+fn render_leaves_out_the_still_root_link() {
+    let Some(path) = tests::mocap_clip("bandai2_walk_normal_001.bvh") else {
+        return;
+    };
+    let clip = spacetime::read_bvh_file(&path).unwrap().clip;
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let h = character_height(sk, Some(m));
+    let eps = 1e-9 * h;
+    let root = sk.find("joint_Root").unwrap();
+    let frames = vec![0, 90, 180, m.len() - 1];
+    // Bones of non-zero length at each frame, less the root's link, and
+    // the joint dots less the root's.
+    let (mut bones, mut dots, mut root_links) = (0, 0, 0);
+    for &f in &frames {
+        let w = spacetime::forward_kinematics(sk, m.pose(f), m.frame_translations(f));
+        for i in 0..sk.len() {
+            let p = w[i].position_world;
+            if let Some(a) = sk.parent(i) {
+                if p.distance(w[a].position_world) > eps {
+                    if a == root {
+                        root_links += 1;
+                    } else {
+                        bones += 1;
+                    }
+                }
+            }
+            if i != root {
+                dots += 1;
+            }
+            if let Some(e) = spacetime::end_site_world(sk, &w, i) {
+                if e.distance(p) > eps {
+                    bones += 1;
+                    dots += 1;
+                }
+            }
+        }
+    }
+    let fig = spacetime::render::render_still(
+        &Scene::new(clip.clone()),
+        &RenderOptions::default()
+            .size(640, 360)
+            .frames(FrameSelection::List(frames.clone())),
+    )
+    .unwrap();
+    println!(
+        "bone lines {} (expected {bones}, the root's {root_links} links left out), joint dots {} (expected {dots})",
+        fig.count(Role::Bone),
+        fig.count(Role::Joint)
+    );
+    assert_eq!(root_links, frames.len(), "one root link per frame");
+    assert_eq!(fig.count(Role::Bone), bones);
+    assert_eq!(fig.count(Role::Joint), dots);
+
+    // The last frame alone, seen from the front (world Z across the
+    // picture): the figure, some 4.6 m from the origin along Z, fills the
+    // picture's height.
+    let last = m.len() - 1;
+    let fig = spacetime::render::render_still(
+        &Scene::new(clip.clone()),
+        &RenderOptions::default()
+            .size(240, 240)
+            .view(View::Front)
+            .contacts(false)
+            .frames(FrameSelection::List(vec![last])),
+    )
+    .unwrap();
+    let ys: Vec<f32> = fig
+        .shapes
+        .iter()
+        .filter_map(|s| match s {
+            Shape::Dot {
+                c,
+                role: Role::Joint,
+                ..
+            } => Some(c.1),
+            _ => None,
+        })
+        .collect();
+    let span =
+        ys.iter().copied().fold(f32::MIN, f32::max) - ys.iter().copied().fold(f32::MAX, f32::min);
+    println!("front view of the last frame: the figure spans {span:.1} of 240 px");
+    assert!(span > 0.6 * 240.0, "the figure spans {span} px of 240");
+}

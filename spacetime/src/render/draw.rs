@@ -8,7 +8,7 @@ use crate::fk::{end_site_world, forward_kinematics_into};
 use crate::ik::HeightField;
 use crate::render::camera::Camera;
 use crate::render::{Figure, Layout, RenderOptions, Rgba, Role, Scene, Shape, View};
-use crate::{Clip, Error, HumanoidMap, Terrain, character_height};
+use crate::{Clip, Error, HumanoidMap, Terrain, TravelJoint, character_height, travel_links};
 
 /// The background.
 pub(crate) const BACKGROUND: Rgba = Rgba::rgb(255, 255, 255);
@@ -37,6 +37,8 @@ struct Posed {
     bones: Vec<(DVec3, DVec3)>,
     joints: Vec<DVec3>,
     planted: Vec<DVec3>,
+    /// The joint that carries the travel ([`TravelJoint`]): the root, or
+    /// the child of a still root that walks.
     root: DVec3,
 }
 
@@ -90,6 +92,11 @@ struct Prepared {
 fn pose_clip(clip: &Clip, frames: &[usize], contacts: Option<&crate::Contacts>) -> Vec<Posed> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
     let h = character_height(sk, Some(m)).max(1e-12);
+    // A still root's link to the child that carries the walk is travel,
+    // not a bone (Bandai's joint_Root at the origin under a walking Hips).
+    let travel = travel_links(sk, m, h);
+    let carrier = TravelJoint::detect(sk, m, h).joint();
+    let detached_root = detached_root(sk, &travel);
     let mut world = Vec::new();
     frames
         .iter()
@@ -99,8 +106,10 @@ fn pose_clip(clip: &Clip, frames: &[usize], contacts: Option<&crate::Contacts>) 
             let mut joints = Vec::new();
             for i in 0..sk.len() {
                 let p = world[i].position_world;
-                joints.push(p);
-                if let Some(parent) = sk.parent(i) {
+                if i > 0 || !detached_root {
+                    joints.push(p);
+                }
+                if let Some(parent) = sk.parent(i).filter(|_| !travel[i]) {
                     let a = world[parent].position_world;
                     if (p - a).length() > 1e-9 * h {
                         bones.push((a, p));
@@ -125,23 +134,35 @@ fn pose_clip(clip: &Clip, frames: &[usize], contacts: Option<&crate::Contacts>) 
                 bones,
                 joints,
                 planted,
-                root: world[0].position_world,
+                root: world[carrier].position_world,
             }
         })
         .collect()
 }
 
+/// Whether the root is no part of the figure, neither a bone nor a dot:
+/// every link to its children is travel (`travel`, [`travel_links`]) and
+/// it has no End Site.
+fn detached_root(sk: &crate::Skeleton, travel: &[bool]) -> bool {
+    !sk.children(0).is_empty()
+        && sk.children(0).iter().all(|&c| travel[c])
+        && sk.joint(0).end_site.is_none()
+}
+
 /// The floor height of a clip on flat ground: a low percentile (5 %) of
-/// the per-frame lowest joint or End Site.
+/// the per-frame lowest joint or End Site (a detached root, see
+/// [`detached_root`], not counted).
 fn floor_height(clip: &Clip) -> f64 {
     let (sk, m) = (&clip.skeleton, &clip.motion);
+    let h = character_height(sk, Some(m)).max(1e-12);
+    let first = usize::from(detached_root(sk, &travel_links(sk, m, h)));
     let mut world = Vec::new();
     let stride = (m.len() / 2000).max(1);
     let mut lows: Vec<f64> = (0..m.len())
         .step_by(stride)
         .map(|f| {
             forward_kinematics_into(sk, m.pose(f), m.frame_translations(f), &mut world);
-            (0..sk.len())
+            (first..sk.len())
                 .flat_map(|i| {
                     let p = world[i].position_world.y;
                     let e = end_site_world(sk, &world, i).map_or(p, |e| e.y);

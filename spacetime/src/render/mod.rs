@@ -5,8 +5,9 @@
 //! setting (terrain, doorways, constraint targets). [`render_still`] and
 //! [`render_animation`] turn it into [`Figure`]s — display lists in
 //! pixel coordinates — drawn from a [`View`]: bones as lines from parent
-//! to child world positions (End Sites included, zero-length bones left
-//! out), joints as small dots, the original ghosted in light grey under
+//! to child world positions (End Sites included, zero-length bones and
+//! travel links left out: a still root's link to the child that carries
+//! the walk, [`crate::travel_links`]), joints as small dots, the original ghosted in light grey under
 //! the edits (each in its own colour), the ground line or terrain
 //! profile, doorways, planted feet (contacts detected on each edited
 //! clip) and targets. The backends draw a figure: [`to_png`]
