@@ -43,6 +43,8 @@ enum Command {
     Transition(commands::transition::Args),
     /// Edit a clip to meet the constraints of a JSON constraint file.
     Edit(commands::edit::Args),
+    /// How an edit changed a motion: foot slide and depth, pops, accelerations, bone drift.
+    Quality(commands::quality::Args),
     /// Draw clips (original ghosted under edits) to PNG, SVG or GIF.
     Render(commands::render::Args),
     /// The motion editor in the browser: drag joints, the clip follows.
@@ -63,6 +65,7 @@ fn main() -> ExitCode {
         Command::Morph(a) => commands::morph::run(a),
         Command::Transition(a) => commands::transition::run(a),
         Command::Edit(a) => commands::edit::run(a),
+        Command::Quality(a) => commands::quality::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Serve(a) => commands::serve::run(a),
     };

@@ -11,6 +11,7 @@ pub(crate) mod info;
 pub(crate) mod morph;
 mod output;
 pub(crate) mod positions;
+pub(crate) mod quality;
 pub(crate) mod render;
 pub(crate) mod retarget;
 pub(crate) mod serve;

@@ -1,0 +1,1551 @@
+//! A motion quality report measured from two clips alone: an original
+//! and an edited version of it, compared frame by frame.
+//!
+//! [`measure_quality`] answers what an edit did to the motion that the
+//! fit report (constraint errors at the constrained frames) does not
+//! show: planted feet that slide or sink, joints that jump for one frame,
+//! accelerations that grow, bones that stretch.
+//!
+//! # Units and matching
+//!
+//! Every length is in **% of the character's height** `H`
+//! ([`character_height`]`(skeleton, Some(motion))`): the original's height
+//! `H_o` for figures of the original, the edited clip's own height `H_e`
+//! for figures of the edited clip, so a retargeted character with longer
+//! legs is measured against its own size. Joints of the two clips are
+//! matched **by name** (joints of either clip without a namesake are
+//! listed and skipped); an End Site is matched where both namesakes have
+//! one and named `<joint>_end`. Both clips must have the same number of
+//! frames. Foot contacts are the original's
+//! ([`detect_contacts_with_height`] with [`QualityOptions::contacts`]):
+//! the edit is judged on where the capture planted its feet.
+//!
+//! # Foot points
+//!
+//! Per foot the heel, ball and tip ([`foot_points`]) of the original, each
+//! with its own planted intervals `I` and its own planted height `g_P`
+//! ([`PointContacts::ground`]); its clearance above the floor `F_o`
+//! ([`Contacts::floor`]) is `c_P = g_P − F_o`. The edited clip's point of
+//! the same foot and kind is found on its own skeleton
+//! ([`HumanoidMap::detect`], [`foot_points`]). Writing `p(f)` for a
+//! point's world position at frame `f` and `xz(·)` for its horizontal
+//! part:
+//!
+//! * **slide** over an interval `I`: `slide(I) = max_{a,b ∈ I} |xz(p(a)) −
+//!   xz(p(b))| / H`, the diameter of the point's horizontal track, in the
+//!   original and in the edited clip; the edit's own share is
+//!   `slide_e(I) − slide_o(I)` (*beyond the capture's*);
+//! * **depth** below the ground at frame `f`: `depth(f) = (G(x, z) +
+//!   c_P·s(f) − y(f)) / H`, where for the original `G = F_o` and `s = 1`,
+//!   and for the edited clip `G = surface.height(x, z)` when a surface is
+//!   given, else its own floor `F_e` (measured on the edited clip exactly
+//!   as `F_o` is on the original), and `s(f) = |ball_e − heel_e| /
+//!   |ball_o − heel_o|` at frame `f` (the tip where a foot has no ball; 1
+//!   without either), the edited foot's size over the original's. The
+//!   edit's own share at a frame is `depth_e(f) − max(depth_o(f), 0)`:
+//!   the edited point's depth beyond what the capture itself sank there
+//!   (never crediting the edit for a capture that floats). Maxima are
+//!   taken over the point's contact frames and over the frames between
+//!   them separately; a negative maximum means the point stayed that far
+//!   above its ground.
+//!
+//! # Whole-body measures
+//!
+//! With `d(f) = p_e(f) − p_o(f)` per matched joint (and End Site):
+//!
+//! * **pop** `(f) = |d(f) − ½(d(f−1) + d(f+1))| / H_e`, the edit's
+//!   deviation from the mean of its neighbouring frames: a change that is
+//!   locally linear in time pops nothing, a one-frame jump `δ` at frame
+//!   `f` pops `|δ|` there and `|δ|/2` at `f ± 1`. Zero at the first and
+//!   last frame, and within a frame of a capture glitch at that point
+//!   (the original itself deviating from the mean of its neighbours by
+//!   more than 5 % of its height: a synthetic T-pose frame, a marker
+//!   swap; counted in [`QualityReport::pop_glitch_frames`]);
+//! * **acceleration ratio** per joint: `(mean_f |Δ²p_e(f)| / H_e) /
+//!   (mean_f |Δ²p_o(f)| / H_o)` with `Δ²p(f) = p(f+1) − 2p(f) + p(f−1)`;
+//!   joints whose original mean is below `1e-9·H_o` per frame² (still) are
+//!   left out;
+//! * **bone drift** per bone (a matched non-root joint to its parent in
+//!   each clip, whose length the original keeps within 1 % of `H_o`: a
+//!   joint the capture moves along its parent, such as Bandai's pelvis
+//!   with position channels under a still root, is no bone): `max(0,
+//!   range_e / H_e − range_o / H_o)` with `range = max_f L(f) − min_f
+//!   L(f)` of the bone length `L`: how much more the edit stretches the
+//!   bone over the clip than the capture did.
+//!
+//! The per-frame series for plotting are the pop (max over joints) and
+//! the **slide speed**: per frame `f ≥ 1` the largest `|xz(p(f)) −
+//! xz(p(f−1))| / H` over the foot points planted (in the original) at
+//! both `f − 1` and `f`, for each clip.
+
+use std::ops::Range;
+
+use glam::DVec3;
+use serde::Serialize;
+
+use crate::contacts::body_point_world;
+use crate::ik::{BodyPoint, HeightField};
+use crate::{
+    Clip, ContactOptions, Contacts, Error, Foot, FootPointKind, HumanoidMap, LimbId, PointContacts,
+    Skeleton, WorldTransform, character_height, detect_contacts_with_height, foot_points,
+    forward_kinematics_into,
+};
+
+mod plot;
+
+pub use plot::render_quality_plot;
+
+/// Options of [`measure_quality`].
+///
+/// ```
+/// use spacetime::quality::QualityOptions;
+/// let o = QualityOptions::default();
+/// assert!(o.end_sites);
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct QualityOptions {
+    /// How the original's (and, for its floor, the edited clip's) foot
+    /// contacts are detected. Default [`ContactOptions::default`], the
+    /// applications' own.
+    pub contacts: ContactOptions,
+    /// Whether End Sites count as points of the pop and acceleration
+    /// measures. Default true.
+    pub end_sites: bool,
+}
+
+impl Default for QualityOptions {
+    fn default() -> Self {
+        Self {
+            contacts: ContactOptions::default(),
+            end_sites: true,
+        }
+    }
+}
+
+/// A largest value and the frame where it is.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Peak {
+    /// The value, % of the height.
+    pub percent: f64,
+    /// The frame.
+    pub frame: usize,
+}
+
+/// A largest slide over a contact interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SlidePeak {
+    /// The slide, % of the height (for the edit's share, edited % minus
+    /// original %).
+    pub percent: f64,
+    /// The contact interval `[start, end)`, frames.
+    pub interval: [usize; 2],
+    /// The two frames of the interval farthest apart horizontally (the
+    /// edited clip's, for the edit's share).
+    pub frames: [usize; 2],
+}
+
+/// The largest depths below the ground over a set of frames.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct DepthPeaks {
+    /// The edited point's largest `depth_e(f)`.
+    pub edited: Peak,
+    /// The original point's largest `depth_o(f)`.
+    pub original: Peak,
+    /// The largest `depth_e(f) − max(depth_o(f), 0)`: the edit's own.
+    pub beyond: Peak,
+}
+
+/// One foot point's slides and depths.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PointQuality {
+    /// The foot.
+    pub foot: Foot,
+    /// Heel, ball or tip.
+    pub kind: FootPointKind,
+    /// The original's joint of the point (an End Site as `<joint>_end`).
+    pub original_point: String,
+    /// The edited clip's.
+    pub edited_point: String,
+    /// The point's contact intervals in the original.
+    pub contacts: usize,
+    /// The planted frames.
+    pub planted_frames: usize,
+    /// The largest slide of the edited point over one contact.
+    pub slide_edited: Option<SlidePeak>,
+    /// The largest slide of the original point over one contact.
+    pub slide_original: Option<SlidePeak>,
+    /// The largest `slide_e(I) − slide_o(I)` over the contacts `I`.
+    pub slide_beyond: Option<SlidePeak>,
+    /// Depths during the point's contacts (`None` without contacts).
+    pub depth_in_contact: Option<DepthPeaks>,
+    /// Depths between them (`None` when planted throughout).
+    pub depth_between: Option<DepthPeaks>,
+}
+
+impl PointQuality {
+    /// `"left heel"`, `"right tip"`, ….
+    #[must_use]
+    pub fn label(&self) -> String {
+        format!("{} {}", self.foot.name(), self.kind.name())
+    }
+}
+
+/// A largest per-joint value with its joint and frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JointPeak {
+    /// The joint (the edited clip's name; an End Site as `<joint>_end`).
+    pub joint: String,
+    /// The frame.
+    pub frame: usize,
+    /// The value, % of the edited height.
+    pub percent: f64,
+}
+
+/// The largest acceleration ratio.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AccelRatio {
+    /// The joint.
+    pub joint: String,
+    /// `(mean |Δ²p_e| / H_e) / (mean |Δ²p_o| / H_o)`.
+    pub ratio: f64,
+    /// The edited joint's mean `|Δ²p_e| / H_e`, % per frame².
+    pub edited_percent: f64,
+    /// The original joint's mean `|Δ²p_o| / H_o`, % per frame².
+    pub original_percent: f64,
+}
+
+/// The largest bone drift.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BoneDrift {
+    /// The bone's child joint.
+    pub joint: String,
+    /// Its parent in the edited clip.
+    pub parent: String,
+    /// `max(0, range_e / H_e − range_o / H_o)`, %.
+    pub percent: f64,
+    /// The edited bone's length range over the clip, % of `H_e`.
+    pub edited_change_percent: f64,
+    /// The original bone's, % of `H_o`.
+    pub original_change_percent: f64,
+}
+
+/// A foot point's worst value over all points.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PointPeak {
+    /// The point, `"left ball"`.
+    pub point: String,
+    /// The value, %.
+    pub percent: f64,
+    /// Its frame (for a slide: the interval's start).
+    pub frame: usize,
+}
+
+/// The worst foot values over all points, the headline numbers.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct WorstFeet {
+    /// The largest slide beyond the capture's.
+    pub slide_beyond: Option<PointPeak>,
+    /// The largest depth beyond the capture's during contacts.
+    pub depth_in_contact: Option<PointPeak>,
+    /// …between contacts.
+    pub depth_between: Option<PointPeak>,
+}
+
+/// Per-frame series for plotting, one value per frame, % of the height.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct QualitySeries {
+    /// The pop, max over joints (0 at the first and last frame).
+    pub pop: Vec<f64>,
+    /// The edited clip's largest planted-point slide speed, % of `H_e`
+    /// per frame (0 at frame 0).
+    pub slide_speed_edited: Vec<f64>,
+    /// The original's, % of `H_o` per frame.
+    pub slide_speed_original: Vec<f64>,
+}
+
+/// What [`measure_quality`] found. See the [module](self) for the
+/// definitions.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct QualityReport {
+    /// Frames compared.
+    pub frames: usize,
+    /// `H_o`, the original's units.
+    pub original_height: f64,
+    /// `H_e`, the edited clip's units.
+    pub edited_height: f64,
+    /// `F_o`, the original's floor (`None` without feet measured).
+    pub original_floor: Option<f64>,
+    /// `F_e`, the edited clip's floor.
+    pub edited_floor: Option<f64>,
+    /// Whether the edited depths are against a given surface (else `F_e`).
+    pub surface: bool,
+    /// Matched joints.
+    pub matched_joints: usize,
+    /// Matched End Sites (0 unless [`QualityOptions::end_sites`]).
+    pub matched_end_sites: usize,
+    /// Joints of the original without a namesake in the edited clip.
+    pub unmatched_original: Vec<String>,
+    /// Joints of the edited clip without a namesake in the original.
+    pub unmatched_edited: Vec<String>,
+    /// Why the feet were not measured (`None` when they were).
+    pub feet_note: Option<String>,
+    /// Per foot point, left heel first.
+    pub points: Vec<PointQuality>,
+    /// The worst foot values.
+    pub worst: WorstFeet,
+    /// Frames whose pop was not judged at some point because the original
+    /// itself jumps there by more than 5 % of its height in one frame
+    /// (a capture glitch or a synthetic T-pose frame), ± 1 frame.
+    pub pop_glitch_frames: usize,
+    /// The largest pop (`None` without matched joints or with fewer than 3
+    /// frames).
+    pub pop: Option<JointPeak>,
+    /// The largest acceleration ratio (`None` when every joint is still
+    /// or there are fewer than 3 frames).
+    pub accel: Option<AccelRatio>,
+    /// The largest bone drift (`None` without matched bones that the
+    /// original keeps rigid).
+    pub bone_drift: Option<BoneDrift>,
+    /// The per-frame series.
+    pub series: QualitySeries,
+}
+
+impl QualityReport {
+    /// The report in one line:
+    ///
+    /// ```text
+    /// quality: pop 0.31 % (RightLeg @ 134), slide +0.12 % (left ball), below ground 0.05 % in contact / 0.20 % between, accel x1.08 (LeftFoot), bone drift 0.00 %
+    /// ```
+    ///
+    /// *slide* is the largest slide beyond the capture's (negative when the
+    /// edit slides every point less than the capture did), *below ground*
+    /// the largest depth beyond the capture's (0 when the edited points
+    /// never sink deeper than the capture's), *accel* the largest
+    /// acceleration ratio.
+    #[must_use]
+    pub fn summary_line(&self) -> String {
+        let pop = match &self.pop {
+            Some(p) => format!("pop {:.2} % ({} @ {})", p.percent, p.joint, p.frame),
+            None => "pop -".to_owned(),
+        };
+        let feet = match (&self.feet_note, &self.worst.slide_beyond) {
+            (Some(note), _) => format!("feet not measured ({note})"),
+            (None, slide) => {
+                let slide = slide.as_ref().map_or_else(
+                    || "slide - (no contacts)".to_owned(),
+                    |s| format!("slide {:+.2} % ({})", s.percent, s.point),
+                );
+                let depth = |p: &Option<PointPeak>| {
+                    p.as_ref().map_or_else(
+                        || "-".to_owned(),
+                        |p| format!("{:.2} %", p.percent.max(0.0)),
+                    )
+                };
+                format!(
+                    "{slide}, below ground {} in contact / {} between",
+                    depth(&self.worst.depth_in_contact),
+                    depth(&self.worst.depth_between)
+                )
+            }
+        };
+        let accel = match &self.accel {
+            Some(a) => format!("accel x{:.2} ({})", a.ratio, a.joint),
+            None => "accel -".to_owned(),
+        };
+        let drift = match &self.bone_drift {
+            Some(b) if b.percent >= 0.005 => format!("bone drift {:.2} % ({})", b.percent, b.joint),
+            Some(_) => "bone drift 0.00 %".to_owned(),
+            None => "bone drift -".to_owned(),
+        };
+        format!("quality: {pop}, {feet}, {accel}, {drift}")
+    }
+
+    /// The per-point table: per foot point its contacts, its largest slide
+    /// (edited, original, beyond the original's, with the interval) and
+    /// its largest depths in contact and between contacts (edited,
+    /// original, beyond, with the frame of the beyond value), all in % of
+    /// the height. One line per point after two header lines; `-` where a
+    /// value does not exist.
+    #[must_use]
+    pub fn point_table(&self) -> String {
+        let mut out = format!(
+            "  {:<11}  {:>8}  {:<40}  {:<34}  {}\n",
+            "",
+            "",
+            "largest slide over a contact, %",
+            "largest depth in contact, %",
+            "largest depth between contacts, %"
+        );
+        let cols = ["edited", "original", "beyond"];
+        out.push_str(&format!(
+            "  {:<11}  {:>8}  {:>8}  {:>8}  {:>8}  {:<10}  {:>8}  {:>8}  {:>8}  {:>4}  {:>8}  {:>8}  {:>8}  {:>4}\n",
+            "point",
+            "contacts",
+            cols[0],
+            cols[1],
+            cols[2],
+            "interval",
+            cols[0],
+            cols[1],
+            cols[2],
+            "at",
+            cols[0],
+            cols[1],
+            cols[2],
+            "at",
+        ));
+        if let Some(note) = &self.feet_note {
+            out.push_str(&format!("  (feet not measured: {note})\n"));
+            return out;
+        }
+        let v = |p: Option<f64>| p.map_or_else(|| format!("{:>8}", "-"), |x| format!("{x:>8.3}"));
+        let signed =
+            |p: Option<f64>| p.map_or_else(|| format!("{:>8}", "-"), |x| format!("{x:>+8.3}"));
+        let depth = |d: &Option<DepthPeaks>| {
+            format!(
+                "{}  {}  {}  {:>4}",
+                v(d.map(|d| d.edited.percent)),
+                v(d.map(|d| d.original.percent)),
+                signed(d.map(|d| d.beyond.percent)),
+                d.map_or_else(|| "-".to_owned(), |d| d.beyond.frame.to_string()),
+            )
+        };
+        for p in &self.points {
+            let interval = p.slide_beyond.map_or_else(
+                || "-".to_owned(),
+                |s| format!("{}..{}", s.interval[0], s.interval[1]),
+            );
+            out.push_str(&format!(
+                "  {:<11}  {:>8}  {}  {}  {}  {:<10}  {}  {}\n",
+                p.label(),
+                p.contacts,
+                v(p.slide_edited.map(|s| s.percent)),
+                v(p.slide_original.map(|s| s.percent)),
+                signed(p.slide_beyond.map(|s| s.percent)),
+                interval,
+                depth(&p.depth_in_contact),
+                depth(&p.depth_between),
+            ));
+        }
+        out
+    }
+}
+
+/// A joint whose distance to its parent changes by more than this
+/// fraction of `H_o` over the original is not a bone (see the module).
+const MAX_BONE_CHANGE: f64 = 0.01;
+
+/// A point of the original that deviates from the mean of its neighbouring
+/// frames by more than this percentage of the height jumps: no captured
+/// limb moves so (a swinging foot at 30 fps deviates about 1 %), so it is
+/// a glitch of the capture, and the edit's pop is not judged within a
+/// frame of it.
+const GLITCH_PERCENT: f64 = 5.0;
+
+/// A matched point of both clips.
+struct Matched {
+    name: String,
+    original: BodyPoint,
+    edited: BodyPoint,
+}
+
+/// One foot point to measure.
+struct FootPoint {
+    foot: Foot,
+    contacts: PointContacts,
+    original_name: String,
+    edited_name: String,
+    edited: BodyPoint,
+}
+
+/// The foot set-up: the original's contacts, the edited floor and the
+/// points of both clips.
+struct Feet {
+    contacts: Contacts,
+    edited_floor: f64,
+    points: Vec<FootPoint>,
+    /// Per foot, the heel and the size point (ball, else tip) of each
+    /// clip: `(heel_o, toe_o, heel_e, toe_e)`.
+    sizes: [Option<[BodyPoint; 4]>; 2],
+}
+
+/// The name of a body point: its joint, or `<joint>_end` off the joint.
+fn point_name(skeleton: &Skeleton, p: BodyPoint) -> String {
+    let name = &skeleton.joint(p.joint).name;
+    if p.offset_local.length() > 0.0 {
+        format!("{name}_end")
+    } else {
+        name.clone()
+    }
+}
+
+fn both_legs(map: &HumanoidMap) -> bool {
+    map.limb(LimbId::LeftLeg).is_some() && map.limb(LimbId::RightLeg).is_some()
+}
+
+/// The foot points of `skeleton` per foot (left, right), `None` without
+/// two legs.
+fn feet_points(
+    skeleton: &Skeleton,
+    map: &HumanoidMap,
+) -> Option<[Vec<(FootPointKind, BodyPoint)>; 2]> {
+    let pts = |foot: Foot| {
+        map.limb(foot.leg())
+            .map(|leg| foot_points(skeleton, leg.lower(), leg.end()))
+    };
+    Some([pts(Foot::Left)?, pts(Foot::Right)?])
+}
+
+impl Feet {
+    /// The foot set-up, or why there is none.
+    fn new(
+        original: &Clip,
+        edited: &Clip,
+        heights: (f64, f64),
+        options: &QualityOptions,
+    ) -> Result<Result<Feet, String>, Error> {
+        let map_o = HumanoidMap::detect(&original.skeleton);
+        let map_e = HumanoidMap::detect(&edited.skeleton);
+        if !both_legs(&map_o) {
+            return Ok(Err("the original has no two legs".into()));
+        }
+        let Some(pts_e) = feet_points(&edited.skeleton, &map_e) else {
+            return Ok(Err("the edited clip has no two legs".into()));
+        };
+        let contacts = detect_contacts_with_height(
+            &original.skeleton,
+            &original.motion,
+            &map_o,
+            heights.0,
+            &options.contacts,
+        )?;
+        let edited_floor = detect_contacts_with_height(
+            &edited.skeleton,
+            &edited.motion,
+            &map_e,
+            heights.1,
+            &options.contacts,
+        )?
+        .floor;
+        let mut points = Vec::new();
+        let mut sizes = [None, None];
+        for (k, foot) in Foot::BOTH.into_iter().enumerate() {
+            let fc = contacts.foot(foot);
+            let find_e =
+                |kind: FootPointKind| pts_e[k].iter().find(|(kk, _)| *kk == kind).map(|(_, p)| *p);
+            for pc in &fc.points {
+                if let Some(e) = find_e(pc.kind) {
+                    points.push(FootPoint {
+                        foot,
+                        contacts: pc.clone(),
+                        original_name: point_name(&original.skeleton, pc.point),
+                        edited_name: point_name(&edited.skeleton, e),
+                        edited: e,
+                    });
+                }
+            }
+            let pair = |kind: FootPointKind| Some((fc.point(kind)?.point, find_e(kind)?));
+            if let (Some((ho, he)), Some((to, te))) = (
+                pair(FootPointKind::Heel),
+                pair(FootPointKind::Ball).or_else(|| pair(FootPointKind::Tip)),
+            ) {
+                sizes[k] = Some([ho, to, he, te]);
+            }
+        }
+        Ok(Ok(Feet {
+            contacts,
+            edited_floor,
+            points,
+            sizes,
+        }))
+    }
+}
+
+/// A clip whose motion fits its skeleton (the fields of [`Clip`] are
+/// public, so this is checked rather than assumed).
+fn check_clip(clip: &Clip, what: &str) -> Result<(), Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    if m.pose(0).len() != sk.len() || m.frame_translations(0).len() != sk.translated_joints().len()
+    {
+        return Err(Error::InvalidArgument(format!(
+            "the {what} clip's motion is not a motion of its skeleton ({} rotations for {} joints)",
+            m.pose(0).len(),
+            sk.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Matched joints and End Sites, and the unmatched names of each clip.
+fn match_points(
+    original: &Skeleton,
+    edited: &Skeleton,
+    end_sites: bool,
+) -> (Vec<Matched>, usize, Vec<String>, Vec<String>) {
+    let mut matched = Vec::new();
+    let mut ends = 0;
+    let mut unmatched_o = Vec::new();
+    for (i, j) in original.joints().iter().enumerate() {
+        let Some(k) = edited.find(&j.name) else {
+            unmatched_o.push(j.name.clone());
+            continue;
+        };
+        matched.push(Matched {
+            name: edited.joint(k).name.clone(),
+            original: BodyPoint::joint(i),
+            edited: BodyPoint::joint(k),
+        });
+        if end_sites && let (Some(a), Some(b)) = (j.end_site, edited.joint(k).end_site) {
+            ends += 1;
+            matched.push(Matched {
+                name: format!("{}_end", j.name),
+                original: BodyPoint::at(i, a),
+                edited: BodyPoint::at(k, b),
+            });
+        }
+    }
+    let unmatched_e = edited
+        .joints()
+        .iter()
+        .filter(|j| original.find(&j.name).is_none())
+        .map(|j| j.name.clone())
+        .collect();
+    (matched, ends, unmatched_o, unmatched_e)
+}
+
+/// The horizontal diameter of `points` (their XZ parts) and the indices
+/// of a farthest pair, `(0.0, 0, 0)` for fewer than two points. The
+/// farthest pair lies on the convex hull, so only hull vertices are
+/// compared.
+fn xz_diameter(points: &[DVec3]) -> (f64, usize, usize) {
+    if points.len() < 2 {
+        return (0.0, 0, 0);
+    }
+    let mut idx: Vec<usize> = (0..points.len()).collect();
+    idx.sort_by(|&a, &b| {
+        points[a]
+            .x
+            .total_cmp(&points[b].x)
+            .then(points[a].z.total_cmp(&points[b].z))
+    });
+    let cross = |o: usize, a: usize, b: usize| {
+        let (po, pa, pb) = (points[o], points[a], points[b]);
+        (pa.x - po.x) * (pb.z - po.z) - (pa.z - po.z) * (pb.x - po.x)
+    };
+    // Andrew's monotone chain.
+    let mut hull: Vec<usize> = Vec::with_capacity(2 * idx.len());
+    let reversed: Vec<usize> = idx.iter().rev().copied().collect();
+    for order in [&idx, &reversed] {
+        let start = hull.len();
+        for &i in order {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], i) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(i);
+        }
+        hull.pop();
+    }
+    if hull.is_empty() {
+        hull.push(idx[0]);
+    }
+    let xz = |i: usize| glam::DVec2::new(points[i].x, points[i].z);
+    let mut best = (0.0, idx[0], idx[0]);
+    for (n, &a) in hull.iter().enumerate() {
+        for &b in &hull[n + 1..] {
+            let d = xz(a).distance(xz(b));
+            if d > best.0 {
+                best = (d, a.min(b), a.max(b));
+            }
+        }
+    }
+    best
+}
+
+/// Running maxima of a value with its frame.
+#[derive(Clone, Copy)]
+struct Max(Option<Peak>);
+
+impl Max {
+    fn add(&mut self, percent: f64, frame: usize) {
+        if percent.is_finite() && self.0.is_none_or(|p| percent > p.percent) {
+            self.0 = Some(Peak { percent, frame });
+        }
+    }
+}
+
+/// The depth peaks of one point over `frames` (its contact frames or the
+/// others).
+fn depth_peaks(
+    frames: impl Iterator<Item = usize>,
+    depth_o: &[f64],
+    depth_e: &[f64],
+) -> Option<DepthPeaks> {
+    let (mut e, mut o, mut b) = (Max(None), Max(None), Max(None));
+    for f in frames {
+        e.add(depth_e[f], f);
+        o.add(depth_o[f], f);
+        b.add(depth_e[f] - depth_o[f].max(0.0), f);
+    }
+    Some(DepthPeaks {
+        edited: e.0?,
+        original: o.0?,
+        beyond: b.0?,
+    })
+}
+
+/// The slide peaks of one point over its contact intervals:
+/// `(edited, original, beyond)`.
+fn slide_peaks(
+    intervals: &[Range<usize>],
+    track_o: &[DVec3],
+    track_e: &[DVec3],
+    heights: (f64, f64),
+) -> [Option<SlidePeak>; 3] {
+    let mut out: [Option<SlidePeak>; 3] = [None; 3];
+    let mut keep = |k: usize, s: SlidePeak| {
+        if s.percent.is_finite() && out[k].is_none_or(|o| s.percent > o.percent) {
+            out[k] = Some(s);
+        }
+    };
+    for r in intervals {
+        if r.is_empty() || r.end > track_o.len() {
+            continue;
+        }
+        let (de, ae, be) = xz_diameter(&track_e[r.clone()]);
+        let (dor, ao, bo) = xz_diameter(&track_o[r.clone()]);
+        let (pe, po) = (100.0 * de / heights.1, 100.0 * dor / heights.0);
+        let interval = [r.start, r.end];
+        let frames_e = [r.start + ae, r.start + be];
+        keep(
+            0,
+            SlidePeak {
+                percent: pe,
+                interval,
+                frames: frames_e,
+            },
+        );
+        keep(
+            1,
+            SlidePeak {
+                percent: po,
+                interval,
+                frames: [r.start + ao, r.start + bo],
+            },
+        );
+        keep(
+            2,
+            SlidePeak {
+                percent: pe - po,
+                interval,
+                frames: frames_e,
+            },
+        );
+    }
+    out
+}
+
+/// Measures how `edited` differs from `original` in the ways an edit can
+/// spoil a motion: foot slide and depth below the ground per foot point,
+/// one-frame pops, acceleration ratios and bone-length drift. The
+/// definitions are the [module](self)'s. `surface` is the ground the
+/// edited clip walks on (a terrain), `None` for its own floor; the
+/// original is always measured against its own floor.
+///
+/// Feet are measured where both clips have two legs
+/// ([`HumanoidMap::detect`]); otherwise [`QualityReport::feet_note`] says
+/// why and the whole-body measures are still reported. Fewer than 3
+/// frames give no pop or acceleration (zero series), never NaN.
+///
+/// ```
+/// use spacetime::quality::{QualityOptions, measure_quality};
+/// let walk = spacetime::example_walk();
+/// let r = measure_quality(&walk, &walk, None, &QualityOptions::default()).unwrap();
+/// assert_eq!(r.pop.as_ref().unwrap().percent, 0.0);
+/// assert!(r.summary_line().starts_with("quality: pop 0.00 %"));
+/// ```
+///
+/// # Errors
+/// [`Error::InvalidArgument`] when the clips' frame counts differ (naming
+/// both), a clip's motion does not fit its skeleton, or a contact option
+/// is out of range.
+pub fn measure_quality(
+    original: &Clip,
+    edited: &Clip,
+    surface: Option<&dyn HeightField>,
+    options: &QualityOptions,
+) -> Result<QualityReport, Error> {
+    check_clip(original, "original")?;
+    check_clip(edited, "edited")?;
+    let (mo, me) = (&original.motion, &edited.motion);
+    let n = mo.len();
+    if me.len() != n {
+        return Err(Error::InvalidArgument(format!(
+            "the original has {n} frames and the edited clip {}: a quality report compares \
+             them frame by frame and needs the same number of frames",
+            me.len()
+        )));
+    }
+    let (so, se) = (&original.skeleton, &edited.skeleton);
+    let ho = character_height(so, Some(mo));
+    let he = character_height(se, Some(me));
+    let (matched, matched_end_sites, unmatched_original, unmatched_edited) =
+        match_points(so, se, options.end_sites);
+    let feet = Feet::new(original, edited, (ho, he), options)?;
+    let bones: Vec<(usize, usize, usize, usize)> = matched
+        .iter()
+        .filter(|m| m.original.offset_local == DVec3::ZERO)
+        .filter_map(|m| {
+            let (i, k) = (m.original.joint, m.edited.joint);
+            Some((i, so.parent(i)?, k, se.parent(k)?))
+        })
+        .collect();
+
+    // One pass over the frames: forward kinematics of both clips, the
+    // matched points of the last three frames, the foot tracks, the bone
+    // length ranges.
+    let m = matched.len();
+    let (mut wo, mut we): (Vec<WorldTransform>, Vec<WorldTransform>) = (Vec::new(), Vec::new());
+    let mut ring_o = [
+        vec![DVec3::ZERO; m],
+        vec![DVec3::ZERO; m],
+        vec![DVec3::ZERO; m],
+    ];
+    let mut ring_e = ring_o.clone();
+    // Capture glitches: frames where the original itself jumps by more
+    // than GLITCH_PERCENT of its height at a point (a synthetic T-pose
+    // frame, a marker swap); the edit's pop is not judged next to them.
+    // Per frame and point the edit's pop and whether the original jumps
+    // there (a capture glitch); the pops next to a glitch are left out
+    // after the pass, which needs the next frame's jump.
+    let mut pops = vec![0.0; n * m];
+    let mut glitch = vec![false; n * m];
+    let mut acc_o = vec![0.0; m];
+    let mut acc_e = vec![0.0; m];
+    let mut bone_range = vec![
+        [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY
+        ];
+        bones.len()
+    ];
+    let foot_count = feet.as_ref().map_or(0, |f| f.points.len());
+    let mut track_o = vec![Vec::with_capacity(n); foot_count];
+    let mut track_e = vec![Vec::with_capacity(n); foot_count];
+    let mut scale = [vec![1.0; n], vec![1.0; n]];
+    for f in 0..n {
+        forward_kinematics_into(so, mo.pose(f), mo.frame_translations(f), &mut wo);
+        forward_kinematics_into(se, me.pose(f), me.frame_translations(f), &mut we);
+        let slot = f % 3;
+        for (j, p) in matched.iter().enumerate() {
+            ring_o[slot][j] = body_point_world(&wo, p.original);
+            ring_e[slot][j] = body_point_world(&we, p.edited);
+        }
+        if f >= 2 {
+            let (a, c, b) = ((f - 2) % 3, (f - 1) % 3, slot);
+            for j in 0..m {
+                let d = |s: usize| ring_e[s][j] - ring_o[s][j];
+                pops[(f - 1) * m + j] = 100.0 * (d(c) - 0.5 * (d(a) + d(b))).length() / he;
+                let jump = (ring_o[c][j] - 0.5 * (ring_o[a][j] + ring_o[b][j])).length();
+                glitch[(f - 1) * m + j] = 100.0 * jump / ho > GLITCH_PERCENT;
+                let acc = |r: &[Vec<DVec3>; 3]| (r[b][j] - 2.0 * r[c][j] + r[a][j]).length();
+                acc_o[j] += acc(&ring_o);
+                acc_e[j] += acc(&ring_e);
+            }
+        }
+        for (r, &(i, pi, k, pk)) in bone_range.iter_mut().zip(&bones) {
+            let lo = wo[i].position_world.distance(wo[pi].position_world);
+            let le = we[k].position_world.distance(we[pk].position_world);
+            *r = [r[0].min(lo), r[1].max(lo), r[2].min(le), r[3].max(le)];
+        }
+        if let Ok(ft) = &feet {
+            for (p, (to, te)) in ft
+                .points
+                .iter()
+                .zip(track_o.iter_mut().zip(track_e.iter_mut()))
+            {
+                to.push(body_point_world(&wo, p.contacts.point));
+                te.push(body_point_world(&we, p.edited));
+            }
+            for (s, size) in scale.iter_mut().zip(&ft.sizes) {
+                if let Some([hoo, too, hee, tee]) = size {
+                    let lo = body_point_world(&wo, *hoo).distance(body_point_world(&wo, *too));
+                    let le = body_point_world(&we, *hee).distance(body_point_world(&we, *tee));
+                    if lo > 1e-9 * ho && le.is_finite() {
+                        s[f] = le / lo;
+                    }
+                }
+            }
+        }
+    }
+
+    let mut glitch_frames = 0;
+    let mut pop_series = vec![0.0; n];
+    let mut pop_max: Option<(usize, usize, f64)> = None; // (point, frame, %)
+    for f in 1..n.saturating_sub(1) {
+        let mut skipped = false;
+        for j in 0..m {
+            let near = |g: usize| glitch[g * m + j];
+            if near(f - 1) || near(f) || near(f + 1) {
+                skipped = true;
+                continue;
+            }
+            let pop = pops[f * m + j];
+            pop_series[f] = f64::max(pop_series[f], pop);
+            if pop_max.is_none_or(|(_, _, v)| pop > v) {
+                pop_max = Some((j, f, pop));
+            }
+        }
+        glitch_frames += usize::from(skipped);
+    }
+    let pop = pop_max.map(|(j, frame, percent)| JointPeak {
+        joint: matched[j].name.clone(),
+        frame,
+        percent,
+    });
+    let accel = if n >= 3 {
+        let steps = (n - 2) as f64;
+        (0..m)
+            .filter_map(|j| {
+                let o = 100.0 * acc_o[j] / steps / ho;
+                let e = 100.0 * acc_e[j] / steps / he;
+                (o > 1e-7 && o.is_finite() && e.is_finite()).then(|| AccelRatio {
+                    joint: matched[j].name.clone(),
+                    ratio: e / o,
+                    edited_percent: e,
+                    original_percent: o,
+                })
+            })
+            .max_by(|a, b| a.ratio.total_cmp(&b.ratio))
+    } else {
+        None
+    };
+    let bone_drift = bone_range
+        .iter()
+        .zip(&bones)
+        // A joint the capture itself moves along its parent (position
+        // channels carrying motion, Bandai's pelvis under a still root) is
+        // no bone.
+        .filter(|(r, _)| r[1] - r[0] <= MAX_BONE_CHANGE * ho)
+        .map(|(r, &(_, _, k, pk))| {
+            let (co, ce) = (100.0 * (r[1] - r[0]) / ho, 100.0 * (r[3] - r[2]) / he);
+            BoneDrift {
+                joint: se.joint(k).name.clone(),
+                parent: se.joint(pk).name.clone(),
+                percent: (ce - co).max(0.0),
+                edited_change_percent: ce,
+                original_change_percent: co,
+            }
+        })
+        .max_by(|a, b| {
+            a.percent
+                .total_cmp(&b.percent)
+                .then(a.edited_change_percent.total_cmp(&b.edited_change_percent))
+        });
+
+    let mut series = QualitySeries {
+        pop: pop_series,
+        slide_speed_edited: vec![0.0; n],
+        slide_speed_original: vec![0.0; n],
+    };
+    let mut points = Vec::new();
+    let mut worst = WorstFeet::default();
+    let (original_floor, edited_floor, feet_note) = match &feet {
+        Err(note) => (None, None, Some(note.clone())),
+        Ok(ft) => {
+            let floor_o = ft.contacts.floor;
+            let floor_e = ft.edited_floor;
+            for (p, (to, te)) in ft.points.iter().zip(track_o.iter().zip(&track_e)) {
+                let pc = &p.contacts;
+                let clearance = pc.ground - floor_o;
+                let s = &scale[usize::from(p.foot == Foot::Right)];
+                let depth_o: Vec<f64> = to.iter().map(|q| 100.0 * (pc.ground - q.y) / ho).collect();
+                let depth_e: Vec<f64> = te
+                    .iter()
+                    .zip(s)
+                    .map(|(q, s)| {
+                        let g = surface.map_or(floor_e, |sf| sf.height(q.x, q.z));
+                        100.0 * (g + clearance * s - q.y) / he
+                    })
+                    .collect();
+                let planted = |f: usize| pc.is_planted(f);
+                let [slide_edited, slide_original, slide_beyond] =
+                    slide_peaks(&pc.intervals, to, te, (ho, he));
+                let q = PointQuality {
+                    foot: p.foot,
+                    kind: pc.kind,
+                    original_point: p.original_name.clone(),
+                    edited_point: p.edited_name.clone(),
+                    contacts: pc.intervals.len(),
+                    planted_frames: pc.intervals.iter().map(|r| r.len()).sum(),
+                    slide_edited,
+                    slide_original,
+                    slide_beyond,
+                    depth_in_contact: depth_peaks(
+                        (0..n).filter(|&f| planted(f)),
+                        &depth_o,
+                        &depth_e,
+                    ),
+                    depth_between: depth_peaks((0..n).filter(|&f| !planted(f)), &depth_o, &depth_e),
+                };
+                for r in &pc.intervals {
+                    for f in r.start + 1..r.end.min(n) {
+                        let step = |t: &[DVec3]| {
+                            glam::DVec2::new(t[f].x - t[f - 1].x, t[f].z - t[f - 1].z).length()
+                        };
+                        let (ve, vo) = (100.0 * step(te) / he, 100.0 * step(to) / ho);
+                        series.slide_speed_edited[f] = series.slide_speed_edited[f].max(ve);
+                        series.slide_speed_original[f] = series.slide_speed_original[f].max(vo);
+                    }
+                }
+                let better =
+                    |w: &Option<PointPeak>, v: f64| w.as_ref().is_none_or(|w| v > w.percent);
+                if let Some(sb) = q.slide_beyond
+                    && better(&worst.slide_beyond, sb.percent)
+                {
+                    worst.slide_beyond = Some(PointPeak {
+                        point: q.label(),
+                        percent: sb.percent,
+                        frame: sb.interval[0],
+                    });
+                }
+                for (d, w) in [
+                    (&q.depth_in_contact, &mut worst.depth_in_contact),
+                    (&q.depth_between, &mut worst.depth_between),
+                ] {
+                    if let Some(d) = d
+                        && better(w, d.beyond.percent)
+                    {
+                        *w = Some(PointPeak {
+                            point: q.label(),
+                            percent: d.beyond.percent,
+                            frame: d.beyond.frame,
+                        });
+                    }
+                }
+                points.push(q);
+            }
+            (Some(floor_o), Some(floor_e), None)
+        }
+    };
+    Ok(QualityReport {
+        frames: n,
+        original_height: ho,
+        edited_height: he,
+        original_floor,
+        edited_floor,
+        surface: surface.is_some(),
+        matched_joints: m - matched_end_sites,
+        matched_end_sites,
+        unmatched_original,
+        unmatched_edited,
+        feet_note,
+        points,
+        worst,
+        pop_glitch_frames: glitch_frames,
+        pop,
+        accel,
+        bone_drift,
+        series,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
+
+    use super::*;
+    use crate::ik::FlatGround;
+    use crate::{Joint, Motion, example_walk};
+
+    /// `clip` with the root moved by `shift(f)` at every frame `f`.
+    fn shifted(clip: &Clip, shift: impl Fn(usize) -> DVec3) -> Clip {
+        let m = &clip.motion;
+        let poses = m
+            .poses()
+            .iter()
+            .enumerate()
+            .map(|(f, p)| {
+                let mut p = p.clone();
+                p.root_position += shift(f);
+                p
+            })
+            .collect();
+        Clip {
+            skeleton: clip.skeleton.clone(),
+            motion: Motion::new(
+                &clip.skeleton,
+                m.frame_time(),
+                poses,
+                m.translations().to_vec(),
+            )
+            .unwrap(),
+        }
+    }
+
+    fn measure(a: &Clip, b: &Clip, surface: Option<&dyn HeightField>) -> QualityReport {
+        measure_quality(a, b, surface, &QualityOptions::default()).unwrap()
+    }
+
+    fn height(clip: &Clip) -> f64 {
+        character_height(&clip.skeleton, Some(&clip.motion))
+    }
+
+    fn point(r: &QualityReport, foot: Foot, kind: FootPointKind) -> &PointQuality {
+        r.points
+            .iter()
+            .find(|p| p.foot == foot && p.kind == kind)
+            .unwrap()
+    }
+
+    #[test]
+    fn a_clip_against_itself_is_clean() {
+        let walk = example_walk();
+        let r = measure(&walk, &walk, None);
+        assert_eq!(r.frames, walk.motion.len());
+        assert_eq!(r.points.len(), 6, "heel, ball and tip per foot");
+        assert!(r.unmatched_original.is_empty() && r.unmatched_edited.is_empty());
+        assert_eq!(r.matched_joints, walk.skeleton.len());
+        assert_eq!(r.pop.as_ref().unwrap().percent, 0.0);
+        assert!(r.series.pop.iter().all(|&p| p == 0.0));
+        assert_eq!(r.bone_drift.as_ref().unwrap().percent, 0.0);
+        assert!((r.accel.as_ref().unwrap().ratio - 1.0).abs() < 1e-12);
+        for p in &r.points {
+            assert!(p.contacts >= 3, "{}: {} contacts", p.label(), p.contacts);
+            assert_eq!(p.slide_beyond.unwrap().percent, 0.0, "{}", p.label());
+            assert_eq!(
+                p.slide_edited.unwrap().percent,
+                p.slide_original.unwrap().percent
+            );
+            // The capture's own depth is not the edit's: at most 0 beyond.
+            let d = p.depth_in_contact.unwrap();
+            assert_eq!(d.edited, d.original, "{}", p.label());
+            assert!(d.beyond.percent.abs() < 1e-9, "{}: {:?}", p.label(), d);
+            assert!(p.depth_between.unwrap().beyond.percent <= 1e-9);
+        }
+        assert_eq!(r.series.slide_speed_edited, r.series.slide_speed_original);
+        let line = r.summary_line();
+        assert!(
+            line.starts_with("quality: pop 0.00 % (")
+                && line.contains("slide +0.00 %")
+                && line.contains("below ground 0.00 % in contact / 0.00 % between")
+                && line.contains("accel x1.00")
+                && line.ends_with("bone drift 0.00 %"),
+            "{line}"
+        );
+        let table = r.point_table();
+        assert_eq!(table.lines().count(), 8, "{table}");
+        assert!(table.contains("left heel") && table.contains("right tip"));
+    }
+
+    #[test]
+    fn a_glitch_of_the_capture_is_not_judged() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let k = 100;
+        // The capture jumps 8 % of the height at frame k; the edit jumps
+        // 9.6 % there (it scaled the glitch) and 2 % at frame 150.
+        let at = |f: usize, x: f64| {
+            if f == k {
+                DVec3::new(x * h, 0.0, 0.0)
+            } else {
+                DVec3::ZERO
+            }
+        };
+        let original = shifted(&walk, |f| at(f, 0.08));
+        let edited = shifted(&walk, |f| {
+            at(f, 0.096)
+                + if f == 150 {
+                    DVec3::new(0.0, 0.02 * h, 0.0)
+                } else {
+                    DVec3::ZERO
+                }
+        });
+        let r = measure(&original, &edited, None);
+        let pop = r.pop.as_ref().unwrap();
+        assert_eq!(pop.frame, 150, "{pop:?}");
+        assert!((pop.percent - 2.0).abs() < 1e-9, "{pop:?}");
+        assert!(r.series.pop[k - 1..=k + 1].iter().all(|&p| p == 0.0));
+        assert_eq!(r.pop_glitch_frames, 3);
+        // Without the glitch in the original the same edit pops there.
+        let r = measure(&walk, &edited, None);
+        assert!(r.pop.as_ref().unwrap().percent > 9.0, "{:?}", r.pop);
+    }
+
+    #[test]
+    fn a_one_frame_jump_is_a_pop_of_its_size_at_its_frame() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let k = 100;
+        let jump = shifted(&walk, |f| {
+            if f == k {
+                DVec3::new(0.02 * h, 0.0, 0.0)
+            } else {
+                DVec3::ZERO
+            }
+        });
+        let r = measure(&walk, &jump, None);
+        let pop = r.pop.as_ref().unwrap();
+        assert_eq!(pop.frame, k);
+        assert!((pop.percent - 2.0).abs() < 1e-9, "{pop:?}");
+        assert!((r.series.pop[k - 1] - 1.0).abs() < 1e-9);
+        assert!((r.series.pop[k + 1] - 1.0).abs() < 1e-9);
+        assert!(r.series.pop[k - 2] < 1e-9 && r.series.pop[k + 2] < 1e-9);
+        assert!(
+            r.summary_line()
+                .contains(&format!("pop 2.00 % ({} @ {k})", pop.joint))
+        );
+        // A jump of the whole figure stretches no bone.
+        assert!(r.bone_drift.unwrap().percent < 1e-9);
+        assert!(r.accel.unwrap().ratio > 1.0);
+    }
+
+    #[test]
+    fn a_planted_ball_pushed_along_its_contact_slides_that_far_beyond_the_capture() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let base = measure(&walk, &walk, None);
+        let ball = point(&base, Foot::Left, FootPointKind::Ball);
+        // A contact in the middle of the walk.
+        let c = detect_contacts_with_height(
+            &walk.skeleton,
+            &walk.motion,
+            &HumanoidMap::detect(&walk.skeleton),
+            h,
+            &ContactOptions::default(),
+        )
+        .unwrap();
+        let iv = &c.left.point(FootPointKind::Ball).unwrap().intervals;
+        let r = iv[iv.len() / 2].clone();
+        assert!(r.len() >= 10, "{r:?}");
+        // Sideways by 5 % of the height, growing linearly through the
+        // contact and kept after it.
+        let delta = 0.05 * h;
+        let len = (r.end - 1 - r.start) as f64;
+        let slid = shifted(&walk, |f| {
+            let u = if f < r.start {
+                0.0
+            } else {
+                ((f - r.start) as f64 / len).min(1.0)
+            };
+            DVec3::new(u * delta, 0.0, 0.0)
+        });
+        let q = measure(&walk, &slid, None);
+        let p = point(&q, Foot::Left, FootPointKind::Ball);
+        let own = ball.slide_original.unwrap().percent;
+        assert!(own < 0.6, "the example walk's ball barely slides: {own} %");
+        let beyond = p.slide_beyond.unwrap();
+        assert_eq!(beyond.interval, [r.start, r.end]);
+        // The diameter of the pushed track is the push within the
+        // capture's own slide (triangle inequality).
+        assert!(
+            beyond.percent <= 5.0 + 1e-9 && beyond.percent >= 5.0 - 2.0 * own - 1e-9,
+            "beyond {beyond:?}, capture's own slide {own} %"
+        );
+        let worst = q.worst.slide_beyond.as_ref().unwrap();
+        assert!(
+            worst.point.starts_with("left ") && worst.percent <= 5.0 + 1e-9,
+            "{worst:?}"
+        );
+        // The slide speed shows the push per frame.
+        let per_frame = 5.0 / len;
+        for f in r.start + 1..r.end {
+            let (e, o) = (
+                q.series.slide_speed_edited[f],
+                q.series.slide_speed_original[f],
+            );
+            assert!(
+                e + o >= per_frame - 1e-9,
+                "frame {f}: {e} + {o} < {per_frame}"
+            );
+        }
+        // A ramp bends twice: small pops at its ends, none inside.
+        assert!(
+            q.pop.as_ref().unwrap().percent <= 0.5 * per_frame + 1e-9,
+            "{:?}",
+            q.pop
+        );
+    }
+
+    #[test]
+    fn a_lowered_clip_is_below_the_original_floor_by_that_much() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let lowered = shifted(&walk, |_| DVec3::new(0.0, -0.03 * h, 0.0));
+        let floor = measure(&walk, &walk, None).original_floor.unwrap();
+        let ground = FlatGround { height: floor };
+        let r = measure(&walk, &lowered, Some(&ground));
+        assert!(r.surface);
+        for p in &r.points {
+            let d = p.depth_in_contact.unwrap();
+            assert!(
+                (d.beyond.percent - 3.0).abs() < 1e-6,
+                "{}: {d:?}",
+                p.label()
+            );
+            assert!((d.edited.percent - d.original.percent - 3.0).abs() < 1e-6);
+        }
+        assert!(
+            r.summary_line().contains("below ground 3.00 % in contact"),
+            "{}",
+            r.summary_line()
+        );
+        // Without a surface the edited clip is measured against its own
+        // floor, which went down with it.
+        let own = measure(&walk, &lowered, None);
+        assert!((own.edited_floor.unwrap() - (floor - 0.03 * h)).abs() < 1e-9 * h);
+        for p in &own.points {
+            let d = p.depth_in_contact.unwrap();
+            assert!(d.beyond.percent.abs() < 1e-6, "{}: {d:?}", p.label());
+        }
+    }
+
+    #[test]
+    fn a_raised_surface_is_reported_as_depth() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let floor = measure(&walk, &walk, None).original_floor.unwrap();
+        let raised = FlatGround {
+            height: floor + 0.04 * h,
+        };
+        let r = measure(&walk, &walk, Some(&raised));
+        for p in &r.points {
+            let d = p.depth_in_contact.unwrap();
+            assert!(
+                (d.beyond.percent - 4.0).abs() < 1e-6,
+                "{}: {d:?}",
+                p.label()
+            );
+        }
+        let w = r.worst.depth_in_contact.as_ref().unwrap();
+        assert!((w.percent - 4.0).abs() < 1e-6);
+        // Between contacts the feet lift, so less than 4 % but not all of
+        // it.
+        let b = r.worst.depth_between.as_ref().unwrap();
+        assert!(b.percent > 0.0 && b.percent <= 4.0 + 1e-6, "{b:?}");
+    }
+
+    #[test]
+    fn a_uniformly_scaled_copy_is_as_good_as_the_original() {
+        let walk = example_walk();
+        let s = 1.5;
+        let m = &walk.motion;
+        let skeleton = walk.skeleton.scaled(s);
+        let poses = m
+            .poses()
+            .iter()
+            .map(|p| {
+                let mut p = p.clone();
+                p.root_position *= s;
+                p
+            })
+            .collect();
+        let big = Clip {
+            motion: Motion::new(&skeleton, m.frame_time(), poses, Vec::new()).unwrap(),
+            skeleton,
+        };
+        let r = measure(&walk, &big, None);
+        assert!((r.edited_height / r.original_height - s).abs() < 1e-9);
+        for p in &r.points {
+            assert!(
+                p.slide_beyond.unwrap().percent.abs() < 1e-9,
+                "{}",
+                p.label()
+            );
+            let d = p.depth_in_contact.unwrap();
+            assert!(d.beyond.percent.abs() < 1e-6, "{}: {d:?}", p.label());
+        }
+        assert!((r.accel.unwrap().ratio - 1.0).abs() < 1e-9);
+        assert!(r.bone_drift.unwrap().percent < 1e-9);
+    }
+
+    #[test]
+    fn joints_are_matched_by_name() {
+        let walk = example_walk();
+        let sk = &walk.skeleton;
+        let last = sk.len() - 1;
+        assert!((0..sk.len()).all(|j| sk.parent(j) != Some(last)), "a leaf");
+        assert!(sk.translated_joints().is_empty());
+        let removed = sk.joint(last).name.clone();
+        let mut joints: Vec<Joint> = sk.joints()[..last].to_vec();
+        let renamed = sk.find("LeftHand").unwrap();
+        joints[renamed].name = "L_Hand".into();
+        let other = crate::Skeleton::new(joints).unwrap();
+        let h = height(&walk);
+        let k = 60;
+        let poses = walk
+            .motion
+            .poses()
+            .iter()
+            .enumerate()
+            .map(|(f, p)| {
+                let mut p = p.clone();
+                p.rotations.truncate(last);
+                if f == k {
+                    p.root_position.y += 0.01 * h;
+                }
+                p
+            })
+            .collect();
+        let edited = Clip {
+            motion: Motion::new(&other, walk.motion.frame_time(), poses, Vec::new()).unwrap(),
+            skeleton: other,
+        };
+        let r = measure(&walk, &edited, None);
+        assert_eq!(r.matched_joints, sk.len() - 2);
+        assert_eq!(r.unmatched_original, vec!["LeftHand".to_owned(), removed]);
+        assert_eq!(r.unmatched_edited, vec!["L_Hand".to_owned()]);
+        let pop = r.pop.unwrap();
+        assert_eq!(pop.frame, k);
+        assert!((pop.percent - 1.0).abs() < 1e-9, "{pop:?}");
+        assert_eq!(r.points.len(), 6);
+    }
+
+    #[test]
+    fn frame_counts_must_match() {
+        let walk = example_walk();
+        let n = walk.motion.len();
+        let short = Clip {
+            skeleton: walk.skeleton.clone(),
+            motion: walk.motion.slice(0..n - 1).unwrap(),
+        };
+        let e = measure_quality(&walk, &short, None, &QualityOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("{n} frames")) && e.contains(&(n - 1).to_string()),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn very_short_clips_report_zeros_not_nan() {
+        let walk = example_walk();
+        for len in [1, 2, 3] {
+            let clip = Clip {
+                skeleton: walk.skeleton.clone(),
+                motion: walk.motion.slice(0..len).unwrap(),
+            };
+            let r = measure(&clip, &clip, None);
+            assert_eq!(r.series.pop.len(), len);
+            assert_eq!(r.pop.is_some(), len >= 3, "{len}");
+            assert_eq!(r.accel.is_some(), len >= 3, "{len}");
+            let line = r.summary_line();
+            assert!(!line.contains("NaN") && !line.contains("inf"), "{line}");
+            let series = [
+                &r.series.pop,
+                &r.series.slide_speed_edited,
+                &r.series.slide_speed_original,
+            ];
+            assert!(
+                series
+                    .iter()
+                    .all(|v| v.len() == len && v.iter().all(|x| x.is_finite()))
+            );
+            for p in &r.points {
+                let slides = [p.slide_edited, p.slide_original, p.slide_beyond];
+                assert!(slides.iter().flatten().all(|s| s.percent.is_finite()));
+                let depths = [p.depth_in_contact, p.depth_between];
+                assert!(depths.iter().flatten().all(|d| {
+                    [d.edited, d.original, d.beyond]
+                        .iter()
+                        .all(|x| x.percent.is_finite())
+                }));
+            }
+            serde_json::to_string(&r).unwrap();
+            assert!(!r.point_table().contains("NaN"));
+        }
+    }
+
+    #[test]
+    fn a_clip_without_legs_still_gets_the_whole_body_measures() {
+        let walk = example_walk();
+        let sk = &walk.skeleton;
+        let is_leg = |n: &str| ["Leg", "Foot", "Toe"].iter().any(|p| n.contains(p));
+        let keep: Vec<usize> = (0..sk.len())
+            .filter(|&j| !is_leg(&sk.joint(j).name))
+            .collect();
+        assert_eq!(keep.len(), sk.len() - 8, "four leg joints a side");
+        let new_index = |old: usize| keep.iter().position(|&k| k == old);
+        let joints: Vec<Joint> = keep
+            .iter()
+            .map(|&j| {
+                let mut joint = sk.joint(j).clone();
+                joint.parent = joint.parent.and_then(new_index);
+                joint
+            })
+            .collect();
+        let other = crate::Skeleton::new(joints).unwrap();
+        let poses = walk
+            .motion
+            .poses()
+            .iter()
+            .map(|p| {
+                crate::Pose::new(
+                    p.root_position,
+                    keep.iter().map(|&j| p.rotations[j]).collect(),
+                )
+            })
+            .collect();
+        let legless = Clip {
+            motion: Motion::new(&other, walk.motion.frame_time(), poses, Vec::new()).unwrap(),
+            skeleton: other,
+        };
+        let r = measure(&walk, &legless, None);
+        assert_eq!(
+            r.feet_note.as_deref(),
+            Some("the edited clip has no two legs")
+        );
+        assert!(r.points.is_empty() && r.edited_floor.is_none());
+        assert_eq!(r.unmatched_original.len(), 8);
+        assert_eq!(r.pop.as_ref().unwrap().percent, 0.0);
+        assert!(
+            r.summary_line().contains("feet not measured"),
+            "{}",
+            r.summary_line()
+        );
+        let back = measure(&legless, &walk, None);
+        assert_eq!(
+            back.feet_note.as_deref(),
+            Some("the original has no two legs")
+        );
+    }
+
+    #[test]
+    fn diameter_of_points() {
+        let p = |x: f64, z: f64| DVec3::new(x, 5.0, z);
+        assert_eq!(xz_diameter(&[]), (0.0, 0, 0));
+        assert_eq!(xz_diameter(&[p(1.0, 1.0)]), (0.0, 0, 0));
+        assert_eq!(xz_diameter(&[p(1.0, 1.0); 4]).0, 0.0);
+        let line = [p(0.0, 0.0), p(1.0, 0.0), p(3.0, 0.0), p(2.0, 0.0)];
+        assert_eq!(xz_diameter(&line), (3.0, 0, 2));
+        let square = [
+            p(0.0, 0.0),
+            p(1.0, 0.0),
+            p(1.0, 1.0),
+            p(0.0, 1.0),
+            p(0.5, 0.5),
+        ];
+        let (d, a, b) = xz_diameter(&square);
+        assert!((d - 2f64.sqrt()).abs() < 1e-12);
+        assert!((a, b) == (0, 2) || (a, b) == (1, 3), "{a} {b}");
+        // Brute force on a scatter.
+        let pts: Vec<DVec3> = (0..60)
+            .map(|i| {
+                let t = f64::from(i);
+                p((t * 1.7).sin() * t, (t * 0.9).cos() * (60.0 - t))
+            })
+            .collect();
+        let brute = pts
+            .iter()
+            .flat_map(|a| {
+                pts.iter()
+                    .map(move |b| glam::DVec2::new(a.x - b.x, a.z - b.z).length())
+            })
+            .fold(0.0, f64::max);
+        assert!((xz_diameter(&pts).0 - brute).abs() < 1e-12);
+    }
+}
