@@ -57,6 +57,50 @@ fn info_json_describes_the_example() {
             "{foot}: {}",
             v["contacts"]
         );
+        // The foot model: the heel first, every point's contacts inside
+        // the foot's, and the same as the library's.
+        let points = v["contacts"][foot]["points"].as_array().unwrap();
+        assert_eq!(points[0]["kind"], "heel", "{foot}: {points:?}");
+        assert!(points.len() >= 2, "{foot}: {points:?}");
+        let iv = |x: &serde_json::Value| -> Vec<(u64, u64)> {
+            x.as_array()
+                .unwrap()
+                .iter()
+                .map(|r| (r[0].as_u64().unwrap(), r[1].as_u64().unwrap()))
+                .collect()
+        };
+        let feet = iv(&v["contacts"][foot]["foot"]);
+        let map = spacetime::HumanoidMap::detect(&clip.skeleton);
+        let lib = spacetime::detect_contacts(
+            &clip.skeleton,
+            &clip.motion,
+            &map,
+            &spacetime::ContactOptions::default(),
+        )
+        .unwrap();
+        let side = if foot == "left" {
+            spacetime::Foot::Left
+        } else {
+            spacetime::Foot::Right
+        };
+        for (p, q) in points.iter().zip(&lib.foot(side).points) {
+            assert_eq!(p["kind"], q.kind.name());
+            let pi = iv(&p["intervals"]);
+            let want: Vec<(u64, u64)> = q
+                .intervals
+                .iter()
+                .map(|r| (r.start as u64, r.end as u64))
+                .collect();
+            assert_eq!(pi, want, "{foot} {}", q.kind.name());
+            for (a, b) in pi {
+                assert!(
+                    feet.iter().any(|&(fa, fb)| fa <= a && b <= fb),
+                    "{foot} {}: {a}..{b} outside {feet:?}",
+                    q.kind.name()
+                );
+            }
+        }
+        assert_eq!(points.len(), lib.foot(side).points.len());
     }
 }
 

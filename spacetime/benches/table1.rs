@@ -1,6 +1,7 @@
 //! Table 1's terrain walk under criterion: the whole 4-level hierarchical
 //! fit (16, 8, 4, 2 frames per knot, the fitter's default IK,
-//! single-threaded) and the single large optimisation it is measured
+//! single-threaded, with the default joint limits as `spacetime bench`
+//! applies them) and the single large optimisation it is measured
 //! against, stopped at the hierarchical fit's final max error, in one run
 //! so their ratio is of one machine state.
 //!
@@ -19,9 +20,10 @@
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use spacetime::ik::limits_for;
 use spacetime::{
-    BenchOptions, Clip, ExampleWalkOptions, example_walk_with, fit_motion, fit_motion_global,
-    read_bvh_file, terrain_walk_problem,
+    BenchOptions, Clip, ExampleWalkOptions, HumanoidMap, example_walk_with, fit_motion,
+    fit_motion_global, read_bvh_file, terrain_walk_problem,
 };
 
 const WALK: &str = "cmu_max_131_01_start_walk_stop.bvh";
@@ -50,7 +52,10 @@ fn bench(c: &mut Criterion) {
     for (name, clip) in clips() {
         let (sk, m) = (&clip.skeleton, &clip.motion);
         let p = terrain_walk_problem(&clip, &options).unwrap();
-        let (_, report) = fit_motion(sk, m, &p.constraints, &[], p.height, fit).unwrap();
+        // The default joint limits, as `spacetime bench` applies them.
+        let map = HumanoidMap::detect(sk);
+        let limits = limits_for(sk, m, &map, options.limits.as_ref()).unwrap();
+        let (_, report) = fit_motion(sk, m, &p.constraints, &limits, p.height, fit).unwrap();
         let target = report.final_max_error_percent();
         let finest = fit.coarsest_spacing / f64::from(1u32 << (fit.levels - 1));
         eprintln!(
@@ -62,7 +67,7 @@ fn bench(c: &mut Criterion) {
         let mut group = c.benchmark_group(format!("table1/{name}"));
         group.sample_size(20);
         group.bench_function("hierarchical_4_levels", |b| {
-            b.iter(|| fit_motion(sk, m, &p.constraints, &[], p.height, fit).unwrap());
+            b.iter(|| fit_motion(sk, m, &p.constraints, &limits, p.height, fit).unwrap());
         });
         group.sample_size(10);
         group.bench_function("single_optimisation_to_same_error", |b| {

@@ -5,9 +5,12 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use std::sync::Arc;
+
 use crate::apps::terrain::{contacts_on_surface, root_extent_xz};
 use crate::fit::{FitOptions, FrameConstraints, LevelReport, fit_motion};
 use crate::fit_global::fit_motion_global;
+use crate::ik::{HumanoidLimitOptions, limits_for};
 use crate::{
     Clip, ContactOptions, Error, HumanoidMap, Terrain, TerrainOptions, character_height,
     detect_contacts_with_height,
@@ -36,6 +39,11 @@ pub struct BenchOptions {
     /// the same stretch of time on a machine whose speed drifts. A run that
     /// stops at its limits without reaching the error is the last.
     pub baseline_runs: usize,
+    /// The joint limits of every scenario's fit: the humanoid limits
+    /// measured on the clip, as the editing commands apply them (the
+    /// paper's IK has joint limits in every solve; default options);
+    /// `None`: no limits. Measured before the timed fits.
+    pub limits: Option<HumanoidLimitOptions>,
 }
 
 impl Default for BenchOptions {
@@ -48,6 +56,7 @@ impl Default for BenchOptions {
             baseline: true,
             baseline_seconds: 120.0,
             baseline_runs: 3,
+            limits: Some(HumanoidLimitOptions::default()),
         }
     }
 }
@@ -135,6 +144,7 @@ pub fn terrain_walk(
         constraints,
         height: h,
     } = terrain_walk_problem(clip, options)?;
+    let limits = limits_for(sk, m, &HumanoidMap::detect(sk), options.limits.as_ref())?;
     let parameters = 3 * (sk.len() + 1);
     let mut scenario = timed_scenario(
         "walk on rough terrain",
@@ -144,7 +154,7 @@ pub fn terrain_walk(
         options.runs,
         || {
             let t = Instant::now();
-            let (_, report) = fit_motion(sk, m, &constraints, &[], h, &options.fit)?;
+            let (_, report) = fit_motion(sk, m, &constraints, &limits, h, &options.fit)?;
             Ok((t.elapsed().as_secs_f64(), report))
         },
     )?;
@@ -157,9 +167,9 @@ pub fn terrain_walk(
         for _ in 0..runs {
             // One untimed run first: the baseline's large arrays leave the
             // caches and the allocator cold, and the table's times are warm.
-            std::hint::black_box(fit_motion(sk, m, &constraints, &[], h, &options.fit)?);
+            std::hint::black_box(fit_motion(sk, m, &constraints, &limits, h, &options.fit)?);
             let t = Instant::now();
-            std::hint::black_box(fit_motion(sk, m, &constraints, &[], h, &options.fit)?);
+            std::hint::black_box(fit_motion(sk, m, &constraints, &limits, h, &options.fit)?);
             hier.push(t.elapsed().as_secs_f64());
             let (_, g) = fit_motion_global(
                 sk,
@@ -233,7 +243,7 @@ pub fn terrain_walk_problem(
         hi.y + h,
         &TerrainOptions::for_height(h, options.terrain_amplitude, ground, options.seed),
     )?;
-    let (constraints, _) = contacts_on_surface(sk, m, &contacts, &terrain, ground)?;
+    let (constraints, _) = contacts_on_surface(sk, m, &contacts, Arc::new(terrain), ground)?;
     Ok(TerrainWalkProblem {
         constraints,
         height: h,
@@ -318,6 +328,7 @@ pub fn retarget_with_hands(
     let target = RetargetTarget::Scale(PartScales::parse("legs=1.1")?);
     let ro = RetargetOptions {
         fit: options.fit.clone(),
+        limits: options.limits,
         ..RetargetOptions::default()
     }
     .pin_hand(crate::LimbId::LeftArm, hands.clone())
@@ -356,6 +367,7 @@ pub fn morphing(
     let mo = MorphOptions {
         curves: vec![parse_scale_keys(&keys)?],
         fit: options.fit.clone(),
+        limits: options.limits,
         ..MorphOptions::default()
     };
     timed_scenario(
@@ -386,6 +398,7 @@ pub fn transition_scenario(
     use crate::apps::transition::{TransitionOptions, transition};
     let to = TransitionOptions {
         fit: options.fit.clone(),
+        limits: options.limits,
         ..TransitionOptions::default()
     };
     let mut frames = 0;

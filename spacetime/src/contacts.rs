@@ -5,11 +5,12 @@
 
 use std::ops::Range;
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use serde::Serialize;
 
+use crate::ik::BodyPoint;
 use crate::{
-    Error, HumanoidMap, LimbId, Motion, Skeleton, WorldTransform, character_height, end_site_world,
+    Error, HumanoidMap, LimbId, Motion, Skeleton, WorldTransform, character_height,
     forward_kinematics_into,
 };
 
@@ -200,6 +201,59 @@ pub enum ToePoint {
     EndSite(usize),
 }
 
+/// One of the three points of the foot model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FootPointKind {
+    /// The ankle joint.
+    Heel,
+    /// The toe joint (the ball of the foot).
+    Ball,
+    /// The toe's End Site, else the last joint below the toe (or the
+    /// ankle's End Site on a rig without a toe joint).
+    Tip,
+}
+
+impl FootPointKind {
+    /// Heel, ball, tip.
+    pub const ALL: [FootPointKind; 3] = [Self::Heel, Self::Ball, Self::Tip];
+
+    /// `"heel"`, `"ball"` or `"tip"`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Heel => "heel",
+            Self::Ball => "ball",
+            Self::Tip => "tip",
+        }
+    }
+}
+
+/// One foot point with its own contacts.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PointContacts {
+    /// Heel, ball or tip.
+    pub kind: FootPointKind,
+    /// The point: a joint, or an End Site as an offset in its joint's
+    /// frame.
+    pub point: BodyPoint,
+    /// The point's own ground: the height it has when planted (a low
+    /// percentile of its heights), world units. Its clearance above the
+    /// floor is `ground − Contacts::floor`.
+    pub ground: f64,
+    /// Frames where this point is planted (sorted, disjoint, end
+    /// exclusive).
+    pub intervals: Vec<Range<usize>>,
+}
+
+impl PointContacts {
+    /// Whether the point is planted at frame `f`.
+    #[must_use]
+    pub fn is_planted(&self, f: usize) -> bool {
+        self.intervals.iter().any(|r| r.contains(&f))
+    }
+}
+
 /// The contacts of one foot. Intervals are sorted, disjoint frame ranges,
 /// inclusive start and exclusive end.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -211,10 +265,57 @@ pub struct FootContacts {
     pub toe: Option<ToePoint>,
     /// Frames where the heel (ankle) is planted.
     pub heel: Vec<Range<usize>>,
-    /// Frames where the toe is planted (empty without a toe point).
+    /// Frames where the toe point ([`FootContacts::toe`]) is planted
+    /// (empty without a toe point).
     pub toe_intervals: Vec<Range<usize>>,
-    /// Frames where the foot is planted: heel or toe.
+    /// Frames where the foot is planted: any of its points.
     pub foot: Vec<Range<usize>>,
+    /// The foot model: heel, then ball and tip where the rig has them,
+    /// each with its own contacts.
+    pub points: Vec<PointContacts>,
+}
+
+impl FootContacts {
+    /// Replaces the contacts of the point of kind `kind` by `intervals`
+    /// (sorted, disjoint, end exclusive) and rebuilds the foot's own
+    /// (the union), heel and toe intervals.
+    ///
+    /// # Errors
+    /// When the rig's foot has no such point (a message naming it).
+    pub fn override_point(
+        &mut self,
+        kind: FootPointKind,
+        intervals: Vec<Range<usize>>,
+    ) -> Result<(), String> {
+        let Some(p) = self.points.iter_mut().find(|p| p.kind == kind) else {
+            return Err(format!("the foot has no {} point", kind.name()));
+        };
+        p.intervals = intervals;
+        let of = |k: FootPointKind| {
+            self.points
+                .iter()
+                .find(|p| p.kind == k)
+                .map(|p| p.intervals.clone())
+                .unwrap_or_default()
+        };
+        self.heel = of(FootPointKind::Heel);
+        self.toe_intervals = match self.toe {
+            Some(ToePoint::Joint(_)) => of(FootPointKind::Ball),
+            Some(ToePoint::EndSite(_)) => of(FootPointKind::Tip),
+            None => Vec::new(),
+        };
+        self.foot = self
+            .points
+            .iter()
+            .fold(Vec::new(), |acc, p| union(&acc, &p.intervals));
+        Ok(())
+    }
+
+    /// The point of kind `kind`, if the rig has it.
+    #[must_use]
+    pub fn point(&self, kind: FootPointKind) -> Option<&PointContacts> {
+        self.points.iter().find(|p| p.kind == kind)
+    }
 }
 
 /// Foot contacts of both feet of a clip, with the quantities they were
@@ -233,6 +334,9 @@ pub struct Contacts {
     /// The estimated ground height of the toe points (`ground_heel` where
     /// there are none).
     pub ground_toe: f64,
+    /// The floor: the lowest ground of all foot points (tips included),
+    /// world units.
+    pub floor: f64,
     /// The number of frames of the motion.
     pub frames: usize,
 }
@@ -245,6 +349,24 @@ impl Contacts {
             Foot::Left => &self.left,
             Foot::Right => &self.right,
         }
+    }
+
+    /// [`FootContacts::override_point`] on `foot`.
+    ///
+    /// # Errors
+    /// As that, naming the foot.
+    pub fn override_point(
+        &mut self,
+        foot: Foot,
+        kind: FootPointKind,
+        intervals: Vec<Range<usize>>,
+    ) -> Result<(), String> {
+        let fc = match foot {
+            Foot::Left => &mut self.left,
+            Foot::Right => &mut self.right,
+        };
+        fc.override_point(kind, intervals)
+            .map_err(|e| format!("{} foot: {e}", foot.name()))
     }
 
     /// Whether `foot` is planted at frame `f`.
@@ -282,16 +404,22 @@ impl Contacts {
 ///
 /// # Method
 ///
-/// 1. **Points.** Per foot, the *heel* is the ankle joint (the leg's lower
-///    joint) and the *toe* is the leg's toe joint, or where the rig has
-///    none the ankle's End Site. A rig with neither has only a heel.
+/// 1. **Points.** Per foot the model has three points ([`foot_points`]):
+///    the *heel* (the ankle joint, the leg's lower joint), the *ball* (the
+///    leg's toe joint) and the *tip* (the toe's End Site, else the last
+///    joint below the toe; the ankle's End Site on a rig without a toe
+///    joint). Each gets its own contacts, so heel strike (heel only), flat
+///    foot (all), a pivot on the ball (ball and tip) and toe-off (tip
+///    only) are distinct phases. The legacy *toe* point
+///    ([`FootContacts::toe`]) is the ball, else the ankle's End Site.
 /// 2. **Smoothing.** World positions are smoothed by a centred moving
 ///    average of [`ContactOptions::smoothing`] seconds, and speeds taken by
 ///    central differences of the smoothed positions (units per second).
 /// 3. **Ground.** The ground height of each point kind is a low percentile
 ///    ([`ContactOptions::ground_percentile`]) of that point's heights over
 ///    both feet and all frames, so it is estimated per clip and the ankle's
-///    height above the sole cancels out.
+///    height above the sole cancels out. The floor
+///    ([`Contacts::floor`]) is the lowest of them.
 /// 4. **Thresholds with hysteresis.** A point becomes planted where its
 ///    height above its ground is below `height_tolerance · H` and its speed
 ///    below `speed_tolerance · H` per second (`H` the
@@ -299,8 +427,9 @@ impl Contacts {
 ///    while both are below `hysteresis` times those values.
 /// 5. **Clean-up.** Gaps shorter than [`ContactOptions::max_gap`] between
 ///    two planted intervals are closed, then intervals shorter than
-///    [`ContactOptions::min_duration`] are dropped. The foot is planted
-///    where its heel or its toe is (the union, cleaned up the same way).
+///    [`ContactOptions::min_duration`] (and than 3 frames) are dropped. The
+///    foot is planted where any of its points is (the union, cleaned up
+///    the same way).
 ///
 /// Intervals are frame ranges `start..end`: **inclusive start, exclusive
 /// end**, in frames of the motion given.
@@ -363,14 +492,16 @@ pub fn detect_contacts_with_height(
                 .end_site
                 .map(|_| ToePoint::EndSite(heel)),
         };
-        (heel, toe)
+        (heel, toe, foot_points(skeleton, heel, leg.end()))
     });
 
-    // World positions of the four points at every frame.
+    // World positions of every foot point at every frame.
     let n = motion.len();
     let mut world: Vec<WorldTransform> = Vec::with_capacity(skeleton.len());
-    let mut heel_pos = [Vec::with_capacity(n), Vec::with_capacity(n)];
-    let mut toe_pos = [Vec::with_capacity(n), Vec::with_capacity(n)];
+    let mut tracks: [Vec<Vec<DVec3>>; 2] = [
+        vec![Vec::with_capacity(n); feet[0].2.len()],
+        vec![Vec::with_capacity(n); feet[1].2.len()],
+    ];
     for f in 0..n {
         forward_kinematics_into(
             skeleton,
@@ -378,55 +509,98 @@ pub fn detect_contacts_with_height(
             motion.frame_translations(f),
             &mut world,
         );
-        for (k, (heel, toe)) in feet.iter().enumerate() {
-            heel_pos[k].push(world[*heel].position_world);
-            if let Some(t) = toe {
-                let p = match *t {
-                    ToePoint::Joint(j) => world[j].position_world,
-                    ToePoint::EndSite(j) => {
-                        end_site_world(skeleton, &world, j).unwrap_or(world[j].position_world)
-                    }
-                };
-                toe_pos[k].push(p);
+        for (k, (_, _, points)) in feet.iter().enumerate() {
+            for (track, (_, p)) in tracks[k].iter_mut().zip(points) {
+                track.push(body_point_world(&world, *p));
             }
         }
     }
     let fps = motion.fps();
     let half = (options.smoothing * fps / 2.0).round() as usize;
-    let smooth = |v: &Vec<DVec3>| moving_average(v, half);
-    let heel_pos = heel_pos.map(|v| smooth(&v));
-    let toe_pos = toe_pos.map(|v| smooth(&v));
+    let tracks = tracks.map(|t| {
+        t.iter()
+            .map(|v| moving_average(v, half))
+            .collect::<Vec<_>>()
+    });
 
-    let ground = |tracks: &[Vec<DVec3>; 2]| {
-        let mut ys: Vec<f64> = tracks.iter().flatten().map(|p| p.y).collect();
+    // The ground of each point kind: a low percentile of its heights over
+    // both feet and all frames.
+    let ground_of = |kind: FootPointKind| {
+        let mut ys: Vec<f64> = (0..2)
+            .flat_map(|k| {
+                feet[k]
+                    .2
+                    .iter()
+                    .zip(&tracks[k])
+                    .filter(|((kk, _), _)| *kk == kind)
+                    .flat_map(|(_, t)| t.iter().map(|p| p.y))
+            })
+            .collect();
         percentile(&mut ys, options.ground_percentile)
     };
-    let ground_heel = ground(&heel_pos).unwrap_or(0.0);
-    let ground_toe = ground(&toe_pos).unwrap_or(ground_heel);
+    let grounds = FootPointKind::ALL.map(ground_of);
+    let ground_heel = grounds[0].unwrap_or(0.0);
+    let ground_toe = feet
+        .iter()
+        .find_map(|(_, toe, _)| match toe {
+            Some(ToePoint::Joint(_)) => grounds[1],
+            Some(ToePoint::EndSite(_)) => grounds[2],
+            None => None,
+        })
+        .unwrap_or(ground_heel);
+    let floor = grounds
+        .iter()
+        .flatten()
+        .copied()
+        .fold(ground_heel, f64::min);
 
     let frames_of = |secs: f64| (secs * fps).round() as usize;
     let max_gap = frames_of(options.max_gap);
-    let min_len = frames_of(options.min_duration).max(1);
+    let min_len = frames_of(options.min_duration).max(MIN_CONTACT_FRAMES);
     let h_on = options.height_tolerance * height;
     let v_on = options.speed_tolerance * height;
     let planted = |track: &[DVec3], g: f64| {
         let raw = threshold(track, g, h_on, v_on, options.hysteresis, fps);
         clean(raw, max_gap, min_len)
     };
-    let mut out = feet.iter().enumerate().map(|(k, (heel, toe))| {
-        let heel_iv = planted(&heel_pos[k], ground_heel);
-        let toe_iv = if toe.is_some() {
-            planted(&toe_pos[k], ground_toe)
-        } else {
-            Vec::new()
+    let mut out = feet.iter().enumerate().map(|(k, (heel, toe, points))| {
+        let points: Vec<PointContacts> = points
+            .iter()
+            .zip(&tracks[k])
+            .map(|((kind, point), track)| {
+                let ground = grounds[*kind as usize].unwrap_or(ground_heel);
+                PointContacts {
+                    kind: *kind,
+                    point: *point,
+                    ground,
+                    intervals: planted(track, ground),
+                }
+            })
+            .collect();
+        let of = |kind: FootPointKind| {
+            points
+                .iter()
+                .find(|p| p.kind == kind)
+                .map(|p| p.intervals.clone())
+                .unwrap_or_default()
         };
-        let foot = clean(union(&heel_iv, &toe_iv), max_gap, min_len);
+        let heel_iv = of(FootPointKind::Heel);
+        let toe_iv = match toe {
+            Some(ToePoint::Joint(_)) => of(FootPointKind::Ball),
+            Some(ToePoint::EndSite(_)) => of(FootPointKind::Tip),
+            None => Vec::new(),
+        };
+        let all = points
+            .iter()
+            .fold(Vec::new(), |acc, p| union(&acc, &p.intervals));
+        let foot = clean(all, max_gap, min_len);
         FootContacts {
             heel_joint: *heel,
             toe: *toe,
             heel: heel_iv,
             toe_intervals: toe_iv,
             foot,
+            points,
         }
     });
     let (Some(left), Some(right)) = (out.next(), out.next()) else {
@@ -440,96 +614,63 @@ pub fn detect_contacts_with_height(
         height,
         ground_heel,
         ground_toe,
+        floor,
         frames: n,
     })
 }
 
-/// Centred moving average over `2·half + 1` frames, the window shrunk
-/// symmetrically at the ends.
-/// The toe point of `toe` as an offset in the ankle's frame, when it is
-/// rigid with the ankle: the ankle's End Site, or a toe joint whose parent
-/// is the ankle (its offset). `None` otherwise.
-pub(crate) fn toe_offset(
+/// No point contact is shorter than this many frames: a one- or two-frame
+/// "contact" is a foot passing near the floor, and holding it would jerk
+/// the leg.
+const MIN_CONTACT_FRAMES: usize = 3;
+
+/// The foot model of a leg whose ankle is `ankle` and toe joint `toe`:
+/// the heel (the ankle joint), the ball (the toe joint) and the tip (the
+/// toe's End Site, else the last joint of the chain below the toe; on a
+/// rig without a toe joint, the ankle's End Site). Points the rig lacks
+/// are left out; a tip that coincides with the ball is left out too.
+#[must_use]
+pub fn foot_points(
     skeleton: &Skeleton,
     ankle: usize,
-    toe: Option<ToePoint>,
-) -> Option<DVec3> {
-    match toe? {
-        ToePoint::Joint(t) if skeleton.parent(t) == Some(ankle) => Some(skeleton.joint(t).offset),
-        ToePoint::Joint(_) => None,
-        ToePoint::EndSite(a) if a == ankle => skeleton.joint(a).end_site,
-        ToePoint::EndSite(_) => None,
-    }
-}
-
-/// Ankle goals through one contact `r` of a foot that keep its heel, then
-/// its toe, where they land: no sliding.
-///
-/// `goal(f)` is the ankle's position and world orientation the edit wants
-/// at frame `f` (the source's, moved onto the new character or ground); it
-/// may slide, as captured feet do. The *anchor* frame `a` is the frame of
-/// the contact where the foot is stillest (the least sum of the ankle's and
-/// the toe's speeds in the goals), among its flat frames (heel and toe
-/// both planted) if it has any, else among its heel frames, else all. With
-/// `A, R_a = goal(a)` and the toe point `T = A + R_a·o` (`o` = `toe`, the
-/// toe in the ankle's frame), the goals are
-///
-/// * orientation: the goal's own `R_f` at every frame (the foot keeps its
-///   roll from heel strike to toe off);
-/// * position: `A` up to the anchor (the heel pivots), `T − R_f·o` after
-///   it (the toe pivots while the heel lifts).
-///
-/// The two agree at `a`, so the goals are as continuous as `goal`; the
-/// ankle stays at `A` until the anchor and the toe at `T` after it.
-/// Without a rigid toe point the ankle stays at `A` throughout. Returns
-/// `(frame, position, orientation)` for every frame of `r`.
-pub(crate) fn anchored_ankle_goals(
-    fc: &FootContacts,
-    r: Range<usize>,
-    toe: Option<DVec3>,
-    goal: impl Fn(usize) -> (DVec3, DQuat),
-) -> Vec<(usize, DVec3, DQuat)> {
-    if r.is_empty() {
-        return Vec::new();
-    }
-    let goals: Vec<(DVec3, DQuat)> = r.clone().map(&goal).collect();
-    let o = toe.unwrap_or(DVec3::ZERO);
-    let at = |f: usize| goals[f - r.start];
-    let toe_at = |f: usize| at(f).0 + at(f).1 * o;
-    let speed = |f: usize| {
-        let (lo, hi) = (f.saturating_sub(1).max(r.start), (f + 1).min(r.end - 1));
-        (at(hi).0 - at(lo).0).length() + (toe_at(hi) - toe_at(lo)).length()
+    toe: Option<usize>,
+) -> Vec<(FootPointKind, BodyPoint)> {
+    let mut out = vec![(FootPointKind::Heel, BodyPoint::joint(ankle))];
+    let tip = match toe {
+        Some(t) => {
+            out.push((FootPointKind::Ball, BodyPoint::joint(t)));
+            // Down the first child chain to a leaf.
+            let mut j = t;
+            while let Some(c) = (j + 1..skeleton.len()).find(|&c| skeleton.parent(c) == Some(j)) {
+                j = c;
+            }
+            match skeleton.joint(j).end_site {
+                Some(e) => Some(BodyPoint::at(j, e)),
+                None if j != t => Some(BodyPoint::joint(j)),
+                None => None,
+            }
+        }
+        None => skeleton
+            .joint(ankle)
+            .end_site
+            .map(|e| BodyPoint::at(ankle, e)),
     };
-    let in_any = |v: &[Range<usize>], f: usize| v.iter().any(|x| x.contains(&f));
-    let heel = |f: usize| in_any(&fc.heel, f);
-    let toe_down = |f: usize| toe.is_some() && in_any(&fc.toe_intervals, f);
-    let flat: Vec<usize> = r.clone().filter(|&f| heel(f) && toe_down(f)).collect();
-    let heels: Vec<usize> = r.clone().filter(|&f| heel(f)).collect();
-    let all: Vec<usize> = r.clone().collect();
-    let candidates = [flat, heels, all]
-        .into_iter()
-        .find(|v| !v.is_empty())
-        .unwrap_or_default();
-    let a = candidates
-        .iter()
-        .copied()
-        .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
-        .unwrap_or(r.start);
-    let (anchor, r_a) = at(a);
-    let toe_anchor = anchor + r_a * o;
-    r.clone()
-        .map(|f| {
-            let (_, r_f) = at(f);
-            let pos = if toe.is_some() && f > a {
-                toe_anchor - r_f * o
-            } else {
-                anchor
-            };
-            (f, pos, r_f)
-        })
-        .collect()
+    if let Some(tip) = tip
+        && (tip.joint != toe.unwrap_or(usize::MAX) || tip.offset_local.length() > 1e-9)
+    {
+        out.push((FootPointKind::Tip, tip));
+    }
+    out
 }
 
+/// The world position of a body point.
+pub(crate) fn body_point_world(world: &[WorldTransform], p: BodyPoint) -> DVec3 {
+    let w = world[p.joint];
+    w.position_world + w.rotation_world * p.offset_local
+}
+
+/// Centred moving average over `2·half + 1` frames, the window shrunk
+/// symmetrically at the ends.
 fn moving_average(v: &[DVec3], half: usize) -> Vec<DVec3> {
     if half == 0 {
         return v.to_vec();
@@ -673,6 +814,7 @@ mod tests {
             heel: iv.clone(),
             toe_intervals: Vec::new(),
             foot: iv,
+            points: Vec::new(),
         };
         let mut c = Contacts {
             left: foot(vec![0..10, 20..30, 40..50]),
@@ -680,6 +822,7 @@ mod tests {
             height: 1.0,
             ground_heel: 0.0,
             ground_toe: 0.0,
+            floor: 0.0,
             frames: 50,
         };
         assert!(

@@ -398,6 +398,12 @@ impl FitReport {
 /// `height` is the character height the errors and IK residuals are
 /// measured against (see [`crate::character_height`]).
 ///
+/// `limits` are penalties in every IK solve (an answer counts as reached
+/// only inside them); their twist ranges also hold at every output frame:
+/// a joint (a knee's bend) that the displacement map carries outside its
+/// range between constrained frames is turned back to the nearer bound
+/// ([`JointLimit::clamped`]), after the report's errors were measured.
+///
 /// # Errors
 /// [`Error::InvalidArgument`] for a constrained frame outside the motion, a
 /// constraint naming a joint outside the skeleton, or bad options;
@@ -887,6 +893,10 @@ fn fit_motion_cached(
         }
         spacing *= 0.5;
     }
+    // Every twist (a knee's bend) inside its limit at every frame, not
+    // only at the constrained ones (after the cache took the last level's
+    // output, so an incremental refit does the same).
+    crate::ik::clamp_twists(&mut poses, limits);
     let out = motion.with_poses(skeleton, poses)?;
     Ok((out, report))
 }
@@ -1021,12 +1031,48 @@ fn solve_frames(
     let solve_one = |state: &mut FrameState,
                      ((&f, row), error): ((&usize, &mut [f64]), &mut FrameError)|
      -> Result<(usize, usize, usize), Error> {
-        let (solver, sol, d, world) = state;
+        let (solver, sol, d, world, eased) = state;
+        let given = constraints.at(f);
+        // Eased constraints (`Constraint::with_ease`) go to the IK as goals
+        // eased from the reference pose's points.
+        let ik_constraints = if given.iter().any(|c| c.ease() < 1.0) {
+            forward_kinematics_subset_into(
+                skeleton,
+                &poses[f],
+                motion.frame_translations(f),
+                error_joints,
+                world,
+            );
+            eased.clear();
+            eased.extend(given.iter().map(|c| {
+                if c.ease() < 1.0 {
+                    let (p, r) = match c.kind() {
+                        ConstraintKind::Position { point, .. } => {
+                            let w = world[point.joint];
+                            (
+                                w.position_world + w.rotation_world * point.offset_local,
+                                w.rotation_world,
+                            )
+                        }
+                        _ => {
+                            let w = world[c.joint()];
+                            (w.position_world, w.rotation_world)
+                        }
+                    };
+                    c.eased_from(p, r)
+                } else {
+                    c.clone()
+                }
+            }));
+            &eased[..]
+        } else {
+            given
+        };
         let problem = IkProblem {
             skeleton,
             reference: &poses[f],
             translations: motion.frame_translations(f),
-            constraints: constraints.at(f),
+            constraints: ik_constraints,
             limits,
             rigidity,
             length_scale: height,
@@ -1063,7 +1109,7 @@ fn solve_frames(
             }
         };
         *error = match reference_world {
-            Some(w) => errors_in_world(problem.constraints, w),
+            Some(w) => errors_in_world(given, w),
             None => frame_error(skeleton, motion, poses, constraints, f, error_joints, world),
         };
         Ok((sol.iterations, usize::from(sol.iterations > 0), unknowns))
@@ -1082,6 +1128,7 @@ fn solve_frames(
             solver,
             IkSolution::new(),
             Displacement::default(),
+            Vec::new(),
             Vec::new(),
         )
     };
@@ -1112,7 +1159,14 @@ fn solve_frames(
 
 /// One worker's IK solver, answer, displacement and forward-kinematics
 /// scratch.
-type FrameState = (FrameSolver, IkSolution, Displacement, Vec<WorldTransform>);
+/// The last is scratch for a frame's eased constraints.
+type FrameState = (
+    FrameSolver,
+    IkSolution,
+    Displacement,
+    Vec<WorldTransform>,
+    Vec<Constraint>,
+);
 
 /// One worker's IK solver.
 enum FrameSolver {
@@ -1358,6 +1412,10 @@ fn frame_error(
 fn errors_in_world(constraints: &[Constraint], world: &[WorldTransform]) -> FrameError {
     let (mut max_l, mut sum_l, mut n_l, mut max_o) = (0.0f64, 0.0, 0, 0.0f64);
     for c in constraints {
+        // Eased constraints guide, they are not met (`Constraint::with_ease`).
+        if c.ease() < 1.0 {
+            continue;
+        }
         let v = constraint_violation(
             c,
             |j, off| world[j].position_world + world[j].rotation_world * off,
@@ -1459,7 +1517,13 @@ fn shift_root(
             &mut world,
         );
         let (mut sum, mut n, mut low) = (DVec3::ZERO, 0, f64::INFINITY);
-        for c in constraints.at(f).iter().filter(|c| c.is_contact()) {
+        // Eased contacts (a foot landing or lifting) do not move the root:
+        // their goals are reached only in part.
+        for c in constraints
+            .at(f)
+            .iter()
+            .filter(|c| c.is_contact() && c.ease() >= 1.0)
+        {
             if let ConstraintKind::Position {
                 point,
                 target_world,

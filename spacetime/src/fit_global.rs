@@ -224,7 +224,9 @@ impl<'a> GlobalObjective<'a> {
             obj.set_pose(&p, &self.xj);
             obj.violations(&p, &mut viol);
             for (c, v) in p.constraints.iter().zip(&viol) {
-                if !matches!(c.kind(), crate::ik::ConstraintKind::Orientation { .. }) {
+                if c.ease() >= 1.0
+                    && !matches!(c.kind(), crate::ik::ConstraintKind::Orientation { .. })
+                {
                     max = max.max(*v);
                 }
             }

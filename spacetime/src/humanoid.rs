@@ -535,7 +535,7 @@ impl HumanoidMap {
 
 /// The rest-pose world positions of every joint (root at its OFFSET,
 /// identity rotations).
-fn rest_positions(skeleton: &Skeleton) -> Vec<DVec3> {
+pub(crate) fn rest_positions(skeleton: &Skeleton) -> Vec<DVec3> {
     let (pose, translations) = skeleton.rest_pose();
     forward_kinematics(skeleton, &pose, &translations)
         .into_iter()

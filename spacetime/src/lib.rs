@@ -10,6 +10,7 @@ mod contacts;
 pub mod editor;
 mod error;
 mod example;
+pub mod feet;
 mod fit;
 mod fit_global;
 mod fk;
@@ -17,9 +18,11 @@ mod height;
 mod humanoid;
 pub mod ik;
 mod motion;
+pub mod quality;
 pub mod render;
 mod skeleton;
 mod terrain;
+mod travel;
 
 pub use atomic::{write_atomic, write_file_atomic};
 pub use bench::{
@@ -31,11 +34,12 @@ pub use bvh::{
     write_bvh_file_atomic,
 };
 pub use contacts::{
-    ContactOptions, Contacts, Foot, FootContacts, ToePoint, detect_contacts,
-    detect_contacts_with_height,
+    ContactOptions, Contacts, Foot, FootContacts, FootPointKind, PointContacts, ToePoint,
+    detect_contacts, detect_contacts_with_height, foot_points,
 };
 pub use error::Error;
 pub use example::{ExampleWalkOptions, example_skeleton, example_walk, example_walk_with};
+pub use feet::{Ground, HoldOptions};
 pub use fit::{
     FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, InitialGuess,
     LevelReport, fit_motion,
@@ -45,6 +49,8 @@ pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinemat
 pub use height::{Height, HeightSource, character_height, measure_height};
 pub use humanoid::{HumanoidMap, HumanoidNames, Limb, LimbId};
 pub use motion::{Clip, Motion};
+pub use quality::{QualityOptions, QualityReport, measure_quality};
 pub use quatmap::{Displacement, Pose};
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use terrain::{Terrain, TerrainOptions};
+pub use travel::{TravelJoint, travel_links};

@@ -1,16 +1,17 @@
 //! The fitter's hot path allocates nothing per frame: the allocations a
 //! level adds do not grow with the number of constrained frames, for each
 //! IK backend (also when consecutive frames' problems differ in size, as
-//! single and double support do on a walk).
+//! single and double support do on a walk), with and without the default
+//! humanoid joint limits.
 //!
 //! The heap is counted by dhat's testing mode (one test in this binary, so
 //! nothing else allocates meanwhile).
 #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
-use spacetime::ik::HybridOptions;
+use spacetime::ik::{HumanoidLimitOptions, HybridOptions, humanoid_limits};
 use spacetime::{
-    BenchOptions, ExampleWalkOptions, FitOptions, IkBackend, example_walk_with, fit_motion,
-    terrain_walk_problem,
+    BenchOptions, ExampleWalkOptions, FitOptions, HumanoidMap, IkBackend, example_walk_with,
+    fit_motion, terrain_walk_problem,
 };
 
 #[global_allocator]
@@ -37,16 +38,23 @@ fn levels_allocate_the_same_for_short_and_long_clips() {
             IkBackend::Hybrid(HybridOptions::default()),
         ),
     ];
-    for (name, ik) in backends {
+    for ((name, ik), limited) in backends.into_iter().flat_map(|b| [(b, false), (b, true)]) {
+        let name = format!("{name}{}", if limited { ", limits" } else { "" });
         // Per clip length: the allocations of 4 more levels, per level.
         let mut per_level = Vec::new();
         for steps in [7, 28] {
             let clip = example_walk_with(&ExampleWalkOptions::default().steps(steps)).unwrap();
             let p = terrain_walk_problem(&clip, &BenchOptions::default()).unwrap();
             let (sk, m) = (&clip.skeleton, &clip.motion);
+            let limits = if limited {
+                let map = HumanoidMap::detect(sk);
+                humanoid_limits(sk, m, &map, &HumanoidLimitOptions::default()).unwrap()
+            } else {
+                Vec::new()
+            };
             let fit = |levels: usize| {
                 let o = FitOptions::default().parallel(false).ik(ik).levels(levels);
-                allocations_of(|| fit_motion(sk, m, &p.constraints, &[], p.height, &o).unwrap())
+                allocations_of(|| fit_motion(sk, m, &p.constraints, &limits, p.height, &o).unwrap())
             };
             let (two, six) = (fit(2), fit(6));
             assert!(six > two, "{name}: more levels allocate more buffers");

@@ -73,6 +73,8 @@ fn any_edit_sequence_ends_where_a_fresh_session_with_its_pins_does() {
                 let mut o = s.options();
                 o.coarsest_spacing = [4.0, 8.0, 16.0][rng.below(3)];
                 o.hold_feet = rng.below(3) != 0;
+                // The joint limits on (the default) or off.
+                o.limits = rng.below(3) != 0;
                 s.set_options(o).unwrap();
             }
             5 => {
@@ -535,4 +537,38 @@ fn fuzz_the_editor_answers() {
             .iter()
             .all(|x| x.as_f64().is_some_and(f64::is_finite))
     );
+}
+
+/// A hand dragged far at one frame: the held feet stay where the clip has
+/// them (each contact eased in and out), measured from the edited clip
+/// with the quality report.
+#[test]
+fn a_drag_leaves_the_feet_planted() {
+    let c = clip();
+    let h = c.height();
+    let mut s = Session::new(Arc::clone(&c), EditorOptions::default()).unwrap();
+    let hand = c.joint_index("LeftHand").unwrap();
+    let p0 = c.original(60, hand).position_world;
+    s.add_pin(PinSpec {
+        joint: hand,
+        first: 60,
+        last: 60,
+        position: Some(p0 + DVec3::new(0.25 * h, -0.2 * h, 0.1 * h)),
+        orientation: None,
+    })
+    .unwrap();
+    let edited = s.edited_clip();
+    let r = spacetime::quality::measure_quality(
+        c.clip(),
+        &edited,
+        None,
+        &spacetime::quality::QualityOptions::default(),
+    )
+    .unwrap();
+    let slide = r
+        .points
+        .iter()
+        .filter_map(|p| p.slide_beyond.as_ref().map(|s| s.percent))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(slide < 0.3, "{}", r.summary_line());
 }

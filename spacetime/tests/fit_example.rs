@@ -23,7 +23,14 @@ fn terrain_problem() -> (spacetime::Clip, FrameConstraints, f64) {
         &TerrainOptions::for_height(h, 0.1, 0.0, 5),
     )
     .unwrap();
-    let (fc, lifts) = apps::terrain::contacts_on_surface(sk, m, &contacts, &terrain, 0.0).unwrap();
+    let (fc, lifts) = apps::terrain::contacts_on_surface(
+        sk,
+        m,
+        &contacts,
+        std::sync::Arc::new(terrain.clone()),
+        0.0,
+    )
+    .unwrap();
     assert!(
         lifts.iter().any(|l| l.lift.abs() > 0.01 * h),
         "the terrain should move some contact"
@@ -109,7 +116,8 @@ fn tolerance_stops_early() {
 
 /// The largest position and orientation violations of `fc` on `motion`,
 /// with their frames, from this test's own forward kinematics and
-/// violation formulas (|p − target| and the angle of q_target⁻¹·q).
+/// violation formulas (|p − target| and the angle of q_target⁻¹·q), over
+/// the constraints in full (ease 1).
 fn worst_by_fk(
     sk: &spacetime::Skeleton,
     motion: &spacetime::Motion,
@@ -119,7 +127,9 @@ fn worst_by_fk(
     let (mut pos, mut ori) = ((0.0f64, usize::MAX), (0.0f64, usize::MAX));
     for (f, cs) in fc.iter() {
         let w = spacetime::forward_kinematics(sk, motion.pose(f), motion.frame_translations(f));
-        for c in cs {
+        // Eased constraints (a hold easing in or out) guide the fit and
+        // are not errors.
+        for c in cs.iter().filter(|c| c.ease() >= 1.0) {
             match c.kind() {
                 ConstraintKind::Position {
                     point,

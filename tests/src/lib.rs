@@ -226,3 +226,72 @@ pub fn contact_slide(heel: &[glam::DVec3], toe: &[glam::DVec3]) -> f64 {
         })
         .fold(f64::INFINITY, f64::min)
 }
+
+/// What [`travel_kept`] measured on an edited clip (read back from BVH)
+/// whose input keeps its root still and carries the travel on a child.
+#[derive(Clone, Debug)]
+pub struct TravelKept {
+    /// The largest distance of the output root from where the still root
+    /// should stay, % of the output's character height.
+    pub root_drift_percent: f64,
+    /// The largest angle of the output root's rotation from the still
+    /// root's, degrees.
+    pub root_turn_degrees: f64,
+    /// The carrier's translation channels, first to last frame,
+    /// horizontally (world units).
+    pub channel_travel: f64,
+    /// The carrier's world position, first to last frame, horizontally.
+    pub world_travel: f64,
+    /// The travel joint detected on the output ([`spacetime::TravelJoint`]).
+    pub detected: String,
+}
+
+/// Writes `out` as BVH, reads it back and measures how its travel is
+/// carried: the root against `still_root` (position, rotation) at every
+/// frame, and the joint named `carrier` (its translation channels and its
+/// world position).
+///
+/// # Panics
+/// When `out` cannot be written or read back, or has no joint `carrier`
+/// with position channels.
+#[must_use]
+pub fn travel_kept(
+    out: &spacetime::Clip,
+    still_root: (glam::DVec3, glam::DQuat),
+    carrier: &str,
+) -> TravelKept {
+    let mut text = Vec::new();
+    spacetime::write_bvh(&mut text, out).expect("write the output");
+    let back = spacetime::read_bvh_str(std::str::from_utf8(&text).expect("BVH text is UTF-8"))
+        .expect("read the output back")
+        .clip;
+    let (sk, m) = (&back.skeleton, &back.motion);
+    let h = spacetime::character_height(sk, Some(m));
+    let j = sk.find(carrier).expect("the carrier joint");
+    let k = sk
+        .translated_joints()
+        .iter()
+        .position(|&t| t == j)
+        .expect("the carrier has position channels");
+    let flat = |v: glam::DVec3| glam::DVec2::new(v.x, v.z);
+    let (mut drift, mut turn) = (0.0f64, 0.0f64);
+    for p in m.poses() {
+        drift = drift.max(p.root_position.distance(still_root.0));
+        turn = turn.max(p.rotations[0].angle_between(still_root.1).to_degrees());
+    }
+    let last = m.len() - 1;
+    let world = |f: usize| {
+        spacetime::forward_kinematics(sk, m.pose(f), m.frame_translations(f))[j].position_world
+    };
+    TravelKept {
+        root_drift_percent: 100.0 * drift / h,
+        root_turn_degrees: turn,
+        channel_travel: flat(m.frame_translations(last)[k])
+            .distance(flat(m.frame_translations(0)[k])),
+        world_travel: flat(world(last)).distance(flat(world(0))),
+        detected: sk
+            .joint(spacetime::TravelJoint::detect(sk, m, h).joint())
+            .name
+            .clone(),
+    }
+}

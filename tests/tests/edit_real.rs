@@ -209,3 +209,69 @@ fn cli_bad_constraint_file_writes_nothing() {
     assert!(!o.status.success() && err.contains("missing.json"), "{err}");
     assert!(!out.exists());
 }
+
+/// Raising the Bandai hips over a few frames makes the fitter move the
+/// root; the output keeps `joint_Root` exactly still and Hips' channels
+/// carry the walk and the edit, which is still met (read back from BVH).
+#[test]
+fn edit_root_motion_stays_on_the_joint_that_carried_it() {
+    let Some(clip) = load() else { return };
+    let sk = &clip.skeleton;
+    let h = character_height(sk, Some(&clip.motion));
+    let hips = sk.find("Hips").unwrap();
+    let (a, b) = (100, 120);
+    let target = world(&clip, hips, 110, DVec3::ZERO) + DVec3::new(0.0, 0.05 * h, 0.0);
+    let json = format!(
+        r#"{{"levels": 6, "constraints": [
+    {{"frames": [{a}, {b}], "joint": "Hips", "position": [{}, {}, {}]}}]}}"#,
+        target.x, target.y, target.z
+    );
+    let spec = EditSpec::from_json_str(&json, "hips.json", sk, clip.motion.len()).unwrap();
+    let (out, report) = edit_clip(&clip, &spec).unwrap();
+    let p0 = clip.motion.pose(0);
+    let kept = tests::travel_kept(&out, (p0.root_position, p0.rotations[0]), "Hips");
+    let met = (world(&out, hips, 110, DVec3::ZERO) - target).length() / h * 100.0;
+    println!(
+        "{kept:?}; fit {:.4} %; hips off its target at frame 110 by {met:.4} % of h",
+        report.final_max_error_percent()
+    );
+    assert!(kept.root_drift_percent < 1e-4, "the root moved: {kept:?}");
+    assert!(kept.root_turn_degrees < 1e-4, "the root turned: {kept:?}");
+    assert_eq!(kept.detected, "Hips");
+    assert!((kept.channel_travel - kept.world_travel).abs() < 1e-6 * h);
+    assert!(kept.world_travel > 900.0, "{kept:?}");
+    assert!(met < 1.0, "the edit is not met: {met} % of h");
+}
+
+/// The browser editor's export ([`Session::edited_clip`], what `GET
+/// /api/sessions/{s}/export` writes) keeps the Bandai root still too: a
+/// pin that raises the hips is met with the travel on Hips' channels.
+#[test]
+fn editor_export_root_motion_stays_on_the_joint_that_carried_it() {
+    use spacetime::editor::{EditorClip, EditorOptions, PinSpec, Session};
+    let Some(clip) = load() else { return };
+    let h = character_height(&clip.skeleton, Some(&clip.motion));
+    let hips = clip.skeleton.find("Hips").unwrap();
+    let target = world(&clip, hips, 110, DVec3::ZERO) + DVec3::new(0.0, 0.05 * h, 0.0);
+    let p0 = clip.motion.pose(0).clone();
+    let opened = std::sync::Arc::new(EditorClip::new(WALK, clip).unwrap());
+    let mut session = Session::new(opened, EditorOptions::default()).unwrap();
+    session
+        .add_pin(PinSpec {
+            joint: hips,
+            first: 105,
+            last: 115,
+            position: Some(target),
+            orientation: None,
+        })
+        .unwrap();
+    let out = session.edited_clip();
+    let kept = tests::travel_kept(&out, (p0.root_position, p0.rotations[0]), "Hips");
+    let met = (world(&out, hips, 110, DVec3::ZERO) - target).length() / h * 100.0;
+    println!("{kept:?}; hips off its target at frame 110 by {met:.4} % of h");
+    assert!(kept.root_drift_percent < 1e-4, "the root moved: {kept:?}");
+    assert!(kept.root_turn_degrees < 1e-4, "the root turned: {kept:?}");
+    assert_eq!(kept.detected, "Hips");
+    assert!((kept.channel_travel - kept.world_travel).abs() < 1e-6 * h);
+    assert!(met < 1.0, "the pin is not met: {met} % of h");
+}

@@ -258,3 +258,26 @@ fn check_all(name: &str, keys: &str) {
         report.final_max_error_percent()
     );
 }
+
+/// Morphing the Bandai walk keeps `joint_Root` exactly still (the fit's
+/// root displacement goes into Hips' channels) and the walk on Hips' own
+/// position channels, read back from BVH.
+#[test]
+fn morph_root_motion_stays_on_the_joint_that_carried_it() {
+    let Some(path) = tests::mocap_clip("bandai2_walk_normal_001.bvh") else {
+        return;
+    };
+    let clip = read_bvh_file(&path).unwrap().clip;
+    let h = character_height(&clip.skeleton, Some(&clip.motion));
+    let (part, curve) = parse_scale_keys("legs=0:1.0,136:1.25,272:1.1").unwrap();
+    let (out, report) = morph(&clip, &MorphOptions::default().curve(part, curve)).unwrap();
+    let p0 = clip.motion.pose(0);
+    let kept = tests::travel_kept(&out, (p0.root_position, p0.rotations[0]), "Hips");
+    println!("{kept:?}; fit {:.4} %", report.final_max_error_percent());
+    assert!(kept.root_drift_percent < 1e-4, "the root moved: {kept:?}");
+    assert!(kept.root_turn_degrees < 1e-4, "the root turned: {kept:?}");
+    assert_eq!(kept.detected, "Hips");
+    assert!((kept.channel_travel - kept.world_travel).abs() < 1e-6 * h);
+    // Longer legs, longer travel than the input's 1007.5.
+    assert!(kept.world_travel > 1007.0, "{kept:?}");
+}

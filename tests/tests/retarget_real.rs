@@ -179,11 +179,6 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
             let toe: Vec<DVec3> = rg.clone().map(|f| toe_t(&wt[f])).collect();
             let sl = tests::contact_slide(&heel, &toe) / h_t * 100.0;
             let travel = |v: &[DVec3]| v.iter().map(|p| p.distance(v[0])).fold(0.0, f64::max);
-            if fc.toe.is_some() {
-                worst_toe = worst_toe.max(sl);
-            } else {
-                worst_heel = worst_heel.max(travel(&heel) / h_t * 100.0);
-            }
             let src_heel: Vec<DVec3> = rg.clone().map(goal).collect();
             let src_toe: Vec<DVec3> = rg
                 .clone()
@@ -195,7 +190,23 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
                     }
                 })
                 .collect();
-            worst_src = worst_src.max(tests::contact_slide(&src_heel, &src_toe) / h_t * 100.0);
+            // The source's own slide by the same measure, its toe moved by
+            // the same shift as its ankle: the output may follow a pivot
+            // or spin of the captured foot, not slide more than it.
+            let shift = |f: usize| src_heel[f - rg.start] - ws[f][a_s].position_world;
+            let src_toe: Vec<DVec3> = rg
+                .clone()
+                .zip(&src_toe)
+                .map(|(f, p)| *p + shift(f))
+                .collect();
+            let src_sl = tests::contact_slide(&src_heel, &src_toe) / h_t * 100.0;
+            let src_travel = travel(&src_heel) / h_t * 100.0;
+            if fc.toe.is_some() {
+                worst_toe = worst_toe.max(sl - src_sl);
+            } else {
+                worst_heel = worst_heel.max(travel(&heel) / h_t * 100.0 - src_travel);
+            }
+            worst_src = worst_src.max(src_sl);
         }
         let flat = |p: DVec3| DVec3::new(p.x, 0.0, p.z);
         let mut mids_s = Vec::new();
@@ -217,13 +228,17 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
         worst_heel.max(worst_toe),
         (stride_ratio / r - 1.0) * 100.0
     );
+    // Across rigs the feet differ in shape: where the ball lands first the
+    // heel is held where the target's own foot brings it, which can be off
+    // the scaled source ankle by a little more.
+    let place_tolerance = if same_rig { 1.0 } else { 2.5 };
     assert!(
-        worst <= 1.0,
+        worst <= place_tolerance,
         "{name}: a planted ankle is {worst:.3} % of the height from the source's place"
     );
     assert!(
         worst_heel < 1.0 && worst_toe < 1.0,
-        "{name}: a planted foot slides: heel {worst_heel:.3} %, toe {worst_toe:.3} % of the height"
+        "{name}: a planted foot slides beyond the source's own: heel {worst_heel:.3} %, toe {worst_toe:.3} % of the height"
     );
     assert!(
         (stride_ratio / r - 1.0).abs() < 0.03,
@@ -235,7 +250,13 @@ fn check(name: &str, src: &Clip, out: &Clip, same_rig: bool) {
         .iter()
         .map(|f| map_t.limb(f.leg()).unwrap().lower())
         .collect();
-    let on_leg_chain = |j: usize| ankles.iter().any(|&a| sk_t.is_ancestor_or_self(j, a));
+    // The leg chains and the toes below the ankles: every foot point is
+    // kept above the floor, so a toe bends where the tip would go under.
+    let on_leg_chain = |j: usize| {
+        ankles
+            .iter()
+            .any(|&a| sk_t.is_ancestor_or_self(j, a) || sk_t.is_ancestor_or_self(a, j))
+    };
     if same_rig {
         let (mut free_max, mut leg_sq, mut leg_n) = (0.0f64, 0.0, 0usize);
         for f in 0..out.motion.len() {
@@ -489,4 +510,127 @@ fn cli_batch_skips_a_broken_file_and_fails_at_the_end() {
         assert!(c.motion.len() > 100);
     }
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The Bandai clips, whose root `joint_Root` is zero in every frame while
+/// `Hips` carries the walk.
+const BANDAI: [&str; 4] = [
+    "bandai2_walk_normal_001.bvh",
+    "bandai2_walk_turn_left_normal_001.bvh",
+    "bandai2_run_normal_001.bvh",
+    "bandai2_raise_up_right_hand_normal_001.bvh",
+];
+
+/// The horizontal distance of `joint`'s world position from the first
+/// frame to the last.
+fn world_travel(c: &Clip, joint: &str) -> f64 {
+    let j = c.skeleton.find(joint).unwrap();
+    let (a, b) = (
+        fk(c, 0)[j].position_world,
+        fk(c, c.motion.len() - 1)[j].position_world,
+    );
+    DVec3::new(b.x - a.x, 0.0, b.z - a.z).length()
+}
+
+/// Retargeting a still-root rig keeps the root still and the travel on the
+/// joint that carried it (Hips), scaled by the leg ratio; the output is
+/// read back from BVH. Before the fix `joint_Root` took the whole walk
+/// (about 1209 units on the walk) and Hips' position channels were
+/// constant.
+#[test]
+fn root_motion_stays_on_the_joint_that_carried_it() {
+    for name in BANDAI {
+        let Some(src) = load(name) else { return };
+        let h = character_height(&src.skeleton, Some(&src.motion));
+        let p0 = src.motion.pose(0);
+        let t = RetargetTarget::Scale(PartScales::parse("legs=1.2").unwrap());
+        let (out, rep) = retarget(&src, &t, &RetargetOptions::default()).unwrap();
+        let kept = tests::travel_kept(&out, (p0.root_position, p0.rotations[0]), "Hips");
+        let want = rep.leg_ratio * world_travel(&src, "Hips");
+        println!(
+            "{name}: root drift {:.2e} % of height, turn {:.2e}°; Hips channels travel {:.3}, world {:.3} (source × ratio {want:.3}); detected {}; final error {:.3} %",
+            kept.root_drift_percent,
+            kept.root_turn_degrees,
+            kept.channel_travel,
+            kept.world_travel,
+            kept.detected,
+            rep.fit.final_max_error_percent()
+        );
+        assert!(kept.root_drift_percent < 1e-4, "{name}: the root moved");
+        assert!(kept.root_turn_degrees < 1e-4, "{name}: the root turned");
+        assert_eq!(kept.detected, "Hips", "{name}");
+        assert!(
+            (kept.channel_travel - kept.world_travel).abs() < 1e-6 * h,
+            "{name}: Hips' channels do not carry its travel"
+        );
+        assert!(
+            (kept.world_travel - want).abs() < 0.1 * want + 0.02 * h,
+            "{name}: travel {:.3}, expected about {want:.3}",
+            kept.world_travel
+        );
+    }
+}
+
+/// Onto another rig the travel goes on the target's carrier: a CMU walk
+/// onto the Bandai skeleton keeps `joint_Root` at rest and walks `Hips`;
+/// a Bandai walk onto the CMU skeleton walks the CMU root.
+#[test]
+fn root_motion_stays_on_the_joint_that_carried_it_across_rigs() {
+    let (Some(mut cmu), Some(bandai)) = (
+        load("cmu_mb_02_01_walk.bvh"),
+        load("bandai2_walk_normal_001.bvh"),
+    ) else {
+        return;
+    };
+    cmu.motion = cmu.motion.slice(1..cmu.motion.len()).unwrap();
+    let t = RetargetTarget::Skeleton(bandai.skeleton.clone());
+    let (out, rep) = retarget(&cmu, &t, &RetargetOptions::default()).unwrap();
+    let h = character_height(&out.skeleton, Some(&out.motion));
+    let rest_root = (bandai.skeleton.joint(0).offset, glam::DQuat::IDENTITY);
+    let kept = tests::travel_kept(&out, rest_root, "Hips");
+    let want = rep.leg_ratio * world_travel(&cmu, "Hips");
+    println!("cmu onto bandai: {kept:?}, expected travel {want:.3}");
+    assert!(kept.root_drift_percent < 1e-4 && kept.root_turn_degrees < 1e-4);
+    assert_eq!(kept.detected, "Hips");
+    assert!((kept.channel_travel - kept.world_travel).abs() < 1e-6 * h);
+    assert!((kept.world_travel - want).abs() < 0.1 * want);
+
+    let t = RetargetTarget::Skeleton(cmu.skeleton.clone());
+    let (out, rep) = retarget(&bandai, &t, &RetargetOptions::default()).unwrap();
+    let want = rep.leg_ratio * world_travel(&bandai, "Hips");
+    let m = &out.motion;
+    let root = |f: usize| m.pose(f).root_position;
+    let root_travel = DVec3::new(
+        root(m.len() - 1).x - root(0).x,
+        0.0,
+        root(m.len() - 1).z - root(0).z,
+    )
+    .length();
+    println!("bandai onto cmu: root travel {root_travel:.3}, expected {want:.3}");
+    assert!((root_travel - want).abs() < 0.1 * want);
+}
+
+/// The command line of the report: `spacetime retarget IN.bvh --scale
+/// legs=1.2 -o OUT.bvh` on the Bandai walk writes a still `joint_Root`.
+#[test]
+fn cli_retarget_keeps_the_bandai_root_still() {
+    let (Some(bin), Some(input)) = (
+        tests::spacetime_binary(),
+        tests::mocap_clip("bandai2_walk_normal_001.bvh"),
+    ) else {
+        return;
+    };
+    let dir = scratch("cli-travel");
+    let out = dir.join("out.bvh");
+    let status = Command::new(&bin)
+        .args(["retarget", s(&input), "--scale", "legs=1.2", "-o", s(&out)])
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{status:?}");
+    let clip = read_bvh_file(&out).unwrap().clip;
+    let kept = tests::travel_kept(&clip, (DVec3::ZERO, glam::DQuat::IDENTITY), "Hips");
+    println!("cli: {kept:?}");
+    assert!(kept.root_drift_percent < 1e-4 && kept.root_turn_degrees < 1e-4);
+    assert!(kept.channel_travel > 1000.0, "{kept:?}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,13 +12,13 @@ use std::process::Command;
 use glam::{DQuat, DVec3};
 use spacetime::apps::terrain::{
     Doorway, GridOptions, TerrainEditInfo, TerrainEditOptions, TerrainSource, head_point,
-    terrain_edit,
+    terrain_edit, terrain_for,
 };
 use spacetime::ik::{BodyPoint, HeightField};
 use spacetime::{
-    Clip, ContactOptions, Contacts, Foot, HumanoidMap, Skeleton, Terrain, ToePoint, WorldTransform,
-    character_height, detect_contacts_with_height, forward_kinematics, read_bvh_file,
-    write_bvh_file_atomic,
+    Clip, ContactOptions, Contacts, Foot, HumanoidMap, Skeleton, Terrain, TerrainOptions, ToePoint,
+    WorldTransform, character_height, detect_contacts_with_height, forward_kinematics,
+    read_bvh_file, write_bvh_file_atomic,
 };
 
 const WALKS: [&str; 3] = [
@@ -106,23 +106,29 @@ fn check(orig: &Clip, out: &Clip, info: &TerrainEditInfo, max_tilt_deg: f64) -> 
             let s = DVec3::new(p0.x, y, p0.z);
             // Planted where the original foot was, moved onto the
             // terrain: at some frame of the contact (its anchor) the ankle
-            // is on that place; and (absolute) the foot does not slide:
-            // the heel still, then the toe still (`tests::contact_slide`).
+            // is on that place; and the foot does not slide more than the
+            // capture did: the heel still, then the toe still
+            // (`tests::contact_slide`).
             let target = |fr: usize| s + rot * (wo[fr][ankle].position_world - p0);
             let e = r
                 .clone()
                 .map(|fr| (wn[fr][ankle].position_world - target(fr)).length())
                 .fold(f64::INFINITY, f64::min);
             f.target = f.target.max(e / h * 100.0);
-            let heel: Vec<DVec3> = r.clone().map(|fr| wn[fr][ankle].position_world).collect();
-            let slide = match tp {
-                Some(t) => {
-                    let toe: Vec<DVec3> = r.clone().map(|fr| point(&wn[fr], t)).collect();
-                    tests::contact_slide(&heel, &toe)
+            // The slide beyond the capture's own over the same contact (the
+            // same measure): where the captured foot pivots or spins the
+            // edit follows it, where it is still the edit holds it.
+            let slide_of = |w: &[Vec<WorldTransform>]| {
+                let heel: Vec<DVec3> = r.clone().map(|fr| w[fr][ankle].position_world).collect();
+                match tp {
+                    Some(t) => {
+                        let toe: Vec<DVec3> = r.clone().map(|fr| point(&w[fr], t)).collect();
+                        tests::contact_slide(&heel, &toe)
+                    }
+                    None => heel.iter().map(|p| p.distance(heel[0])).fold(0.0, f64::max),
                 }
-                None => heel.iter().map(|p| p.distance(heel[0])).fold(0.0, f64::max),
             };
-            f.slide = f.slide.max(slide / h * 100.0);
+            f.slide = f.slide.max((slide_of(&wn) - slide_of(&wo)) / h * 100.0);
         }
         // Feet above the terrain at every frame: heel (ankle) and toe
         // points, each less its height above the floor when planted.
@@ -386,4 +392,156 @@ fn cli_bad_input_writes_nothing() {
     let s = spacetime::apps::terrain::TerrainScene::from_json_str(&json, "scene.json").unwrap();
     assert!(s.terrain.grid_size().0 > 3);
     assert!(read_bvh_file(&out).is_ok());
+}
+
+/// Both feet's ankle and toe points (the contacts' heel joint and toe
+/// point) at every frame of `clip`.
+fn foot_points(clip: &Clip, contacts: &Contacts) -> Vec<DVec3> {
+    let sk = &clip.skeleton;
+    let mut out = Vec::new();
+    for w in fk_all(clip) {
+        for foot in Foot::BOTH {
+            let c = contacts.foot(foot);
+            out.push(w[c.heel_joint].position_world);
+            if let Some(t) = toe(sk, c.toe) {
+                out.push(point(&w, t));
+            }
+        }
+    }
+    out
+}
+
+/// How far `p` lies inside the terrain's grid of control points
+/// horizontally (negative: outside), world units.
+fn inside_grid(t: &Terrain, p: DVec3) -> f64 {
+    let (x0, z0) = t.origin();
+    let (nx, nz) = t.grid_size();
+    let s = t.spacing();
+    let (x1, z1) = (x0 + (nx - 1) as f64 * s, z0 + (nz - 1) as f64 * s);
+    (p.x - x0).min(x1 - p.x).min(p.z - z0).min(z1 - p.z)
+}
+
+/// The random terrain covers the feet's whole travel with a character
+/// height to spare, on every shared clip: every ankle and toe position of
+/// every frame lies inside the grid by at least the height. The old
+/// terrain, sized on the root's extent, is measured beside it: on the
+/// Bandai rig, whose root stays at the origin, it missed most of the walk.
+#[test]
+fn terrain_covers_the_feet_whole_travel() {
+    let clips = tests::mocap_clips();
+    let mut bad = Vec::new();
+    for path in &clips {
+        let name = tests::clip_name(path);
+        let clip = read_bvh_file(path).unwrap().clip;
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let h = character_height(sk, Some(m));
+        let map = HumanoidMap::detect(sk);
+        let contacts =
+            detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default()).unwrap();
+        let source = TerrainSource::default();
+        let terrain = terrain_for(&clip, &source).unwrap();
+        // The root-extent terrain of before, for comparison.
+        let TerrainSource::Random {
+            amplitude, seed, ..
+        } = source
+        else {
+            unreachable!()
+        };
+        let ground = contacts.ground_toe.min(contacts.ground_heel);
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for p in m.poses() {
+            lo = lo.min(p.root_position);
+            hi = hi.max(p.root_position);
+        }
+        let old = Terrain::random(
+            lo.x - h,
+            hi.x + h,
+            lo.z - h,
+            hi.z + h,
+            &TerrainOptions::for_height(h, amplitude, ground, seed),
+        )
+        .unwrap();
+        let points = foot_points(&clip, &contacts);
+        let per_frame = points.len() / m.len();
+        let outside = |t: &Terrain| {
+            points
+                .chunks(per_frame)
+                .filter(|f| f.iter().any(|&p| inside_grid(t, p) < 0.0))
+                .count()
+        };
+        let least = points
+            .iter()
+            .map(|&p| inside_grid(&terrain, p))
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "{name}: frames with a foot outside the grid: root-sized {} of {} ({:.1} %), feet-sized {}; least margin {:.2} heights",
+            outside(&old),
+            m.len(),
+            100.0 * outside(&old) as f64 / m.len() as f64,
+            outside(&terrain),
+            least / h
+        );
+        if least < h {
+            bad.push(format!("{name}: a foot is {:.3} heights inside", least / h));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// A given terrain with `centre` is centred under the middle of the feet's
+/// travel (on Bandai the root's extent is the origin alone).
+#[test]
+fn given_terrain_is_centred_under_the_feet() {
+    let Some(clip) = load("bandai2_walk_normal_001.bvh") else {
+        return;
+    };
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let h = character_height(sk, Some(m));
+    let map = HumanoidMap::detect(sk);
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default()).unwrap();
+    let points = foot_points(&clip, &contacts);
+    let (lo, hi) = points.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let mid = 0.5 * (lo + hi);
+    let given = Terrain::new(0.0, 0.0, h, 4, 4, vec![0.0; 16]).unwrap();
+    let t = terrain_for(
+        &clip,
+        &TerrainSource::Given {
+            terrain: given,
+            centre: true,
+        },
+    )
+    .unwrap();
+    let (cx, cz) = t.grid_centre();
+    println!(
+        "grid centre ({cx:.2}, {cz:.2}), feet middle ({:.2}, {:.2})",
+        mid.x, mid.z
+    );
+    assert!((cx - mid.x).abs() < 0.05 * h && (cz - mid.z).abs() < 0.05 * h);
+}
+
+/// On the Bandai walk the terrain edit keeps `joint_Root` still and the
+/// walk on Hips' channels (read back from BVH), and walks over the terrain
+/// of [`terrain_for`].
+#[test]
+fn terrain_root_motion_stays_on_the_joint_that_carried_it() {
+    let Some(clip) = load("bandai2_walk_normal_001.bvh") else {
+        return;
+    };
+    let h = character_height(&clip.skeleton, Some(&clip.motion));
+    let opts = TerrainEditOptions::default();
+    let (out, report, info) = terrain_edit(&clip, &opts).unwrap();
+    assert_eq!(
+        info.scene.terrain,
+        terrain_for(&clip, &opts.terrain).unwrap()
+    );
+    let p0 = clip.motion.pose(0);
+    let kept = tests::travel_kept(&out, (p0.root_position, p0.rotations[0]), "Hips");
+    println!("{kept:?}; fit {:.4} %", report.final_max_error_percent());
+    assert!(kept.root_drift_percent < 1e-4 && kept.root_turn_degrees < 1e-4);
+    assert_eq!(kept.detected, "Hips");
+    assert!((kept.channel_travel - kept.world_travel).abs() < 1e-6 * h);
+    assert!(kept.world_travel > 900.0, "{kept:?}");
 }

@@ -176,3 +176,32 @@ fn cmu_into_accad_is_refused_naming_the_joint() {
         "{e}"
     );
 }
+
+/// A Bandai transition keeps `joint_Root` exactly still (what the blend
+/// and the fit move the root by goes into Hips' channels) and the walk on
+/// Hips' own position channels, read back from BVH.
+#[test]
+fn transition_root_motion_stays_on_the_joint_that_carried_it() {
+    let (Some(pa), Some(pb)) = (
+        tests::mocap_clip("bandai2_walk_normal_001.bvh"),
+        tests::mocap_clip("bandai2_walk_turn_left_normal_001.bvh"),
+    ) else {
+        return;
+    };
+    let a = read_bvh_file(&pa).unwrap().clip;
+    let b = read_bvh_file(&pb).unwrap().clip;
+    let h = character_height(&a.skeleton, Some(&a.motion));
+    let (out, report, info) = transition(&a, &b, &TransitionOptions::default()).unwrap();
+    let p0 = a.motion.pose(0);
+    let kept = tests::travel_kept(&out, (p0.root_position, p0.rotations[0]), "Hips");
+    println!(
+        "{kept:?}; fit {:.4} %; window at {}",
+        report.final_max_error_percent(),
+        info.window_start
+    );
+    assert!(kept.root_drift_percent < 1e-4, "the root moved: {kept:?}");
+    assert!(kept.root_turn_degrees < 1e-4, "the root turned: {kept:?}");
+    assert_eq!(kept.detected, "Hips");
+    assert!((kept.channel_travel - kept.world_travel).abs() < 1e-6 * h);
+    assert!(kept.world_travel > 2.0 * h, "{kept:?}");
+}

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use spacetime::ik::{Backend, HybridOptions, NumericalOptions};
+use spacetime::ik::{Backend, HumanoidLimitOptions, HybridOptions, NumericalOptions};
 use spacetime::{
     BenchOptions, BenchReport, ExampleWalkOptions, FitOptions, IkBackend, InitialGuess,
     example_walk_with, morphing, retarget_with_hands, terrain_walk, transition_scenario,
@@ -44,6 +44,12 @@ pub(crate) struct Args {
     /// Only the terrain-walk scenario (skip retarget, morphing, transition).
     #[arg(long)]
     only_terrain: bool,
+    /// Fit without the default joint limits, which every scenario applies
+    /// as the editing commands do (knees and elbows one-sided hinges;
+    /// hips, shoulders, spine and neck cones: the clip's own ranges
+    /// widened by 15°).
+    #[arg(long)]
+    no_limits: bool,
     /// The IK solver at the constrained frames.
     #[arg(long, value_enum, default_value_t = IkChoice::HybridLm)]
     ik: IkChoice,
@@ -113,6 +119,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         baseline: !args.no_baseline,
         baseline_seconds: args.baseline_seconds,
         baseline_runs: args.baseline_runs,
+        limits: (!args.no_limits).then(HumanoidLimitOptions::default),
         ..BenchOptions::default()
     };
     let ik = match args.ik {

@@ -25,19 +25,27 @@ pub(crate) struct Args {
     /// Print the fit report as JSON.
     #[arg(long)]
     json: bool,
+    /// Fit without the default joint limits (knees and elbows one-sided
+    /// hinges; hips, shoulders, spine and neck cones: the clip's own
+    /// ranges widened by 15°; `spacetime info` lists them).
+    #[arg(long)]
+    no_limits: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let clip = read_clip(&args.input)?;
     let text = std::fs::read_to_string(&args.constraints)
         .map_err(|e| format!("{}: {e}", args.constraints.display()))?;
-    let spec = EditSpec::from_json_str(
+    let mut spec = EditSpec::from_json_str(
         &text,
         &args.constraints.display().to_string(),
         &clip.skeleton,
         clip.motion.len(),
     )
     .map_err(|e| e.to_string())?;
+    if args.no_limits {
+        spec.limits = None;
+    }
     let (out, report) = edit_clip(&clip, &spec).map_err(|e| e.to_string())?;
     write_clip(&args.output, &out, &[args.input.as_path()], args.force)?;
     if args.json {
@@ -57,5 +65,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         );
         print_levels(&report.levels);
     }
+    let quality = super::quality::edit_summary(&clip, &out, None);
+    super::quality::print_edit_summary(quality.as_deref(), args.json);
     Ok(())
 }

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use serde_json::json;
+use spacetime::ik::{HumanoidLimitOptions, LimitSummary, humanoid_limits};
 use spacetime::{
     ContactOptions, Foot, HumanoidMap, LimbId, detect_contacts_with_height, measure_height,
 };
@@ -41,6 +42,15 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     } else {
         None
     };
+    // The joint limits the editing commands apply (unless --no-limits).
+    let limit_options = HumanoidLimitOptions::default();
+    let limits = humanoid_limits(sk, motion, &map, &limit_options)
+        .and_then(|ls| {
+            ls.iter()
+                .map(|l| LimitSummary::new(sk, Some(&map), l))
+                .collect::<Result<Vec<_>, _>>()
+        })
+        .map_err(|e| format!("{}: joint limits: {e}", args.input.display()))?;
     let name = |i: usize| sk.joint(i).name.clone();
     if args.json {
         let limbs: serde_json::Map<String, serde_json::Value> = LimbId::ALL
@@ -55,14 +65,32 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         let contacts_json = contacts.as_ref().map(|c| {
             let foot = |f: Foot| {
                 let fc = c.foot(f);
+                // The foot model: heel, ball, tip, each with its own
+                // contacts, its joint (and End Site offset) and ground.
+                let points: Vec<serde_json::Value> = fc
+                    .points
+                    .iter()
+                    .map(|p| {
+                        json!({
+                            "kind": p.kind.name(),
+                            "joint": name(p.point.joint),
+                            "offset": p.point.offset_local.to_array(),
+                            "ground": p.ground,
+                            "clearance": p.ground - c.floor,
+                            "intervals": p.intervals.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
+                        })
+                    })
+                    .collect();
                 json!({
                     "foot": fc.foot.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
                     "heel": fc.heel.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
                     "toe": fc.toe_intervals.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
+                    "points": points,
                 })
             };
             json!({"left": foot(Foot::Left), "right": foot(Foot::Right),
-                   "ground_heel": c.ground_heel, "ground_toe": c.ground_toe})
+                   "ground_heel": c.ground_heel, "ground_toe": c.ground_toe,
+                   "floor": c.floor})
         });
         let out = json!({
             "file": args.input.display().to_string(),
@@ -88,6 +116,11 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                 "missing": map.missing(),
             },
             "contacts": contacts_json,
+            "joint_limits": {
+                "margin_degrees": limit_options.margin.to_degrees(),
+                "straight_tolerance_degrees": limit_options.straight_tolerance.to_degrees(),
+                "limits": limits,
+            },
         });
         println!(
             "{}",
@@ -151,9 +184,34 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                         .collect::<Vec<_>>()
                         .join(" ")
                 );
+                for p in &c.foot(f).points {
+                    println!(
+                        "  {:<5} ({}{}) {}",
+                        p.kind.name(),
+                        name(p.point.joint),
+                        if p.point.offset_local == glam::DVec3::ZERO {
+                            ""
+                        } else {
+                            " End Site"
+                        },
+                        p.intervals
+                            .iter()
+                            .map(|r| format!("{}..{}", r.start, r.end))
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    );
+                }
             }
         }
         None => println!("contacts:  not detected (a leg chain is missing)"),
+    }
+    println!(
+        "limits:    {} joints (the clip's ranges widened by {:.0}°; edits apply them unless --no-limits)",
+        limits.len(),
+        limit_options.margin.to_degrees()
+    );
+    for l in &limits {
+        println!("  {l}");
     }
     Ok(())
 }

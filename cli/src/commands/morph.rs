@@ -30,6 +30,11 @@ pub(crate) struct Args {
     /// Replace the output file if it exists.
     #[arg(long)]
     force: bool,
+    /// Fit without the default joint limits (knees and elbows one-sided
+    /// hinges; hips, shoulders, spine and neck cones: the clip's own
+    /// ranges widened by 15°; `spacetime info` lists them).
+    #[arg(long)]
+    no_limits: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -39,6 +44,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         options = options.curve(part, curve);
     }
     options.fit = options.fit.levels(args.levels);
+    if args.no_limits {
+        options = options.limits(None);
+    }
     if args.output.exists() && !args.force {
         return Err(format!(
             "{}: the file exists (pass --force to replace it)",
@@ -62,5 +70,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         );
         print_fit(&report);
     }
+    let quality = super::quality::edit_summary(&clip, &out, None);
+    super::quality::print_edit_summary(quality.as_deref(), args.json);
     Ok(())
 }

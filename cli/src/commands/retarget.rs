@@ -53,6 +53,11 @@ pub(crate) struct Args {
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
+    /// Fit without the default joint limits (knees and elbows one-sided
+    /// hinges; hips, shoulders, spine and neck cones: the clip's own
+    /// ranges widened by 15°; `spacetime info` lists them).
+    #[arg(long)]
+    no_limits: bool,
 }
 
 /// What every clip of a run shares.
@@ -63,6 +68,7 @@ struct Job {
     levels: usize,
     target_path: Option<PathBuf>,
     force: bool,
+    limits: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -96,6 +102,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         levels: args.levels,
         target_path,
         force: args.force,
+        limits: !args.no_limits,
     };
     match (&args.batch, &args.input) {
         (Some(dir), _) => run_batch(
@@ -104,7 +111,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             "retargeted",
             args.json,
             |input, output| {
-                let r = retarget_one(&job, input, output)?;
+                let (r, _) = retarget_one(&job, input, output)?;
                 Ok(Done {
                     max_error_percent: r.fit.final_max_error_percent(),
                     json: report_json(input, output, &r),
@@ -112,12 +119,13 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             },
         ),
         (None, Some(input)) => {
-            let report = retarget_one(&job, input, &args.output)?;
+            let (report, quality) = retarget_one(&job, input, &args.output)?;
             if args.json {
                 println!("{}", report_json(input, &args.output, &report));
             } else {
                 print_report(input, &args.output, &report);
             }
+            super::quality::print_edit_summary(quality.as_deref(), args.json);
             Ok(())
         }
         (None, None) => Err("give IN.bvh or --batch DIR".into()),
@@ -136,11 +144,19 @@ fn parse_pin(spec: &str) -> Result<(Option<LimbId>, String), String> {
     }
 }
 
-fn retarget_one(job: &Job, input: &Path, output: &Path) -> Result<RetargetReport, String> {
+/// Retargets one clip; returns the report and the quality line.
+fn retarget_one(
+    job: &Job,
+    input: &Path,
+    output: &Path,
+) -> Result<(RetargetReport, Option<String>), String> {
     let clip = read_clip(input)?;
     let defaults = RetargetOptions::default();
     let fit = defaults.fit.clone().levels(job.levels);
     let mut options = defaults.fit(fit);
+    if !job.limits {
+        options = options.limits(None);
+    }
     if let Some(m) = &job.mapping {
         options = options.mapping(m.clone());
     }
@@ -163,7 +179,7 @@ fn retarget_one(job: &Job, input: &Path, output: &Path) -> Result<RetargetReport
         inputs.push(t);
     }
     write_clip(output, &out, &inputs, job.force)?;
-    Ok(report)
+    Ok((report, super::quality::edit_summary(&clip, &out, None)))
 }
 
 fn report_json(input: &Path, output: &Path, r: &RetargetReport) -> serde_json::Value {

@@ -58,6 +58,12 @@ pub(crate) struct Args {
     /// the edited clip, atomically. Without it the server writes nothing.
     #[arg(long)]
     save: Option<PathBuf>,
+    /// Edit without the default joint limits (knees and elbows one-sided
+    /// hinges; hips, shoulders, spine and neck cones: the clip's own
+    /// ranges widened by 15°). A session can also turn them off with the
+    /// option `limits`.
+    #[arg(long)]
+    no_limits: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -81,7 +87,10 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     }
     let frames = clip.motion.len();
     let joints = clip.skeleton.len();
-    let editor = EditorClip::new(&name, clip).map_err(|e| e.to_string())?;
+    let mut editor = EditorClip::new(&name, clip).map_err(|e| e.to_string())?;
+    if args.no_limits {
+        editor = editor.with_limits(None).map_err(|e| e.to_string())?;
+    }
     let editor = Arc::new(Editor::new(editor, args.save.clone()));
     let (addr, server) = start(editor, args.host, args.port)?;
     let url = format!("http://{addr}/");

@@ -57,8 +57,8 @@ pub(crate) struct Args {
     /// Largest tilt of a planted foot following the slope, degrees.
     #[arg(long, default_value_t = 20.0)]
     max_tilt: f64,
-    /// Fitting levels at most (the fit stops at the first level whose max error is at most 0.25 % of the height).
-    #[arg(long, default_value_t = 8, value_parser = super::output::parse_levels)]
+    /// Fitting levels at most (the fit stops at the first level whose max error is at most 0.25 % of the height; finer than the paper's 4 follow each frame's IK answer and bring back one-frame pops).
+    #[arg(long, default_value_t = 4, value_parser = super::output::parse_levels)]
     levels: usize,
     /// Frames per knot at the coarsest level.
     #[arg(long, default_value_t = 16.0)]
@@ -69,6 +69,11 @@ pub(crate) struct Args {
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
+    /// Fit without the default joint limits (knees and elbows one-sided
+    /// hinges; hips, shoulders, spine and neck cones: the clip's own
+    /// ranges widened by 15°; `spacetime info` lists them).
+    #[arg(long)]
+    no_limits: bool,
 }
 
 fn parse_pair(s: &str) -> Result<(f64, f64), String> {
@@ -123,6 +128,9 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
         max_tilt_degrees: args.max_tilt,
         ..TerrainEditOptions::default()
     };
+    if args.no_limits {
+        o.limits = None;
+    }
     o.fit = o
         .fit
         .levels(args.levels)
@@ -184,6 +192,8 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     } else {
         print_report(input, &args.output, &report, &info);
     }
+    let quality = super::quality::edit_summary(&clip, &out, Some(&info.scene.terrain));
+    super::quality::print_edit_summary(quality.as_deref(), args.json);
     Ok(())
 }
 

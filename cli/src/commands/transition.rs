@@ -36,6 +36,11 @@ pub(crate) struct Args {
     /// Replace the output file if it exists.
     #[arg(long)]
     force: bool,
+    /// Fit without the default joint limits (knees and elbows one-sided
+    /// hinges; hips, shoulders, spine and neck cones: the clip's own
+    /// ranges widened by 15°; `spacetime info` lists them).
+    #[arg(long)]
+    no_limits: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -44,6 +49,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     options.window = args.window;
     options.b_start = args.b_start;
     options.fit = options.fit.levels(args.levels);
+    if args.no_limits {
+        options.limits = None;
+    }
     if args.output.exists() && !args.force {
         return Err(format!(
             "{}: the file exists (pass --force to replace it)",
@@ -101,5 +109,6 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         );
         print_fit(&report);
     }
+    super::quality::print_edit_summary(Some(super::quality::TRANSITION_NOTE), args.json);
     Ok(())
 }

@@ -19,9 +19,15 @@ use std::ops::Range;
 use glam::{DQuat, DVec3};
 use serde::Deserialize;
 
+use crate::feet::{Ground, HoldOptions, Placement, add_placed_contact_holds};
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
-use crate::ik::{BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, normalize_quat};
-use crate::{Clip, Error, Skeleton, character_height};
+use crate::ik::{
+    BodyPoint, Constraint, ConstraintKind, DEFAULT_CONSTRAINT_WEIGHT, HumanoidLimitOptions,
+    limits_for, normalize_quat,
+};
+use crate::{
+    Clip, Error, Foot, FootPointKind, HumanoidMap, Skeleton, TravelJoint, character_height,
+};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -31,6 +37,22 @@ struct RawFile {
     coarsest_spacing: Option<f64>,
     #[serde(default)]
     levels: Option<usize>,
+    #[serde(default)]
+    feet: Option<RawFeet>,
+}
+
+/// Per foot name, per point name, frame ranges `[start, end]`.
+type RawContacts =
+    std::collections::BTreeMap<String, std::collections::BTreeMap<String, Vec<[usize; 2]>>>;
+
+/// `"feet": {"hold": true, "contacts": {"left": {"heel": [[a, b]]}}}`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFeet {
+    #[serde(default)]
+    hold: Option<bool>,
+    #[serde(default)]
+    contacts: Option<RawContacts>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -120,6 +142,20 @@ pub struct EditSpec {
     /// The fitter's options: the defaults with the file's
     /// `coarsest_spacing` and `levels`.
     pub fit: FitOptions,
+    /// The joint limits of the fit: the humanoid limits measured on the
+    /// clip ([`humanoid_limits`](crate::ik::humanoid_limits), default
+    /// options); `None`: no limits.
+    pub limits: Option<HumanoidLimitOptions>,
+    /// Hold the planted feet where the clip has them (the file's
+    /// `"feet": {"hold": …}`, default on): through every contact the foot
+    /// follows the clip's own foot, eased in and out
+    /// ([`HoldOptions::anchor`] off, so frames the edit does not reach stay
+    /// as they are); a foot lets go at the frames where a constraint of
+    /// the file acts on a joint of its leg.
+    pub hold_feet: bool,
+    /// Contact intervals that replace the detected ones (the file's
+    /// `"feet": {"contacts": …}`): per foot and point, frames `start..end`.
+    pub contact_overrides: Vec<(Foot, FootPointKind, Vec<Range<usize>>)>,
 }
 
 /// The rotation of Euler angles (radians) composed intrinsically in the
@@ -282,7 +318,58 @@ impl EditSpec {
                 contact: c.contact.unwrap_or(false),
             });
         }
-        Ok(Self { constraints, fit })
+        let (hold_feet, contact_overrides) = match raw.feet {
+            None => (true, Vec::new()),
+            Some(feet) => {
+                let mut overrides = Vec::new();
+                for (foot_name, points) in feet.contacts.unwrap_or_default() {
+                    let foot = match foot_name.as_str() {
+                        "left" => Foot::Left,
+                        "right" => Foot::Right,
+                        other => {
+                            return Err(bad(format!(
+                                "feet.contacts: '{other}' is not a foot (\"left\" or \"right\")"
+                            )));
+                        }
+                    };
+                    for (kind_name, ranges) in points {
+                        let Some(kind) = FootPointKind::ALL
+                            .into_iter()
+                            .find(|k| k.name() == kind_name)
+                        else {
+                            return Err(bad(format!(
+                                "feet.contacts.{foot_name}: '{kind_name}' is not a foot point (\"heel\", \"ball\" or \"tip\")"
+                            )));
+                        };
+                        let mut rs: Vec<Range<usize>> = Vec::with_capacity(ranges.len());
+                        for [a, b] in ranges {
+                            if a >= b || b > frames {
+                                return Err(bad(format!(
+                                    "feet.contacts.{foot_name}.{kind_name}: [{a}, {b}] is not a non-empty range inside the clip's {frames} frames"
+                                )));
+                            }
+                            rs.push(a..b);
+                        }
+                        rs.sort_by_key(|r| r.start);
+                        if let Some(w) = rs.windows(2).find(|w| w[1].start < w[0].end) {
+                            return Err(bad(format!(
+                                "feet.contacts.{foot_name}.{kind_name}: [{}, {}] overlaps [{}, {}]",
+                                w[0].start, w[0].end, w[1].start, w[1].end
+                            )));
+                        }
+                        overrides.push((foot, kind, rs));
+                    }
+                }
+                (feet.hold.unwrap_or(true), overrides)
+            }
+        };
+        Ok(Self {
+            constraints,
+            fit,
+            limits: Some(HumanoidLimitOptions::default()),
+            hold_feet,
+            contact_overrides,
+        })
     }
 
     /// The constraints keyed by frame, for [`fit_motion`].
@@ -345,7 +432,8 @@ fn make(
 }
 
 /// Edits `clip` to meet `spec` ([`fit_motion`] with the file's options,
-/// errors in % of [`character_height`]).
+/// errors in % of [`character_height`]). The travel stays on the joint that
+/// carried it ([`TravelJoint::carry`]: a still root stays still).
 ///
 /// # Errors
 /// The fitter's errors.
@@ -353,7 +441,22 @@ pub fn edit_clip(clip: &Clip, spec: &EditSpec) -> Result<(Clip, FitReport), Erro
     let (sk, m) = (&clip.skeleton, &clip.motion);
     let h = character_height(sk, Some(m));
     let fc = spec.frame_constraints()?;
-    let (motion, report) = fit_motion(sk, m, &fc, &[], h, &spec.fit)?;
+    let map = spec
+        .fit
+        .humanoid
+        .clone()
+        .unwrap_or_else(|| HumanoidMap::detect(sk));
+    let limits = limits_for(sk, m, &map, spec.limits.as_ref())?;
+    let fc = if spec.hold_feet
+        && map.limb(Foot::Left.leg()).is_some()
+        && map.limb(Foot::Right.leg()).is_some()
+    {
+        with_feet_held(sk, m, &map, h, spec, fc)?
+    } else {
+        fc
+    };
+    let (motion, report) = fit_motion(sk, m, &fc, &limits, h, &spec.fit)?;
+    let motion = TravelJoint::detect(sk, m, h).carry(sk, &motion)?;
     Ok((
         Clip {
             skeleton: sk.clone(),
@@ -361,6 +464,68 @@ pub fn edit_clip(clip: &Clip, spec: &EditSpec) -> Result<(Clip, FitReport), Erro
         },
         report,
     ))
+}
+
+/// `fc` with the feet held where the clip has them (the detected contacts,
+/// those the spec overrides replaced): each foot follows the clip's own
+/// through its contacts ([`crate::feet`], no anchors, no ground
+/// inequalities, so what the edit does not reach stays), left out at the
+/// frames where `fc` constrains a joint of that leg.
+fn with_feet_held(
+    sk: &Skeleton,
+    m: &crate::Motion,
+    map: &HumanoidMap,
+    h: f64,
+    spec: &EditSpec,
+    mut fc: FrameConstraints,
+) -> Result<FrameConstraints, Error> {
+    let mut contacts =
+        crate::detect_contacts_with_height(sk, m, map, h, &crate::ContactOptions::default())?;
+    for (foot, kind, ranges) in &spec.contact_overrides {
+        contacts
+            .override_point(*foot, *kind, ranges.clone())
+            .map_err(|e| Error::InvalidArgument(format!("feet.contacts: {e}")))?;
+    }
+    let mut holds = FrameConstraints::new();
+    let worlds = crate::feet::all_worlds(sk, m);
+    add_placed_contact_holds(
+        &mut holds,
+        m,
+        &worlds,
+        &contacts,
+        &Ground::Flat(contacts.floor),
+        &HoldOptions {
+            anchor: false,
+            keep_above: false,
+            ..HoldOptions::default()
+        },
+        &|_, _| Placement {
+            rotation: DQuat::IDENTITY,
+            from: DVec3::ZERO,
+            to: DVec3::ZERO,
+        },
+    )?;
+    let in_leg = |foot: Foot, j: usize| {
+        map.limb(foot.leg())
+            .is_some_and(|l| sk.is_ancestor_or_self(l.upper(), j))
+    };
+    let frames: Vec<usize> = holds.frames().collect();
+    for f in frames {
+        let held: Vec<Constraint> = holds
+            .at(f)
+            .iter()
+            .filter(|c| {
+                Foot::BOTH.into_iter().any(|foot| {
+                    in_leg(foot, c.joint()) && !fc.at(f).iter().any(|u| in_leg(foot, u.joint()))
+                })
+            })
+            .cloned()
+            .collect();
+        for c in held {
+            fc.add(f, c);
+        }
+    }
+    Ok(fc)
 }
 
 #[cfg(test)]
@@ -381,12 +546,116 @@ mod tests {
     #[test]
     fn pins_a_hand_on_the_example_walk() {
         let clip = crate::example_walk();
-        let json = r#"{"levels": 4, "constraints": [
+        // The goal is 44 % of the height from the hand: only a body whose
+        // feet may go along reaches it.
+        let json = r#"{"levels": 4, "feet": {"hold": false}, "constraints": [
             {"frames": [30, 40], "joint": "LeftHand", "position": [0, 100, 30]}]}"#;
         let spec =
             EditSpec::from_json_str(json, "e.json", &clip.skeleton, clip.motion.len()).unwrap();
         let (out, report) = edit_clip(&clip, &spec).unwrap();
         assert!(report.final_max_error_percent() < 2.0, "{report:?}");
         assert_eq!(out.motion.len(), clip.motion.len());
+    }
+
+    /// A hand dragged far moves the body; the planted feet stay where the
+    /// clip has them unless the file lets them go.
+    #[test]
+    fn a_dragged_hand_leaves_the_feet_planted() {
+        let clip = crate::example_walk();
+        let (sk, n) = (&clip.skeleton, clip.motion.len());
+        let h = character_height(sk, Some(&clip.motion));
+        let hand = sk.find("LeftHand").unwrap();
+        let w = crate::forward_kinematics(
+            sk,
+            clip.motion.pose(120),
+            clip.motion.frame_translations(120),
+        );
+        let goal = w[hand].position_world + DVec3::new(0.3 * h, -0.25 * h, 0.2 * h);
+        let file = |feet: &str| {
+            format!(
+                r#"{{{feet} "constraints": [{{"frames": [110, 130], "joint": "LeftHand", "position": [{}, {}, {}]}}]}}"#,
+                goal.x, goal.y, goal.z
+            )
+        };
+        let q = crate::quality::QualityOptions::default();
+        let slide = |feet: &str| {
+            let spec = EditSpec::from_json_str(&file(feet), "e.json", sk, n).unwrap();
+            let (out, _) = edit_clip(&clip, &spec).unwrap();
+            let r = crate::quality::measure_quality(&clip, &out, None, &q).unwrap();
+            r.points
+                .iter()
+                .filter_map(|p| p.slide_beyond.as_ref().map(|s| s.percent))
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let (held, free) = (slide(""), slide(r#""feet": {"hold": false},"#));
+        assert!(held < 0.5, "held feet slide {held} %");
+        assert!(free > held + 1.0, "free feet {free} %, held {held} %");
+    }
+
+    #[test]
+    fn contact_overrides_are_checked() {
+        let clip = crate::example_walk();
+        let (sk, n) = (&clip.skeleton, clip.motion.len());
+        let file = |feet: &str| {
+            format!(
+                r#"{{"feet": {feet}, "constraints": [{{"frame": 3, "joint": "LeftHand", "below_height": 1000}}]}}"#
+            )
+        };
+        let ok = EditSpec::from_json_str(
+            &file(r#"{"contacts": {"left": {"heel": [[20, 10], [0, 5]]}}}"#),
+            "e.json",
+            sk,
+            n,
+        );
+        assert!(ok.unwrap_err().to_string().contains("[20, 10]"));
+        for (bad, says) in [
+            (
+                r#"{"contacts": {"middle": {"heel": [[0, 5]]}}}"#,
+                "'middle' is not a foot",
+            ),
+            (
+                r#"{"contacts": {"left": {"toe": [[0, 5]]}}}"#,
+                "'toe' is not a foot point",
+            ),
+            (
+                r#"{"contacts": {"left": {"heel": [[0, 5], [3, 9]]}}}"#,
+                "overlaps",
+            ),
+            (
+                r#"{"contacts": {"left": {"heel": [[0, 100000]]}}}"#,
+                "inside the clip",
+            ),
+            (r#"{"hold": 3}"#, "e.json:1:"),
+        ] {
+            let e = EditSpec::from_json_str(&file(bad), "e.json", sk, n).unwrap_err();
+            assert!(e.to_string().contains(says), "{bad}: {e}");
+        }
+        // An override replaces the detected intervals: no heel contact on
+        // the left foot, so its foot contacts are the ball's and tip's.
+        let spec = EditSpec::from_json_str(
+            &file(r#"{"contacts": {"left": {"heel": []}}}"#),
+            "e.json",
+            sk,
+            n,
+        )
+        .unwrap();
+        assert_eq!(spec.contact_overrides.len(), 1);
+        assert!(spec.hold_feet);
+        let map = HumanoidMap::detect(sk);
+        let mut c =
+            crate::detect_contacts(sk, &clip.motion, &map, &crate::ContactOptions::default())
+                .unwrap();
+        let (foot, kind, ranges) = spec.contact_overrides[0].clone();
+        c.override_point(foot, kind, ranges).unwrap();
+        assert!(c.left.heel.is_empty());
+        assert!(
+            c.left
+                .point(FootPointKind::Heel)
+                .unwrap()
+                .intervals
+                .is_empty()
+        );
+        assert!(!c.left.foot.is_empty());
+        assert!(edit_clip(&clip, &spec).is_ok());
     }
 }

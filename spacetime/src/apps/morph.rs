@@ -23,33 +23,41 @@
 //!    pelvis is a child of it with position channels (the Bandai rig), the
 //!    pelvis's world position (its translation is rewritten; the "all"
 //!    curve does not scale it again; the fit then keeps the still root's
-//!    rotation stiff).
-//! 4. **Stride.** The heel (ankle) contacts of the input
-//!    ([`detect_contacts_with_height`], default options) become
-//!    footprints: `P_c` the ankle's mean position over contact `c`, `m_c`
-//!    its mid frame, `s_c = s(m_c)`. The first footprint of each foot is
-//!    placed around the new carrier position, `Q_0 = r'(m_0) + s_0·(P_0 −
-//!    r(m_0))`, the next ones by the scaled stride, `Q_{c+1} = Q_c +
-//!    s̄_c·(P_{c+1} − P_c)` (horizontally), with `s̄_c` the leg scale
-//!    averaged over the carrier's travel from `m_c` to `m_{c+1}`,
+//!    rotation stiff, and what it still moves the root by is carried by
+//!    the travel joint's channels instead, [`TravelJoint::carry`], so the
+//!    root stays exactly where it was).
+//! 4. **Stride.** The foot contacts of the input
+//!    ([`detect_contacts_with_height`], default options; a foot is planted
+//!    while any of its heel, ball and tip is) become footprints: `P_c` the
+//!    ankle's mean position over contact `c`, `m_c` its mid frame,
+//!    `s_c = s(m_c)`. The first footprint of each foot is placed around the
+//!    new carrier position, `Q_0 = r'(m_0) + s_0·(P_0 − r(m_0))`, the next
+//!    ones by the scaled stride, `Q_{c+1} = Q_c + s̄_c·(P_{c+1} − P_c)`
+//!    (horizontally), with `s̄_c` the leg scale averaged over the carrier's
+//!    travel from `m_c` to `m_{c+1}`,
 //!    `s̄ = Σ_f s(f − ½)·|Δr(f)| / Σ_f |Δr(f)|` (`s(m_{c+1})` if it did not
 //!    travel): each stride is the original one times the leg scale of the
 //!    time the body travelled it, as the carrier's is, so the footprints
 //!    and the carrier stay together even where the scale changes during a
-//!    long contact (a stop). The height of a footprint above the floor is
-//!    scaled by `s_c`.
-//! 5. **Fit.** The ankle is held at its footprint over every frame of the
-//!    contact (position constraints marked [`Constraint::as_contact`]) and
-//!    [`fit_motion`] edits the scaled motion to meet them.
+//!    long contact (a stop).
+//! 5. **Feet.** Through each contact, and the eased frames around it, the
+//!    foot's free trajectory is the input ankle scaled by `s(f)` about
+//!    `P_c` and placed at `Q_c` (its height above the floor scaled by
+//!    `s(f)` too), with the input's rotation; each foot point is then held
+//!    through its own contacts, eased in and out, every point kept above
+//!    the floor by its clearance times `s(f)` ([`crate::feet`]), so the
+//!    heel rises and the foot rolls over its ball as captured.
+//! 6. **Fit.** [`fit_motion`] edits the scaled motion to meet them.
 
 use glam::DVec3;
 use quatmap::Pose;
 
+use crate::feet::{FitFoot, Ground, HoldOptions, HoldProblem, Placement, add_contact_holds};
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
-use crate::ik::{BodyPoint, Constraint, Rigidity};
+use crate::ik::{HumanoidLimitOptions, Rigidity, limits_for};
 use crate::{
-    Channel, Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton,
-    character_height, detect_contacts_with_height, forward_kinematics,
+    Channel, Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, TravelJoint,
+    character_height, detect_contacts_with_height,
 };
 
 /// A part of the body whose bones a [`ScaleCurve`] scales.
@@ -252,19 +260,29 @@ pub struct MorphOptions {
     /// multiply).
     pub curves: Vec<(BodyPart, ScaleCurve)>,
     /// The fitter's options (default: the paper's 4 levels, 16 frames per
-    /// knot at the coarsest, with [`FitOptions::exact_finish`] on so that
-    /// every heel target is met at its frame).
+    /// knot at the coarsest; no exact finish, which brought back one-frame
+    /// pops: see [`crate::apps::retarget::RetargetOptions::fit`]).
     pub fit: FitOptions,
     /// Contact detection on the input.
     pub contacts: ContactOptions,
+    /// How the feet are held ([`crate::feet`]): each foot point through its
+    /// own contacts, eased in and out, every point kept above the floor.
+    pub holds: HoldOptions,
+    /// The joint limits of the fit: the humanoid limits measured on the
+    /// input clip ([`humanoid_limits`](crate::ik::humanoid_limits),
+    /// default options; the morph changes lengths, not rotations, and
+    /// keeps every joint's frame); `None`: no limits.
+    pub limits: Option<HumanoidLimitOptions>,
 }
 
 impl Default for MorphOptions {
     fn default() -> Self {
         Self {
             curves: Vec::new(),
-            fit: FitOptions::default().exact_finish(true),
+            fit: FitOptions::default(),
             contacts: ContactOptions::default(),
+            holds: HoldOptions::default(),
+            limits: Some(HumanoidLimitOptions::default()),
         }
     }
 }
@@ -281,6 +299,13 @@ impl MorphOptions {
     #[must_use]
     pub fn fit(mut self, fit: FitOptions) -> Self {
         self.fit = fit;
+        self
+    }
+
+    /// Sets the joint limits (`None`: none).
+    #[must_use]
+    pub fn limits(mut self, limits: Option<HumanoidLimitOptions>) -> Self {
+        self.limits = limits;
         self
     }
 }
@@ -391,8 +416,9 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
 
     // Contacts and floor of the input.
     let h = character_height(sk, Some(m));
+    let travel_joint = TravelJoint::detect(sk, m, h);
     let contacts = detect_contacts_with_height(sk, m, &map, h, &options.contacts)?;
-    let floor = contacts.ground_toe.min(contacts.ground_heel);
+    let floor = contacts.floor;
 
     // The travel: scaled height above the floor and scaled horizontal
     // velocity (world coordinates).
@@ -477,22 +503,27 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
             leg(b as f64)
         }
     };
-    let mut constraints = FrameConstraints::new();
-    for foot in Foot::BOTH {
+    // Per foot contact its footprint `Q_c`; the free ankle trajectory
+    // through it is the input's, scaled by s(f) about the input's mean
+    // ankle position `P_c` and placed at `Q_c`, so each foot point can be
+    // held through its own contacts (`crate::feet`).
+    let worlds_in = crate::feet::all_worlds(sk, m);
+    let ease = options.holds.ease_frames(m.fps());
+    let mut prints: [Vec<(DVec3, DVec3)>; 2] = [Vec::new(), Vec::new()];
+    let mut nears: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
+    let feet = Foot::BOTH.map(|f| FitFoot::of_contacts(&contacts, f));
+    for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let fc = contacts.foot(foot);
         let ankle = fc.heel_joint;
         let mut last: Option<(DVec3, DVec3, usize)> = None; // (P_c, Q_c) horizontal, m_c
-        for r in &fc.heel {
-            if r.is_empty() || r.end > n {
-                continue;
-            }
+        for r in &fc.foot {
+            let r = r.start.min(n)..r.end.min(n);
             let mut mean = DVec3::ZERO;
             for f in r.clone() {
-                mean += forward_kinematics(sk, m.pose(f), m.frame_translations(f))[ankle]
-                    .position_world;
+                mean += worlds_in[f][ankle].position_world;
             }
-            mean /= r.len() as f64;
-            let mid = (r.start + r.end - 1) / 2;
+            mean /= r.len().max(1) as f64;
+            let mid = (r.start + r.end.max(r.start + 1) - 1) / 2;
             let s = leg(mid as f64);
             let p = DVec3::new(mean.x, 0.0, mean.z);
             let q = match last {
@@ -503,12 +534,48 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
                 Some((pp, pq, pm)) => pq + stride_scale(pm, mid) * (p - pp),
             };
             last = Some((p, q, mid));
-            let target = DVec3::new(q.x, floor + s * (mean.y - floor), q.z);
-            constraints.add_interval(r.clone(), |_| {
-                Ok(Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true))
-            })?;
+            prints[k].push((p, q));
         }
+        nears[k] = crate::feet::nearest_interval(&fc.foot, n, ease);
     }
+    let ankle = |foot: Foot, f: usize| {
+        let k = usize::from(foot == Foot::Right);
+        let w = worlds_in[f][feet[k].ankle];
+        let x = w.position_world;
+        let s = leg(f as f64);
+        let pos = match nears[k][f] {
+            Some(c) => {
+                let (p, q) = prints[k][c];
+                let d = DVec3::new(x.x, 0.0, x.z) - p;
+                DVec3::new(q.x + s * d.x, floor + s * (x.y - floor), q.z + s * d.z)
+            }
+            None => x,
+        };
+        (pos, w.rotation_world)
+    };
+    let identity = |_: Foot, _: usize| Placement {
+        rotation: glam::DQuat::IDENTITY,
+        from: DVec3::ZERO,
+        to: DVec3::ZERO,
+    };
+    let leg_scale = |f: usize| leg(f as f64);
+    let worlds_out = crate::feet::all_worlds(&out_sk, &scaled_motion);
+    let mut constraints = FrameConstraints::new();
+    add_contact_holds(
+        &mut constraints,
+        &HoldProblem {
+            motion: &scaled_motion,
+            worlds: &worlds_out,
+            contacts: &contacts,
+            feet,
+            height: h,
+            ground: &Ground::Flat(floor),
+            ankle: &ankle,
+            placement: &identity,
+            clearance_scale: &leg_scale,
+        },
+        &options.holds,
+    )?;
     let mut fit = options.fit.clone();
     if carrier_k.is_some() && fit.rigidity.is_none() {
         // A still root that only holds the rig: keep its rotation (the
@@ -519,7 +586,9 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
         r.set(1, 1e4)?;
         fit = fit.rigidity(r);
     }
-    let (fitted, report) = fit_motion(&out_sk, &scaled_motion, &constraints, &[], h, &fit)?;
+    let limits = limits_for(sk, m, &map, options.limits.as_ref())?;
+    let (fitted, report) = fit_motion(&out_sk, &scaled_motion, &constraints, &limits, h, &fit)?;
+    let fitted = travel_joint.carry(&out_sk, &fitted)?;
     Ok((
         Clip {
             skeleton: out_sk,

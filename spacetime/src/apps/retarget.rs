@@ -37,11 +37,14 @@
 //!    the source ankle's horizontal position scaled by `r` about the source
 //!    pelvis's position at frame 0, its height above the source's planted
 //!    ankle height scaled by `r` above the target's — and in world
-//!    orientation (the corrected source ankle's), marked as contacts, then
-//!    anchored so that nothing slides (captured feet do: 1.5–2.7 % of the
-//!    height in the shared clips): the heel is held where it is at the
-//!    contact's stillest frame until then, the toe after it, the foot
-//!    keeping its own roll (`contacts::anchored_ankle_goals`). The
+//!    orientation (the corrected source ankle's): that is the foot's free
+//!    trajectory. Each foot point (heel, ball, tip of the target's foot,
+//!    their clearances the source's scaled by the feet's size ratio) is
+//!    then held through its own contacts where it is stillest, eased in
+//!    and out, a pivoting ball or tip let go, every point kept above the
+//!    target's floor ([`crate::feet`]), so nothing slides where the
+//!    capture's foot was still (captured feet slide 1.5–2.7 % of the
+//!    height in the shared clips) and captured pivots stay. The
 //!    target's planted ankle height is the source's less the source foot's
 //!    ankle-to-sole drop plus the target foot's, both measured in the
 //!    transferred poses at the middle frames of the heel contacts, so the
@@ -52,6 +55,19 @@
 //! 6. **Hands** may be pinned over frame intervals to the source wrist's
 //!    world positions ([`RetargetOptions::pin_hand`]): grasps held in place.
 //! 7. [`fit_motion`] adapts the motion level by level.
+//! 8. **Travel** stays on the joint that carries it ([`TravelJoint`]): on
+//!    most rigs the root, but a rig may keep its root still and carry the
+//!    walk on a child with position channels (Bandai's `joint_Root` and
+//!    `Hips`). The fitter displaces only the root position, so the fitted
+//!    motion is rewritten ([`TravelJoint::carry`]) with the joints above
+//!    the travel joint at their still values and the travel joint's
+//!    translation and rotation holding the rest; every joint's world
+//!    transform is the fit's. For a scaled copy the travel joint and the
+//!    root's still values are the source's; for another rig it is the
+//!    target joint matched to the source's travel joint when that joint
+//!    can carry it (six channels, hanging from the root through joints
+//!    with one child each), its chain held at rest, else the target's
+//!    root.
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -60,12 +76,13 @@ use glam::{DQuat, DVec3};
 use quatmap::Pose;
 use serde::Serialize;
 
-use crate::contacts::{anchored_ankle_goals, toe_offset};
+use crate::feet::{FitFoot, Ground, HoldOptions, HoldProblem, Placement, add_contact_holds};
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
-use crate::ik::{BodyPoint, Constraint};
+use crate::humanoid::rest_positions;
+use crate::ik::{BodyPoint, Constraint, HumanoidLimitOptions, limits_for};
 use crate::{
-    Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, ToePoint,
-    character_height, detect_contacts_with_height, forward_kinematics, forward_kinematics_into,
+    Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, TravelJoint,
+    character_height, detect_contacts_with_height, foot_points, forward_kinematics_into,
 };
 
 /// Per-part scale factors for [`RetargetTarget::Scale`]; 1 leaves a part
@@ -357,12 +374,23 @@ pub struct RetargetOptions {
     pub mapping: Option<JointMapping>,
     /// Hands pinned to the source wrist's world positions: (arm, frames).
     pub pin_hands: Vec<(LimbId, Range<usize>)>,
-    /// The fitter's options (default: the paper's four levels, with
-    /// [`FitOptions::exact_finish`] on so that every planted frame meets
-    /// its anchor and the feet do not slide).
+    /// The fitter's options (default: the paper's four levels). The
+    /// exact finish ([`FitOptions::exact_finish`]) is off: it interpolates
+    /// every frame's IK answer, and those jitter from frame to frame (one
+    /// closed-form, the next numerical), which brought back one-frame pops
+    /// of 1–11 % of the height on the shared clips; the eased holds meet
+    /// the feet to the fourth level's residual instead.
     pub fit: FitOptions,
     /// Contact detection on the source.
     pub contacts: ContactOptions,
+    /// How the feet are held ([`crate::feet`]): each foot point through its
+    /// own contacts, eased in and out, every point kept above the floor.
+    pub holds: HoldOptions,
+    /// The joint limits of the fit: the humanoid limits
+    /// ([`humanoid_limits`](crate::ik::humanoid_limits), default options)
+    /// measured on the motion transferred to the target, so the source's
+    /// ranges in the target's joint frames; `None`: no limits.
+    pub limits: Option<HumanoidLimitOptions>,
 }
 
 impl Default for RetargetOptions {
@@ -370,8 +398,10 @@ impl Default for RetargetOptions {
         Self {
             mapping: None,
             pin_hands: Vec::new(),
-            fit: FitOptions::default().exact_finish(true),
+            fit: FitOptions::default(),
             contacts: ContactOptions::default(),
+            holds: HoldOptions::default(),
+            limits: Some(HumanoidLimitOptions::default()),
         }
     }
 }
@@ -400,6 +430,12 @@ impl RetargetOptions {
     #[must_use]
     pub fn contacts(mut self, contacts: ContactOptions) -> Self {
         self.contacts = contacts;
+        self
+    }
+    /// Sets the joint limits (`None`: none).
+    #[must_use]
+    pub fn limits(mut self, limits: Option<HumanoidLimitOptions>) -> Self {
+        self.limits = limits;
         self
     }
 }
@@ -453,7 +489,8 @@ pub struct RetargetReport {
 /// Retargets `clip` onto `target`; see the module docs for the method.
 ///
 /// Returns the clip of the target skeleton (the source's frame time; the
-/// target's translated joints keep their OFFSETs) and a report.
+/// target's translated joints keep their OFFSETs, except the travel joint
+/// of step 8 of the module docs) and a report.
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] when the skeletons share no joint or the
@@ -526,6 +563,16 @@ pub fn retarget(
     }
 
     let h_s = character_height(sk_s, Some(m_s));
+    // The joint that carries the travel (step 8 of the module docs).
+    let travel_s = TravelJoint::detect(sk_s, m_s, h_s);
+    let travel_t = match target {
+        RetargetTarget::Scale(_) => travel_s.clone(),
+        RetargetTarget::Skeleton(_) => source_of
+            .iter()
+            .position(|&s| s == Some(travel_s.joint()))
+            .and_then(|t| TravelJoint::at_rest(&sk_t, t))
+            .unwrap_or_else(TravelJoint::root),
+    };
     let contacts = detect_contacts_with_height(sk_s, m_s, &map_s, h_s, &options.contacts)?;
     let planted_s = contacts.ground_heel;
     let hips_s = [legs[0].1.upper(), legs[1].1.upper()];
@@ -602,32 +649,79 @@ pub fn retarget(
 
     // Constraints: planted feet, pinned hands.
     let mut constraints = FrameConstraints::new();
+    // The free foot trajectory is the source ankle scaled onto the target
+    // (`scale_about`) with the corrected source rotation; each foot point
+    // is held through its own contacts (`crate::feet`).
     let mut n_contacts = 0;
-    for (foot, ls, lt) in &legs {
-        let (ankle_s, ankle_t) = (ls.lower(), lt.lower());
-        let fc = contacts.foot(*foot);
-        // The target's toe point, rigid with its ankle, where the source
-        // has a toe (its contacts say when the toe is down).
-        let toe_t = fc.toe.and_then(|_| {
-            let t = lt.end().map_or(ToePoint::EndSite(ankle_t), ToePoint::Joint);
-            toe_offset(&sk_t, ankle_t, Some(t))
-                .or_else(|| toe_offset(&sk_t, ankle_t, Some(ToePoint::EndSite(ankle_t))))
-        });
-        for r in &fc.foot {
-            n_contacts += 1;
-            let goals = anchored_ankle_goals(fc, r.clone(), toe_t, |f| {
-                let a = source_world[f][ankle_s];
-                (
-                    scale_about(a, start, ratio, planted_s, planted_t),
-                    world_rot_t[f][ankle_t],
-                )
-            });
-            for (f, p, q) in goals {
-                constraints.add(f, Constraint::position(BodyPoint::joint(ankle_t), p)?);
-                constraints.add(f, Constraint::orientation(ankle_t, q)?.as_contact(true));
-            }
+    let mut feet_t = [None, None];
+    for (k, (foot, ls, lt)) in legs.iter().enumerate() {
+        n_contacts += contacts.foot(*foot).foot.len();
+        // The target's foot: its points, their clearances the source's
+        // scaled by the feet's size ratio.
+        let foot_len = |rest: &[DVec3], l: &crate::Limb| {
+            l.end()
+                .map(|t| (rest[t] - rest[l.lower()]).length())
+                .filter(|v| *v > 0.0)
+        };
+        let size = match (foot_len(&rest_s, ls), foot_len(&rest_t, lt)) {
+            (Some(s), Some(t)) => t / s,
+            _ => ratio,
+        };
+        let source_foot = FitFoot::of_contacts(&contacts, *foot);
+        let mut points = [None; 3];
+        for (kind, p) in foot_points(&sk_t, lt.lower(), lt.end()) {
+            points[kind as usize] = Some(p);
         }
+        feet_t[k] = Some(FitFoot {
+            ankle: lt.lower(),
+            points,
+            clearance: source_foot.clearance.map(|c| c * size),
+        });
     }
+    let (Some(left_t), Some(right_t)) = (feet_t[0], feet_t[1]) else {
+        return Err(Error::InvalidArgument(
+            "retargeting needs two legs on the target".into(),
+        ));
+    };
+    // The target's floor: its planted ankle height less the heel's
+    // clearance.
+    let floor_t = planted_t - left_t.clearance[0];
+    let ankles_s = [legs[0].1.lower(), legs[1].1.lower()];
+    let ankle = |foot: Foot, f: usize| {
+        let k = usize::from(foot == Foot::Right);
+        (
+            scale_about(
+                source_world[f][ankles_s[k]],
+                start,
+                ratio,
+                planted_s,
+                planted_t,
+            ),
+            world_rot_t[f][[left_t, right_t][k].ankle],
+        )
+    };
+    let placement = |_: Foot, _: usize| Placement {
+        rotation: DQuat::IDENTITY,
+        from: DVec3::ZERO,
+        to: DVec3::ZERO,
+    };
+    let worlds_t = crate::feet::all_worlds(&sk_t, &motion0);
+    let h_t0 = character_height(&sk_t, Some(&motion0));
+    add_contact_holds(
+        &mut constraints,
+        &HoldProblem {
+            motion: &motion0,
+            worlds: &worlds_t,
+            contacts: &contacts,
+            feet: [left_t, right_t],
+            height: h_t0,
+            ground: &Ground::Flat(floor_t),
+            ankle: &ankle,
+            placement: &placement,
+            clearance_scale: &|_| 1.0,
+        },
+        &options.holds,
+    )?;
     let mut pinned = std::collections::BTreeSet::new();
     for (arm, frames) in &options.pin_hands {
         if arm.is_leg() {
@@ -661,7 +755,9 @@ pub fn retarget(
     }
 
     let h_t = character_height(&sk_t, Some(&motion0));
-    let (motion, fit) = fit_motion(&sk_t, &motion0, &constraints, &[], h_t, &options.fit)?;
+    let limits = limits_for(&sk_t, &motion0, &map_t, options.limits.as_ref())?;
+    let (motion, fit) = fit_motion(&sk_t, &motion0, &constraints, &limits, h_t, &options.fit)?;
+    let motion = travel_t.carry(&sk_t, &motion)?;
 
     let matched = matches
         .iter()
@@ -719,15 +815,6 @@ fn foot_drop(sk: &Skeleton, w: &[crate::WorldTransform], ankle: usize) -> f64 {
         }
     }
     w[ankle].position_world.y - lo
-}
-
-/// World positions of every joint at rest (identity rotations).
-fn rest_positions(skeleton: &Skeleton) -> Vec<DVec3> {
-    let (pose, translations) = skeleton.rest_pose();
-    forward_kinematics(skeleton, &pose, &translations)
-        .into_iter()
-        .map(|w| w.position_world)
-        .collect()
 }
 
 /// Per target joint, `A⁻¹` of the module docs (identity for unmatched

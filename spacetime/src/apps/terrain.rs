@@ -8,13 +8,15 @@ use std::sync::Arc;
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
-use crate::contacts::{anchored_ankle_goals, toe_offset};
+use crate::feet::{Ground, HoldOptions, Placement, add_placed_contact_holds};
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
-use crate::ik::{BodyPoint, Constraint, ConstraintKind, HeightField};
+use crate::ik::{
+    BodyPoint, Constraint, ConstraintKind, HeightField, HumanoidLimitOptions, limits_for,
+};
 use crate::{
     Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, Motion, Skeleton, Terrain,
-    TerrainOptions, ToePoint, WorldTransform, character_height, detect_contacts_with_height,
-    forward_kinematics_into,
+    TerrainOptions, ToePoint, TravelJoint, WorldTransform, character_height,
+    detect_contacts_with_height, forward_kinematics_into,
 };
 
 pub use crate::terrain::GridOptions;
@@ -39,11 +41,12 @@ pub struct LiftedContact {
 /// Each contact (a planted interval of one foot, [`Contacts`]) is lifted
 /// by `surface.height(x, z) − ground`, measured under the ankle at the
 /// contact's middle frame, where `ground` is the height of the original
-/// floor. Through the whole contact the ankle is constrained in position
-/// and orientation: its original ones, lifted, anchored so that the heel
-/// and the toe stay where they land (no sliding; see the anchoring in
-/// `contacts::anchored_ankle_goals`: the foot keeps its own roll from heel
-/// strike to toe off, pivoting about the held heel, then the held toe).
+/// floor; that is the foot's free trajectory through the contact. Each
+/// foot point (heel, ball, tip) is then held through its own contacts at
+/// its anchor on the surface, eased in and out (the rule of [`crate::feet`]): the ankle is constrained in position
+/// and orientation wherever a point is held. This is the paper's Table 1
+/// terrain walk (feet through every contact); [`terrain_edit`] adds the
+/// ground inequalities between contacts.
 ///
 /// Returns the constraints and, per contact, its lift.
 ///
@@ -54,16 +57,15 @@ pub fn contacts_on_surface(
     skeleton: &Skeleton,
     motion: &Motion,
     contacts: &Contacts,
-    surface: &dyn HeightField,
+    surface: Arc<dyn HeightField>,
     ground: f64,
 ) -> Result<(FrameConstraints, Vec<LiftedContact>), Error> {
-    let mut out = FrameConstraints::new();
     let mut lifts = Vec::new();
-    let mut world: Vec<WorldTransform> = Vec::new();
-    for foot in Foot::BOTH {
+    let mut placements: [Vec<Placement>; 2] = [Vec::new(), Vec::new()];
+    let worlds = crate::feet::all_worlds(skeleton, motion);
+    for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let fc = contacts.foot(foot);
         let ankle = fc.heel_joint;
-        let toe_off = toe_offset(skeleton, ankle, fc.toe);
         for r in &fc.foot {
             if r.end > motion.len() || r.start >= r.end {
                 return Err(Error::InvalidArgument(format!(
@@ -75,13 +77,7 @@ pub fn contacts_on_surface(
                 )));
             }
             let mid = (r.start + r.end - 1) / 2;
-            forward_kinematics_into(
-                skeleton,
-                motion.pose(mid),
-                motion.frame_translations(mid),
-                &mut world,
-            );
-            let p = world[ankle].position_world;
+            let p = worlds[mid][ankle].position_world;
             let lift = surface.height(p.x, p.z) - ground;
             if !lift.is_finite() {
                 return Err(Error::InvalidArgument(format!(
@@ -89,32 +85,11 @@ pub fn contacts_on_surface(
                     foot.name()
                 )));
             }
-            let worlds: Vec<WorldTransform> = r
-                .clone()
-                .map(|f| {
-                    forward_kinematics_into(
-                        skeleton,
-                        motion.pose(f),
-                        motion.frame_translations(f),
-                        &mut world,
-                    );
-                    world[ankle]
-                })
-                .collect();
-            let goals = anchored_ankle_goals(fc, r.clone(), toe_off, |f| {
-                let w = worlds[f - r.start];
-                (
-                    w.position_world + DVec3::new(0.0, lift, 0.0),
-                    w.rotation_world,
-                )
+            placements[k].push(Placement {
+                rotation: DQuat::IDENTITY,
+                from: DVec3::ZERO,
+                to: DVec3::new(0.0, lift, 0.0),
             });
-            for (f, p, q) in goals {
-                out.add(
-                    f,
-                    Constraint::position(BodyPoint::joint(ankle), p)?.as_contact(true),
-                );
-                out.add(f, Constraint::orientation(ankle, q)?.as_contact(true));
-            }
             lifts.push(LiftedContact {
                 foot,
                 frames: r.clone(),
@@ -123,6 +98,19 @@ pub fn contacts_on_surface(
             });
         }
     }
+    let mut out = FrameConstraints::new();
+    add_placed_contact_holds(
+        &mut out,
+        motion,
+        &worlds,
+        contacts,
+        &Ground::Surface(surface),
+        &HoldOptions {
+            keep_above: false,
+            ..HoldOptions::default()
+        },
+        &|foot, i| placements[usize::from(foot == Foot::Right)][i],
+    )?;
     Ok((out, lifts))
 }
 
@@ -215,7 +203,8 @@ impl FromStr for Doorway {
 #[derive(Clone, Debug, PartialEq)]
 pub enum TerrainSource {
     /// A seeded random bicubic B-spline terrain ([`Terrain::random`])
-    /// spanning the walk, its mean height at the clip's floor.
+    /// spanning the feet's travel ([`terrain_for`]), its mean height at
+    /// the clip's floor.
     Random {
         /// Control heights within ±`amplitude`·height of the floor
         /// (fraction of the character height).
@@ -233,7 +222,8 @@ pub enum TerrainSource {
         /// The surface.
         terrain: Terrain,
         /// Move it horizontally so its grid centre lies under the centre of
-        /// the root's path (otherwise it is used where it is).
+        /// the feet's travel ([`terrain_for`]; otherwise it is used where
+        /// it is).
         centre: bool,
     },
 }
@@ -262,14 +252,23 @@ pub struct TerrainEditOptions {
     /// The largest tilt of a planted foot following the slope, degrees
     /// (20).
     pub max_tilt_degrees: f64,
-    /// Keep the heel and toe points above the terrain in the frames where
-    /// the foot is not planted (on).
+    /// Keep every foot point (heel, ball, tip) on or above the terrain
+    /// wherever it is not held (on).
     pub keep_feet_above: bool,
+    /// How the foot points are held and eased ([`HoldOptions`]).
+    pub holds: HoldOptions,
     /// The fitter's options: the paper's 16 frames per knot at the
-    /// coarsest level and the initial-guess root shift, with up to 8
-    /// levels, stopping at the first whose max error is at most 0.25 % of
-    /// the height (the paper's 4 levels leave about 1 %).
+    /// coarsest level and the initial-guess root shift, with its 4 levels,
+    /// stopping early at a level whose max error is at most 0.25 % of the
+    /// height. Finer levels (1 frame per knot and below) follow each
+    /// frame's IK answer, and those jitter from frame to frame: on the
+    /// shared clips 5 and 6 levels gave one-frame pops of 1.3–13 % of the
+    /// height where 4 gave 0.5–1.5 %.
     pub fit: FitOptions,
+    /// The joint limits of the fit: the humanoid limits measured on the
+    /// clip ([`humanoid_limits`](crate::ik::humanoid_limits), default
+    /// options); `None`: no limits.
+    pub limits: Option<HumanoidLimitOptions>,
 }
 
 impl Default for TerrainEditOptions {
@@ -280,10 +279,12 @@ impl Default for TerrainEditOptions {
             doorway_margin: 0.02,
             max_tilt_degrees: 20.0,
             keep_feet_above: true,
+            holds: HoldOptions::default(),
             fit: FitOptions::default()
                 .initial_guess(true)
-                .levels(8)
+                .levels(4)
                 .tolerance_percent(0.25),
+            limits: Some(HumanoidLimitOptions::default()),
         }
     }
 }
@@ -375,23 +376,6 @@ impl TerrainScene {
     }
 }
 
-/// A height field raised by a constant: the surface a point `clearance`
-/// above the sole must stay above.
-#[derive(Debug)]
-struct Raised {
-    surface: Arc<Terrain>,
-    by: f64,
-}
-
-impl HeightField for Raised {
-    fn height(&self, x: f64, z: f64) -> f64 {
-        self.surface.height(x, z) + self.by
-    }
-    fn gradient(&self, x: f64, z: f64) -> (f64, f64) {
-        self.surface.gradient(x, z)
-    }
-}
-
 /// The head's top: the head joint's End Site when it has one, else the
 /// head joint (`None` without a head).
 #[must_use]
@@ -403,8 +387,105 @@ pub fn head_point(skeleton: &Skeleton, map: &HumanoidMap) -> Option<BodyPoint> {
     })
 }
 
+/// The smallest and largest horizontal positions (x, z) of both feet of
+/// `motion` over every frame: each foot's ankle (the contacts' heel
+/// joint), the joints below it and their End Sites. The feet, not the
+/// root, because a rig may keep its root still and carry the travel on a
+/// child (Bandai's `joint_Root` stays at the origin while the walk covers
+/// 10 m).
+fn feet_extent_xz(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    contacts: &Contacts,
+) -> (glam::DVec2, glam::DVec2) {
+    let (mut lo, mut hi) = (
+        glam::DVec2::splat(f64::INFINITY),
+        glam::DVec2::splat(f64::NEG_INFINITY),
+    );
+    let feet: Vec<usize> = (0..skeleton.len())
+        .filter(|&j| {
+            Foot::BOTH
+                .iter()
+                .any(|&f| skeleton.is_ancestor_or_self(contacts.foot(f).heel_joint, j))
+        })
+        .collect();
+    let mut world = Vec::new();
+    for f in 0..motion.len() {
+        forward_kinematics_into(
+            skeleton,
+            motion.pose(f),
+            motion.frame_translations(f),
+            &mut world,
+        );
+        for &j in &feet {
+            let p = world[j].position_world;
+            let e = crate::end_site_world(skeleton, &world, j).unwrap_or(p);
+            for q in [p, e] {
+                let q = glam::DVec2::new(q.x, q.z);
+                lo = lo.min(q);
+                hi = hi.max(q);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// The terrain [`terrain_edit`] walks `clip` over, from `source`: for
+/// [`TerrainSource::Random`] one covering the feet's whole travel (both
+/// feet's ankles, toes and End Sites over every frame) with a margin of
+/// one character height on every side (and [`Terrain::random`]'s two
+/// control points more), its mean height at the clip's floor; a
+/// [`TerrainSource::Given`] terrain raised to the floor and, when asked,
+/// centred under the middle of that travel.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a clip without two legs (no feet) or bad
+/// terrain options.
+pub fn terrain_for(clip: &Clip, source: &TerrainSource) -> Result<Terrain, Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let map = HumanoidMap::detect(sk);
+    let h = character_height(sk, Some(m));
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
+    build_terrain(sk, m, &contacts, h, source)
+}
+
+/// [`terrain_for`] with the clip's height and contacts already measured.
+fn build_terrain(
+    sk: &Skeleton,
+    m: &Motion,
+    contacts: &Contacts,
+    h: f64,
+    source: &TerrainSource,
+) -> Result<Terrain, Error> {
+    let ground = contacts.ground_toe.min(contacts.ground_heel);
+    let (lo, hi) = feet_extent_xz(sk, m, contacts);
+    match source {
+        TerrainSource::Random {
+            amplitude,
+            spacing,
+            seed,
+        } => {
+            let mut o = TerrainOptions::for_height(h, *amplitude, ground, *seed);
+            if let Some(s) = spacing {
+                o.spacing = *s;
+            }
+            Terrain::random(lo.x - h, hi.x + h, lo.y - h, hi.y + h, &o)
+        }
+        TerrainSource::Given { terrain, centre } => {
+            let (dx, dz) = if *centre {
+                let (cx, cz) = terrain.grid_centre();
+                let mid = 0.5 * (lo + hi);
+                (mid.x - cx, mid.y - cz)
+            } else {
+                (0.0, 0.0)
+            };
+            terrain.translated(dx, ground, dz)
+        }
+    }
+}
+
 /// The smallest and largest root positions of `motion` over the ground
-/// plane (x, z).
+/// plane (x, z) (the Table 1 terrain walk's extent, [`crate::bench`]).
 pub(crate) fn root_extent_xz(motion: &Motion) -> (glam::DVec2, glam::DVec2) {
     let (mut lo, mut hi) = (
         glam::DVec2::splat(f64::INFINITY),
@@ -452,13 +533,15 @@ fn tilt_towards(n: DVec3, max_tilt: f64) -> (DQuat, f64) {
 ///    and `R` the rotation taking world up to the surface normal at `s`,
 ///    its angle clamped to [`TerrainEditOptions::max_tilt_degrees`], the
 ///    ankle's target at frame `f` is `s + R·(x_f − p0)` and its world
-///    orientation `R·q_f` (`x_f`, `q_f` the original), so the sole lies on
-///    the tangent plane and the foot keeps its roll from heel strike to
-///    toe off. The position constraints are marked as contacts, which
-///    drives the initial-guess root shift (Sec. 4.5).
-/// 3. Where a foot is not planted, its heel (ankle) and toe points are
-///    kept on or above the terrain raised by their height above the floor
-///    when planted ([`TerrainEditOptions::keep_feet_above`]).
+///    orientation `R·q_f` (`x_f`, `q_f` the original): the foot's free
+///    trajectory, the sole on the tangent plane. Each foot point (heel,
+///    ball, tip) is held through its own contacts where it is stillest, on
+///    or above the terrain, eased in and out ([`crate::feet`]; the holds
+///    are contacts, which drive the initial-guess root shift, Sec. 4.5).
+/// 3. Every foot point not held in full is kept on or above the terrain
+///    raised by its height above the floor when planted, wherever the
+///    input has it near the ground
+///    ([`TerrainEditOptions::keep_feet_above`]).
 /// 4. At every frame where the head's top ([`head_point`]) is within a
 ///    doorway's footprint (grown by the margin and 15 % of the height),
 ///    the head's top and the
@@ -466,6 +549,11 @@ fn tilt_towards(n: DVec3, max_tilt: f64) -> (DQuat, f64) {
 /// 5. [`fit_motion`] adapts the motion. Where the edited head has entered
 ///    a footprint at a frame not yet constrained, that frame gets the
 ///    doorway's constraints and the motion is refitted (up to 6 times).
+/// 6. The travel stays on the joint that carried it in the input
+///    ([`TravelJoint::carry`]): a still root (Bandai's `joint_Root`) stays
+///    still and its child's position channels take the edit.
+///
+/// The terrain covers the feet's whole travel ([`terrain_for`]).
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for a clip without two legs, bad options or
@@ -495,48 +583,20 @@ pub fn terrain_edit(
     let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
     let ground = contacts.ground_toe.min(contacts.ground_heel);
 
-    // The walk's horizontal extent.
-    let (lo, hi) = root_extent_xz(m);
-    let terrain = match &options.terrain {
-        TerrainSource::Random {
-            amplitude,
-            spacing,
-            seed,
-        } => {
-            let mut o = TerrainOptions::for_height(h, *amplitude, ground, *seed);
-            if let Some(s) = spacing {
-                o.spacing = *s;
-            }
-            Terrain::random(lo.x - h, hi.x + h, lo.y - h, hi.y + h, &o)?
-        }
-        TerrainSource::Given { terrain, centre } => {
-            let (dx, dz) = if *centre {
-                let (cx, cz) = terrain.grid_centre();
-                let mid = 0.5 * (lo + hi);
-                (mid.x - cx, mid.y - cz)
-            } else {
-                (0.0, 0.0)
-            };
-            terrain.translated(dx, ground, dz)?
-        }
-    };
-    let terrain = Arc::new(terrain);
+    // The terrain, over the feet's whole travel.
+    let terrain = Arc::new(build_terrain(sk, m, &contacts, h, &options.terrain)?);
+    let travel = TravelJoint::detect(sk, m, h);
     let max_tilt = options.max_tilt_degrees.to_radians();
 
     let mut fc = FrameConstraints::new();
     let mut lifted = Vec::new();
     let mut world: Vec<WorldTransform> = Vec::new();
-    let worlds: Vec<Vec<WorldTransform>> = (0..m.len())
-        .map(|f| {
-            forward_kinematics_into(sk, m.pose(f), m.frame_translations(f), &mut world);
-            world.clone()
-        })
-        .collect();
-    for foot in Foot::BOTH {
+    let worlds = crate::feet::all_worlds(sk, m);
+    let mut placements: [Vec<Placement>; 2] = [Vec::new(), Vec::new()];
+    for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let c = contacts.foot(foot);
         let ankle = c.heel_joint;
         let toe = toe_point(sk, c.toe);
-        let toe_off = toe_offset(sk, ankle, c.toe);
         for r in &c.foot {
             let mid = (r.start + r.end - 1) / 2;
             let w = &worlds[mid];
@@ -550,19 +610,11 @@ pub fn terrain_edit(
             let s = DVec3::new(p0.x, y, p0.z);
             let n = DVec3::new(-gx, 1.0, -gz).normalize();
             let (rot, tilt) = tilt_towards(n, max_tilt);
-            // The contact moved onto the surface, then anchored: heel and
-            // toe held where they land (no sliding).
-            let goals = anchored_ankle_goals(c, r.clone(), toe_off, |f| {
-                let wa = worlds[f][ankle];
-                (s + rot * (wa.position_world - p0), rot * wa.rotation_world)
+            placements[k].push(Placement {
+                rotation: rot,
+                from: p0,
+                to: s,
             });
-            for (f, target, q) in goals {
-                fc.add(
-                    f,
-                    Constraint::position(BodyPoint::joint(ankle), target)?.as_contact(true),
-                );
-                fc.add(f, Constraint::orientation(ankle, q)?.as_contact(true));
-            }
             lifted.push(LiftedContact {
                 foot,
                 frames: r.clone(),
@@ -570,34 +622,24 @@ pub fn terrain_edit(
                 tilt_degrees: tilt.to_degrees(),
             });
         }
-        if options.keep_feet_above {
-            let mut points = vec![(BodyPoint::joint(ankle), contacts.ground_heel - ground)];
-            if let Some(t) = toe {
-                points.push((t, contacts.ground_toe - ground));
-            }
-            let surfaces: Vec<(BodyPoint, Arc<dyn HeightField>)> = points
-                .into_iter()
-                .map(|(p, by)| {
-                    let surf: Arc<dyn HeightField> = Arc::new(Raised {
-                        surface: Arc::clone(&terrain),
-                        by,
-                    });
-                    (p, surf)
-                })
-                .collect();
-            for f in (0..m.len()).filter(|&f| !contacts.is_planted(foot, f)) {
-                for (p, surf) in &surfaces {
-                    fc.add(
-                        f,
-                        Constraint::new(ConstraintKind::AboveSurface {
-                            point: *p,
-                            surface: Arc::clone(surf),
-                        })?,
-                    );
-                }
-            }
-        }
     }
+    // Each contact moved onto the surface, then held point by point
+    // (heel, ball, tip), eased in and out; every foot point kept above
+    // the terrain where it is not held.
+    let surface: Arc<dyn HeightField> = terrain.clone();
+    let holds = HoldOptions {
+        keep_above: options.keep_feet_above,
+        ..options.holds
+    };
+    add_placed_contact_holds(
+        &mut fc,
+        m,
+        &worlds,
+        &contacts,
+        &Ground::Surface(surface),
+        &holds,
+        &|foot, i| placements[usize::from(foot == Foot::Right)][i],
+    )?;
 
     // Doorways: constrain the frames where the head's top is within a
     // footprint (grown by the margin and 15 % of the height) in the
@@ -654,7 +696,8 @@ pub fn terrain_edit(
         }
     }
 
-    let (mut motion, mut report) = fit_motion(sk, m, &fc, &[], h, &options.fit)?;
+    let limits = limits_for(sk, m, &map, options.limits.as_ref())?;
+    let (mut motion, mut report) = fit_motion(sk, m, &fc, &limits, h, &options.fit)?;
     if let Some(head) = head {
         for _ in 0..6 {
             let before = door_frames.len();
@@ -675,9 +718,12 @@ pub fn terrain_edit(
             if door_frames.len() == before {
                 break;
             }
-            (motion, report) = fit_motion(sk, m, &fc, &[], h, &options.fit)?;
+            (motion, report) = fit_motion(sk, m, &fc, &limits, h, &options.fit)?;
         }
     }
+    // The travel back on the joint that carried it (the fitter moved the
+    // root).
+    let motion = travel.carry(sk, &motion)?;
     let doorway_frames = door_frames
         .iter()
         .map(|(f, _)| *f)

@@ -50,6 +50,11 @@
 //!    constant target, its mean position in the blended motion, by
 //!    position constraints marked [`Constraint::as_contact`], and
 //!    [`fit_motion`] edits the blended motion to meet them.
+//! 7. **Travel.** The output's travel is carried by A's travel joint
+//!    ([`TravelJoint`]): where A keeps its root still and carries the walk
+//!    on a child (Bandai), whatever the blend and the fit moved the root
+//!    by is rewritten into that child's channels
+//!    ([`TravelJoint::carry`]), every joint's world transform unchanged.
 
 use std::ops::Range;
 
@@ -58,10 +63,10 @@ use quatmap::{Pose, exp, log};
 use serde::Serialize;
 
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
-use crate::ik::{BodyPoint, Constraint, Rigidity};
+use crate::ik::{BodyPoint, Constraint, HumanoidLimitOptions, Rigidity, limits_for};
 use crate::{
     Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton,
-    character_height, detect_contacts_with_height, forward_kinematics,
+    TravelJoint, character_height, detect_contacts_with_height, forward_kinematics,
 };
 
 /// Options of [`transition`].
@@ -82,6 +87,11 @@ pub struct TransitionOptions {
     pub fit: FitOptions,
     /// Contact detection on both clips and on the blend.
     pub contacts: ContactOptions,
+    /// The joint limits of the fit: the humanoid limits measured on the
+    /// blended motion, which holds A's frames, the blend and B's
+    /// ([`humanoid_limits`](crate::ik::humanoid_limits), default
+    /// options); `None`: no limits.
+    pub limits: Option<HumanoidLimitOptions>,
 }
 
 impl Default for TransitionOptions {
@@ -92,6 +102,7 @@ impl Default for TransitionOptions {
             b_start: None,
             fit: FitOptions::default().exact_finish(true),
             contacts: ContactOptions::default(),
+            limits: Some(HumanoidLimitOptions::default()),
         }
     }
 }
@@ -122,6 +133,13 @@ impl TransitionOptions {
     #[must_use]
     pub fn fit(mut self, fit: FitOptions) -> Self {
         self.fit = fit;
+        self
+    }
+
+    /// Sets the joint limits (`None`: none).
+    #[must_use]
+    pub fn limits(mut self, limits: Option<HumanoidLimitOptions>) -> Self {
+        self.limits = limits;
         self
     }
 }
@@ -483,7 +501,9 @@ pub fn transition(
         r.set(1, 1e4)?;
         fit = fit.rigidity(r);
     }
-    let (fitted, report) = fit_motion(sk, &blended, &constraints, &[], h, &fit)?;
+    let limits = limits_for(sk, &blended, &map, options.limits.as_ref())?;
+    let (fitted, report) = fit_motion(sk, &blended, &constraints, &limits, h, &fit)?;
+    let fitted = TravelJoint::detect(sk, ma, h).carry(sk, &fitted)?;
     let info = TransitionInfo {
         window_start: a0,
         window_frames: w,

@@ -145,6 +145,9 @@ pub struct OptionsBody {
     /// Interpolate the IK answers at the end.
     #[serde(default)]
     pub exact: Option<bool>,
+    /// Apply the clip's joint limits.
+    #[serde(default)]
+    pub limits: Option<bool>,
 }
 
 /// A decoded request.
@@ -707,6 +710,9 @@ fn merge_options(mut o: EditorOptions, b: &OptionsBody) -> EditorOptions {
     if let Some(v) = b.exact {
         o.exact = v;
     }
+    if let Some(v) = b.limits {
+        o.limits = v;
+    }
     o
 }
 
@@ -759,6 +765,7 @@ struct OptionsJson {
     levels: usize,
     hold_feet: bool,
     exact: bool,
+    limits: bool,
 }
 
 #[derive(Serialize)]
@@ -857,6 +864,7 @@ fn state(id: u64, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson 
             levels: o.levels,
             hold_feet: o.hold_feet,
             exact: o.exact,
+            limits: o.limits,
         },
         pins,
         pin,

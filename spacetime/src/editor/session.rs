@@ -7,10 +7,10 @@ use std::time::Instant;
 use glam::{DQuat, DVec3};
 
 use crate::fit::{FitOptions, FitReport, IncrementalFitter};
-use crate::ik::{BodyPoint, Constraint};
+use crate::ik::{BodyPoint, Constraint, HumanoidLimitOptions, JointLimit, humanoid_limits};
 use crate::{
-    Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, WorldTransform, character_height,
-    detect_contacts_with_height, end_site_world, forward_kinematics_into,
+    Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, TravelJoint, WorldTransform,
+    character_height, detect_contacts_with_height, end_site_world, forward_kinematics_into,
 };
 
 /// The most pins a session holds.
@@ -32,12 +32,21 @@ pub struct EditorClip {
     /// The joint indices whose End Site is drawn, in point order after the
     /// joints.
     end_sites: Vec<usize>,
+    /// The joint that carries the clip's travel (exports keep it there).
+    travel: TravelJoint,
+    /// The joint limits of sessions with [`EditorOptions::limits`] on.
+    limits: Vec<JointLimit>,
+    /// Per frame and foot (left, right), the held foot's goal: the
+    /// original ankle's world position and rotation through each contact,
+    /// eased in and out around it ([`crate::feet`], following the clip).
+    holds: Vec<[Option<(glam::DVec3, glam::DQuat, f64)>; 2]>,
 }
 
 impl EditorClip {
     /// Opens `clip` (named `name` in exports and messages): measures its
-    /// height and detects its foot contacts (none on a rig without two
-    /// legs, which then cannot hold its feet).
+    /// height, detects its foot contacts (none on a rig without two
+    /// legs, which then cannot hold its feet) and measures its humanoid
+    /// joint limits ([`humanoid_limits`], default options).
     ///
     /// # Errors
     /// [`Error::InvalidArgument`] for a clip without frames or of zero
@@ -77,6 +86,22 @@ impl EditorClip {
         let end_sites = (0..clip.skeleton.len())
             .filter(|&j| clip.skeleton.joint(j).end_site.is_some())
             .collect();
+        let limits = humanoid_limits(
+            &clip.skeleton,
+            &clip.motion,
+            &map,
+            &HumanoidLimitOptions::default(),
+        )?;
+        let travel = TravelJoint::detect(&clip.skeleton, &clip.motion, height);
+        let holds = match &contacts {
+            Some(c) => crate::feet::follow_goals(
+                &original,
+                c,
+                clip.motion.fps(),
+                &crate::HoldOptions::default(),
+            ),
+            None => vec![[None; 2]; clip.motion.len()],
+        };
         Ok(Self {
             name: name.to_owned(),
             clip,
@@ -85,7 +110,27 @@ impl EditorClip {
             contacts,
             original,
             end_sites,
+            travel,
+            limits,
+            holds,
         })
+    }
+
+    /// The clip with its joint limits measured with `options` instead,
+    /// or with none (`None`: sessions then never limit a joint).
+    ///
+    /// # Errors
+    /// Options out of range ([`humanoid_limits`]).
+    pub fn with_limits(mut self, options: Option<&HumanoidLimitOptions>) -> Result<Self, Error> {
+        self.limits =
+            crate::ik::limits_for(&self.clip.skeleton, &self.clip.motion, &self.map, options)?;
+        Ok(self)
+    }
+
+    /// The joint limits of sessions with [`EditorOptions::limits`] on.
+    #[must_use]
+    pub fn limits(&self) -> &[JointLimit] {
+        &self.limits
     }
 
     /// The clip's name.
@@ -156,11 +201,14 @@ impl EditorClip {
 
     /// The feet planted at `frame`, with the leg joints they hold.
     fn planted(&self, frame: usize) -> impl Iterator<Item = Foot> + '_ {
-        Foot::BOTH.into_iter().filter(move |&foot| {
-            self.contacts
-                .as_ref()
-                .is_some_and(|c| c.is_planted(foot, frame))
-        })
+        Foot::BOTH
+            .into_iter()
+            .filter(move |&foot| self.hold(foot, frame).is_some())
+    }
+
+    /// The held foot's goal at `frame` (see `holds`), if it has one there.
+    fn hold(&self, foot: Foot, frame: usize) -> Option<(glam::DVec3, glam::DQuat, f64)> {
+        self.holds[frame][usize::from(foot == Foot::Right)]
     }
 
     /// Whether `joint` belongs to the leg of `foot` (hip to toe).
@@ -244,6 +292,8 @@ pub struct EditorOptions {
     /// Finish with a level that interpolates the IK answers, so that every
     /// pin is met at its frames.
     pub exact: bool,
+    /// Apply the clip's joint limits ([`EditorClip::limits`]).
+    pub limits: bool,
 }
 
 impl Default for EditorOptions {
@@ -253,6 +303,7 @@ impl Default for EditorOptions {
             levels: 4,
             hold_feet: true,
             exact: true,
+            limits: true,
         }
     }
 }
@@ -356,12 +407,15 @@ impl Session {
     /// Invalid options, or a failing fit.
     pub fn new(clip: Arc<EditorClip>, options: EditorOptions) -> Result<Self, Error> {
         options.validate()?;
-        let fitter = IncrementalFitter::new(
+        let mut fitter = IncrementalFitter::new(
             clip.clip.skeleton.clone(),
             clip.clip.motion.clone(),
             clip.height,
             options.fit_options(&clip.map),
         )?;
+        if options.limits {
+            fitter.set_limits(clip.limits.clone());
+        }
         let n = clip.frames();
         let mut s = Self {
             clip,
@@ -408,15 +462,25 @@ impl Session {
         self.last.as_ref()
     }
 
-    /// The edited motion as a clip.
+    /// The edited motion as a clip, its travel on the joint that carried
+    /// it in the original ([`TravelJoint::carry`]: the fitter moves the
+    /// root, so a still root's displacement goes into its walking child's
+    /// channels; every joint's world transform is the edit's).
     #[must_use]
     pub fn edited_clip(&self) -> Clip {
-        let motion = self
-            .fitter
-            .current()
-            .map_or_else(|| self.clip.clip.motion.clone(), |(m, _)| m.clone());
+        let skeleton = &self.clip.clip.skeleton;
+        let motion = match self.fitter.current() {
+            None => self.clip.clip.motion.clone(),
+            // The travel joint was found on this skeleton, so carrying
+            // cannot fail; if it did, the fitted motion is the same motion.
+            Some((m, _)) => self
+                .clip
+                .travel
+                .carry(skeleton, m)
+                .unwrap_or_else(|_| m.clone()),
+        };
         Clip {
-            skeleton: self.clip.clip.skeleton.clone(),
+            skeleton: skeleton.clone(),
             motion,
         }
     }
@@ -696,6 +760,13 @@ impl Session {
             self.fitter
                 .set_options(options.fit_options(&self.clip.map))?;
         }
+        if o.limits != options.limits {
+            self.fitter.set_limits(if options.limits {
+                self.clip.limits.clone()
+            } else {
+                Vec::new()
+            });
+        }
         self.options = options;
         Ok(())
     }
@@ -737,12 +808,15 @@ impl Session {
                     continue;
                 };
                 let ankle = leg.lower();
-                let w = clip.original(f, ankle);
+                let Some((p, q, ease)) = clip.hold(foot, f) else {
+                    continue;
+                };
                 cs.push(
-                    Constraint::position(BodyPoint::joint(ankle), w.position_world)?
-                        .as_contact(true),
+                    Constraint::position(BodyPoint::joint(ankle), p)?
+                        .as_contact(true)
+                        .with_ease(ease)?,
                 );
-                cs.push(Constraint::orientation(ankle, w.rotation_world)?);
+                cs.push(Constraint::orientation(ankle, q)?.with_ease(ease)?);
             }
             for p in self
                 .pins

@@ -1,0 +1,1151 @@
+//! Foot holds: the foot model's planted points turned into ankle goals
+//! for the fitter, eased in and out, with every foot point kept on or
+//! above the ground.
+//!
+//! # Rule
+//!
+//! Each foot has up to three points (heel = ankle joint, ball = toe
+//! joint, tip = the toe's End Site; [`crate::foot_points`]), each with its
+//! own contact intervals ([`crate::PointContacts`]). For every interval of
+//! every point:
+//!
+//! 1. **Anchor.** The point's place in the edit's *free* foot trajectory
+//!    (where the edit wants the foot frame by frame, before any hold: the
+//!    capture's foot moved onto the new character or ground) at the
+//!    interval's stillest frame — or, where other points of the foot are
+//!    held by then, its place in the foot those holds give, so the anchors
+//!    of one foot fit its rigid shape — raised where it is below its
+//!    ground (the ground's height under it plus the point's clearance, its
+//!    planted height above the floor).
+//! 2. **Hold weight** `s(f)`: 1 through the interval, eased in over the
+//!    `k` frames before it and out over the `k` after it by the smooth
+//!    step `3t² − 2t³` (`k` = [`HoldOptions::ease_seconds`] at the clip's
+//!    frame rate). Ramps outside the interval keep the whole detected
+//!    contact held exactly, and the frames they cover are the ones where
+//!    the capture's point is already (still) moving.
+//! 3. **Follow.** Where a contact's points are not held (none stays still:
+//!    the capture slides or spins the whole foot) the foot follows its free
+//!    trajectory: every point gets its free place as a target, with the
+//!    weight the holds leave, `(1 − max s)` times the contact's own eased
+//!    weight.
+//! 4. **Ankle goal.** At each frame with a held point the ankle's world
+//!    position `x` and rotation `R = R_f·exp(φ)` minimise
+//!
+//!    `Σ_held λ_P |x + R·u_P − a_P|² + ε|x − x_f|² + Σ_axes |R·e − R_f·e|²
+//!     + λ_g Σ_all min(0, y_P − g_P)²`
+//!
+//!    (`e` the ankle frame's axes scaled by the foot's size, `u_P` the
+//!    point in the ankle's frame at that frame, `a_P` its
+//!    anchor, `(x_f, R_f)` the free ankle pose, `g_P` the point's ground,
+//!    the tip's weight `s` times one less the ball's, since the tip sits
+//!    on the bending toe and only holds the foot once the ball lifts,
+//!    `λ_P = r/(1 − r + 10⁻³)` with `r = s_P / max s`, `ε = 10⁻⁶` and
+//!    `λ_g = 10³`),
+//!    by a few Gauss–Newton steps. One held point fixes its place and
+//!    leaves the foot its free rotation about it (heel strike, a pivot on
+//!    the ball, toe-off on the tip); two or three fix the foot flat; the
+//!    weights change smoothly, so the goal does too as points are picked
+//!    up and let go. No point of the goal's foot is below its ground.
+//! 5. **Easing into the fit.** The goal is a position and an orientation
+//!    constraint on the ankle (so closed-form limbs still apply), marked
+//!    as a contact, with ease `max s` ([`crate::ik::Constraint::with_ease`]):
+//!    where a foot lands or lifts off the fitter moves it only part of the
+//!    way from the smooth motion towards the goal, so no level's
+//!    displacement — nor the exact finish — steps between a held frame and
+//!    the next free one.
+//! 6. **Ground.** At every frame where a foot point is not held in full
+//!    and comes within [`HoldOptions::ground_margin`] of its ground in the
+//!    fit's input, it gets an inequality: on or above the ground
+//!    (raised by its clearance).
+
+use std::ops::Range;
+use std::sync::Arc;
+
+use glam::{DQuat, DVec3};
+use nalgebra::{Matrix6, Vector6};
+
+use crate::contacts::{FootContacts, FootPointKind};
+use crate::fit::FrameConstraints;
+use crate::ik::{BodyPoint, Constraint, ConstraintKind, HeightField};
+use crate::{Error, Motion, Skeleton, WorldTransform, forward_kinematics_into};
+
+/// Options of the foot holds.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct HoldOptions {
+    /// How long a hold eases in before its contact and out after it,
+    /// seconds (0.1: 3 frames at 30 fps, 12 at 120 fps; at least one
+    /// frame).
+    pub ease_seconds: f64,
+    /// A foot point not held in full gets a ground inequality where the
+    /// fit's input has it less than this fraction of the character height
+    /// above its ground (0.15).
+    pub ground_margin: f64,
+    /// Add those ground inequalities at all (on).
+    pub keep_above: bool,
+    /// A planted ball or tip is held over the frames of its contact where
+    /// the edit's free trajectory keeps it within this fraction of the
+    /// character height of its place at the contact's stillest frame
+    /// (0.015), or where no lower point of the foot (the heel; the heel or
+    /// ball for the tip) is planted: a point that turns about a planted
+    /// one as part of the captured motion (the foot pivoting on its heel,
+    /// the toe on the ball) is let go there and follows the foot the
+    /// other points hold. The heel, and a foot the capture slides as a
+    /// whole, stay held.
+    pub still_radius: f64,
+    /// Hold planted points at anchors (on). Off, every foot follows its
+    /// free trajectory through its contacts (eased in and out the same
+    /// way): the feet stay exactly where the input has them, slides and
+    /// all, and frames the edit does not reach are left as they are.
+    pub anchor: bool,
+}
+
+impl Default for HoldOptions {
+    fn default() -> Self {
+        Self {
+            ease_seconds: 0.1,
+            ground_margin: 0.15,
+            keep_above: true,
+            still_radius: 0.015,
+            anchor: true,
+        }
+    }
+}
+
+impl HoldOptions {
+    /// The ease in frames at `fps`, at least 1.
+    #[must_use]
+    pub fn ease_frames(&self, fps: f64) -> usize {
+        let k = (self.ease_seconds * fps).round();
+        if k.is_finite() && k >= 1.0 {
+            k as usize
+        } else {
+            1
+        }
+    }
+
+    /// Checks the options.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a negative or non-finite value.
+    pub fn validate(&self) -> Result<(), Error> {
+        for (name, v) in [
+            ("ease_seconds", self.ease_seconds),
+            ("ground_margin", self.ground_margin),
+            ("still_radius", self.still_radius),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::InvalidArgument(format!(
+                    "foot hold option {name} = {v} must be a non-negative number"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The ground a foot stands on: a flat floor or a height field.
+#[derive(Clone, Debug)]
+pub enum Ground {
+    /// `y = height`.
+    Flat(f64),
+    /// `y = h(x, z)`.
+    Surface(Arc<dyn HeightField>),
+}
+
+impl Ground {
+    /// The ground's height under `(x, z)`.
+    #[must_use]
+    pub fn height(&self, x: f64, z: f64) -> f64 {
+        match self {
+            Ground::Flat(h) => *h,
+            Ground::Surface(s) => s.height(x, z),
+        }
+    }
+
+    /// The inequality keeping `point` at least `clearance` above the
+    /// ground.
+    ///
+    /// # Errors
+    /// When the numbers are not finite.
+    pub fn above(&self, point: BodyPoint, clearance: f64) -> Result<Constraint, Error> {
+        match self {
+            Ground::Flat(h) => Constraint::new(ConstraintKind::AbovePlane {
+                point,
+                normal: DVec3::Y,
+                distance: h + clearance,
+            }),
+            Ground::Surface(s) => Constraint::new(ConstraintKind::AboveSurface {
+                point,
+                surface: Arc::new(Raised {
+                    surface: Arc::clone(s),
+                    by: clearance,
+                }),
+            }),
+        }
+    }
+}
+
+/// A height field raised by a constant.
+#[derive(Debug)]
+pub(crate) struct Raised {
+    pub(crate) surface: Arc<dyn HeightField>,
+    pub(crate) by: f64,
+}
+
+impl HeightField for Raised {
+    fn height(&self, x: f64, z: f64) -> f64 {
+        self.surface.height(x, z) + self.by
+    }
+    fn gradient(&self, x: f64, z: f64) -> (f64, f64) {
+        self.surface.gradient(x, z)
+    }
+}
+
+/// One foot of the fit's input, as the holds need it.
+pub(crate) struct FootInput<'a> {
+    /// The foot's contacts (detected on the source; frames are the fit's).
+    pub(crate) contacts: &'a FootContacts,
+    /// The ankle joint in the fit's skeleton.
+    pub(crate) ankle: usize,
+    /// Per point kind (heel, ball, tip), the point in the fit's skeleton,
+    /// if it has it.
+    pub(crate) points: [Option<BodyPoint>; 3],
+    /// Per point kind, its clearance above the ground when planted, world
+    /// units of the fit's skeleton.
+    pub(crate) clearance: [f64; 3],
+    /// The clearances' scale at each frame (1, or the leg scale of a
+    /// character whose feet grow and shrink).
+    pub(crate) clearance_scale: &'a dyn Fn(usize) -> f64,
+    /// The free ankle pose at each frame (world position, rotation): where
+    /// the edit wants the ankle before any hold.
+    pub(crate) free: &'a dyn Fn(usize) -> (DVec3, DQuat),
+    /// A point is held only over the frames of its contact where its free
+    /// trajectory stays within this horizontal distance of its place at
+    /// the stillest frame, world units.
+    pub(crate) still_radius: f64,
+    /// Hold points at anchors; off, the foot only follows its free
+    /// trajectory ([`HoldOptions::anchor`]).
+    pub(crate) anchor: bool,
+}
+
+/// A frame's ankle goal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct AnkleGoal {
+    pub(crate) frame: usize,
+    pub(crate) position: DVec3,
+    pub(crate) orientation: DQuat,
+    /// `max s` over the held points, in (0, 1].
+    pub(crate) ease: f64,
+}
+
+/// One hold: a point's contact interval and its anchor.
+#[derive(Clone, Debug)]
+struct Hold {
+    kind: usize,
+    interval: Range<usize>,
+    anchor: DVec3,
+    /// The foot contact (index into [`FootContacts::foot`]) it belongs to.
+    contact: Option<usize>,
+}
+
+/// The smooth step `3t² − 2t³` on `[0, 1]`.
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// A hold's weight at frame `f` with `k` frames of easing.
+fn hold_weight(r: &Range<usize>, f: usize, k: usize) -> f64 {
+    let kk = (k + 1) as f64;
+    if r.contains(&f) {
+        1.0
+    } else if f < r.start && f + k >= r.start {
+        smoothstep((k + 1 - (r.start - f)) as f64 / kk)
+    } else if f >= r.end && f < r.end + k {
+        smoothstep((r.end + k - f) as f64 / kk)
+    } else {
+        0.0
+    }
+}
+
+/// The points of every frame in the ankle's frame, per kind, from the
+/// world transforms of each frame of the fit's input.
+pub(crate) fn local_points(
+    worlds: &[Vec<WorldTransform>],
+    ankle: usize,
+    points: &[Option<BodyPoint>; 3],
+) -> Vec<[Option<DVec3>; 3]> {
+    worlds
+        .iter()
+        .map(|world| {
+            let a = world[ankle];
+            let inv = a.rotation_world.inverse();
+            points.map(|p| {
+                p.map(|p| {
+                    let w = world[p.joint];
+                    inv * (w.position_world + w.rotation_world * p.offset_local - a.position_world)
+                })
+            })
+        })
+        .collect()
+}
+
+/// The world transforms of every frame of `motion`.
+pub(crate) fn all_worlds(skeleton: &Skeleton, motion: &Motion) -> Vec<Vec<WorldTransform>> {
+    let mut world: Vec<WorldTransform> = Vec::new();
+    (0..motion.len())
+        .map(|f| {
+            forward_kinematics_into(
+                skeleton,
+                motion.pose(f),
+                motion.frame_translations(f),
+                &mut world,
+            );
+            world.clone()
+        })
+        .collect()
+}
+
+/// The ankle goals of one foot through the clip (frames `0..n`).
+pub(crate) fn ankle_goals(
+    foot: &FootInput<'_>,
+    local: &[[Option<DVec3>; 3]],
+    ground: &Ground,
+    ease: usize,
+) -> Vec<AnkleGoal> {
+    let n = local.len();
+    let point_free = |f: usize, kind: usize| -> Option<DVec3> {
+        let u = local[f][kind]?;
+        let (x, r) = (foot.free)(f);
+        Some(x + r * u)
+    };
+    // The goal at frame `f` from `holds`.
+    // Each frame belongs to the nearest foot contact (the frames between
+    // two are split half way), and only that contact's holds act there:
+    // a ramp never reaches into the next step's.
+    let near = nearest_interval(&foot.contacts.foot, n, ease);
+    let contact_of = |r: &Range<usize>| {
+        foot.contacts
+            .foot
+            .iter()
+            .position(|c| c.start <= r.start && r.end <= c.end)
+    };
+    let goal_at = |f: usize, holds: &[Hold]| -> Option<AnkleGoal> {
+        // Per kind the strongest hold at f.
+        let mut held: [Option<(f64, DVec3)>; 3] = [None; 3];
+        for h in holds.iter().filter(|h| h.contact == near[f]) {
+            let s = hold_weight(&h.interval, f, ease);
+            if s > 0.0 && held[h.kind].is_none_or(|(t, _)| s > t) {
+                held[h.kind] = Some((s, h.anchor));
+            }
+        }
+        // The tip is on the toe, which bends: while the ball is held the
+        // tip adds nothing but a fight with the bend, so it counts only
+        // as far as the ball is let go (toe-off on the tip).
+        if let (Some((sb, _)), Some((st, a))) = (held[1], held[2]) {
+            let st = st * (1.0 - sb);
+            held[2] = (st > 0.0).then_some((st, a));
+        }
+        let held_max = held.iter().flatten().map(|h| h.0).fold(0.0, f64::max);
+        // Where the contact's points are not held (none is still, or
+        // between one's release and the next's hold) the foot follows its
+        // free trajectory, weighted by what the holds leave.
+        let in_contact = near[f].map_or(0.0, |c| hold_weight(&foot.contacts.foot[c], f, ease));
+        let follow = in_contact * (1.0 - held_max);
+        let smax = held_max.max(follow);
+        if smax <= 0.0 {
+            return None;
+        }
+        let (x_f, r_f) = (foot.free)(f);
+        let lambda = |s: f64| {
+            let r = s / smax;
+            r / (1.0 - r + 1e-3)
+        };
+        let mut targets = [(DVec3::ZERO, DVec3::ZERO, 0.0); 6];
+        let mut nt = 0;
+        for (h, u) in held.iter().zip(local[f]) {
+            if let (Some((s, a)), Some(u)) = (*h, u) {
+                targets[nt] = (u, a, lambda(s));
+                nt += 1;
+            }
+        }
+        if follow > 0.0 {
+            for u in local[f].iter().flatten() {
+                targets[nt] = (*u, x_f + r_f * *u, lambda(follow));
+                nt += 1;
+            }
+        }
+        let mut all = [(DVec3::ZERO, 0.0); 3];
+        let mut na = 0;
+        for (u, c) in local[f].iter().zip(foot.clearance) {
+            if let Some(u) = *u {
+                all[na] = (u, c * (foot.clearance_scale)(f));
+                na += 1;
+            }
+        }
+        // Without anchors the foot follows its free trajectory exactly
+        // (the ground term would move the frames the input has below its
+        // percentile ground).
+        let (position, orientation) = if foot.anchor {
+            solve_ankle(x_f, r_f, &targets[..nt], &all[..na], ground)
+        } else {
+            procrustes(x_f, r_f, &targets[..nt], &all[..na])
+        };
+        Some(AnkleGoal {
+            frame: f,
+            position,
+            orientation,
+            ease: smax.min(1.0),
+        })
+    };
+    // Anchors, in the order the holds begin: each point at the stillest
+    // frame of each of its intervals (in the free trajectory), where the
+    // holds begun before it put it then (so a ball landing while the heel
+    // is held lands where the held foot brings it, not where the sliding
+    // capture had it), raised onto its ground where it is below.
+    let mut holds: Vec<Hold> = Vec::new();
+    let mut pending: Vec<(usize, Range<usize>, usize)> = Vec::new();
+    for pc in foot.contacts.points.iter().filter(|_| foot.anchor) {
+        let kind = pc.kind as usize;
+        if foot.points[kind].is_none() {
+            continue;
+        }
+        for r in &pc.intervals {
+            let r = r.start.min(n)..r.end.min(n);
+            if r.is_empty() {
+                continue;
+            }
+            let speed = |f: usize| {
+                let (lo, hi) = (f.saturating_sub(1).max(r.start), (f + 1).min(r.end - 1));
+                match (point_free(hi, kind), point_free(lo, kind)) {
+                    (Some(a), Some(b)) => a.distance(b),
+                    _ => f64::INFINITY,
+                }
+            };
+            let a = r
+                .clone()
+                .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
+                .unwrap_or(r.start);
+            // Held only while the free point stays near its stillest place
+            // or nothing it could turn about is planted.
+            let Some(pa) = point_free(a, kind) else {
+                continue;
+            };
+            // Only a ball or tip turning about a lower point of the foot
+            // that is planted then (the heel, or the ball for the tip) is
+            // let go: a foot the capture slides as a whole stays held.
+            let pivot_about = |f: usize| {
+                foot.contacts
+                    .points
+                    .iter()
+                    .any(|q| (q.kind as usize) < kind && q.is_planted(f))
+            };
+            let near = |f: usize| {
+                !pivot_about(f)
+                    || point_free(f, kind).is_some_and(|p| {
+                        let d = p - pa;
+                        d.x.hypot(d.z) <= foot.still_radius
+                    })
+            };
+            let mut lo = a;
+            while lo > r.start && near(lo - 1) {
+                lo -= 1;
+            }
+            let mut hi = a + 1;
+            while hi < r.end && near(hi) {
+                hi += 1;
+            }
+            pending.push((kind, lo..hi, a));
+        }
+    }
+    pending.sort_by_key(|(kind, r, _)| (r.start, *kind));
+    for (kind, interval, a) in pending {
+        let Some(u) = local[a][kind] else { continue };
+        let mut anchor = match goal_at(a, &holds) {
+            Some(g) => g.position + g.orientation * u,
+            None => match point_free(a, kind) {
+                Some(p) => p,
+                None => continue,
+            },
+        };
+        // Never below its ground.
+        anchor.y = anchor.y.max(
+            ground.height(anchor.x, anchor.z) + foot.clearance[kind] * (foot.clearance_scale)(a),
+        );
+        let contact = contact_of(&interval);
+        holds.push(Hold {
+            kind,
+            interval,
+            anchor,
+            contact,
+        });
+    }
+    // Frames any contact reaches, eased ramps included.
+    let mut reach: Vec<bool> = vec![false; n];
+    for r in &foot.contacts.foot {
+        let lo = r.start.saturating_sub(ease).min(n);
+        let hi = (r.end + ease).min(n);
+        reach[lo..hi].iter_mut().for_each(|v| *v = true);
+    }
+    (0..n)
+        .filter(|&f| reach[f])
+        .filter_map(|f| goal_at(f, &holds))
+        .collect()
+}
+
+/// The weight of the ankle's position prior `|x − x_f|²`: small, so it
+/// only keeps the problem well posed (with a point held the ankle's place
+/// comes from it; any more weight would turn the foot towards `x_f`).
+const POSITION_PRIOR: f64 = 1e-6;
+
+/// The ankle pose of step 4 of the module's rule.
+///
+/// Without the ground term the minimiser is a weighted Procrustes
+/// problem, solved in closed form: with the held points and the position
+/// prior `(u = 0, x_f, 1)` as weighted pairs `(u_i, a_i, w_i)`, their
+/// weighted centroids `ū`, `ā`, and
+/// `M = Σ w_i (a_i − ā)(u_i − ū)ᵀ + Σ_axes (R_f e) eᵀ`, the rotation is
+/// `R = U·diag(1, 1, det UVᵀ)·Vᵀ` for `M = UΣVᵀ` and `x = ā − R·ū`. Where
+/// that leaves a foot point below its ground, damped Gauss–Newton steps
+/// on `(x, φ)`, `R ← R·exp(φ)`, each kept only if it lowers the whole
+/// objective, lift it.
+fn solve_ankle(
+    x_f: DVec3,
+    r_f: DQuat,
+    targets: &[(DVec3, DVec3, f64)],
+    all: &[(DVec3, f64)],
+    ground: &Ground,
+) -> (DVec3, DQuat) {
+    const GROUND_WEIGHT: f64 = 1e3;
+    let (mut x, mut r) = procrustes(x_f, r_f, targets, all);
+    let below = |x: DVec3, r: DQuat, u: DVec3, clearance: f64| {
+        let p = x + r * u;
+        (p.y - (ground.height(p.x, p.z) + clearance)).min(0.0)
+    };
+    if all.iter().all(|(u, c)| below(x, r, *u, *c) >= 0.0) {
+        return (x, r);
+    }
+    // Lengths in units of the foot's size, so the damping is unit-free.
+    let scale = all
+        .iter()
+        .map(|(u, _)| u.length())
+        .fold(0.0, f64::max)
+        .max(1e-9);
+    let cost = |x: DVec3, r: DQuat| {
+        let mut c = POSITION_PRIOR * (x - x_f).length_squared();
+        for (u, a, l) in targets {
+            c += l * (x + r * *u - *a).length_squared();
+        }
+        for e in prior_axes(all) {
+            c += (r * e - r_f * e).length_squared();
+        }
+        for (u, clearance) in all {
+            c += GROUND_WEIGHT * below(x, r, *u, *clearance).powi(2);
+        }
+        c / (scale * scale)
+    };
+    let mut best = cost(x, r);
+    let mut damping = 1e-6;
+    for _ in 0..12 {
+        let mut jtj = Matrix6::<f64>::zeros();
+        let mut jtr = Vector6::<f64>::zeros();
+        let mut add = |jx: [DVec3; 3], jp: [DVec3; 3], res: DVec3, w: f64| {
+            // Rows: the 3 components of `res`; columns x (3) then φ (3).
+            for c in 0..3 {
+                let row = |v: DVec3| v.to_array()[c];
+                let jrow = [
+                    row(jx[0]),
+                    row(jx[1]),
+                    row(jx[2]),
+                    row(jp[0]),
+                    row(jp[1]),
+                    row(jp[2]),
+                ];
+                let rr = row(res);
+                for i in 0..6 {
+                    jtr[i] += w * jrow[i] * rr;
+                    for j in 0..6 {
+                        jtj[(i, j)] += w * jrow[i] * jrow[j];
+                    }
+                }
+            }
+        };
+        let eye = [DVec3::X, DVec3::Y, DVec3::Z];
+        let zero = [DVec3::ZERO; 3];
+        // d(R·exp(δ)·u)/dδ_i = R·(e_i × u).
+        let dr = |u: DVec3| eye.map(|e| r * e.cross(u) / scale);
+        let ex = eye.map(|e| e / scale);
+        for (u, a, l) in targets {
+            add(ex, dr(*u), (x + r * *u - *a) / scale, *l);
+        }
+        add(ex, zero, (x - x_f) / scale, POSITION_PRIOR);
+        for e in prior_axes(all) {
+            add(zero, dr(e), (r * e - r_f * e) / scale, 1.0);
+        }
+        for (u, clearance) in all {
+            let b = below(x, r, *u, *clearance);
+            if b < 0.0 {
+                let pick = |v: [DVec3; 3]| v.map(|c| DVec3::new(0.0, c.y, 0.0));
+                add(
+                    pick(ex),
+                    pick(dr(*u)),
+                    DVec3::new(0.0, b / scale, 0.0),
+                    GROUND_WEIGHT,
+                );
+            }
+        }
+        let mut accepted = false;
+        for _ in 0..6 {
+            let mut a = jtj;
+            for i in 0..6 {
+                a[(i, i)] += damping * (1.0 + jtj[(i, i)]);
+            }
+            let Some(step) = a.cholesky().map(|c| c.solve(&(-jtr))) else {
+                damping *= 10.0;
+                continue;
+            };
+            let xn = x + DVec3::new(step[0], step[1], step[2]);
+            let rn =
+                (r * DQuat::from_scaled_axis(DVec3::new(step[3], step[4], step[5]))).normalize();
+            let cn = cost(xn, rn);
+            if cn.is_finite() && cn < best {
+                let small = step.norm() < 1e-10 * scale;
+                (x, r, best) = (xn, rn, cn);
+                damping = (damping * 0.3).max(1e-9);
+                accepted = !small;
+                break;
+            }
+            damping *= 10.0;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    (x, r)
+}
+
+/// The rotation prior's points: the ankle frame's axes scaled by the
+/// foot's size (its farthest point), so `Σ |R·e − R_f·e|²` pulls every
+/// turn, the roll about the nearly straight heel–ball–tip line included,
+/// towards the free rotation.
+fn prior_axes(all: &[(DVec3, f64)]) -> [DVec3; 3] {
+    let size = all
+        .iter()
+        .map(|(u, _)| u.length())
+        .fold(0.0, f64::max)
+        .max(1e-9);
+    [DVec3::X * size, DVec3::Y * size, DVec3::Z * size]
+}
+
+/// The closed-form minimiser of step 4 without its ground term (see
+/// [`solve_ankle`]).
+fn procrustes(
+    x_f: DVec3,
+    r_f: DQuat,
+    targets: &[(DVec3, DVec3, f64)],
+    all: &[(DVec3, f64)],
+) -> (DVec3, DQuat) {
+    let pairs = targets
+        .iter()
+        .copied()
+        .chain(std::iter::once((DVec3::ZERO, x_f, POSITION_PRIOR)));
+    let (mut w, mut cu, mut ca) = (0.0, DVec3::ZERO, DVec3::ZERO);
+    for (u, a, l) in pairs.clone() {
+        w += l;
+        cu += l * u;
+        ca += l * a;
+    }
+    let (cu, ca) = (cu / w, ca / w);
+    let outer = |a: DVec3, b: DVec3| {
+        nalgebra::Matrix3::new(
+            a.x * b.x,
+            a.x * b.y,
+            a.x * b.z,
+            a.y * b.x,
+            a.y * b.y,
+            a.y * b.z,
+            a.z * b.x,
+            a.z * b.y,
+            a.z * b.z,
+        )
+    };
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    for (u, a, l) in pairs {
+        m += outer(a - ca, u - cu) * l;
+    }
+    for e in prior_axes(all) {
+        m += outer(r_f * e, e);
+    }
+    let svd = m.svd(true, true);
+    let (Some(uu), Some(vt)) = (svd.u, svd.v_t) else {
+        return (ca - r_f * cu, r_f);
+    };
+    // nalgebra does not sort the singular values: a reflection is undone
+    // on the smallest one's axis.
+    let mut d = nalgebra::Matrix3::<f64>::identity();
+    if (uu * vt).determinant() < 0.0 {
+        let k = (0..3)
+            .min_by(|&i, &j| svd.singular_values[i].total_cmp(&svd.singular_values[j]))
+            .unwrap_or(2);
+        d[(k, k)] = -1.0;
+    }
+    let rm = uu * d * vt;
+
+    let mat = glam::DMat3::from_cols(
+        DVec3::new(rm[(0, 0)], rm[(1, 0)], rm[(2, 0)]),
+        DVec3::new(rm[(0, 1)], rm[(1, 1)], rm[(2, 1)]),
+        DVec3::new(rm[(0, 2)], rm[(1, 2)], rm[(2, 2)]),
+    );
+    let mut r = DQuat::from_mat3(&mat).normalize();
+    if r.dot(r_f) < 0.0 {
+        r = -r;
+    }
+    if !r.is_finite() {
+        return (ca - r_f * cu, r_f);
+    }
+    (ca - r * cu, r)
+}
+
+/// Adds one foot's holds and ground inequalities to `out`: the ankle
+/// goals of [`ankle_goals`] as position and orientation constraints
+/// (contacts, eased), and an inequality for every foot point at every
+/// frame where it is not held in full and the fit's input `input_world`
+/// (world positions of the fit's input, per frame) has it within
+/// `margin` of its ground (none for `None`). Returns the number of held
+/// frames.
+pub(crate) fn add_foot_holds(
+    out: &mut FrameConstraints,
+    foot: &FootInput<'_>,
+    local: &[[Option<DVec3>; 3]],
+    input_world: &dyn Fn(usize, BodyPoint) -> DVec3,
+    ground: &Ground,
+    ease: usize,
+    margin: Option<f64>,
+) -> Result<usize, Error> {
+    let goals = ankle_goals(foot, local, ground, ease);
+    let n = local.len();
+    let mut full = vec![false; n];
+    for g in &goals {
+        if !(g.position.is_finite() && g.orientation.is_finite()) {
+            return Err(Error::InvalidArgument(format!(
+                "the foot goal of joint {} at frame {} is not finite",
+                foot.ankle, g.frame
+            )));
+        }
+        out.add(
+            g.frame,
+            Constraint::position(BodyPoint::joint(foot.ankle), g.position)?
+                .as_contact(true)
+                .with_ease(g.ease)?,
+        );
+        out.add(
+            g.frame,
+            Constraint::orientation(foot.ankle, g.orientation)?
+                .as_contact(true)
+                .with_ease(g.ease)?,
+        );
+        full[g.frame] = g.ease >= 1.0;
+    }
+    let Some(margin) = margin else {
+        return Ok(goals.len());
+    };
+    for (kind, point) in foot.points.iter().enumerate() {
+        let Some(point) = *point else { continue };
+        let mut c = None;
+        for f in (0..n).filter(|&f| !full[f]) {
+            let clearance = foot.clearance[kind] * (foot.clearance_scale)(f);
+            let p = input_world(f, point);
+            if p.y - (ground.height(p.x, p.z) + clearance) < margin {
+                // One constraint while the clearance stays the same.
+                let make = match &c {
+                    Some((cl, _)) => *cl != clearance,
+                    None => true,
+                };
+                if make {
+                    c = Some((clearance, ground.above(point, clearance)?));
+                }
+                if let Some((_, k)) = &c {
+                    out.add(f, k.clone());
+                }
+            }
+        }
+    }
+    Ok(goals.len())
+}
+
+/// Per frame, the index of the interval of `intervals` that is nearest,
+/// if it is at most `reach` frames away (0 inside it).
+pub(crate) fn nearest_interval(
+    intervals: &[Range<usize>],
+    n: usize,
+    reach: usize,
+) -> Vec<Option<usize>> {
+    (0..n)
+        .map(|f| {
+            intervals
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let d = if f < r.start {
+                        r.start - f
+                    } else if f >= r.end {
+                        f + 1 - r.end
+                    } else {
+                        0
+                    };
+                    (d, i)
+                })
+                .filter(|(d, _)| *d <= reach)
+                .min()
+                .map(|(_, i)| i)
+        })
+        .collect()
+}
+
+/// A rigid placement `x ↦ to + R·(x − from)` of one foot contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Placement {
+    pub(crate) rotation: DQuat,
+    pub(crate) from: DVec3,
+    pub(crate) to: DVec3,
+}
+
+/// One foot of the fit's skeleton: its ankle, its points and their
+/// clearances above the ground.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct FitFoot {
+    pub(crate) ankle: usize,
+    pub(crate) points: [Option<BodyPoint>; 3],
+    pub(crate) clearance: [f64; 3],
+}
+
+impl FitFoot {
+    /// The foot the contacts were detected on, its clearances the points'
+    /// grounds above the floor.
+    pub(crate) fn of_contacts(contacts: &crate::Contacts, foot: crate::Foot) -> FitFoot {
+        let fc = contacts.foot(foot);
+        FitFoot {
+            ankle: fc.heel_joint,
+            points: FootPointKind::ALL.map(|k| fc.point(k).map(|p| p.point)),
+            clearance: FootPointKind::ALL.map(|k| {
+                fc.point(k)
+                    .map_or(0.0, |p| (p.ground - contacts.floor).max(0.0))
+            }),
+        }
+    }
+}
+
+/// What [`add_contact_holds`] needs of an edit.
+pub(crate) struct HoldProblem<'a> {
+    /// The fit's input motion (its frames are the contacts' frames).
+    pub(crate) motion: &'a Motion,
+    /// Its world transforms at every frame ([`all_worlds`]).
+    pub(crate) worlds: &'a [Vec<WorldTransform>],
+    /// The contacts (detected on the source of the edit).
+    pub(crate) contacts: &'a crate::Contacts,
+    /// Left and right foot in the fit's skeleton.
+    pub(crate) feet: [FitFoot; 2],
+    /// The fit's character height.
+    pub(crate) height: f64,
+    /// The ground the feet stand on.
+    pub(crate) ground: &'a Ground,
+    /// The ankle's pose at a frame before its contact is placed (world
+    /// position, rotation of the fit's ankle).
+    pub(crate) ankle: &'a dyn Fn(crate::Foot, usize) -> (DVec3, DQuat),
+    /// Where a foot contact (an index into [`FootContacts::foot`]) goes.
+    pub(crate) placement: &'a dyn Fn(crate::Foot, usize) -> Placement,
+    /// The clearances' scale at each frame (see [`FootInput`]).
+    pub(crate) clearance_scale: &'a dyn Fn(usize) -> f64,
+}
+
+/// Both feet's holds (and ground inequalities) for an edit that moves
+/// each foot contact (an interval of [`FootContacts::foot`]) by a rigid
+/// placement: the free ankle trajectory through a contact, and the eased
+/// frames around it, is `problem.ankle` placed by `problem.placement`.
+/// Returns the number of frames with an ankle goal.
+pub(crate) fn add_contact_holds(
+    out: &mut FrameConstraints,
+    problem: &HoldProblem<'_>,
+    options: &HoldOptions,
+) -> Result<usize, Error> {
+    options.validate()?;
+    let n = problem.motion.len();
+    let ease = options.ease_frames(problem.motion.fps());
+    let worlds = problem.worlds;
+    let input_world = |f: usize, p: BodyPoint| {
+        let w = worlds[f][p.joint];
+        w.position_world + w.rotation_world * p.offset_local
+    };
+    let mut held = 0;
+    for (foot, fit) in crate::Foot::BOTH.into_iter().zip(problem.feet) {
+        let fc = problem.contacts.foot(foot);
+        let near = nearest_interval(&fc.foot, n, ease);
+        let free = |f: usize| {
+            let (x, r) = (problem.ankle)(foot, f);
+            match near[f] {
+                Some(c) => {
+                    let p = (problem.placement)(foot, c);
+                    (p.to + p.rotation * (x - p.from), p.rotation * r)
+                }
+                None => (x, r),
+            }
+        };
+        let input = FootInput {
+            contacts: fc,
+            ankle: fit.ankle,
+            points: fit.points,
+            clearance: fit.clearance,
+            clearance_scale: problem.clearance_scale,
+            free: &free,
+            still_radius: options.still_radius * problem.height,
+            anchor: options.anchor,
+        };
+        let local = local_points(worlds, fit.ankle, &fit.points);
+        held += add_foot_holds(
+            out,
+            &input,
+            &local,
+            &input_world,
+            problem.ground,
+            ease,
+            options
+                .keep_above
+                .then_some(options.ground_margin * problem.height),
+        )?;
+    }
+    Ok(held)
+}
+
+/// Per frame and foot (left, right) the eased goal of a foot that follows
+/// the input through its contacts ([`HoldOptions::anchor`] off): the
+/// input ankle's world position and rotation, and the ease.
+pub(crate) fn follow_goals(
+    worlds: &[Vec<WorldTransform>],
+    contacts: &crate::Contacts,
+    fps: f64,
+    options: &HoldOptions,
+) -> Vec<[Option<(DVec3, DQuat, f64)>; 2]> {
+    let n = worlds.len();
+    let ease = options.ease_frames(fps);
+    let mut out = vec![[None; 2]; n];
+    for (k, foot) in crate::Foot::BOTH.into_iter().enumerate() {
+        let fit = FitFoot::of_contacts(contacts, foot);
+        let free = |f: usize| {
+            let w = worlds[f][fit.ankle];
+            (w.position_world, w.rotation_world)
+        };
+        let input = FootInput {
+            contacts: contacts.foot(foot),
+            ankle: fit.ankle,
+            points: fit.points,
+            clearance: fit.clearance,
+            clearance_scale: &|_| 1.0,
+            free: &free,
+            still_radius: 0.0,
+            anchor: false,
+        };
+        let local = local_points(worlds, fit.ankle, &fit.points);
+        for g in ankle_goals(&input, &local, &Ground::Flat(contacts.floor), ease) {
+            out[g.frame][k] = Some((g.position, g.orientation, g.ease));
+        }
+    }
+    out
+}
+
+/// [`add_contact_holds`] for an edit that keeps the skeleton: the feet
+/// are those the contacts were detected on, and a contact's ankle before
+/// its placement is the input's (`worlds`: the input's world transforms
+/// at every frame, [`all_worlds`]).
+pub(crate) fn add_placed_contact_holds(
+    out: &mut FrameConstraints,
+    motion: &Motion,
+    worlds: &[Vec<WorldTransform>],
+    contacts: &crate::Contacts,
+    ground: &Ground,
+    options: &HoldOptions,
+    placement: &dyn Fn(crate::Foot, usize) -> Placement,
+) -> Result<usize, Error> {
+    let feet = crate::Foot::BOTH.map(|f| FitFoot::of_contacts(contacts, f));
+    let ankle = |foot: crate::Foot, f: usize| {
+        let w = worlds[f][feet[usize::from(foot == crate::Foot::Right)].ankle];
+        (w.position_world, w.rotation_world)
+    };
+    add_contact_holds(
+        out,
+        &HoldProblem {
+            motion,
+            worlds,
+            contacts,
+            feet,
+            height: contacts.height,
+            ground,
+            ankle: &ankle,
+            placement,
+            clearance_scale: &|_| 1.0,
+        },
+        options,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::single_range_in_vec_init)]
+
+    use super::*;
+
+    /// Per frame the points in the ankle's frame.
+    type Local = Vec<[Option<DVec3>; 3]>;
+
+    #[test]
+    fn weights_ease_outside_the_interval() {
+        let r = 10..20;
+        assert_eq!(hold_weight(&r, 10, 3), 1.0);
+        assert_eq!(hold_weight(&r, 19, 3), 1.0);
+        assert_eq!(hold_weight(&r, 6, 3), 0.0);
+        assert_eq!(hold_weight(&r, 23, 3), 0.0);
+        let before: Vec<f64> = (7..10).map(|f| hold_weight(&r, f, 3)).collect();
+        let after: Vec<f64> = (20..23).map(|f| hold_weight(&r, f, 3)).collect();
+        assert!(before.windows(2).all(|w| w[0] < w[1]), "{before:?}");
+        assert!(after.windows(2).all(|w| w[0] > w[1]), "{after:?}");
+        // Symmetric ramps.
+        for (a, b) in before.iter().zip(after.iter().rev()) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        assert!(before.iter().all(|&s| s > 0.0 && s < 1.0));
+    }
+
+    fn foot_input<'a>(
+        contacts: &'a FootContacts,
+        free: &'a dyn Fn(usize) -> (DVec3, DQuat),
+    ) -> FootInput<'a> {
+        FootInput {
+            contacts,
+            ankle: 0,
+            points: [
+                Some(BodyPoint::joint(0)),
+                Some(BodyPoint::joint(1)),
+                Some(BodyPoint::joint(2)),
+            ],
+            clearance: [0.08, 0.02, 0.0],
+            clearance_scale: &|_| 1.0,
+            free,
+            still_radius: 1.0,
+            anchor: true,
+        }
+    }
+
+    fn contacts(heel: Vec<Range<usize>>, ball: Vec<Range<usize>>) -> FootContacts {
+        let pc = |kind, joint, intervals| crate::PointContacts {
+            kind,
+            point: BodyPoint::joint(joint),
+            ground: 0.0,
+            intervals,
+        };
+        FootContacts {
+            heel_joint: 0,
+            toe: None,
+            heel: heel.clone(),
+            toe_intervals: ball.clone(),
+            foot: heel
+                .iter()
+                .chain(&ball)
+                .cloned()
+                .reduce(|a, b| a.start.min(b.start)..a.end.max(b.end))
+                .into_iter()
+                .collect(),
+            points: vec![
+                pc(FootPointKind::Heel, 0, heel),
+                pc(FootPointKind::Ball, 1, ball),
+            ],
+        }
+    }
+
+    /// A foot sliding forward 1 cm a frame, ankle 8 cm up, ball 15 cm
+    /// ahead and 2 cm up, tip 20 cm ahead on the floor.
+    fn sliding_foot(n: usize) -> (Local, impl Fn(usize) -> (DVec3, DQuat)) {
+        let local = vec![
+            [
+                Some(DVec3::ZERO),
+                Some(DVec3::new(0.0, -0.06, 0.15)),
+                Some(DVec3::new(0.0, -0.08, 0.2)),
+            ];
+            n
+        ];
+        let free = |f: usize| (DVec3::new(0.0, 0.08, 0.01 * f as f64), DQuat::IDENTITY);
+        (local, free)
+    }
+
+    #[test]
+    fn held_points_stay_put_and_ease_in() {
+        let n = 40;
+        let (local, free) = sliding_foot(n);
+        let c = contacts(vec![10..20], vec![12..25]);
+        let foot = foot_input(&c, &free);
+        let goals = ankle_goals(&foot, &local, &Ground::Flat(0.0), 3);
+        let at = |f: usize| goals.iter().find(|g| g.frame == f).unwrap();
+        // The heel is held still through its interval while the ball is
+        // not yet (frames 10, 11 are eased in for the ball).
+        let a12 = at(12).position;
+        for f in 12..20 {
+            let g = at(f);
+            assert!((g.position - a12).length() < 1e-3, "{f}: {}", g.position);
+            assert_eq!(g.ease, 1.0);
+        }
+        // The ball stays still through its interval.
+        let ball = |g: &AnkleGoal| g.position + g.orientation * local[g.frame][1].unwrap();
+        let b20 = ball(at(20));
+        for f in 12..25 {
+            assert!((ball(at(f)) - b20).length() < 2e-3, "{f}: {}", ball(at(f)));
+        }
+        // Eased before the heel lands and after the ball lifts.
+        assert!(at(7).ease > 0.0 && at(7).ease < at(8).ease && at(9).ease < 1.0);
+        assert!(at(27).ease < at(26).ease && at(25).ease < 1.0);
+        assert!(goals.iter().all(|g| g.frame >= 7 && g.frame < 28));
+        // No foot point below its ground, and the goal moves smoothly: no
+        // frame's change is far from its neighbours'.
+        for g in &goals {
+            for (k, cl) in [0.08, 0.02, 0.0].iter().enumerate() {
+                let p = g.position + g.orientation * local[g.frame][k].unwrap();
+                assert!(p.y >= cl - 1e-3, "frame {} point {k}: {}", g.frame, p.y);
+            }
+        }
+        for w in goals.windows(3) {
+            let acc = w[0].position - 2.0 * w[1].position + w[2].position;
+            assert!(acc.length() < 0.01, "frame {}: {acc}", w[1].frame);
+        }
+    }
+
+    #[test]
+    fn one_point_leaves_the_free_rotation() {
+        let n = 20;
+        let (local, _) = sliding_foot(n);
+        // The heel rises (toes down about x) while the ball is held.
+        let free = |f: usize| {
+            (
+                DVec3::new(0.0, 0.08, 0.0),
+                DQuat::from_rotation_x(0.03 * f as f64),
+            )
+        };
+        let c = contacts(vec![], vec![0..20]);
+        // (The tip's ground is out of the way: rolling toes-down about the
+        // ball would push it into the floor, and the ground term would
+        // turn the foot back.)
+        let foot = FootInput {
+            clearance: [0.08, 0.02, -1.0],
+            ..foot_input(&c, &free)
+        };
+        let goals = ankle_goals(&foot, &local, &Ground::Flat(0.0), 2);
+        let b0 = goals[0].position + goals[0].orientation * local[0][1].unwrap();
+        for g in &goals {
+            let (_, r) = free(g.frame);
+            let b = g.position + g.orientation * local[g.frame][1].unwrap();
+            assert!((b - b0).length() < 1e-3, "frame {}: ball {b}", g.frame);
+            assert!(
+                g.orientation.angle_between(r) < 0.02,
+                "frame {}: {}",
+                g.frame,
+                g.orientation.angle_between(r)
+            );
+        }
+    }
+}

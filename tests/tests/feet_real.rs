@@ -1,0 +1,302 @@
+//! The feet of every edit, measured from the output files: on every shared
+//! clip and the built-in example, `retarget --scale legs=1.2`,
+//! `terrain --seed 7`, `morph` (legs 1.0 → 1.3 → 0.85) and an `edit`
+//! that drags the left hand a fifth of the height away are written to
+//! BVH, read back and measured by `spacetime::quality::measure_quality`
+//! against the input (contacts from the input, joints matched by name):
+//! one-frame pops, slide of planted heel, ball and tip beyond the
+//! capture's own, and how far a foot point goes below the ground or
+//! terrain. One test per defect the foot model fixed, named after it; the
+//! bounds are the figures reached, each far below what the old model did
+//! (given beside it).
+
+#![allow(clippy::unwrap_used)]
+
+use std::sync::{Mutex, OnceLock};
+
+use spacetime::apps::edit::{EditSpec, edit_clip};
+use spacetime::apps::morph::{MorphOptions, morph, parse_scale_keys};
+use spacetime::apps::retarget::{PartScales, RetargetOptions, RetargetTarget, retarget};
+use spacetime::apps::terrain::{TerrainEditOptions, TerrainSource, terrain_edit};
+use spacetime::quality::{QualityOptions, QualityReport, measure_quality};
+use spacetime::{Clip, example_walk, read_bvh_file, read_bvh_str, write_bvh};
+
+/// One edit of one clip, measured.
+struct Measured {
+    clip: String,
+    edit: &'static str,
+    report: QualityReport,
+}
+
+/// Writes `clip` as BVH text and reads it back: what a user's file holds.
+fn through_file(clip: &Clip) -> Clip {
+    let mut text = Vec::new();
+    write_bvh(&mut text, clip).unwrap();
+    read_bvh_str(std::str::from_utf8(&text).unwrap())
+        .unwrap()
+        .clip
+}
+
+fn measure_all(name: &str, clip: &Clip) -> Vec<Measured> {
+    let q = QualityOptions::default();
+    let mut out = Vec::new();
+    let n = clip.motion.len();
+    let legs = RetargetTarget::Scale(PartScales::parse("legs=1.2").unwrap());
+    let (r, _) = retarget(clip, &legs, &RetargetOptions::default()).unwrap();
+    out.push(Measured {
+        clip: name.into(),
+        edit: "retarget",
+        report: measure_quality(clip, &through_file(&r), None, &q).unwrap(),
+    });
+    let options = TerrainEditOptions {
+        terrain: TerrainSource::Random {
+            amplitude: 0.15,
+            spacing: None,
+            seed: 7,
+        },
+        ..TerrainEditOptions::default()
+    };
+    let (t, _, info) = terrain_edit(clip, &options).unwrap();
+    out.push(Measured {
+        clip: name.into(),
+        edit: "terrain",
+        report: measure_quality(clip, &through_file(&t), Some(&info.scene.terrain), &q).unwrap(),
+    });
+    let keys = format!("legs=0:1.0,{}:1.3,{}:0.85", n / 2, n - 1);
+    let (part, curve) = parse_scale_keys(&keys).unwrap();
+    let (m, _) = morph(clip, &MorphOptions::default().curve(part, curve)).unwrap();
+    out.push(Measured {
+        clip: name.into(),
+        edit: "morph",
+        report: measure_quality(clip, &through_file(&m), None, &q).unwrap(),
+    });
+    // `edit`: the left hand dragged a fifth of the height away over ten
+    // frames in the middle of the clip; the planted feet stay.
+    let map = spacetime::HumanoidMap::detect(&clip.skeleton);
+    if let Some(arm) = map.limb(spacetime::LimbId::LeftArm) {
+        let h = spacetime::character_height(&clip.skeleton, Some(&clip.motion));
+        let mid = n / 2;
+        let w = spacetime::forward_kinematics(
+            &clip.skeleton,
+            clip.motion.pose(mid),
+            clip.motion.frame_translations(mid),
+        );
+        let goal = w[arm.lower()].position_world + glam::DVec3::new(0.2, -0.15, 0.1) * h;
+        let json = format!(
+            r#"{{"constraints": [{{"frames": [{}, {}], "joint": "{}", "position": [{}, {}, {}]}}]}}"#,
+            mid.saturating_sub(5),
+            (mid + 5).min(n),
+            clip.skeleton.joint(arm.lower()).name,
+            goal.x,
+            goal.y,
+            goal.z
+        );
+        let spec = EditSpec::from_json_str(&json, "drag.json", &clip.skeleton, n).unwrap();
+        let (e, _) = edit_clip(clip, &spec).unwrap();
+        out.push(Measured {
+            clip: name.into(),
+            edit: "edit",
+            report: measure_quality(clip, &through_file(&e), None, &q).unwrap(),
+        });
+    }
+    out
+}
+
+/// Every clip's three edits, measured once for all the tests of this file
+/// (`None` when the shared clips are missing and this is not CI).
+fn measured() -> Option<&'static [Measured]> {
+    static ALL: OnceLock<Option<Vec<Measured>>> = OnceLock::new();
+    static LOCK: Mutex<()> = Mutex::new(());
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    ALL.get_or_init(|| {
+        let clips = tests::mocap_clips();
+        if clips.is_empty() {
+            eprintln!("skipped: no mocap clips (set SPACETIME_MOCAP_DIR)");
+            return None;
+        }
+        let mut all = measure_all("built-in example", &example_walk());
+        for path in clips {
+            let clip = read_bvh_file(&path).unwrap().clip;
+            all.extend(measure_all(&tests::clip_name(&path), &clip));
+        }
+        for m in &all {
+            eprintln!("{} {}: {}", m.clip, m.edit, m.report.summary_line());
+        }
+        Some(all)
+    })
+    .as_deref()
+}
+
+fn pop(m: &Measured) -> f64 {
+    m.report.pop.as_ref().map_or(0.0, |p| p.percent)
+}
+
+/// The largest of `f` over the foot points of a report.
+fn over_points(m: &Measured, f: impl Fn(&spacetime::quality::PointQuality) -> Option<f64>) -> f64 {
+    m.report
+        .points
+        .iter()
+        .filter_map(f)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn slide_beyond(m: &Measured) -> f64 {
+    over_points(m, |p| p.slide_beyond.as_ref().map(|s| s.percent))
+}
+
+fn depth_in_contact(m: &Measured) -> f64 {
+    over_points(m, |p| p.depth_in_contact.as_ref().map(|d| d.beyond.percent))
+}
+
+fn depth_between(m: &Measured) -> f64 {
+    over_points(m, |p| p.depth_between.as_ref().map(|d| d.beyond.percent))
+}
+
+fn one<'a>(all: &'a [Measured], clip: &str, edit: &str) -> &'a Measured {
+    all.iter()
+        .find(|m| m.clip.starts_with(clip) && m.edit == edit)
+        .unwrap()
+}
+
+/// A walking clip of the shared set (not the dances, the ladder, the
+/// boxing or the jumps).
+fn walking(clip: &str) -> bool {
+    ["walk", "built-in", "crouch"]
+        .iter()
+        .any(|w| clip.contains(w))
+}
+
+/// The contact starts of walks no longer pop: 3.6 % at nearly every
+/// contact start on the Bandai walk, 3.2 % at frame 134 of the ACCAD
+/// turn, 7.6 % on a 30 fps walk with the old model.
+#[test]
+fn one_frame_pops_at_contact_boundaries() {
+    let Some(all) = measured() else { return };
+    for clip in ["bandai2_walk_normal_001", "accad_f1_B09_walk_turn_left90"] {
+        for edit in ["retarget", "terrain", "morph"] {
+            let m = one(all, clip, edit);
+            assert!(pop(m) < 1.0, "{clip} {edit}: {}", m.report.summary_line());
+        }
+    }
+    // Every walk, every one of the three edits (an `edit`'s largest pop is
+    // at the dragged hand, where the file's own constraint starts and
+    // ends).
+    let worst = all
+        .iter()
+        .filter(|m| walking(&m.clip) && m.edit != "edit")
+        .map(|m| (pop(m), m))
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap();
+    assert!(
+        worst.0 < 1.7,
+        "{} {}: {}",
+        worst.1.clip,
+        worst.1.edit,
+        worst.1.report.summary_line()
+    );
+}
+
+/// The ball pivot of `cmu_max_131_01` (frames 230–300 turn about 100° on
+/// the ball of the left foot): the left ball and tip slid 9.8 % of the
+/// height during retarget and 8.2 % on terrain with the old model; now
+/// they follow the captured pivot.
+#[test]
+fn toe_pivots_and_toe_first_landings() {
+    let Some(all) = measured() else { return };
+    for edit in ["retarget", "terrain"] {
+        let m = one(all, "cmu_max_131_01", edit);
+        for p in m
+            .report
+            .points
+            .iter()
+            .filter(|p| p.label().contains("left"))
+        {
+            if let Some(s) = &p.slide_beyond
+                && (s.interval[0]..s.interval[1]).contains(&260)
+            {
+                assert!(s.percent < 1.0, "{edit} {}: {s:?}", p.label());
+            }
+        }
+    }
+    // Every walk's retarget and terrain: no planted point slides more than
+    // 0.5 % of the height beyond the capture's own (the issue's aim), but
+    // for the stylised start-walk-stop of subject 131, whose captured feet
+    // slide and spin while planted (the still parts are held, the rest
+    // followed; 4.4 % left there, see docs/feet.md).
+    for m in all
+        .iter()
+        .filter(|m| walking(&m.clip) && (m.edit == "retarget" || m.edit == "terrain"))
+    {
+        let bound = if m.clip.starts_with("cmu_max_131_01") {
+            4.5
+        } else {
+            0.5
+        };
+        assert!(
+            slide_beyond(m) < bound,
+            "{} {}: {}",
+            m.clip,
+            m.edit,
+            m.report.summary_line()
+        );
+    }
+}
+
+/// Toes went 4.4 % of the height into the terrain, 5.4 % below the floor
+/// after retarget, with only the ankle and the toe joint kept up. Every
+/// foot point is now kept on or above the ground.
+#[test]
+fn toes_stay_out_of_the_ground() {
+    let Some(all) = measured() else { return };
+    for m in all.iter().filter(|m| walking(&m.clip) && m.edit != "edit") {
+        let (c, b) = (depth_in_contact(m), depth_between(m));
+        assert!(
+            c < 1.5 && b < 1.5,
+            "{} {}: {}",
+            m.clip,
+            m.edit,
+            m.report.summary_line()
+        );
+    }
+}
+
+/// The morph held the ankle through the whole contact, so the toe slid
+/// through heel-off (2.3 % on `accad_f1_C05_walk_to_run`), with periodic
+/// pops where the hold ended. Now each point is held through its own
+/// contact and the heel rises: no pop above 1.5 % on any walk. The ball's
+/// slide is not yet at the aim: a foot that grows or shrinks while its
+/// heel is held moves its ball (2.75 % on C05; docs/feet.md).
+#[test]
+fn morph_lets_the_heel_rise() {
+    let Some(all) = measured() else { return };
+    for m in all.iter().filter(|m| walking(&m.clip) && m.edit == "morph") {
+        assert!(pop(m) < 1.6, "{}: {}", m.clip, m.report.summary_line());
+    }
+    let m = one(all, "accad_f1_C05_walk_to_run", "morph");
+    let heel = m
+        .report
+        .points
+        .iter()
+        .filter(|p| p.label().contains("heel"))
+        .filter_map(|p| p.slide_beyond.as_ref().map(|s| s.percent))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(heel < 0.5, "{}", m.report.summary_line());
+}
+
+/// `edit` with one hand constraint slid a planted heel by 10 % of the
+/// height (the feet were not held). Now every foot follows the clip's own
+/// through its contacts: on every clip, a hand dragged a fifth of the
+/// height away leaves the planted points within a hair of the capture's
+/// own slide, and puts no pop at the contacts.
+#[test]
+fn edit_keeps_the_feet_planted() {
+    let Some(all) = measured() else { return };
+    for m in all.iter().filter(|m| m.edit == "edit") {
+        assert!(
+            slide_beyond(m) < 0.5,
+            "{}: {}",
+            m.clip,
+            m.report.summary_line()
+        );
+    }
+}
