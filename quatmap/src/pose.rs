@@ -125,6 +125,54 @@ impl Pose {
         }
     }
 
+    /// In-place `m ← m ⊕ d` for `d` given by its `3·(n+1)` numbers in the
+    /// layout of [`Displacement::write_flat`] (no allocation: the motion
+    /// fitter's rows). A zero rotation vector leaves its quaternion as it
+    /// is, bit for bit (`exp(0) = 1`, so only the renormalisation is
+    /// skipped); the root translation is always added.
+    ///
+    /// # Panics
+    /// If `flat.len() != 3 * (self.len() + 1)`.
+    pub fn oplus_assign_flat(&mut self, flat: &[f64]) {
+        assert_eq!(
+            flat.len(),
+            3 * (self.rotations.len() + 1),
+            "flat displacement has {} numbers, pose needs {} (3 per vector)",
+            flat.len(),
+            3 * (self.rotations.len() + 1)
+        );
+        self.root_position += DVec3::new(flat[0], flat[1], flat[2]);
+        for (i, v) in flat[3..].chunks_exact(3).enumerate() {
+            self.turn(i, DVec3::new(v[0], v[1], v[2]));
+        }
+    }
+
+    /// In-place `m ← m ⊕ d` for the displacement `d` that is `v` at vector
+    /// `i` and zero elsewhere: the root moved by `v` (`i = 0`), or joint
+    /// `i − 1` turned, `q ← q·exp(v)` (a zero `v` leaves `q`'s bits as
+    /// they are). Applying every non-zero vector of a displacement this
+    /// way, in any order, is `m ⊕ d`: each vector acts on its own
+    /// component.
+    ///
+    /// # Panics
+    /// If `i > self.len()`.
+    pub fn oplus_assign_at(&mut self, i: usize, v: DVec3) {
+        if i == 0 {
+            self.root_position += v;
+        } else {
+            self.turn(i - 1, v);
+        }
+    }
+
+    /// `rotations[j] ← rotations[j]·exp(v)`, renormalised; untouched for
+    /// `v = 0`.
+    fn turn(&mut self, j: usize, v: DVec3) {
+        if v != DVec3::ZERO {
+            let q = &mut self.rotations[j];
+            *q = (*q * exp(v)).normalize();
+        }
+    }
+
     /// `m ⊖ m0 = (p − p0, log(q0_1⁻¹·q1), …, log(q0_n⁻¹·qn))`, the
     /// displacement that carries `m0` to `self`.
     ///

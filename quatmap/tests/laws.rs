@@ -142,6 +142,29 @@ proptest! {
     }
 
     #[test]
+    fn flat_and_one_vector_oplus_are_oplus(m in pose(5), d in displacement(5, 3.0), zero in 0usize..6) {
+        // With one rotation vector zero: that joint keeps its bits.
+        let mut d = d;
+        d.vectors[zero] = DVec3::ZERO;
+        let expected = m.oplus(&d);
+        let mut flat = m.clone();
+        flat.oplus_assign_flat(&d.to_flat());
+        let mut one = m.clone();
+        for (i, v) in d.vectors.iter().enumerate().rev() {
+            one.oplus_assign_at(i, *v);
+        }
+        for got in [&flat, &one] {
+            prop_assert_eq!(got.root_position, expected.root_position);
+            for (i, (a, b)) in got.rotations.iter().zip(&expected.rotations).enumerate() {
+                prop_assert!((*a - *b).length() < 1e-15, "rotation {}: {:?} vs {:?}", i, a, b);
+                if d.vectors[i + 1] == DVec3::ZERO {
+                    prop_assert_eq!(a.to_array().map(f64::to_bits), m.rotations[i].to_array().map(f64::to_bits));
+                }
+            }
+        }
+    }
+
+    #[test]
     fn summing_levels_is_not_composing(
         m in pose(4),
         d1 in displacement(4, 1.5),
