@@ -214,10 +214,8 @@ fn terrain_doorways_and_targets_are_drawn() {
         &TerrainOptions::for_height(h, 0.05, 0.0, 7),
     )
     .unwrap();
-    let (nx, nz) = t.grid_size();
-    let (x0, z0) = t.origin();
     let root = clip.motion.pose(100).root_position;
-    let json = scene_json(x0, z0, t.spacing(), nx, nz, t.control_heights(), root, h);
+    let json = scene_json(&t, root, h);
     let edited = shifted(&clip, DVec3::new(0.0, 0.02 * h, 0.0));
     let scene = Scene::new(clip)
         .with_edited(edited)
@@ -252,18 +250,11 @@ fn terrain_doorways_and_targets_are_drawn() {
     assert!(bad.contains("doorways[0].height"), "{bad}");
 }
 
-#[allow(clippy::too_many_arguments)]
-fn scene_json(
-    x0: f64,
-    z0: f64,
-    spacing: f64,
-    nx: usize,
-    nz: usize,
-    heights: &[f64],
-    root: DVec3,
-    h: f64,
-) -> String {
-    let hs: Vec<String> = heights.iter().map(|v| format!("{v}")).collect();
+/// A scene file with the terrain `t`, a doorway beside `root` and a
+/// target above it, as a user would write it.
+fn scene_json(t: &Terrain, root: DVec3, h: f64) -> String {
+    let ((nx, nz), (x0, z0), spacing) = (t.grid_size(), t.origin(), t.spacing());
+    let hs: Vec<String> = t.control_heights().iter().map(|v| format!("{v}")).collect();
     format!(
         r#"{{"terrain": {{"x0": {x0}, "z0": {z0}, "spacing": {spacing}, "nx": {nx}, "nz": {nz}, "heights": [{}]}},
  "doorways": [{{"x0": {}, "z0": {}, "x1": {}, "z1": {}, "height": {}}}],

@@ -18,7 +18,7 @@ use limb_ik::{LimbBuilder, LimbGoal, LimbSolution, PreparedLimbGoal, ReferencePo
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 use quatmap::{Pose, exp, log, right_jacobian};
 
-use super::lm::{SizedScratch, damped_descent};
+use super::lm::{Normal, SizedScratch, damped_descent};
 use super::objective::Objective;
 use super::{ConstraintKind, IkProblem, IkSolution, IkStatus, NumericalOptions, NumericalSolver};
 use crate::angle::wrap_pi;
@@ -1549,14 +1549,17 @@ impl HybridSolver {
                 return it;
             }
             let (model, y) = (&mut self.model, &self.y);
+            let normal = Normal {
+                h: &self.h,
+                grad: &self.grad,
+                scratch: &mut self.m,
+            };
             let accepted = damped_descent(
-                &self.h,
-                &self.grad,
+                normal,
                 y,
                 &mut self.y_trial,
                 g,
                 &mut lambda,
-                &mut self.m,
                 &mut self.rhs,
                 |t| model.eval(problem, t, None),
             );

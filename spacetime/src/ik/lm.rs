@@ -96,6 +96,40 @@ pub(crate) fn damped_solve(
     }
 }
 
+/// The system of [`damped_solve_low_rank`]: `rows` residual rows of the
+/// row-major Jacobian `jac` (`rows × n`), `jtj_diag = diag(JᵀJ)`, the
+/// regularisation's `reg²` and the gradient `g`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LowRank<'a> {
+    pub(crate) jac: &'a [f64],
+    pub(crate) rows: usize,
+    pub(crate) jtj_diag: &'a [f64],
+    pub(crate) reg2: &'a [f64],
+    pub(crate) grad: &'a [f64],
+}
+
+/// Scratch of [`damped_solve_low_rank`], kept across calls: the small
+/// system `S` (`rows × rows`, shaped by the caller), `w` (`rows`), `Λ⁻¹`
+/// and the rows of `JΛ⁻¹`.
+#[derive(Clone, Debug)]
+pub(crate) struct LowRankScratch {
+    pub(crate) s: DMatrix<f64>,
+    pub(crate) w: DVector<f64>,
+    lam: Vec<f64>,
+    scaled: Vec<f64>,
+}
+
+impl Default for LowRankScratch {
+    fn default() -> Self {
+        LowRankScratch {
+            s: DMatrix::zeros(0, 0),
+            w: DVector::zeros(0),
+            lam: Vec::new(),
+            scaled: Vec::new(),
+        }
+    }
+}
+
 /// The damped step of [`damped_solve`] for `H = JᵀJ + diag(reg²)` with
 /// few residual rows (`m`, row-major `jac`, `m × n`) against many unknowns
 /// (`n`), by the Woodbury identity: with `Λ = diag(M) − diag(JᵀJ)` (the
@@ -103,24 +137,24 @@ pub(crate) fn damped_solve(
 ///
 /// `(JᵀJ + Λ)⁻¹ g = Λ⁻¹g − Λ⁻¹Jᵀ (I + J Λ⁻¹ Jᵀ)⁻¹ J Λ⁻¹ g`,
 ///
-/// an `m × m` Cholesky instead of an `n × n` one. `jtj_diag` is
-/// `diag(JᵀJ)`, `reg2` the `reg²`; `s`, `w`, `lam`, `scaled` are scratch. Returns false
+/// an `m × m` Cholesky instead of an `n × n` one ([`LowRank`] holds `J`,
+/// `diag(JᵀJ)`, `reg²` and `g`). Returns false
 /// when a `Λ` entry is not positive or the small system is not positive
 /// definite (the caller then damps more).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn damped_solve_low_rank(
-    jac: &[f64],
-    m_rows: usize,
-    jtj_diag: &[f64],
-    reg2: &[f64],
-    grad: &[f64],
+    sys: &LowRank<'_>,
     lambda: f64,
-    s: &mut DMatrix<f64>,
-    w: &mut DVector<f64>,
-    lam: &mut Vec<f64>,
-    scaled: &mut Vec<f64>,
+    scratch: &mut LowRankScratch,
     rhs: &mut DVector<f64>,
 ) -> bool {
+    let LowRank {
+        jac,
+        rows: m_rows,
+        jtj_diag,
+        reg2,
+        grad,
+    } = *sys;
+    let LowRankScratch { s, w, lam, scaled } = scratch;
     let n = grad.len();
     // `lam` holds Λ⁻¹: one division per unknown, none in the m² products.
     lam.clear();
@@ -250,25 +284,31 @@ pub(crate) fn damped_descent_with(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn damped_descent(
-    h: &DMatrix<f64>,
-    grad: &[f64],
+    normal: Normal<'_>,
     x: &[f64],
     x_trial: &mut [f64],
     g: f64,
     lambda: &mut f64,
-    m: &mut DMatrix<f64>,
     rhs: &mut DVector<f64>,
     eval: impl FnMut(&[f64]) -> f64,
 ) -> Option<Accepted> {
+    let Normal { h, grad, scratch } = normal;
     damped_descent_with(
         x,
         x_trial,
         g,
         lambda,
         rhs,
-        |l, rhs| damped_solve(h, grad, l, m, rhs),
+        |l, rhs| damped_solve(h, grad, l, scratch, rhs),
         eval,
     )
+}
+
+/// The normal equations of [`damped_descent`]: `H`, the gradient `g` and
+/// scratch of `H`'s size for [`damped_solve`].
+pub(crate) struct Normal<'a> {
+    pub(crate) h: &'a DMatrix<f64>,
+    pub(crate) grad: &'a [f64],
+    pub(crate) scratch: &'a mut DMatrix<f64>,
 }

@@ -5,7 +5,10 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::cg::{Cg, CgFunction, CgOptions};
-use super::lm::{SizedScratch, damped_descent, damped_descent_with, damped_solve_low_rank};
+use super::lm::{
+    LowRank, LowRankScratch, Normal, SizedScratch, damped_descent, damped_descent_with,
+    damped_solve_low_rank,
+};
 use super::objective::Objective;
 use super::{IkProblem, IkSolution, IkStatus};
 use crate::Error;
@@ -115,10 +118,7 @@ pub struct NumericalSolver {
     jac: Vec<f64>,
     jtj_diag: Vec<f64>,
     reg2: Vec<f64>,
-    lam: Vec<f64>,
-    scaled: Vec<f64>,
-    small: DMatrix<f64>,
-    w: DVector<f64>,
+    low_rank: LowRankScratch,
     /// The matrices above of the other sizes met so far.
     sized: SizedScratch,
 }
@@ -247,40 +247,39 @@ impl NumericalSolver {
                 }
                 self.reg2.clear();
                 self.reg2.extend(self.obj.reg.iter().map(|r| r * r));
-                self.sized.shape_matrix(&mut self.small, rows, rows);
-                self.sized.shape_vector(&mut self.w, rows);
-                let (jac, jtj, reg2, grad) = (&self.jac, &self.jtj_diag, &self.reg2, &self.grad);
-                let (small, w, lam, scaled) = (
-                    &mut self.small,
-                    &mut self.w,
-                    &mut self.lam,
-                    &mut self.scaled,
-                );
-                let obj = &mut self.obj;
+                self.sized.shape_matrix(&mut self.low_rank.s, rows, rows);
+                self.sized.shape_vector(&mut self.low_rank.w, rows);
+                let sys = LowRank {
+                    jac: &self.jac,
+                    rows,
+                    jtj_diag: &self.jtj_diag,
+                    reg2: &self.reg2,
+                    grad: &self.grad,
+                };
+                let (scratch, obj) = (&mut self.low_rank, &mut self.obj);
                 damped_descent_with(
                     &self.x,
                     &mut self.x_trial,
                     g,
                     &mut lambda,
                     &mut self.rhs,
-                    |l, rhs| {
-                        damped_solve_low_rank(
-                            jac, rows, jtj, reg2, grad, l, small, w, lam, scaled, rhs,
-                        )
-                    },
+                    |l, rhs| damped_solve_low_rank(&sys, l, scratch, rhs),
                     |t| obj.evaluate(problem, t, false),
                 )
             } else {
                 self.build_normal_matrix(n);
                 let (obj, x) = (&mut self.obj, &self.x);
+                let normal = Normal {
+                    h: &self.h,
+                    grad: &self.grad,
+                    scratch: &mut self.m,
+                };
                 damped_descent(
-                    &self.h,
-                    &self.grad,
+                    normal,
                     x,
                     &mut self.x_trial,
                     g,
                     &mut lambda,
-                    &mut self.m,
                     &mut self.rhs,
                     |t| obj.evaluate(problem, t, false),
                 )

@@ -57,6 +57,16 @@ pub(crate) struct Objective {
     key: Vec<usize>,
 }
 
+/// A body point at its world position `p`, on `joint`; `include_self`
+/// when it is off the joint's origin (so the joint's own rotation moves
+/// it).
+#[derive(Clone, Copy, Debug)]
+struct AtPoint {
+    joint: usize,
+    include_self: bool,
+    p: DVec3,
+}
+
 impl Objective {
     /// Drops the regularisation (every `reg` 0) until the next
     /// [`Objective::prepare`], which computes it again.
@@ -268,21 +278,13 @@ impl Objective {
                     point,
                     target_world,
                 } => {
-                    let p = self.point_world(point.joint, point.offset_local);
-                    let e = (p - *target_world) / h;
+                    let at = self.at_point(point.joint, point.offset_local);
+                    let e = (at.p - *target_world) / h;
                     for (k, ek) in e.to_array().into_iter().enumerate() {
                         self.r[row + k] = sw * ek;
                     }
                     if jacobian {
-                        self.point_rows(
-                            sk,
-                            point.joint,
-                            point.offset_local != DVec3::ZERO,
-                            p,
-                            row,
-                            3,
-                            |m| m * (sw / h),
-                        );
+                        self.point_rows(sk, at, row, 3, |m| m * (sw / h));
                     }
                     row += 3;
                 }
@@ -315,49 +317,33 @@ impl Objective {
                     normal,
                     distance,
                 } => {
-                    let p = self.point_world(point.joint, point.offset_local);
-                    let cval = (normal.dot(p) - distance) / h;
-                    self.inequality_row(
-                        sk,
-                        point.joint,
-                        point.offset_local,
-                        p,
-                        row,
-                        cval,
-                        *normal / h,
-                        sw,
-                        jacobian,
-                    );
+                    let at = self.at_point(point.joint, point.offset_local);
+                    let cval = (normal.dot(at.p) - distance) / h;
+                    self.inequality_row(sk, at, row, (cval, *normal / h), sw, jacobian);
                     row += 1;
                 }
                 ConstraintKind::AboveSurface { point, surface } => {
-                    let p = self.point_world(point.joint, point.offset_local);
-                    let cval = (p.y - surface.height(p.x, p.z)) / h;
-                    let (gx, gz) = surface.gradient(p.x, p.z);
+                    let at = self.at_point(point.joint, point.offset_local);
+                    let cval = (at.p.y - surface.height(at.p.x, at.p.z)) / h;
+                    let (gx, gz) = surface.gradient(at.p.x, at.p.z);
                     self.inequality_row(
                         sk,
-                        point.joint,
-                        point.offset_local,
-                        p,
+                        at,
                         row,
-                        cval,
-                        DVec3::new(-gx, 1.0, -gz) / h,
+                        (cval, DVec3::new(-gx, 1.0, -gz) / h),
                         sw,
                         jacobian,
                     );
                     row += 1;
                 }
                 ConstraintKind::BelowHeight { point, max_height } => {
-                    let p = self.point_world(point.joint, point.offset_local);
-                    let cval = (max_height - p.y) / h;
+                    let at = self.at_point(point.joint, point.offset_local);
+                    let cval = (max_height - at.p.y) / h;
                     self.inequality_row(
                         sk,
-                        point.joint,
-                        point.offset_local,
-                        p,
+                        at,
                         row,
-                        cval,
-                        DVec3::new(0.0, -1.0, 0.0) / h,
+                        (cval, DVec3::new(0.0, -1.0, 0.0) / h),
                         sw,
                         jacobian,
                     );
@@ -411,16 +397,25 @@ impl Objective {
         w.position_world + w.rotation_world * offset_local
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// A point of `joint` at `offset_local` in its frame, where the
+    /// current world transforms put it.
+    fn at_point(&self, joint: usize, offset_local: DVec3) -> AtPoint {
+        AtPoint {
+            joint,
+            include_self: offset_local != DVec3::ZERO,
+            p: self.point_world(joint, offset_local),
+        }
+    }
+
+    /// The residual row of an inequality `c ≥ 0` at the point `at`, with
+    /// `(c, ∂c/∂p)` its value and gradient: `sw·c` where violated (with
+    /// its Jacobian row), else 0.
     fn inequality_row(
         &mut self,
         sk: &crate::Skeleton,
-        joint: usize,
-        offset_local: DVec3,
-        p: DVec3,
+        at: AtPoint,
         row: usize,
-        cval: f64,
-        dc_dp: DVec3,
+        (cval, dc_dp): (f64, DVec3),
         sw: f64,
         jacobian: bool,
     ) {
@@ -428,29 +423,29 @@ impl Objective {
             self.r[row] = sw * cval;
             if jacobian {
                 let grad_row = DMat3::from_cols(dc_dp, DVec3::ZERO, DVec3::ZERO).transpose() * sw;
-                self.point_rows(sk, joint, offset_local != DVec3::ZERO, p, row, 1, |m| {
-                    grad_row * m
-                });
+                self.point_rows(sk, at, row, 1, |m| grad_row * m);
             }
         } else {
             self.r[row] = 0.0;
         }
     }
 
-    /// Fills `nrows` Jacobian rows for a world point `p` attached to
-    /// `joint`: for each active ancestor `k`, `map(−[p − Xₖ]×·Fₖ)`, and for
+    /// Fills `nrows` Jacobian rows for the world point `at.p` attached to
+    /// `at.joint` (its own rotation moves it when `at.include_self`): for each active ancestor `k`, `map(−[p − Xₖ]×·Fₖ)`, and for
     /// the root translation `map(I)`.
-    #[allow(clippy::too_many_arguments)]
     fn point_rows(
         &mut self,
         sk: &crate::Skeleton,
-        joint: usize,
-        include_self: bool,
-        p: DVec3,
+        at: AtPoint,
         row: usize,
         nrows: usize,
         map: impl Fn(DMat3) -> DMat3,
     ) {
+        let AtPoint {
+            joint,
+            include_self,
+            p,
+        } = at;
         let mut k = if include_self {
             Some(joint)
         } else {
