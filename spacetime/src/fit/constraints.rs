@@ -10,7 +10,7 @@ use crate::ik::Constraint;
 /// An interval constraint (a foot planted from frame `a` to `b`) is one
 /// constraint per frame of the interval ([`FrameConstraints::add_interval`]).
 /// Every change to a frame's constraints gives that frame a new *stamp*,
-/// which lets [`IncrementalFitter`] reuse the IK answers of untouched
+/// which lets [`IncrementalFitter`](super::IncrementalFitter) reuse the IK answers of untouched
 /// frames.
 #[derive(Clone, Debug, Default)]
 pub struct FrameConstraints {

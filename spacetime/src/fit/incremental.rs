@@ -648,7 +648,7 @@ impl IncrementalFitter {
     /// fit computed, and returns it with its report.
     ///
     /// # Errors
-    /// As [`fit_motion`].
+    /// As [`fit_motion`](super::fit_motion).
     pub fn refit(&mut self) -> Result<(&Motion, &FitReport), Error> {
         let out = fit_motion_with(
             &self.skeleton,

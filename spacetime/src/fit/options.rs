@@ -39,7 +39,7 @@ pub enum InitialGuess {
     LowestContact,
 }
 
-/// Options of [`fit_motion`]; the defaults are the paper's Table 1 setup.
+/// Options of [`fit_motion`](super::fit_motion); the defaults are the paper's Table 1 setup.
 #[derive(Clone, Debug)]
 pub struct FitOptions {
     /// Frames per knot at the coarsest level (16). It sets how far in time
@@ -61,7 +61,7 @@ pub struct FitOptions {
     /// root translation stiffened from 4 to 40).
     pub rigidity: Option<Rigidity>,
     /// Shift the root by the average shift of the position constraints
-    /// marked as contacts ([`Constraint::as_contact`]) before level 1
+    /// marked as contacts ([`Constraint::as_contact`](crate::ik::Constraint::as_contact)) before level 1
     /// (Sec. 4.5), propagated smoothly by one B-spline at
     /// the coarsest spacing (on). It does not depend on `levels`, so the
     /// first `k` levels of any run are the same.
@@ -77,7 +77,7 @@ pub struct FitOptions {
     /// either way.
     pub parallel: bool,
     /// Keep each level's displacement map `d_k` in
-    /// [`FitReport::level_maps`] (off).
+    /// [`FitReport::level_maps`](super::FitReport::level_maps) (off).
     pub keep_levels: bool,
 }
 

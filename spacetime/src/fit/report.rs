@@ -26,7 +26,7 @@ pub struct LevelReport {
     /// form, else the numerical solver's active ones.
     pub max_unknowns: usize,
     /// Constrained frames whose IK answer was reused from the previous fit
-    /// ([`IncrementalFitter`]); 0 for a fresh fit.
+    /// ([`IncrementalFitter`](super::IncrementalFitter)); 0 for a fresh fit.
     pub reused_frames: usize,
     /// The largest constraint violation after the level, % of height
     /// (positions and heights; orientations below).
@@ -44,7 +44,7 @@ pub struct LevelReport {
     pub max_orientation_error_frame: Option<usize>,
 }
 
-/// What [`fit_motion`] did.
+/// What [`fit_motion`](super::fit_motion) did.
 #[derive(Clone, Debug, Serialize)]
 pub struct FitReport {
     /// The character height the errors are relative to.
@@ -61,7 +61,7 @@ pub struct FitReport {
     pub preprocessing_seconds: f64,
     /// One entry per level run.
     pub levels: Vec<LevelReport>,
-    /// With [`FitOptions::keep_levels`], level `k`'s map `d_k` (rows of
+    /// With [`FitOptions::keep_levels`](super::FitOptions::keep_levels), level `k`'s map `d_k` (rows of
     /// `3·(joints + 1)`: root translation, then each joint's rotation
     /// vector): the result is `m_0 ⊕ d_1 ⊕ … ⊕ d_h`, where `m_0` is the clip
     /// after the initial guess. Empty otherwise.

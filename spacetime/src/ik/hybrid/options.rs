@@ -21,7 +21,7 @@ pub enum SpineMode {
     Shared,
 }
 
-/// Options of [`HybridSolver`]; defaults in parentheses.
+/// Options of [`HybridSolver`](super::HybridSolver); defaults in parentheses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HybridOptions {
     /// How spine joints are parametrised ([`SpineMode::Free`]).
@@ -178,7 +178,7 @@ pub(super) const BENT_SINE: f64 = 0.1;
 /// Per limb of `map` (in [`LimbId::ALL`] order), the hinge axis that the
 /// limb's bends in `motion` show, in the upper segment's frame: the mean
 /// of the unit bend-plane normals `n = (E − S) × (W − E)` (the axis
-/// [`LimbBuilder::from_reference_pose`] takes for a bent limb, here
+/// [`limb_ik::LimbBuilder::from_reference_pose`] takes for a bent limb, here
 /// turned into the upper joint's frame, `R_upper⁻¹·n/|n|`) over the frames
 /// where the limb is bent (the sine of the angle between its bones above
 /// 0.1), normalised. A hinge bends one way, so these normals agree; the

@@ -82,7 +82,7 @@ impl HybridSolver {
     /// The closed-form limbs of the last solve: each one's middle joint
     /// (elbow, knee) and its hinge axis in that joint's own frame. The
     /// middle joint's displacement from the reference always lies on this
-    /// axis, so [`JointLimitKind::Axis`](super::JointLimitKind::Axis)
+    /// axis, so [`JointLimitKind::Axis`](crate::ik::JointLimitKind::Axis)
     /// limits with these axes give the numerical solver the same figure.
     pub fn hinge_axes(&self) -> impl Iterator<Item = (usize, DVec3)> + '_ {
         self.model
