@@ -503,57 +503,208 @@ pub fn retarget(
     target: &RetargetTarget,
     options: &RetargetOptions,
 ) -> Result<(Clip, RetargetReport), Error> {
-    let (sk_s, m_s) = (&clip.skeleton, &clip.motion);
-    let map_s = HumanoidMap::detect(sk_s);
-    let sk_t = match target {
-        RetargetTarget::Skeleton(s) => s.clone(),
-        RetargetTarget::Scale(p) => p.apply(sk_s, &map_s)?,
+    // 1–2. The target skeleton and the joint matches.
+    let rigs = Rigs::new(clip, target, options)?;
+    // 3. The rest-pose corrections, and the stride's leg-length ratio.
+    let rest_s = rest_positions(rigs.sk_s);
+    let rest_t = rest_positions(&rigs.sk_t);
+    let torso = torso_frames(&rigs.map_s, &rest_s, &rigs.map_t, &rest_t);
+    let a_inv = rest_corrections(
+        rigs.sk_s,
+        &rest_s,
+        &rigs.sk_t,
+        &rest_t,
+        &rigs.source_of,
+        &torso,
+    );
+    let ratio = leg_ratio(&rigs.legs, &rest_s, &rest_t)?;
+    let h_s = character_height(rigs.sk_s, Some(rigs.m_s));
+    // 8. (chosen now) the joint that carries the travel.
+    let travel_t = rigs.travel_joint(target, h_s);
+    // 4–5. Every frame transferred; the initial guess.
+    let contacts =
+        detect_contacts_with_height(rigs.sk_s, rigs.m_s, &rigs.map_s, h_s, &options.contacts)?;
+    let mut frames = Transfer::run(&rigs, &a_inv, &contacts);
+    let planted_s = contacts.ground_heel;
+    let planted_t = frames.planted_height(planted_s);
+    let motion0 = frames.initial_guess(&rigs, ratio, planted_s, planted_t)?;
+    // 4. The feet held; 6. the hands pinned.
+    let mut constraints = FrameConstraints::new();
+    let scaling = Scaling {
+        start: frames.start,
+        ratio,
+        planted_s,
+        planted_t,
     };
-    let map_t = HumanoidMap::detect(&sk_t);
-    let matches = match_joints(sk_s, &map_s, &sk_t, &map_t, options.mapping.as_ref())?;
-    let source_of: Vec<Option<usize>> = {
-        let mut v = vec![None; sk_t.len()];
-        for &(s, t, _) in &matches {
-            v[t] = Some(s);
-        }
-        v
+    let n_contacts = hold_feet(
+        &mut constraints,
+        &rigs,
+        &frames,
+        &motion0,
+        &contacts,
+        &Stride {
+            scaling,
+            rest_s: &rest_s,
+            rest_t: &rest_t,
+        },
+        &options.holds,
+    )?;
+    let pinned = pin_hands(&mut constraints, &rigs, &frames, &options.pin_hands)?;
+    // 7. The fit.
+    let h_t = character_height(&rigs.sk_t, Some(&motion0));
+    let limits = limits_for(&rigs.sk_t, &motion0, &rigs.map_t, options.limits.as_ref())?;
+    let (motion, fit) = fit_motion(
+        &rigs.sk_t,
+        &motion0,
+        &constraints,
+        &limits,
+        h_t,
+        &options.fit,
+    )?;
+    // 8. The travel back on its joint.
+    let motion = travel_t.carry(&rigs.sk_t, &motion)?;
+    let report = RetargetReport {
+        matched: rigs.joint_matches(&a_inv),
+        unmatched_target: rigs.unmatched_target(),
+        leg_ratio: ratio,
+        source_height: h_s,
+        target_height: h_t,
+        contacts: n_contacts,
+        pinned_frames: pinned,
+        fit,
     };
-    // The parts the method needs: pelvis and legs, matched.
-    let pelvis_t = map_t.pelvis();
-    let pelvis_s = source_of[pelvis_t].ok_or_else(|| {
-        Error::InvalidArgument(format!(
-            "incompatible skeletons: the target's pelvis '{}' matches no source joint ({} of {} target joints matched); give a joint mapping",
-            sk_t.joint(pelvis_t).name,
-            matches.len(),
-            sk_t.len()
-        ))
-    })?;
-    let mut legs = Vec::new();
-    for foot in Foot::BOTH {
-        let (Some(ls), Some(lt)) = (map_s.limb(foot.leg()), map_t.limb(foot.leg())) else {
-            return Err(Error::InvalidArgument(format!(
-                "incompatible skeletons: the {} leg is missing (source misses {:?}, target misses {:?})",
-                foot.name(),
-                map_s.missing(),
-                map_t.missing()
-            )));
+    Ok((
+        Clip {
+            skeleton: rigs.sk_t,
+            motion,
+        },
+        report,
+    ))
+}
+
+/// Steps 1–2: the source and target rigs, their humanoid maps and the
+/// joint matches, with the parts the method needs (pelvis, legs).
+struct Rigs<'a> {
+    sk_s: &'a Skeleton,
+    m_s: &'a Motion,
+    map_s: HumanoidMap,
+    sk_t: Skeleton,
+    map_t: HumanoidMap,
+    /// `(source, target, rule)` per matched pair.
+    matches: Vec<(usize, usize, MatchRule)>,
+    /// Per target joint, its source joint.
+    source_of: Vec<Option<usize>>,
+    pelvis_s: usize,
+    /// Per foot, the source's and the target's leg.
+    legs: Vec<(Foot, crate::Limb, crate::Limb)>,
+}
+
+impl<'a> Rigs<'a> {
+    fn new(
+        clip: &'a Clip,
+        target: &RetargetTarget,
+        options: &RetargetOptions,
+    ) -> Result<Self, Error> {
+        let (sk_s, m_s) = (&clip.skeleton, &clip.motion);
+        let map_s = HumanoidMap::detect(sk_s);
+        let sk_t = match target {
+            RetargetTarget::Skeleton(s) => s.clone(),
+            RetargetTarget::Scale(p) => p.apply(sk_s, &map_s)?,
         };
-        legs.push((foot, *ls, *lt));
+        let map_t = HumanoidMap::detect(&sk_t);
+        let matches = match_joints(sk_s, &map_s, &sk_t, &map_t, options.mapping.as_ref())?;
+        let mut source_of = vec![None; sk_t.len()];
+        for &(s, t, _) in &matches {
+            source_of[t] = Some(s);
+        }
+        // The parts the method needs: pelvis and legs, matched.
+        let pelvis_t = map_t.pelvis();
+        let pelvis_s = source_of[pelvis_t].ok_or_else(|| {
+            Error::InvalidArgument(format!(
+                "incompatible skeletons: the target's pelvis '{}' matches no source joint ({} of {} target joints matched); give a joint mapping",
+                sk_t.joint(pelvis_t).name,
+                matches.len(),
+                sk_t.len()
+            ))
+        })?;
+        let mut legs = Vec::new();
+        for foot in Foot::BOTH {
+            let (Some(ls), Some(lt)) = (map_s.limb(foot.leg()), map_t.limb(foot.leg())) else {
+                return Err(Error::InvalidArgument(format!(
+                    "incompatible skeletons: the {} leg is missing (source misses {:?}, target misses {:?})",
+                    foot.name(),
+                    map_s.missing(),
+                    map_t.missing()
+                )));
+            };
+            legs.push((foot, *ls, *lt));
+        }
+        Ok(Rigs {
+            sk_s,
+            m_s,
+            map_s,
+            sk_t,
+            map_t,
+            matches,
+            source_of,
+            pelvis_s,
+            legs,
+        })
     }
 
-    let rest_s = rest_positions(sk_s);
-    let rest_t = rest_positions(&sk_t);
-    let torso = torso_frames(&map_s, &rest_s, &map_t, &rest_t);
-    let a_inv = rest_corrections(sk_s, &rest_s, &sk_t, &rest_t, &source_of, &torso);
+    /// Step 8's travel joint of the target: the source's for a scaled copy;
+    /// for another rig the target joint matched to the source's travel
+    /// joint when it can carry the travel, else the target's root.
+    fn travel_joint(&self, target: &RetargetTarget, h_s: f64) -> TravelJoint {
+        let travel_s = TravelJoint::detect(self.sk_s, self.m_s, h_s);
+        match target {
+            RetargetTarget::Scale(_) => travel_s,
+            RetargetTarget::Skeleton(_) => self
+                .source_of
+                .iter()
+                .position(|&s| s == Some(travel_s.joint()))
+                .and_then(|t| TravelJoint::at_rest(&self.sk_t, t))
+                .unwrap_or_else(TravelJoint::root),
+        }
+    }
 
+    /// The report's matches, with each target joint's rest correction.
+    fn joint_matches(&self, a_inv: &[DQuat]) -> Vec<JointMatch> {
+        self.matches
+            .iter()
+            .map(|&(s, t, rule)| JointMatch {
+                source: self.sk_s.joint(s).name.clone(),
+                target: self.sk_t.joint(t).name.clone(),
+                rule,
+                rest_correction_degrees: a_inv[t].angle_between(DQuat::IDENTITY).to_degrees(),
+            })
+            .collect()
+    }
+
+    /// The names of the target joints no source joint matched.
+    fn unmatched_target(&self) -> Vec<String> {
+        (0..self.sk_t.len())
+            .filter(|&t| self.source_of[t].is_none())
+            .map(|t| self.sk_t.joint(t).name.clone())
+            .collect()
+    }
+}
+
+/// The leg-length ratio `r`: the target's hip–knee–ankle lengths at rest
+/// over the source's, both legs summed.
+fn leg_ratio(
+    legs: &[(Foot, crate::Limb, crate::Limb)],
+    rest_s: &[DVec3],
+    rest_t: &[DVec3],
+) -> Result<f64, Error> {
     let leg_len = |rest: &[DVec3], l: &crate::Limb| {
         (rest[l.middle()] - rest[l.upper()]).length()
             + (rest[l.lower()] - rest[l.middle()]).length()
     };
     let (mut ls_sum, mut lt_sum) = (0.0, 0.0);
-    for (_, ls, lt) in &legs {
-        ls_sum += leg_len(&rest_s, ls);
-        lt_sum += leg_len(&rest_t, lt);
+    for (_, ls, lt) in legs {
+        ls_sum += leg_len(rest_s, ls);
+        lt_sum += leg_len(rest_t, lt);
     }
     let ratio = lt_sum / ls_sum;
     if !(ratio.is_finite() && ratio > 0.0) {
@@ -561,115 +712,180 @@ pub fn retarget(
             "leg length ratio {ratio} is not a positive number"
         )));
     }
+    Ok(ratio)
+}
 
-    let h_s = character_height(sk_s, Some(m_s));
-    // The joint that carries the travel (step 8 of the module docs).
-    let travel_s = TravelJoint::detect(sk_s, m_s, h_s);
-    let travel_t = match target {
-        RetargetTarget::Scale(_) => travel_s.clone(),
-        RetargetTarget::Skeleton(_) => source_of
-            .iter()
-            .position(|&s| s == Some(travel_s.joint()))
-            .and_then(|t| TravelJoint::at_rest(&sk_t, t))
-            .unwrap_or_else(TravelJoint::root),
-    };
-    let contacts = detect_contacts_with_height(sk_s, m_s, &map_s, h_s, &options.contacts)?;
-    let planted_s = contacts.ground_heel;
-    let hips_s = [legs[0].1.upper(), legs[1].1.upper()];
-    let hips_t = [legs[0].2.upper(), legs[1].2.upper()];
+/// Step 4's transfer of every frame onto the target: the world rotations
+/// corrected, and what the later steps read of each frame.
+struct Transfer {
+    /// The target's poses (root at the origin until the initial guess).
+    poses: Vec<Pose>,
+    /// Per frame, every target joint's world rotation.
+    world_rot_t: Vec<Vec<DQuat>>,
+    /// Per frame, every source joint's world position.
+    source_world: Vec<Vec<DVec3>>,
+    /// Per frame, the source's and the target's mid-hip points.
+    mids: Vec<(DVec3, DVec3)>,
+    /// Per leg, at the middle frames of the heel contacts: the source's
+    /// and the target's drop from ankle to sole.
+    drops: [Vec<(f64, f64)>; 2],
+    /// The source pelvis at frame 0 (the centre the stride scales about).
+    start: DVec3,
+}
 
-    // Transfer every frame: world rotations corrected, pelvis trajectory
-    // scaled (the initial guess).
-    let n = m_s.len();
-    let translations_t = sk_t.rest_pose().1;
-    let mut ws = Vec::new();
-    let mut wt = Vec::new();
-    let mut start = DVec3::ZERO;
-    let mut poses = Vec::with_capacity(n);
-    let mut world_rot_t: Vec<Vec<DQuat>> = Vec::with_capacity(n);
-    let mut source_world: Vec<Vec<DVec3>> = Vec::with_capacity(n);
-    let mut r_world = vec![DQuat::IDENTITY; sk_t.len()];
-    let mut mids = Vec::with_capacity(n);
-    let mut drops: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
-    for f in 0..n {
-        forward_kinematics_into(sk_s, m_s.pose(f), m_s.frame_translations(f), &mut ws);
-        if f == 0 {
-            start = ws[pelvis_s].position_world;
-        }
-        let mut pose = Pose::identity(sk_t.len());
-        for t in 0..sk_t.len() {
-            let parent_rot = sk_t.parent(t).map_or(DQuat::IDENTITY, |p| r_world[p]);
-            r_world[t] = match source_of[t] {
-                Some(s) => (ws[s].rotation_world * a_inv[t]).normalize(),
-                None => parent_rot,
-            };
-            pose.rotations[t] = (parent_rot.inverse() * r_world[t]).normalize();
-        }
-        forward_kinematics_into(&sk_t, &pose, &translations_t, &mut wt);
-        // Mid-hip points (the target's with its root at the origin).
-        mids.push((
-            (ws[hips_s[0]].position_world + ws[hips_s[1]].position_world) / 2.0,
-            (wt[hips_t[0]].position_world + wt[hips_t[1]].position_world) / 2.0,
-        ));
-        for (k, (foot, ls, lt)) in legs.iter().enumerate() {
-            if contacts
-                .foot(*foot)
-                .heel
-                .iter()
-                .any(|r| f == (r.start + r.end - 1) / 2)
-            {
-                drops[k].push((
-                    foot_drop(sk_s, &ws, ls.lower()),
-                    foot_drop(&sk_t, &wt, lt.lower()),
-                ));
+impl Transfer {
+    fn run(rigs: &Rigs<'_>, a_inv: &[DQuat], contacts: &crate::Contacts) -> Transfer {
+        let (sk_s, m_s, sk_t) = (rigs.sk_s, rigs.m_s, &rigs.sk_t);
+        let hips_s = [rigs.legs[0].1.upper(), rigs.legs[1].1.upper()];
+        let hips_t = [rigs.legs[0].2.upper(), rigs.legs[1].2.upper()];
+        let n = m_s.len();
+        let translations_t = sk_t.rest_pose().1;
+        let (mut ws, mut wt) = (Vec::new(), Vec::new());
+        let mut out = Transfer {
+            poses: Vec::with_capacity(n),
+            world_rot_t: Vec::with_capacity(n),
+            source_world: Vec::with_capacity(n),
+            mids: Vec::with_capacity(n),
+            drops: [Vec::new(), Vec::new()],
+            start: DVec3::ZERO,
+        };
+        let mut r_world = vec![DQuat::IDENTITY; sk_t.len()];
+        for f in 0..n {
+            forward_kinematics_into(sk_s, m_s.pose(f), m_s.frame_translations(f), &mut ws);
+            if f == 0 {
+                out.start = ws[rigs.pelvis_s].position_world;
             }
+            let mut pose = Pose::identity(sk_t.len());
+            for t in 0..sk_t.len() {
+                let parent_rot = sk_t.parent(t).map_or(DQuat::IDENTITY, |p| r_world[p]);
+                r_world[t] = match rigs.source_of[t] {
+                    Some(s) => (ws[s].rotation_world * a_inv[t]).normalize(),
+                    None => parent_rot,
+                };
+                pose.rotations[t] = (parent_rot.inverse() * r_world[t]).normalize();
+            }
+            forward_kinematics_into(sk_t, &pose, &translations_t, &mut wt);
+            // Mid-hip points (the target's with its root at the origin).
+            out.mids.push((
+                (ws[hips_s[0]].position_world + ws[hips_s[1]].position_world) / 2.0,
+                (wt[hips_t[0]].position_world + wt[hips_t[1]].position_world) / 2.0,
+            ));
+            for (k, (foot, ls, lt)) in rigs.legs.iter().enumerate() {
+                if contacts
+                    .foot(*foot)
+                    .heel
+                    .iter()
+                    .any(|r| f == (r.start + r.end - 1) / 2)
+                {
+                    out.drops[k].push((
+                        foot_drop(sk_s, &ws, ls.lower()),
+                        foot_drop(sk_t, &wt, lt.lower()),
+                    ));
+                }
+            }
+            out.poses.push(pose);
+            out.world_rot_t.push(r_world.clone());
+            out.source_world
+                .push(ws.iter().map(|w| w.position_world).collect());
         }
-        poses.push(pose);
-        world_rot_t.push(r_world.clone());
-        source_world.push(ws.iter().map(|w| w.position_world).collect());
+        out
     }
-    // The target's planted ankle height: the source's, less the source
-    // foot's drop from ankle to sole, plus the target foot's, both measured
-    // in the transferred poses at the middle frames of the heel contacts.
-    let all: Vec<(f64, f64)> = drops.iter().flatten().copied().collect();
-    let planted_t = if all.is_empty() {
-        planted_s
-    } else {
+
+    /// The target's planted ankle height: the source's, less the source
+    /// foot's drop from ankle to sole, plus the target foot's, both
+    /// measured in the transferred poses at the middle frames of the heel
+    /// contacts.
+    fn planted_height(&self, planted_s: f64) -> f64 {
+        let all: Vec<(f64, f64)> = self.drops.iter().flatten().copied().collect();
+        if all.is_empty() {
+            return planted_s;
+        }
         let k = all.len() as f64;
         planted_s - all.iter().map(|d| d.0).sum::<f64>() / k
             + all.iter().map(|d| d.1).sum::<f64>() / k
-    };
-    // The initial guess: the target's mid-hip point where the source's is,
-    // scaled like the ankle goals, so each hip–ankle vector starts as `r`
-    // times the source's.
-    for (pose, (mid_s, mid_t)) in poses.iter_mut().zip(&mids) {
-        pose.root_position = scale_about(*mid_s, start, ratio, planted_s, planted_t) - *mid_t;
     }
-    let motion0 = Motion::new(&sk_t, m_s.frame_time(), poses, translations_t.repeat(n))?;
 
-    // Constraints: planted feet, pinned hands.
-    let mut constraints = FrameConstraints::new();
-    // The free foot trajectory is the source ankle scaled onto the target
-    // (`scale_about`) with the corrected source rotation; each foot point
-    // is held through its own contacts (`crate::feet`).
+    /// Step 5: the target's mid-hip point where the source's is, scaled
+    /// like the ankle goals, so each hip–ankle vector starts as `r` times
+    /// the source's.
+    fn initial_guess(
+        &mut self,
+        rigs: &Rigs<'_>,
+        ratio: f64,
+        planted_s: f64,
+        planted_t: f64,
+    ) -> Result<Motion, Error> {
+        let mut poses = std::mem::take(&mut self.poses);
+        for (pose, (mid_s, mid_t)) in poses.iter_mut().zip(&self.mids) {
+            pose.root_position =
+                scale_about(*mid_s, self.start, ratio, planted_s, planted_t) - *mid_t;
+        }
+        let translations_t = rigs.sk_t.rest_pose().1;
+        Motion::new(
+            &rigs.sk_t,
+            rigs.m_s.frame_time(),
+            poses,
+            translations_t.repeat(rigs.m_s.len()),
+        )
+    }
+}
+
+/// How a source point is moved onto the target (`scale_about`): about the
+/// source pelvis at frame 0 by the leg ratio, its height above the
+/// source's planted ankle height scaled above the target's.
+#[derive(Clone, Copy, Debug)]
+struct Scaling {
+    start: DVec3,
+    ratio: f64,
+    planted_s: f64,
+    planted_t: f64,
+}
+
+/// Step 4's inputs besides the rigs: the scaling and the rest poses (for
+/// the feet's size ratio).
+struct Stride<'a> {
+    scaling: Scaling,
+    rest_s: &'a [DVec3],
+    rest_t: &'a [DVec3],
+}
+
+/// Step 4: the target's feet (their points, the clearances the source's
+/// scaled by the feet's size ratio), their free trajectory (the source
+/// ankle scaled onto the target with the corrected source rotation), and
+/// each foot point held through its own contacts above the target's floor
+/// ([`crate::feet`]). Returns the number of foot contacts.
+fn hold_feet(
+    constraints: &mut FrameConstraints,
+    rigs: &Rigs<'_>,
+    frames: &Transfer,
+    motion0: &Motion,
+    contacts: &crate::Contacts,
+    stride: &Stride<'_>,
+    holds: &HoldOptions,
+) -> Result<usize, Error> {
+    let Scaling {
+        start,
+        ratio,
+        planted_s,
+        planted_t,
+    } = stride.scaling;
+    let sk_t = &rigs.sk_t;
     let mut n_contacts = 0;
     let mut feet_t = [None, None];
-    for (k, (foot, ls, lt)) in legs.iter().enumerate() {
+    for (k, (foot, ls, lt)) in rigs.legs.iter().enumerate() {
         n_contacts += contacts.foot(*foot).foot.len();
-        // The target's foot: its points, their clearances the source's
-        // scaled by the feet's size ratio.
         let foot_len = |rest: &[DVec3], l: &crate::Limb| {
             l.end()
                 .map(|t| (rest[t] - rest[l.lower()]).length())
                 .filter(|v| *v > 0.0)
         };
-        let size = match (foot_len(&rest_s, ls), foot_len(&rest_t, lt)) {
+        let size = match (foot_len(stride.rest_s, ls), foot_len(stride.rest_t, lt)) {
             (Some(s), Some(t)) => t / s,
             _ => ratio,
         };
-        let source_foot = FitFoot::of_contacts(&contacts, *foot);
+        let source_foot = FitFoot::of_contacts(contacts, *foot);
         let mut points = [None; 3];
-        for (kind, p) in foot_points(&sk_t, lt.lower(), lt.end()) {
+        for (kind, p) in foot_points(sk_t, lt.lower(), lt.end()) {
             points[kind as usize] = Some(p);
         }
         feet_t[k] = Some(FitFoot {
@@ -686,18 +902,18 @@ pub fn retarget(
     // The target's floor: its planted ankle height less the heel's
     // clearance.
     let floor_t = planted_t - left_t.clearance[0];
-    let ankles_s = [legs[0].1.lower(), legs[1].1.lower()];
+    let ankles_s = [rigs.legs[0].1.lower(), rigs.legs[1].1.lower()];
     let ankle = |foot: Foot, f: usize| {
         let k = usize::from(foot == Foot::Right);
         (
             scale_about(
-                source_world[f][ankles_s[k]],
+                frames.source_world[f][ankles_s[k]],
                 start,
                 ratio,
                 planted_s,
                 planted_t,
             ),
-            world_rot_t[f][[left_t, right_t][k].ankle],
+            frames.world_rot_t[f][[left_t, right_t][k].ankle],
         )
     };
     let placement = |_: Foot, _: usize| Placement {
@@ -705,14 +921,14 @@ pub fn retarget(
         from: DVec3::ZERO,
         to: DVec3::ZERO,
     };
-    let worlds_t = crate::feet::all_worlds(&sk_t, &motion0);
-    let h_t0 = character_height(&sk_t, Some(&motion0));
+    let worlds_t = crate::feet::all_worlds(sk_t, motion0);
+    let h_t0 = character_height(sk_t, Some(motion0));
     add_contact_holds(
-        &mut constraints,
+        constraints,
         &HoldProblem {
-            motion: &motion0,
+            motion: motion0,
             worlds: &worlds_t,
-            contacts: &contacts,
+            contacts,
             feet: [left_t, right_t],
             height: h_t0,
             ground: &Ground::Flat(floor_t),
@@ -720,32 +936,45 @@ pub fn retarget(
             placement: &placement,
             clearance_scale: &|_| 1.0,
         },
-        &options.holds,
+        holds,
     )?;
+    Ok(n_contacts)
+}
+
+/// Step 6: each pinned hand's wrist constrained to the source wrist's
+/// world positions over its frames. Returns the number of frames with a
+/// pinned hand.
+fn pin_hands(
+    constraints: &mut FrameConstraints,
+    rigs: &Rigs<'_>,
+    frames: &Transfer,
+    pins: &[(LimbId, Range<usize>)],
+) -> Result<usize, Error> {
+    let n = rigs.m_s.len();
     let mut pinned = std::collections::BTreeSet::new();
-    for (arm, frames) in &options.pin_hands {
+    for (arm, range) in pins {
         if arm.is_leg() {
             return Err(Error::InvalidArgument(format!(
                 "hand pin on {}: only arms can be pinned",
                 arm.name()
             )));
         }
-        if frames.start >= frames.end || frames.end > n {
+        if range.start >= range.end || range.end > n {
             return Err(Error::InvalidArgument(format!(
                 "hand pin {}..{} of {} is not a non-empty range inside the clip's {n} frames",
-                frames.start,
-                frames.end,
+                range.start,
+                range.end,
                 arm.name()
             )));
         }
-        let (Some(a_s), Some(a_t)) = (map_s.limb(*arm), map_t.limb(*arm)) else {
+        let (Some(a_s), Some(a_t)) = (rigs.map_s.limb(*arm), rigs.map_t.limb(*arm)) else {
             return Err(Error::InvalidArgument(format!(
                 "hand pin: the {} is missing from the source or the target",
                 arm.name()
             )));
         };
-        for f in frames.clone() {
-            let goal = source_world[f][a_s.lower()];
+        for f in range.clone() {
+            let goal = frames.source_world[f][a_s.lower()];
             constraints.add(
                 f,
                 Constraint::position(BodyPoint::joint(a_t.lower()), goal)?,
@@ -753,42 +982,7 @@ pub fn retarget(
             pinned.insert(f);
         }
     }
-
-    let h_t = character_height(&sk_t, Some(&motion0));
-    let limits = limits_for(&sk_t, &motion0, &map_t, options.limits.as_ref())?;
-    let (motion, fit) = fit_motion(&sk_t, &motion0, &constraints, &limits, h_t, &options.fit)?;
-    let motion = travel_t.carry(&sk_t, &motion)?;
-
-    let matched = matches
-        .iter()
-        .map(|&(s, t, rule)| JointMatch {
-            source: sk_s.joint(s).name.clone(),
-            target: sk_t.joint(t).name.clone(),
-            rule,
-            rest_correction_degrees: a_inv[t].angle_between(DQuat::IDENTITY).to_degrees(),
-        })
-        .collect();
-    let unmatched_target = (0..sk_t.len())
-        .filter(|&t| source_of[t].is_none())
-        .map(|t| sk_t.joint(t).name.clone())
-        .collect();
-    let report = RetargetReport {
-        matched,
-        unmatched_target,
-        leg_ratio: ratio,
-        source_height: h_s,
-        target_height: h_t,
-        contacts: n_contacts,
-        pinned_frames: pinned.len(),
-        fit,
-    };
-    Ok((
-        Clip {
-            skeleton: sk_t,
-            motion,
-        },
-        report,
-    ))
+    Ok(pinned.len())
 }
 
 /// `p` scaled by `ratio` horizontally about `start`, and vertically its

@@ -259,141 +259,269 @@ pub fn transition(
     b: &Clip,
     options: &TransitionOptions,
 ) -> Result<(Clip, FitReport, TransitionInfo), Error> {
+    // 1. Compatibility; B at A's frame rate.
     compatibility(&a.skeleton, &b.skeleton)?;
-    let sk = &a.skeleton;
-    let ma = &a.motion;
+    let (sk, ma) = (&a.skeleton, &a.motion);
     let resampled_b = (b.motion.frame_time() - ma.frame_time()).abs() > 1e-6 * ma.frame_time();
     let mb = if resampled_b {
         b.motion.resample(ma.fps())?
     } else {
         b.motion.clone()
     };
-    let (na, nb) = (ma.len(), mb.len());
     let map = HumanoidMap::detect(sk);
     let (Some(ll), Some(rl)) = (map.limb(LimbId::LeftLeg), map.limb(LimbId::RightLeg)) else {
         return Err(Error::InvalidArgument(
             "a transition needs a rig with two recognisable legs".into(),
         ));
     };
-    let hips = (ll.upper(), rl.upper());
+    // 2. Contacts of both clips.
     let h = character_height(sk, Some(ma));
     let ca = detect_contacts_with_height(sk, ma, &map, h, &options.contacts)?;
     let cb = detect_contacts_with_height(&b.skeleton, &mb, &map, h, &options.contacts)?;
-
-    let w = options
-        .window
-        .unwrap_or_else(|| ma.fps().round().max(2.0) as usize);
-    if w < 2 {
-        return Err(Error::InvalidArgument(format!(
-            "the transition window must be at least 2 frames, got {w}"
-        )));
+    // 3. Window and time warp.
+    let win = Window::choose(ma, &mb, &ca, &cb, options)?;
+    // 4. B aligned to A at the window start.
+    let legs = (ll.upper(), rl.upper());
+    let align = Alignment::new([sk, &b.skeleton], [ma, &mb], &win, legs, map.pelvis());
+    // 5. The blend.
+    let blended = blend(sk, ma, &mb, &win, &align)?;
+    // 6. The contacts enforced.
+    let cm = detect_contacts_with_height(sk, &blended, &map, h, &options.contacts)?;
+    let (constraints, planted) = heel_holds(sk, &blended, [&ca, &cb, &cm], &win)?;
+    let mut fit = options.fit.clone();
+    if align.carrier.is_some() && fit.rigidity.is_none() {
+        // A still root that only holds the rig: keep its rotation (the
+        // pelvis turns instead) and the root translation as stiff as the
+        // fitter's default.
+        let mut r = Rigidity::for_skeleton(sk);
+        r.set(0, 40.0)?;
+        r.set(1, 1e4)?;
+        fit = fit.rigidity(r);
     }
-    if w >= na || w >= nb {
-        return Err(Error::InvalidArgument(format!(
-            "the {w}-frame window is longer than a clip (A {na} frames, B {nb})"
-        )));
-    }
-    let half = w / 2;
-    // A's key and the window start.
-    let sa = left_starts(&ca);
-    let (a0, ka, a_ok) = match options.at {
-        Some(at) => {
-            if at + w > na {
-                return Err(Error::InvalidArgument(format!(
-                    "window start {at}: the window {at}..{} runs past A's {na} frames",
-                    at + w
-                )));
-            }
-            let centre = at + half;
-            match sa.iter().min_by_key(|&&s| s.abs_diff(centre)) {
-                Some(&k) if k.abs_diff(centre) <= w => (at, k, true),
-                _ => (at, centre, false),
-            }
-        }
-        None => match sa.iter().rev().find(|&&s| s >= half && s - half + w <= na) {
-            Some(&k) => (k - half, k, true),
-            None => {
-                let at = (na - w) / 2;
-                (at, at + half, false)
-            }
+    let limits = limits_for(sk, &blended, &map, options.limits.as_ref())?;
+    let (fitted, report) = fit_motion(sk, &blended, &constraints, &limits, h, &fit)?;
+    // 7. The travel on A's travel joint.
+    let fitted = TravelJoint::detect(sk, ma, h).carry(sk, &fitted)?;
+    let info = TransitionInfo {
+        window_start: win.a0,
+        window_frames: win.w,
+        b_window_start: win.b0,
+        a_key: win.ka,
+        b_key: win.kb as usize,
+        phase_aligned: win.a_ok && win.b_ok,
+        heading_degrees: align.yaw.to_degrees(),
+        translation_xz: [align.off.x, align.off.z],
+        resampled_b,
+        frames: win.total,
+        contacts: planted,
+    };
+    Ok((
+        Clip {
+            skeleton: sk.clone(),
+            motion: fitted,
         },
-    };
-    let lead = ka as i64 - a0 as i64; // frames from window start to A's key
-    let tail = (a0 + w) as i64 - ka as i64; // from the key to the window end
-    // B's key: b0 = kB − lead ≥ 0 and b1 = kB + tail ≤ nB − 2 (a frame of B
-    // after the window).
-    let fits = |k: i64| k - lead >= 0 && k + tail < nb as i64 - 1;
-    let sb: Vec<i64> = left_starts(&cb).into_iter().map(|s| s as i64).collect();
-    let (kb, b_ok) = match options.b_start {
-        Some(bs) => {
-            let want = bs as i64 + lead;
-            match sb
-                .iter()
-                .filter(|&&s| fits(s))
-                .min_by_key(|&&s| (s - want).abs())
-            {
-                Some(&k) if (k - want).abs() <= w as i64 => (k, true),
-                _ => (want, false),
-            }
-        }
-        None => match sb.iter().find(|&&s| fits(s)) {
-            Some(&k) => (k, true),
-            None => (lead, false),
-        },
-    };
-    if !fits(kb) {
-        return Err(Error::InvalidArgument(format!(
-            "B ({nb} frames) is too short for the window: B frames {}..{} are needed",
-            kb - lead,
-            kb + tail + 2
-        )));
-    }
-    let shift = kb - ka as i64;
-    let b_at = |t: usize| (t as i64 + shift) as usize; // only for t ≥ a0
-    let total = (nb as i64 - shift) as usize;
-    let b0 = b_at(a0);
+        report,
+        info,
+    ))
+}
 
-    // Align B to A at the window start: pelvis over pelvis, same heading.
-    let pel = map.pelvis();
-    let world_a = forward_kinematics(sk, ma.pose(a0), ma.frame_translations(a0));
-    let world_b = forward_kinematics(&b.skeleton, mb.pose(b0), mb.frame_translations(b0));
-    let hip_heading = |w: &[crate::WorldTransform]| {
-        let d = w[hips.0].position_world - w[hips.1].position_world;
-        if d.x.abs() + d.z.abs() < 1e-12 {
-            0.0
-        } else {
-            d.x.atan2(d.z)
+/// Step 3: the window and the time warp of B.
+struct Window {
+    /// The window's length, frames.
+    w: usize,
+    /// A's frame where the window starts.
+    a0: usize,
+    /// A's key (a left-foot contact start, or the window centre).
+    ka: usize,
+    /// B's key.
+    kb: i64,
+    /// Whether each key is a contact start.
+    a_ok: bool,
+    b_ok: bool,
+    /// `kB − kA`: output frame `t ≥ a0` plays B's frame `t + shift`.
+    shift: i64,
+    /// The output's frame count.
+    total: usize,
+    /// B's frame at the window start.
+    b0: usize,
+}
+
+impl Window {
+    fn choose(
+        ma: &Motion,
+        mb: &Motion,
+        ca: &Contacts,
+        cb: &Contacts,
+        options: &TransitionOptions,
+    ) -> Result<Window, Error> {
+        let (na, nb) = (ma.len(), mb.len());
+        let w = options
+            .window
+            .unwrap_or_else(|| ma.fps().round().max(2.0) as usize);
+        if w < 2 {
+            return Err(Error::InvalidArgument(format!(
+                "the transition window must be at least 2 frames, got {w}"
+            )));
         }
-    };
-    let yaw = hip_heading(&world_a) - hip_heading(&world_b);
-    let rot = DQuat::from_rotation_y(yaw);
-    let flat = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
-    let off = flat(world_a[pel].position_world) - rot * flat(world_b[pel].position_world);
-    // The joint that carries the alignment: the root, or the pelvis where
-    // both clips' roots stand still at the same pose and the pelvis is a
-    // translated child of the root (Bandai), so the root keeps its pose.
-    let still = |m: &Motion| {
-        m.poses().iter().all(|p| {
-            p.root_position.distance(m.pose(0).root_position) < 1e-9
-                && p.rotations[0].dot(m.pose(0).rotations[0]).abs() > 1.0 - 1e-12
+        if w >= na || w >= nb {
+            return Err(Error::InvalidArgument(format!(
+                "the {w}-frame window is longer than a clip (A {na} frames, B {nb})"
+            )));
+        }
+        let half = w / 2;
+        // A's key and the window start.
+        let sa = left_starts(ca);
+        let (a0, ka, a_ok) = match options.at {
+            Some(at) => {
+                if at + w > na {
+                    return Err(Error::InvalidArgument(format!(
+                        "window start {at}: the window {at}..{} runs past A's {na} frames",
+                        at + w
+                    )));
+                }
+                let centre = at + half;
+                match sa.iter().min_by_key(|&&s| s.abs_diff(centre)) {
+                    Some(&k) if k.abs_diff(centre) <= w => (at, k, true),
+                    _ => (at, centre, false),
+                }
+            }
+            None => match sa.iter().rev().find(|&&s| s >= half && s - half + w <= na) {
+                Some(&k) => (k - half, k, true),
+                None => {
+                    let at = (na - w) / 2;
+                    (at, at + half, false)
+                }
+            },
+        };
+        let lead = ka as i64 - a0 as i64; // frames from window start to A's key
+        let tail = (a0 + w) as i64 - ka as i64; // from the key to the window end
+        // B's key: b0 = kB − lead ≥ 0 and b1 = kB + tail ≤ nB − 2 (a frame
+        // of B after the window).
+        let fits = |k: i64| k - lead >= 0 && k + tail < nb as i64 - 1;
+        let sb: Vec<i64> = left_starts(cb).into_iter().map(|s| s as i64).collect();
+        let (kb, b_ok) = match options.b_start {
+            Some(bs) => {
+                let want = bs as i64 + lead;
+                match sb
+                    .iter()
+                    .filter(|&&s| fits(s))
+                    .min_by_key(|&&s| (s - want).abs())
+                {
+                    Some(&k) if (k - want).abs() <= w as i64 => (k, true),
+                    _ => (want, false),
+                }
+            }
+            None => match sb.iter().find(|&&s| fits(s)) {
+                Some(&k) => (k, true),
+                None => (lead, false),
+            },
+        };
+        if !fits(kb) {
+            return Err(Error::InvalidArgument(format!(
+                "B ({nb} frames) is too short for the window: B frames {}..{} are needed",
+                kb - lead,
+                kb + tail + 2
+            )));
+        }
+        let shift = kb - ka as i64;
+        Ok(Window {
+            w,
+            a0,
+            ka,
+            kb,
+            a_ok,
+            b_ok,
+            shift,
+            total: (nb as i64 - shift) as usize,
+            b0: (a0 as i64 + shift) as usize,
         })
-    };
-    let carrier_k = sk
-        .translated_joints()
-        .iter()
-        .position(|&t| t == pel)
-        .filter(|_| {
-            sk.parent(pel) == Some(0)
-                && still(ma)
-                && still(&mb)
-                && ma.pose(0).root_position.distance(mb.pose(0).root_position) < 1e-9
-                && ma.pose(0).rotations[0].dot(mb.pose(0).rotations[0]).abs() > 1.0 - 1e-12
-        });
-    let (p0, q0) = (mb.pose(0).root_position, mb.pose(0).rotations[0]);
-    let aligned = |f: usize| -> (Pose, Vec<DVec3>) {
+    }
+
+    /// B's frame played at output frame `t` (only for `t ≥ a0`).
+    fn b_at(&self, t: usize) -> usize {
+        (t as i64 + self.shift) as usize
+    }
+}
+
+/// Step 4: B turned about the vertical and moved so that at the window
+/// start its pelvis is over A's with A's heading.
+struct Alignment {
+    /// The turn, radians, and the horizontal translation.
+    yaw: f64,
+    rot: DQuat,
+    off: DVec3,
+    /// The translated joint (index among the translated joints) that
+    /// carries the alignment instead of the root, where both clips' roots
+    /// stand still at the same pose (Bandai).
+    carrier: Option<usize>,
+    /// The pelvis.
+    pelvis: usize,
+    /// B's root pose at frame 0.
+    p0: DVec3,
+    q0: DQuat,
+}
+
+impl Alignment {
+    /// From A's and B's skeletons and motions (B at A's frame rate).
+    fn new(
+        [sk, sk_b]: [&Skeleton; 2],
+        [ma, mb]: [&Motion; 2],
+        win: &Window,
+        hips: (usize, usize),
+        pel: usize,
+    ) -> Alignment {
+        let world_a = forward_kinematics(sk, ma.pose(win.a0), ma.frame_translations(win.a0));
+        let world_b = forward_kinematics(sk_b, mb.pose(win.b0), mb.frame_translations(win.b0));
+        let hip_heading = |w: &[crate::WorldTransform]| {
+            let d = w[hips.0].position_world - w[hips.1].position_world;
+            if d.x.abs() + d.z.abs() < 1e-12 {
+                0.0
+            } else {
+                d.x.atan2(d.z)
+            }
+        };
+        let yaw = hip_heading(&world_a) - hip_heading(&world_b);
+        let rot = DQuat::from_rotation_y(yaw);
+        let flat = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
+        let off = flat(world_a[pel].position_world) - rot * flat(world_b[pel].position_world);
+        // The joint that carries the alignment: the root, or the pelvis
+        // where both clips' roots stand still at the same pose and the
+        // pelvis is a translated child of the root (Bandai), so the root
+        // keeps its pose.
+        let still = |m: &Motion| {
+            m.poses().iter().all(|p| {
+                p.root_position.distance(m.pose(0).root_position) < 1e-9
+                    && p.rotations[0].dot(m.pose(0).rotations[0]).abs() > 1.0 - 1e-12
+            })
+        };
+        let carrier = sk
+            .translated_joints()
+            .iter()
+            .position(|&t| t == pel)
+            .filter(|_| {
+                sk.parent(pel) == Some(0)
+                    && still(ma)
+                    && still(mb)
+                    && ma.pose(0).root_position.distance(mb.pose(0).root_position) < 1e-9
+                    && ma.pose(0).rotations[0].dot(mb.pose(0).rotations[0]).abs() > 1.0 - 1e-12
+            });
+        Alignment {
+            yaw,
+            rot,
+            off,
+            carrier,
+            pelvis: pel,
+            p0: mb.pose(0).root_position,
+            q0: mb.pose(0).rotations[0],
+        }
+    }
+
+    /// B's frame `f`, aligned: its pose and translations.
+    fn aligned(&self, mb: &Motion, f: usize) -> (Pose, Vec<DVec3>) {
         let mut p = mb.pose(f).clone();
         let mut tr = mb.frame_translations(f).to_vec();
-        match carrier_k {
+        let (rot, off, p0, q0) = (self.rot, self.off, self.p0, self.q0);
+        match self.carrier {
             None => {
                 p.root_position = rot * p.root_position + off;
                 p.rotations[0] = (rot * p.rotations[0]).normalize();
@@ -401,15 +529,26 @@ pub fn transition(
             Some(k) => {
                 let world = rot * (p0 + q0 * tr[k]) + off;
                 tr[k] = q0.inverse() * (world - p0);
+                let pel = self.pelvis;
                 p.rotations[pel] = (q0.inverse() * rot * q0 * p.rotations[pel]).normalize();
             }
         }
         (p, tr)
-    };
+    }
+}
 
-    // Blend. Translated children of the root (a pelvis with position
-    // channels) are blended in world coordinates, so that the turn of the
-    // root does not swing them on an arc.
+/// Step 5: A before the window, the aligned and warped B after it, and
+/// over it the smooth blend of the two. Translated children of the root
+/// (a pelvis with position channels) are blended in world coordinates,
+/// so that the turn of the root does not swing them on an arc.
+fn blend(
+    sk: &Skeleton,
+    ma: &Motion,
+    mb: &Motion,
+    win: &Window,
+    align: &Alignment,
+) -> Result<Motion, Error> {
+    let (a0, w, total) = (win.a0, win.w, win.total);
     let translated = sk.translated_joints();
     let root_child: Vec<bool> = translated
         .iter()
@@ -422,14 +561,14 @@ pub fn transition(
             poses.push(ma.pose(t).clone());
             translations.extend_from_slice(ma.frame_translations(t));
         } else if t >= a0 + w {
-            let (p, tr) = aligned(b_at(t));
+            let (p, tr) = align.aligned(mb, win.b_at(t));
             poses.push(p);
             translations.extend(tr);
         } else {
             let u = (t - a0) as f64 / w as f64;
             let alpha = u * u * (3.0 - 2.0 * u);
             let pa_t = ma.pose(t);
-            let (pb_t, tb_t) = aligned(b_at(t));
+            let (pb_t, tb_t) = align.aligned(mb, win.b_at(t));
             let rotations: Vec<DQuat> = pa_t
                 .rotations
                 .iter()
@@ -450,10 +589,20 @@ pub fn transition(
             poses.push(Pose::new(root_p, rotations));
         }
     }
-    let blended = Motion::new(sk, ma.frame_time(), poses, translations)?;
-    let cm = detect_contacts_with_height(sk, &blended, &map, h, &options.contacts)?;
+    Motion::new(sk, ma.frame_time(), poses, translations)
+}
 
-    // Heel contacts: A before the window, B after, the blend inside.
+/// Step 6: the heel contacts (A's before the window, B's warped after it,
+/// the blend's inside it; overlapping ones of a foot merged), each
+/// holding its ankle at its mean position in the blended motion.
+/// `contacts` are A's, B's and the blend's.
+fn heel_holds(
+    sk: &Skeleton,
+    blended: &Motion,
+    [ca, cb, cm]: [&Contacts; 3],
+    win: &Window,
+) -> Result<(FrameConstraints, Vec<PlantedContact>), Error> {
+    let (a0, w, total, shift) = (win.a0, win.w, win.total, win.shift);
     let mut constraints = FrameConstraints::new();
     let mut planted = Vec::new();
     for foot in Foot::BOTH {
@@ -491,40 +640,7 @@ pub fn transition(
             });
         }
     }
-    let mut fit = options.fit.clone();
-    if carrier_k.is_some() && fit.rigidity.is_none() {
-        // A still root that only holds the rig: keep its rotation (the
-        // pelvis turns instead) and the root translation as stiff as the
-        // fitter's default.
-        let mut r = Rigidity::for_skeleton(sk);
-        r.set(0, 40.0)?;
-        r.set(1, 1e4)?;
-        fit = fit.rigidity(r);
-    }
-    let limits = limits_for(sk, &blended, &map, options.limits.as_ref())?;
-    let (fitted, report) = fit_motion(sk, &blended, &constraints, &limits, h, &fit)?;
-    let fitted = TravelJoint::detect(sk, ma, h).carry(sk, &fitted)?;
-    let info = TransitionInfo {
-        window_start: a0,
-        window_frames: w,
-        b_window_start: b0,
-        a_key: ka,
-        b_key: kb as usize,
-        phase_aligned: a_ok && b_ok,
-        heading_degrees: yaw.to_degrees(),
-        translation_xz: [off.x, off.z],
-        resampled_b,
-        frames: total,
-        contacts: planted,
-    };
-    Ok((
-        Clip {
-            skeleton: sk.clone(),
-            motion: fitted,
-        },
-        report,
-        info,
-    ))
+    Ok((constraints, planted))
 }
 
 #[cfg(test)]
