@@ -57,7 +57,7 @@ use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
 use crate::ik::{HumanoidLimitOptions, Rigidity, limits_for};
 use crate::{
     Channel, Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, TravelJoint,
-    character_height, detect_contacts_with_height,
+    WorldTransform, character_height, detect_contacts_with_height,
 };
 
 /// A part of the body whose bones a [`ScaleCurve`] scales.
@@ -377,207 +377,38 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
             )));
         }
     }
-    let n = m.len();
-    let nj = sk.len();
-    // The joint that carries the travel: the root, or the pelvis where the
-    // root stands still and the pelvis has position channels (Bandai).
-    let pelvis = map.pelvis();
-    let root_static = m.poses().iter().all(|p| {
-        p.root_position.distance(m.pose(0).root_position) < 1e-9
-            && p.rotations[0].dot(m.pose(0).rotations[0]).abs() > 1.0 - 1e-12
-    });
-    let carrier_k = sk
-        .translated_joints()
-        .iter()
-        .position(|&t| t == pelvis)
-        .filter(|_| root_static && sk.parent(pelvis) == Some(0));
-    let (p0, q0) = (m.pose(0).root_position, m.pose(0).rotations[0]);
-    let travel = |f: usize| -> DVec3 {
-        match carrier_k {
-            Some(k) => p0 + q0 * m.frame_translations(f)[k],
-            None => m.pose(f).root_position,
-        }
-    };
-    // Per-joint list of curves; the leg scale for the travel and stride.
-    let mut joint_curves: Vec<Vec<&ScaleCurve>> = vec![Vec::new(); nj];
-    let mut leg_curves: Vec<&ScaleCurve> = Vec::new();
-    for (part, curve) in &options.curves {
-        for j in part_joints(sk, &map, *part)? {
-            if carrier_k.is_none() || j != pelvis {
-                joint_curves[j].push(curve);
-            }
-        }
-        if matches!(part, BodyPart::Legs | BodyPart::All) {
-            leg_curves.push(curve);
-        }
-    }
-    let scale_of = |curves: &[&ScaleCurve], t: f64| curves.iter().map(|c| c.at(t)).product::<f64>();
-    let leg = |t: f64| scale_of(&leg_curves, t);
-
+    // 3. (first) the joint that carries the travel; 1. the scale curves.
+    let carrier = Carrier::of(sk, m, map.pelvis());
+    let curves = Curves::new(sk, &map, options, &carrier)?;
     // Contacts and floor of the input.
     let h = character_height(sk, Some(m));
     let travel_joint = TravelJoint::detect(sk, m, h);
     let contacts = detect_contacts_with_height(sk, m, &map, h, &options.contacts)?;
     let floor = contacts.floor;
-
-    // The travel: scaled height above the floor and scaled horizontal
-    // velocity (world coordinates).
-    let mut new_travel = Vec::with_capacity(n);
-    let mut prev = DVec3::ZERO;
-    for f in 0..n {
-        let p = travel(f);
-        let r = if f == 0 {
-            DVec3::new(p.x, 0.0, p.z)
-        } else {
-            let d = p - travel(f - 1);
-            prev + leg(f as f64 - 0.5) * DVec3::new(d.x, 0.0, d.z)
-        };
-        prev = r;
-        new_travel.push(DVec3::new(r.x, floor + leg(f as f64) * (p.y - floor), r.z));
-    }
-
-    // The output skeleton: position channels on every scaled joint.
-    let scaled: Vec<bool> = joint_curves.iter().map(|c| !c.is_empty()).collect();
-    let old_translated = sk.translated_joints();
-    let mut joints = sk.joints().to_vec();
-    for (j, joint) in joints.iter_mut().enumerate().skip(1) {
-        if scaled[j] && !joint.has_position_channels() {
-            let mut ch = vec![Channel::Xposition, Channel::Yposition, Channel::Zposition];
-            ch.extend(joint.channels.iter().copied());
-            joint.channels = ch;
-        }
-    }
-    let mut out_sk = Skeleton::new(joints)?;
-    let new_translated = out_sk.translated_joints().to_vec();
-    let local = |f: usize, j: usize| -> DVec3 {
-        if carrier_k.is_some() && j == pelvis {
-            return q0.inverse() * (new_travel[f] - p0);
-        }
-        match old_translated.iter().position(|&t| t == j) {
-            Some(k) => m.frame_translations(f)[k],
-            None => sk.joint(j).offset,
-        }
+    // 3. The travel: scaled height above the floor and horizontal velocity.
+    let new_travel = carrier.scaled_travel(m, &curves, floor);
+    // 2. The time-varying skeleton and the scaled motion.
+    let (out_sk, scaled_motion) = scaled_motion(sk, m, &carrier, &curves, &new_travel)?;
+    // 4. The footprints, chained by the scaled stride; 5. the feet held.
+    let input = Input {
+        m,
+        worlds: crate::feet::all_worlds(sk, m),
+        contacts: &contacts,
+        h,
+        floor,
     };
-    let mut translations = Vec::with_capacity(n * new_translated.len());
-    for f in 0..n {
-        for &j in &new_translated {
-            translations.push(local(f, j) * scale_of(&joint_curves[j], f as f64));
-        }
-    }
-    for &j in &new_translated {
-        out_sk.set_offset(j, local(0, j) * scale_of(&joint_curves[j], 0.0))?;
-    }
-    let mut poses: Vec<Pose> = m.poses().to_vec();
-    if carrier_k.is_none() {
-        for (pose, r) in poses.iter_mut().zip(&new_travel) {
-            pose.root_position = *r;
-        }
-    }
-    let root_h: Vec<DVec3> = new_travel
-        .iter()
-        .map(|r| DVec3::new(r.x, 0.0, r.z))
-        .collect();
-    let scaled_motion = Motion::new(&out_sk, m.frame_time(), poses, translations)?;
-
-    // Footprints: heel contacts, chained by the scaled stride. `w[f]` and
-    // `ws[f]`: the carrier's horizontal travel up to frame f, unscaled and
-    // scaled by s(f − ½) per frame (for the stride's mean scale).
-    let mut w = Vec::with_capacity(n);
-    let mut ws = Vec::with_capacity(n);
-    let (mut acc, mut acc_s) = (0.0, 0.0);
-    for f in 0..n {
-        if f > 0 {
-            let d = travel(f) - travel(f - 1);
-            let step = DVec3::new(d.x, 0.0, d.z).length();
-            acc += step;
-            acc_s += leg(f as f64 - 0.5) * step;
-        }
-        w.push(acc);
-        ws.push(acc_s);
-    }
-    let stride_scale = |a: usize, b: usize| -> f64 {
-        let d = w[b] - w[a];
-        if d > 1e-9 * h {
-            (ws[b] - ws[a]) / d
-        } else {
-            leg(b as f64)
-        }
-    };
-    // Per foot contact its footprint `Q_c`; the free ankle trajectory
-    // through it is the input's, scaled by s(f) about the input's mean
-    // ankle position `P_c` and placed at `Q_c`, so each foot point can be
-    // held through its own contacts (`crate::feet`).
-    let worlds_in = crate::feet::all_worlds(sk, m);
     let ease = options.holds.ease_frames(m.fps());
-    let mut prints: [Vec<(DVec3, DVec3)>; 2] = [Vec::new(), Vec::new()];
-    let mut nears: [Vec<Option<usize>>; 2] = [Vec::new(), Vec::new()];
-    let feet = Foot::BOTH.map(|f| FitFoot::of_contacts(&contacts, f));
-    for (k, foot) in Foot::BOTH.into_iter().enumerate() {
-        let fc = contacts.foot(foot);
-        let ankle = fc.heel_joint;
-        let mut last: Option<(DVec3, DVec3, usize)> = None; // (P_c, Q_c) horizontal, m_c
-        for r in &fc.foot {
-            let r = r.start.min(n)..r.end.min(n);
-            let mut mean = DVec3::ZERO;
-            for f in r.clone() {
-                mean += worlds_in[f][ankle].position_world;
-            }
-            mean /= r.len().max(1) as f64;
-            let mid = (r.start + r.end.max(r.start + 1) - 1) / 2;
-            let s = leg(mid as f64);
-            let p = DVec3::new(mean.x, 0.0, mean.z);
-            let q = match last {
-                None => {
-                    let rp = travel(mid);
-                    root_h[mid] + s * (p - DVec3::new(rp.x, 0.0, rp.z))
-                }
-                Some((pp, pq, pm)) => pq + stride_scale(pm, mid) * (p - pp),
-            };
-            last = Some((p, q, mid));
-            prints[k].push((p, q));
-        }
-        nears[k] = crate::feet::nearest_interval(&fc.foot, n, ease);
-    }
-    let ankle = |foot: Foot, f: usize| {
-        let k = usize::from(foot == Foot::Right);
-        let w = worlds_in[f][feet[k].ankle];
-        let x = w.position_world;
-        let s = leg(f as f64);
-        let pos = match nears[k][f] {
-            Some(c) => {
-                let (p, q) = prints[k][c];
-                let d = DVec3::new(x.x, 0.0, x.z) - p;
-                DVec3::new(q.x + s * d.x, floor + s * (x.y - floor), q.z + s * d.z)
-            }
-            None => x,
-        };
-        (pos, w.rotation_world)
-    };
-    let identity = |_: Foot, _: usize| Placement {
-        rotation: glam::DQuat::IDENTITY,
-        from: DVec3::ZERO,
-        to: DVec3::ZERO,
-    };
-    let leg_scale = |f: usize| leg(f as f64);
-    let worlds_out = crate::feet::all_worlds(&out_sk, &scaled_motion);
-    let mut constraints = FrameConstraints::new();
-    add_contact_holds(
-        &mut constraints,
-        &HoldProblem {
-            motion: &scaled_motion,
-            worlds: &worlds_out,
-            contacts: &contacts,
-            feet,
-            height: h,
-            ground: &Ground::Flat(floor),
-            ankle: &ankle,
-            placement: &identity,
-            clearance_scale: &leg_scale,
-        },
+    let prints = Footprints::place(&input, &carrier, &curves, &new_travel, ease);
+    let constraints = hold_feet(
+        &input,
+        (&out_sk, &scaled_motion),
+        &prints,
+        &curves,
         &options.holds,
     )?;
+    // 6. The fit.
     let mut fit = options.fit.clone();
-    if carrier_k.is_some() && fit.rigidity.is_none() {
+    if carrier.k.is_some() && fit.rigidity.is_none() {
         // A still root that only holds the rig: keep its rotation (the
         // pelvis turns instead), the root translation as stiff as the
         // fitter's default.
@@ -596,6 +427,322 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
         },
         report,
     ))
+}
+
+/// Step 3's carrier of the travel: the root, or the pelvis where the root
+/// stands still and the pelvis has position channels (Bandai).
+struct Carrier {
+    /// The pelvis's index among the translated joints when it carries.
+    k: Option<usize>,
+    pelvis: usize,
+    /// The root's pose at frame 0.
+    p0: DVec3,
+    q0: glam::DQuat,
+}
+
+impl Carrier {
+    fn of(sk: &Skeleton, m: &Motion, pelvis: usize) -> Carrier {
+        let root_static = m.poses().iter().all(|p| {
+            p.root_position.distance(m.pose(0).root_position) < 1e-9
+                && p.rotations[0].dot(m.pose(0).rotations[0]).abs() > 1.0 - 1e-12
+        });
+        let k = sk
+            .translated_joints()
+            .iter()
+            .position(|&t| t == pelvis)
+            .filter(|_| root_static && sk.parent(pelvis) == Some(0));
+        Carrier {
+            k,
+            pelvis,
+            p0: m.pose(0).root_position,
+            q0: m.pose(0).rotations[0],
+        }
+    }
+
+    /// The carrier's world position at frame `f` of the input.
+    fn travel(&self, m: &Motion, f: usize) -> DVec3 {
+        match self.k {
+            Some(k) => self.p0 + self.q0 * m.frame_translations(f)[k],
+            None => m.pose(f).root_position,
+        }
+    }
+
+    /// `r'(f)`: the carrier's height above the floor scaled by `s(f)` and
+    /// its horizontal velocity by `s(f − ½)` (world coordinates).
+    fn scaled_travel(&self, m: &Motion, curves: &Curves<'_>, floor: f64) -> Vec<DVec3> {
+        let n = m.len();
+        let mut new_travel = Vec::with_capacity(n);
+        let mut prev = DVec3::ZERO;
+        for f in 0..n {
+            let p = self.travel(m, f);
+            let r = if f == 0 {
+                DVec3::new(p.x, 0.0, p.z)
+            } else {
+                let d = p - self.travel(m, f - 1);
+                prev + curves.leg(f as f64 - 0.5) * DVec3::new(d.x, 0.0, d.z)
+            };
+            prev = r;
+            new_travel.push(DVec3::new(
+                r.x,
+                floor + curves.leg(f as f64) * (p.y - floor),
+                r.z,
+            ));
+        }
+        new_travel
+    }
+}
+
+/// Step 1: per joint the curves that scale it, and the leg scale `s(f)`
+/// for the travel and the stride.
+struct Curves<'a> {
+    joint: Vec<Vec<&'a ScaleCurve>>,
+    leg: Vec<&'a ScaleCurve>,
+}
+
+impl<'a> Curves<'a> {
+    fn new(
+        sk: &Skeleton,
+        map: &HumanoidMap,
+        options: &'a MorphOptions,
+        carrier: &Carrier,
+    ) -> Result<Self, Error> {
+        let mut joint: Vec<Vec<&ScaleCurve>> = vec![Vec::new(); sk.len()];
+        let mut leg: Vec<&ScaleCurve> = Vec::new();
+        for (part, curve) in &options.curves {
+            for j in part_joints(sk, map, *part)? {
+                if carrier.k.is_none() || j != carrier.pelvis {
+                    joint[j].push(curve);
+                }
+            }
+            if matches!(part, BodyPart::Legs | BodyPart::All) {
+                leg.push(curve);
+            }
+        }
+        Ok(Curves { joint, leg })
+    }
+
+    /// The product of `curves` at time `t` (frames).
+    fn product(curves: &[&ScaleCurve], t: f64) -> f64 {
+        curves.iter().map(|c| c.at(t)).product::<f64>()
+    }
+
+    /// Joint `j`'s scale at `t`.
+    fn of_joint(&self, j: usize, t: f64) -> f64 {
+        Self::product(&self.joint[j], t)
+    }
+
+    /// The leg scale `s(t)`.
+    fn leg(&self, t: f64) -> f64 {
+        Self::product(&self.leg, t)
+    }
+}
+
+/// Step 2: the output skeleton (position channels on every scaled joint,
+/// frame 0's OFFSETs) and the scaled motion, its carrier on the scaled
+/// travel.
+fn scaled_motion(
+    sk: &Skeleton,
+    m: &Motion,
+    carrier: &Carrier,
+    curves: &Curves<'_>,
+    new_travel: &[DVec3],
+) -> Result<(Skeleton, Motion), Error> {
+    let n = m.len();
+    let scaled: Vec<bool> = curves.joint.iter().map(|c| !c.is_empty()).collect();
+    let old_translated = sk.translated_joints();
+    let mut joints = sk.joints().to_vec();
+    for (j, joint) in joints.iter_mut().enumerate().skip(1) {
+        if scaled[j] && !joint.has_position_channels() {
+            let mut ch = vec![Channel::Xposition, Channel::Yposition, Channel::Zposition];
+            ch.extend(joint.channels.iter().copied());
+            joint.channels = ch;
+        }
+    }
+    let mut out_sk = Skeleton::new(joints)?;
+    let new_translated = out_sk.translated_joints().to_vec();
+    let local = |f: usize, j: usize| -> DVec3 {
+        if carrier.k.is_some() && j == carrier.pelvis {
+            return carrier.q0.inverse() * (new_travel[f] - carrier.p0);
+        }
+        match old_translated.iter().position(|&t| t == j) {
+            Some(k) => m.frame_translations(f)[k],
+            None => sk.joint(j).offset,
+        }
+    };
+    let mut translations = Vec::with_capacity(n * new_translated.len());
+    for f in 0..n {
+        for &j in &new_translated {
+            translations.push(local(f, j) * curves.of_joint(j, f as f64));
+        }
+    }
+    for &j in &new_translated {
+        out_sk.set_offset(j, local(0, j) * curves.of_joint(j, 0.0))?;
+    }
+    let mut poses: Vec<Pose> = m.poses().to_vec();
+    if carrier.k.is_none() {
+        for (pose, r) in poses.iter_mut().zip(new_travel) {
+            pose.root_position = *r;
+        }
+    }
+    let motion = Motion::new(&out_sk, m.frame_time(), poses, translations)?;
+    Ok((out_sk, motion))
+}
+
+/// Step 4: per foot and contact its footprint `(P_c, Q_c)` (horizontal),
+/// and per frame the contact whose free trajectory it follows.
+struct Footprints {
+    prints: [Vec<(DVec3, DVec3)>; 2],
+    nears: [Vec<Option<usize>>; 2],
+}
+
+impl Footprints {
+    fn place(
+        input: &Input<'_>,
+        carrier: &Carrier,
+        curves: &Curves<'_>,
+        new_travel: &[DVec3],
+        ease: usize,
+    ) -> Footprints {
+        let Input {
+            m,
+            worlds: ref worlds_in,
+            contacts,
+            h,
+            ..
+        } = *input;
+        let n = m.len();
+        let root_h: Vec<DVec3> = new_travel
+            .iter()
+            .map(|r| DVec3::new(r.x, 0.0, r.z))
+            .collect();
+        // `w[f]` and `ws[f]`: the carrier's horizontal travel up to frame
+        // f, unscaled and scaled by s(f − ½) per frame (for the stride's
+        // mean scale).
+        let mut w = Vec::with_capacity(n);
+        let mut ws = Vec::with_capacity(n);
+        let (mut acc, mut acc_s) = (0.0, 0.0);
+        for f in 0..n {
+            if f > 0 {
+                let d = carrier.travel(m, f) - carrier.travel(m, f - 1);
+                let step = DVec3::new(d.x, 0.0, d.z).length();
+                acc += step;
+                acc_s += curves.leg(f as f64 - 0.5) * step;
+            }
+            w.push(acc);
+            ws.push(acc_s);
+        }
+        let stride_scale = |a: usize, b: usize| -> f64 {
+            let d = w[b] - w[a];
+            if d > 1e-9 * h {
+                (ws[b] - ws[a]) / d
+            } else {
+                curves.leg(b as f64)
+            }
+        };
+        let mut out = Footprints {
+            prints: [Vec::new(), Vec::new()],
+            nears: [Vec::new(), Vec::new()],
+        };
+        for (k, foot) in Foot::BOTH.into_iter().enumerate() {
+            let fc = contacts.foot(foot);
+            let ankle = fc.heel_joint;
+            let mut last: Option<(DVec3, DVec3, usize)> = None; // (P_c, Q_c) horizontal, m_c
+            for r in &fc.foot {
+                let r = r.start.min(n)..r.end.min(n);
+                let mut mean = DVec3::ZERO;
+                for f in r.clone() {
+                    mean += worlds_in[f][ankle].position_world;
+                }
+                mean /= r.len().max(1) as f64;
+                let mid = (r.start + r.end.max(r.start + 1) - 1) / 2;
+                let s = curves.leg(mid as f64);
+                let p = DVec3::new(mean.x, 0.0, mean.z);
+                let q = match last {
+                    None => {
+                        let rp = carrier.travel(m, mid);
+                        root_h[mid] + s * (p - DVec3::new(rp.x, 0.0, rp.z))
+                    }
+                    Some((pp, pq, pm)) => pq + stride_scale(pm, mid) * (p - pp),
+                };
+                last = Some((p, q, mid));
+                out.prints[k].push((p, q));
+            }
+            out.nears[k] = crate::feet::nearest_interval(&fc.foot, n, ease);
+        }
+        out
+    }
+}
+
+/// The input as steps 4–5 read it: the motion, every frame's world
+/// transforms, the contacts, the character height and the floor.
+struct Input<'a> {
+    m: &'a Motion,
+    worlds: Vec<Vec<WorldTransform>>,
+    contacts: &'a crate::Contacts,
+    h: f64,
+    floor: f64,
+}
+
+/// Step 5: through each contact, and the eased frames around it, the
+/// foot's free trajectory is the input ankle scaled by `s(f)` about `P_c`
+/// and placed at `Q_c`, with the input's rotation; each foot point is held
+/// through its own contacts above the floor by its clearance times `s(f)`
+/// ([`crate::feet`]). `out` is the output skeleton and the scaled motion.
+fn hold_feet(
+    input: &Input<'_>,
+    out: (&Skeleton, &Motion),
+    prints: &Footprints,
+    curves: &Curves<'_>,
+    holds: &HoldOptions,
+) -> Result<FrameConstraints, Error> {
+    let (out_sk, scaled_motion) = out;
+    let Input {
+        worlds: ref worlds_in,
+        contacts,
+        h,
+        floor,
+        ..
+    } = *input;
+    let feet = Foot::BOTH.map(|f| FitFoot::of_contacts(contacts, f));
+    let ankle = |foot: Foot, f: usize| {
+        let k = usize::from(foot == Foot::Right);
+        let w = worlds_in[f][feet[k].ankle];
+        let x = w.position_world;
+        let s = curves.leg(f as f64);
+        let pos = match prints.nears[k][f] {
+            Some(c) => {
+                let (p, q) = prints.prints[k][c];
+                let d = DVec3::new(x.x, 0.0, x.z) - p;
+                DVec3::new(q.x + s * d.x, floor + s * (x.y - floor), q.z + s * d.z)
+            }
+            None => x,
+        };
+        (pos, w.rotation_world)
+    };
+    let identity = |_: Foot, _: usize| Placement {
+        rotation: glam::DQuat::IDENTITY,
+        from: DVec3::ZERO,
+        to: DVec3::ZERO,
+    };
+    let leg_scale = |f: usize| curves.leg(f as f64);
+    let worlds_out = crate::feet::all_worlds(out_sk, scaled_motion);
+    let mut constraints = FrameConstraints::new();
+    add_contact_holds(
+        &mut constraints,
+        &HoldProblem {
+            motion: scaled_motion,
+            worlds: &worlds_out,
+            contacts,
+            feet,
+            height: h,
+            ground: &Ground::Flat(floor),
+            ankle: &ankle,
+            placement: &identity,
+            clearance_scale: &leg_scale,
+        },
+        holds,
+    )?;
+    Ok(constraints)
 }
 
 #[cfg(test)]
