@@ -563,6 +563,73 @@ pub fn terrain_edit(
     options: &TerrainEditOptions,
 ) -> Result<(Clip, FitReport, TerrainEditInfo), Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
+    check_options(m, options)?;
+    let map = HumanoidMap::detect(sk);
+    let h = character_height(sk, Some(m));
+    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
+    let ground = contacts.ground_toe.min(contacts.ground_heel);
+    // The terrain, over the feet's whole travel.
+    let terrain = Arc::new(build_terrain(sk, m, &contacts, h, &options.terrain)?);
+    let travel = TravelJoint::detect(sk, m, h);
+    let worlds = crate::feet::all_worlds(sk, m);
+    // 1. Each contact moved onto the surface.
+    let max_tilt = options.max_tilt_degrees.to_radians();
+    let (placements, lifted) = place_contacts(sk, &worlds, &contacts, &terrain, ground, max_tilt);
+    // 2–3. Held point by point (heel, ball, tip), eased in and out; every
+    // foot point kept above the terrain where it is not held.
+    let mut fc = FrameConstraints::new();
+    let surface: Arc<dyn HeightField> = terrain.clone();
+    let holds = HoldOptions {
+        keep_above: options.keep_feet_above,
+        ..options.holds
+    };
+    add_placed_contact_holds(
+        &mut fc,
+        m,
+        &worlds,
+        &contacts,
+        &Ground::Surface(surface),
+        &holds,
+        &|foot, i| placements[usize::from(foot == Foot::Right)][i],
+    )?;
+    // 4. The doorways at the frames where the head's top is near one.
+    let mut doors = Doors::new(sk, &map, options, h)?;
+    doors.near(&mut fc, &worlds)?;
+    // 5. The fit, refitted while the edited head enters more doorways.
+    let limits = limits_for(sk, m, &map, options.limits.as_ref())?;
+    let (mut motion, mut report) = fit_motion(sk, m, &fc, &limits, h, &options.fit)?;
+    for _ in 0..6 {
+        if !doors.entered(&mut fc, sk, &motion)? {
+            break;
+        }
+        (motion, report) = fit_motion(sk, m, &fc, &limits, h, &options.fit)?;
+    }
+    // 6. The travel back on the joint that carried it (the fitter moved the
+    // root).
+    let motion = travel.carry(sk, &motion)?;
+    let info = TerrainEditInfo {
+        scene: TerrainScene {
+            terrain: (*terrain).clone(),
+            doorways: options.doorways.clone(),
+        },
+        height: h,
+        ground,
+        contacts: lifted,
+        doorway_frames: doors.frames(),
+        constraints: fc.len(),
+    };
+    Ok((
+        Clip {
+            skeleton: sk.clone(),
+            motion,
+        },
+        report,
+        info,
+    ))
+}
+
+/// The options [`terrain_edit`] checks before it starts.
+fn check_options(m: &Motion, options: &TerrainEditOptions) -> Result<(), Error> {
     if m.is_empty() {
         return Err(Error::InvalidArgument("the clip has no frames".into()));
     }
@@ -578,20 +645,22 @@ pub fn terrain_edit(
             options.doorway_margin
         )));
     }
-    let map = HumanoidMap::detect(sk);
-    let h = character_height(sk, Some(m));
-    let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
-    let ground = contacts.ground_toe.min(contacts.ground_heel);
+    Ok(())
+}
 
-    // The terrain, over the feet's whole travel.
-    let terrain = Arc::new(build_terrain(sk, m, &contacts, h, &options.terrain)?);
-    let travel = TravelJoint::detect(sk, m, h);
-    let max_tilt = options.max_tilt_degrees.to_radians();
-
-    let mut fc = FrameConstraints::new();
+/// Step 1: per foot and contact, its placement on the terrain (the
+/// contact's pivot, between ankle and toe at its middle frame, moved onto
+/// the surface and the foot tilted towards the surface's normal by at most
+/// `max_tilt`), and what the report says of it.
+fn place_contacts(
+    sk: &Skeleton,
+    worlds: &[Vec<WorldTransform>],
+    contacts: &Contacts,
+    terrain: &Terrain,
+    ground: f64,
+    max_tilt: f64,
+) -> ([Vec<Placement>; 2], Vec<LiftedContact>) {
     let mut lifted = Vec::new();
-    let mut world: Vec<WorldTransform> = Vec::new();
-    let worlds = crate::feet::all_worlds(sk, m);
     let mut placements: [Vec<Placement>; 2] = [Vec::new(), Vec::new()];
     for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let c = contacts.foot(foot);
@@ -623,50 +692,62 @@ pub fn terrain_edit(
             });
         }
     }
-    // Each contact moved onto the surface, then held point by point
-    // (heel, ball, tip), eased in and out; every foot point kept above
-    // the terrain where it is not held.
-    let surface: Arc<dyn HeightField> = terrain.clone();
-    let holds = HoldOptions {
-        keep_above: options.keep_feet_above,
-        ..options.holds
-    };
-    add_placed_contact_holds(
-        &mut fc,
-        m,
-        &worlds,
-        &contacts,
-        &Ground::Surface(surface),
-        &holds,
-        &|foot, i| placements[usize::from(foot == Foot::Right)][i],
-    )?;
+    (placements, lifted)
+}
 
-    // Doorways: constrain the frames where the head's top is within a
-    // footprint (grown by the margin and 15 % of the height) in the
-    // original; the edit moves the head, so after each fit the frames
-    // where it has entered a footprint unconstrained are added and the
-    // motion refitted (at most 6 more fits).
-    let mut door_frames = std::collections::BTreeSet::new();
-    let head = if options.doorways.is_empty() {
-        None
-    } else {
-        Some(head_point(sk, &map).ok_or_else(|| {
-            Error::InvalidArgument(
-                "doorways need a head, and no head joint was found in the skeleton".into(),
-            )
-        })?)
-    };
-    let margin = options.doorway_margin * h;
-    let add_door = |fc: &mut FrameConstraints,
-                    f: usize,
-                    d: usize,
-                    head: BodyPoint,
-                    done: &mut std::collections::BTreeSet<(usize, usize)>|
-     -> Result<(), Error> {
-        if !done.insert((f, d)) {
+/// Step 4's doorways: the head's top and the chest kept below a doorway's
+/// ceiling less the margin at the frames where the head's top is within
+/// its footprint.
+struct Doors<'a> {
+    options: &'a TerrainEditOptions,
+    map: &'a HumanoidMap,
+    /// The head's top (`None` without doorways).
+    head: Option<BodyPoint>,
+    /// The margin, in the skeleton's units, and the character height.
+    margin: f64,
+    h: f64,
+    /// The `(frame, doorway)` pairs constrained so far.
+    done: std::collections::BTreeSet<(usize, usize)>,
+    /// Forward-kinematics scratch.
+    world: Vec<WorldTransform>,
+}
+
+impl<'a> Doors<'a> {
+    fn new(
+        sk: &Skeleton,
+        map: &'a HumanoidMap,
+        options: &'a TerrainEditOptions,
+        h: f64,
+    ) -> Result<Self, Error> {
+        let head = if options.doorways.is_empty() {
+            None
+        } else {
+            Some(head_point(sk, map).ok_or_else(|| {
+                Error::InvalidArgument(
+                    "doorways need a head, and no head joint was found in the skeleton".into(),
+                )
+            })?)
+        };
+        Ok(Doors {
+            options,
+            map,
+            head,
+            margin: options.doorway_margin * h,
+            h,
+            done: std::collections::BTreeSet::new(),
+            world: Vec::new(),
+        })
+    }
+
+    /// Doorway `d`'s constraints at frame `f`, once.
+    fn add(&mut self, fc: &mut FrameConstraints, f: usize, d: usize) -> Result<(), Error> {
+        let Some(head) = self.head else {
+            return Ok(());
+        };
+        if !self.done.insert((f, d)) {
             return Ok(());
         }
-        let ceiling = options.doorways[d].height() - margin;
+        let ceiling = self.options.doorways[d].height() - self.margin;
         fc.add(
             f,
             Constraint::new(ConstraintKind::BelowHeight {
@@ -674,7 +755,7 @@ pub fn terrain_edit(
                 max_height: ceiling,
             })?,
         );
-        if let Some(chest) = map.chest() {
+        if let Some(chest) = self.map.chest() {
             fc.add(
                 f,
                 Constraint::new(ConstraintKind::BelowHeight {
@@ -684,70 +765,68 @@ pub fn terrain_edit(
             );
         }
         Ok(())
-    };
-    if let Some(head) = head {
-        for (f, w) in worlds.iter().enumerate() {
-            let hp = world_point(w, head);
-            for (d, door) in options.doorways.iter().enumerate() {
-                if door.contains(hp.x, hp.z, margin + 0.15 * h) {
-                    add_door(&mut fc, f, d, head, &mut door_frames)?;
-                }
-            }
-        }
     }
 
-    let limits = limits_for(sk, m, &map, options.limits.as_ref())?;
-    let (mut motion, mut report) = fit_motion(sk, m, &fc, &limits, h, &options.fit)?;
-    if let Some(head) = head {
-        for _ in 0..6 {
-            let before = door_frames.len();
-            for f in 0..motion.len() {
-                forward_kinematics_into(
-                    sk,
-                    motion.pose(f),
-                    motion.frame_translations(f),
-                    &mut world,
-                );
-                let hp = world_point(&world, head);
-                for (d, door) in options.doorways.iter().enumerate() {
-                    if door.contains(hp.x, hp.z, margin) {
-                        add_door(&mut fc, f, d, head, &mut door_frames)?;
-                    }
+    /// Constrains the frames where the input's head's top (`worlds`) is
+    /// within a footprint grown by the margin and 15 % of the height.
+    fn near(
+        &mut self,
+        fc: &mut FrameConstraints,
+        worlds: &[Vec<WorldTransform>],
+    ) -> Result<(), Error> {
+        let Some(head) = self.head else {
+            return Ok(());
+        };
+        let grow = self.margin + 0.15 * self.h;
+        for (f, w) in worlds.iter().enumerate() {
+            let hp = world_point(w, head);
+            for d in 0..self.options.doorways.len() {
+                if self.options.doorways[d].contains(hp.x, hp.z, grow) {
+                    self.add(fc, f, d)?;
                 }
             }
-            if door_frames.len() == before {
-                break;
-            }
-            (motion, report) = fit_motion(sk, m, &fc, &limits, h, &options.fit)?;
         }
+        Ok(())
     }
-    // The travel back on the joint that carried it (the fitter moved the
-    // root).
-    let motion = travel.carry(sk, &motion)?;
-    let doorway_frames = door_frames
-        .iter()
-        .map(|(f, _)| *f)
-        .collect::<std::collections::BTreeSet<_>>()
-        .len();
-    let info = TerrainEditInfo {
-        scene: TerrainScene {
-            terrain: (*terrain).clone(),
-            doorways: options.doorways.clone(),
-        },
-        height: h,
-        ground,
-        contacts: lifted,
-        doorway_frames,
-        constraints: fc.len(),
-    };
-    Ok((
-        Clip {
-            skeleton: sk.clone(),
-            motion,
-        },
-        report,
-        info,
-    ))
+
+    /// The frames where the edited `motion`'s head has entered a footprint
+    /// (grown by the margin) unconstrained, constrained; whether there were
+    /// any.
+    fn entered(
+        &mut self,
+        fc: &mut FrameConstraints,
+        sk: &Skeleton,
+        motion: &Motion,
+    ) -> Result<bool, Error> {
+        let Some(head) = self.head else {
+            return Ok(false);
+        };
+        let before = self.done.len();
+        for f in 0..motion.len() {
+            forward_kinematics_into(
+                sk,
+                motion.pose(f),
+                motion.frame_translations(f),
+                &mut self.world,
+            );
+            let hp = world_point(&self.world, head);
+            for d in 0..self.options.doorways.len() {
+                if self.options.doorways[d].contains(hp.x, hp.z, self.margin) {
+                    self.add(fc, f, d)?;
+                }
+            }
+        }
+        Ok(self.done.len() != before)
+    }
+
+    /// The number of frames with a doorway constraint.
+    fn frames(&self) -> usize {
+        self.done
+            .iter()
+            .map(|(f, _)| *f)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    }
 }
 
 #[cfg(test)]
