@@ -140,9 +140,11 @@ impl ContactOptions {
         ];
         for (name, v, ok) in checks {
             if !(v.is_finite() && ok) {
-                return Err(Error::InvalidArgument(format!(
-                    "contact option {name} = {v} is out of range"
-                )));
+                return Err(Error::out_of_range(
+                    format!("contact option {name}"),
+                    v,
+                    "a finite number in its range",
+                ));
             }
         }
         Ok(())
@@ -472,16 +474,21 @@ pub fn detect_contacts_with_height(
 ) -> Result<Contacts, Error> {
     options.validate()?;
     if !(height.is_finite() && height > 0.0) {
-        return Err(Error::InvalidArgument(format!(
-            "character height {height} is not a positive number"
-        )));
+        return Err(Error::out_of_range(
+            "character height",
+            height,
+            "a positive number",
+        ));
     }
     let legs = [Foot::Left, Foot::Right].map(|f| map.limb(f.leg()).copied());
     let (Some(left_leg), Some(right_leg)) = (legs[0], legs[1]) else {
-        return Err(Error::InvalidArgument(format!(
-            "contact detection needs both legs; the humanoid map misses {:?}",
-            map.missing()
-        )));
+        return Err(Error::missing_part(
+            "legs",
+            format!(
+                "contact detection needs both legs; the humanoid map misses {:?}",
+                map.missing()
+            ),
+        ));
     };
     let feet = [left_leg, right_leg].map(|leg| {
         let heel = leg.lower();
@@ -604,8 +611,9 @@ pub fn detect_contacts_with_height(
         }
     });
     let (Some(left), Some(right)) = (out.next(), out.next()) else {
-        return Err(Error::InvalidArgument(
-            "contact detection needs two feet".into(),
+        return Err(Error::missing_part(
+            "feet",
+            "contact detection needs two feet",
         ));
     };
     Ok(Contacts {

@@ -35,9 +35,106 @@ pub enum Error {
         /// What was expected and what was found.
         what: String,
     },
-    /// An invalid argument (frame range, fps, option value).
+    /// A number outside the range it must lie in: an option, a size, a
+    /// scale, a weight.
+    #[error("invalid argument: {what} is {value}, expected {expected}")]
+    OutOfRange {
+        /// What the number is (`"character height"`, `"constraint ease"`).
+        what: String,
+        /// The value given.
+        value: f64,
+        /// The range it must lie in, in words (`"a positive number"`,
+        /// `"a number in (0, 1]"`).
+        expected: String,
+    },
+    /// A frame outside the clip.
+    #[error("invalid argument: {what}: frame {frame} is outside the clip's frames 0..{frames}")]
+    FrameOutOfRange {
+        /// What names the frame (`"a constraint"`, `"render"`).
+        what: String,
+        /// The frame given.
+        frame: usize,
+        /// The clip's frame count.
+        frames: usize,
+    },
+    /// A frame range that is empty or reaches outside the clip.
+    #[error(
+        "invalid argument: {what}: frames {start}..{end} are empty or outside the clip's frames 0..{frames}"
+    )]
+    FrameRangeOutOfRange {
+        /// What names the range (`"frame range"`, `"hand pin of the left arm"`).
+        what: String,
+        /// Its first frame.
+        start: usize,
+        /// One past its last frame.
+        end: usize,
+        /// The clip's frame count.
+        frames: usize,
+    },
+    /// A joint that the skeleton does not have, or that cannot play the
+    /// role asked of it.
+    #[error("invalid argument: {what}")]
+    Joint {
+        /// The joint, by name (or index, for a joint given by index).
+        joint: String,
+        /// What is wrong, naming the joint.
+        what: String,
+    },
+    /// A rig without a part that the operation needs (two legs, a head,
+    /// an arm).
+    #[error("invalid argument: {what}")]
+    MissingPart {
+        /// The part (`"legs"`, `"head"`, `"left arm"`).
+        part: String,
+        /// What needs it, and what the rig lacks.
+        what: String,
+    },
+    /// Inputs that do not fit together: two clips' skeletons, a source and
+    /// a target rig, an original and its edit.
+    #[error("invalid argument: {what}")]
+    Incompatible {
+        /// The first mismatch found.
+        what: String,
+    },
+    /// A malformed value in a file the user gave (a constraint file, a
+    /// scene or report JSON) that parsed as JSON: the file and, inside
+    /// `what`, the place (a field, a constraint's index and joint).
+    #[error("invalid argument: {file}: {what}")]
+    InFile {
+        /// The file name as given.
+        file: String,
+        /// Where in the file and what is wrong.
+        what: String,
+    },
+    /// A malformed text argument: scale keys, a part list, a doorway, a
+    /// view name, a joint mapping.
+    #[error("invalid argument: {what}")]
+    Syntax {
+        /// The text as given.
+        text: String,
+        /// What was expected, quoting the text.
+        what: String,
+    },
+    /// Something asked for that does not exist (an editor pin).
+    #[error("invalid argument: {what}")]
+    NotFound {
+        /// What was asked for.
+        what: String,
+    },
+    /// An image or animation that could not be encoded or decoded.
+    #[error("image: {what}")]
+    Image {
+        /// The encoder's or decoder's message.
+        what: String,
+    },
+    /// Any other invalid argument (a window longer than a clip, too many
+    /// pins): the message says what and where.
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
+    /// A broken invariant of the library itself (a bug, please report
+    /// it), never caused by input.
+    #[error("internal error (a bug; please report it): {0}")]
+    Internal(&'static str),
     /// A displacement spline could not be fitted (bad knot spacing or
     /// level count).
     #[error("spline fit: {0}")]
@@ -51,4 +148,68 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+}
+
+impl Error {
+    /// [`Error::OutOfRange`].
+    pub(crate) fn out_of_range(
+        what: impl Into<String>,
+        value: f64,
+        expected: impl Into<String>,
+    ) -> Error {
+        Error::OutOfRange {
+            what: what.into(),
+            value,
+            expected: expected.into(),
+        }
+    }
+
+    /// [`Error::MissingPart`].
+    pub(crate) fn missing_part(part: impl Into<String>, what: impl Into<String>) -> Error {
+        Error::MissingPart {
+            part: part.into(),
+            what: what.into(),
+        }
+    }
+
+    /// [`Error::Joint`].
+    pub(crate) fn joint(joint: impl Into<String>, what: impl Into<String>) -> Error {
+        Error::Joint {
+            joint: joint.into(),
+            what: what.into(),
+        }
+    }
+
+    /// Whether the error is an invalid argument (a value, a frame, a
+    /// joint, a part, a text or a file's field; the variants whose message
+    /// starts `invalid argument: `), as opposed to a malformed skeleton,
+    /// motion or BVH file, an I/O or image failure, a spline the fitter
+    /// cannot use, or a bug.
+    #[must_use]
+    pub fn is_argument(&self) -> bool {
+        matches!(
+            self,
+            Error::OutOfRange { .. }
+                | Error::FrameOutOfRange { .. }
+                | Error::FrameRangeOutOfRange { .. }
+                | Error::Joint { .. }
+                | Error::MissingPart { .. }
+                | Error::Incompatible { .. }
+                | Error::InFile { .. }
+                | Error::Syntax { .. }
+                | Error::NotFound { .. }
+                | Error::InvalidArgument(_)
+        )
+    }
+
+    /// The message without its `invalid argument: ` prefix (for the
+    /// editor's API, whose status code already says it).
+    #[must_use]
+    pub fn message(&self) -> String {
+        let s = self.to_string();
+        match s.strip_prefix("invalid argument: ") {
+            Some(rest) => rest.to_string(),
+            None => s,
+        }
+    }
 }

@@ -174,20 +174,22 @@ pub fn example_walk_with(options: &ExampleWalkOptions) -> Result<Clip, Error> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(Error::InvalidArgument(format!(
-                "example walk: {name} = {v} is not a positive number"
-            )))
+            Err(Error::out_of_range(
+                format!("example walk: {name}"),
+                v,
+                "a positive number",
+            ))
         }
     };
     positive("fps", o.fps)?;
     positive("step_length", o.step_length)?;
     positive("step_time", o.step_time)?;
     if o.steps == 0 || o.steps > ExampleWalkOptions::MAX_STEPS {
-        return Err(Error::InvalidArgument(format!(
-            "example walk: steps = {} is not in 1..={}",
-            o.steps,
-            ExampleWalkOptions::MAX_STEPS
-        )));
+        return Err(Error::out_of_range(
+            "example walk: steps",
+            o.steps as f64,
+            format!("a count in 1..={}", ExampleWalkOptions::MAX_STEPS),
+        ));
     }
     if o.step_length > 100.0 || o.step_time < 0.2 {
         return Err(Error::InvalidArgument(format!(
@@ -196,11 +198,11 @@ pub fn example_walk_with(options: &ExampleWalkOptions) -> Result<Clip, Error> {
         )));
     }
     if o.extra_joints > ExampleWalkOptions::MAX_EXTRA_JOINTS {
-        return Err(Error::InvalidArgument(format!(
-            "example walk: extra_joints = {} is above {}",
-            o.extra_joints,
-            ExampleWalkOptions::MAX_EXTRA_JOINTS
-        )));
+        return Err(Error::out_of_range(
+            "example walk: extra_joints",
+            o.extra_joints as f64,
+            format!("at most {}", ExampleWalkOptions::MAX_EXTRA_JOINTS),
+        ));
     }
     let skeleton = example_skeleton();
     let gait = Gait::new(o);

@@ -134,9 +134,11 @@ impl HoldOptions {
             ("still_radius", self.still_radius),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::InvalidArgument(format!(
-                    "foot hold option {name} = {v} must be a non-negative number"
-                )));
+                return Err(Error::out_of_range(
+                    format!("foot hold option {name}"),
+                    v,
+                    "a non-negative number",
+                ));
             }
         }
         Ok(())

@@ -70,9 +70,11 @@ pub fn fit_motion_global(
     let knots = Knots::new(Domain::frames(len), KnotSpacing::new(spacing)?)?;
     let frames: Vec<usize> = constraints.frames().collect();
     if let Some(&f) = frames.iter().find(|&&f| f >= len) {
-        return Err(Error::InvalidArgument(format!(
-            "a constraint at frame {f} is outside the clip's frames 0..{len}"
-        )));
+        return Err(Error::FrameOutOfRange {
+            what: "a constraint".into(),
+            frame: f,
+            frames: len,
+        });
     }
     let mut objs = Vec::with_capacity(frames.len());
     for &f in &frames {

@@ -269,12 +269,12 @@ impl Motion {
     /// motion.
     pub fn slice(&self, range: std::ops::Range<usize>) -> Result<Motion, Error> {
         if range.start >= range.end || range.end > self.len() {
-            return Err(Error::InvalidArgument(format!(
-                "frame range {}..{} is empty or outside the clip's frames 0..{}",
-                range.start,
-                range.end,
-                self.len()
-            )));
+            return Err(Error::FrameRangeOutOfRange {
+                what: "frame range".into(),
+                start: range.start,
+                end: range.end,
+                frames: self.len(),
+            });
         }
         let k = self.translations_per_frame;
         Ok(Motion {
@@ -293,16 +293,16 @@ impl Motion {
     /// number or the result would exceed 10⁸ frames.
     pub fn resample(&self, fps: f64) -> Result<Motion, Error> {
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::InvalidArgument(format!(
-                "fps {fps} is not a positive number"
-            )));
+            return Err(Error::out_of_range("fps", fps, "a positive number"));
         }
         let new_dt = 1.0 / fps;
         let frames = (self.duration() / new_dt + 1e-9).floor() + 1.0;
         if frames > 1e8 {
-            return Err(Error::InvalidArgument(format!(
-                "resampling to {fps} fps would give {frames} frames"
-            )));
+            return Err(Error::out_of_range(
+                format!("the frame count of resampling to {fps} fps"),
+                frames,
+                "at most 1e8",
+            ));
         }
         let frames = frames as usize;
         let scale = new_dt / self.frame_time;

@@ -567,11 +567,13 @@ fn check_clip(clip: &Clip, what: &str) -> Result<(), Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
     if m.pose(0).len() != sk.len() || m.frame_translations(0).len() != sk.translated_joints().len()
     {
-        return Err(Error::InvalidArgument(format!(
-            "the {what} clip's motion is not a motion of its skeleton ({} rotations for {} joints)",
-            m.pose(0).len(),
-            sk.len()
-        )));
+        return Err(Error::Incompatible {
+            what: format!(
+                "the {what} clip's motion is not a motion of its skeleton ({} rotations for {} joints)",
+                m.pose(0).len(),
+                sk.len()
+            ),
+        });
     }
     Ok(())
 }
@@ -781,11 +783,13 @@ pub fn measure_quality(
     let (mo, me) = (&original.motion, &edited.motion);
     let n = mo.len();
     if me.len() != n {
-        return Err(Error::InvalidArgument(format!(
-            "the original has {n} frames and the edited clip {}: a quality report compares \
+        return Err(Error::Incompatible {
+            what: format!(
+                "the original has {n} frames and the edited clip {}: a quality report compares \
              them frame by frame and needs the same number of frames",
-            me.len()
-        )));
+                me.len()
+            ),
+        });
     }
     let (so, se) = (&original.skeleton, &edited.skeleton);
     let ho = character_height(so, Some(mo));

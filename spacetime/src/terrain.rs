@@ -98,10 +98,11 @@ impl GridOptions {
 
     fn validate(&self) -> Result<(), Error> {
         if !(self.cell.is_finite() && self.cell > 0.0) {
-            return Err(Error::InvalidArgument(format!(
-                "grid cell size {} is not a positive length",
-                self.cell
-            )));
+            return Err(Error::out_of_range(
+                "grid cell size",
+                self.cell,
+                "a positive length",
+            ));
         }
         if !(self.scale.is_finite()
             && self.offset.is_finite()
@@ -148,7 +149,11 @@ impl Terrain {
     ) -> Result<Self, Error> {
         let bad = |s: String| Err(Error::InvalidArgument(s));
         if !(spacing.is_finite() && spacing > 0.0) {
-            return bad(format!("terrain spacing {spacing} is not positive"));
+            return Err(Error::out_of_range(
+                "terrain spacing",
+                spacing,
+                "a positive number",
+            ));
         }
         if nx == 0 || nz == 0 || heights.len() != nx * nz {
             return bad(format!(

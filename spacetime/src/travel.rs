@@ -199,11 +199,14 @@ impl TravelJoint {
             return Ok(motion.clone());
         }
         let bad = || {
-            Error::InvalidArgument(format!(
-                "travel joint {} cannot carry the travel in this skeleton ({} joints)",
-                self.joint,
-                skeleton.len()
-            ))
+            Error::joint(
+                self.joint.to_string(),
+                format!(
+                    "travel joint {} cannot carry the travel in this skeleton ({} joints)",
+                    self.joint,
+                    skeleton.len()
+                ),
+            )
         };
         if self.joint >= skeleton.len()
             || !has_full_channels(skeleton, self.joint)

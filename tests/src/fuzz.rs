@@ -19,7 +19,7 @@
 //!   bit), frame time and frame count, and poses within the writer's
 //!   rounding (1e-7 rad per joint, 1e-6 units per position).
 //! * **Constraint files.** Never a panic. An error is [`Error::Parse`]
-//!   with a line inside the input, or [`Error::InvalidArgument`] naming a
+//!   with a line inside the input, or [`Error::InFile`] naming a
 //!   top-level field or the constraint by index and joint; a named
 //!   constraint is really the first bad one (the constraints before it form
 //!   a valid file, and it alone gives the same error as constraint 0). An
@@ -1127,10 +1127,9 @@ fn check_edit_error(json: &str, e: &Error, skeleton: &Skeleton, frames: usize) {
                 "error message does not start with its position: {shown}"
             );
         }
-        Error::InvalidArgument(msg) => {
-            let Some(rest) = msg.strip_prefix(&format!("{JSON_NAME}: ")) else {
-                panic!("error does not name the file: {shown}");
-            };
+        Error::InFile { file, what } => {
+            assert_eq!(file, JSON_NAME, "error does not name the file: {shown}");
+            let rest = what.as_str();
             if rest.starts_with("constraint ") {
                 check_constraint_error(json, rest, skeleton, frames);
             } else {

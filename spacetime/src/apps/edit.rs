@@ -191,7 +191,10 @@ impl EditSpec {
         frames: usize,
     ) -> Result<Self, Error> {
         let raw: RawFile = serde_json::from_str(json).map_err(|e| json_error(&e, file))?;
-        let bad = |s: String| Error::InvalidArgument(format!("{file}: {s}"));
+        let bad = |s: String| Error::InFile {
+            file: file.to_string(),
+            what: s,
+        };
         let mut fit = FitOptions::default();
         if let Some(s) = raw.coarsest_spacing {
             if !(s.is_finite() && s > 0.0) {

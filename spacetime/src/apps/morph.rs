@@ -203,7 +203,10 @@ impl ScaleCurve {
 /// # Errors
 /// [`Error::InvalidArgument`] naming the bad part or key.
 pub fn parse_scale_keys(spec: &str) -> Result<(BodyPart, ScaleCurve), Error> {
-    let bad = |what: String| Error::InvalidArgument(format!("scale keys '{spec}': {what}"));
+    let bad = |what: String| Error::Syntax {
+        text: spec.to_string(),
+        what: format!("scale keys '{spec}': {what}"),
+    };
     let (part, list) = spec
         .split_once('=')
         .ok_or_else(|| bad("expected PART=FRAME:SCALE,… (e.g. legs=0:1.0,100:1.5)".into()))?;
@@ -318,10 +321,13 @@ fn part_joints(sk: &Skeleton, map: &HumanoidMap, part: BodyPart) -> Result<Vec<u
             .collect()
     };
     let missing = |what: &str| {
-        Error::InvalidArgument(format!(
-            "cannot morph the {}: the skeleton has no recognisable {what}",
-            part.name()
-        ))
+        Error::missing_part(
+            what,
+            format!(
+                "cannot morph the {}: the skeleton has no recognisable {what}",
+                part.name()
+            ),
+        )
     };
     Ok(match part {
         BodyPart::All => (1..sk.len()).collect(),
@@ -371,10 +377,13 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
     let map = HumanoidMap::detect(sk);
     for id in [LimbId::LeftLeg, LimbId::RightLeg] {
         if map.limb(id).is_none() {
-            return Err(Error::InvalidArgument(format!(
-                "cannot morph: the skeleton has no recognisable {}",
-                id.name()
-            )));
+            return Err(Error::missing_part(
+                id.name(),
+                format!(
+                    "cannot morph: the skeleton has no recognisable {}",
+                    id.name()
+                ),
+            ));
         }
     }
     // 3. (first) the joint that carries the travel; 1. the scale curves.

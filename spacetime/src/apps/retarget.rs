@@ -135,21 +135,24 @@ impl PartScales {
         for item in spec.split(',') {
             let item = item.trim();
             let Some((part, value)) = item.split_once('=') else {
-                return Err(Error::InvalidArgument(format!(
-                    "scale item '{item}' is not of the form PART=FACTOR (parts: {})",
-                    Self::PARTS.join(", ")
-                )));
+                return Err(Error::Syntax {
+                    text: item.to_string(),
+                    what: format!(
+                        "scale item '{item}' is not of the form PART=FACTOR (parts: {})",
+                        Self::PARTS.join(", ")
+                    ),
+                });
             };
             let part = part.trim();
-            let v: f64 = value.trim().parse().map_err(|_| {
-                Error::InvalidArgument(format!(
-                    "scale factor '{value}' of '{part}' is not a number"
-                ))
+            let v: f64 = value.trim().parse().map_err(|_| Error::Syntax {
+                text: value.to_string(),
+                what: format!("scale factor '{value}' of '{part}' is not a number"),
             })?;
             if seen.contains(&part) {
-                return Err(Error::InvalidArgument(format!(
-                    "scale part '{part}' is given twice"
-                )));
+                return Err(Error::Syntax {
+                    text: part.to_string(),
+                    what: format!("scale part '{part}' is given twice"),
+                });
             }
             seen.push(part);
             let slot = match part {
@@ -159,10 +162,13 @@ impl PartScales {
                 "spine" => &mut out.spine,
                 "head" => &mut out.head,
                 _ => {
-                    return Err(Error::InvalidArgument(format!(
-                        "unknown scale part '{part}' (parts: {})",
-                        Self::PARTS.join(", ")
-                    )));
+                    return Err(Error::Syntax {
+                        text: part.to_string(),
+                        what: format!(
+                            "unknown scale part '{part}' (parts: {})",
+                            Self::PARTS.join(", ")
+                        ),
+                    });
                 }
             };
             *slot = v;
@@ -177,9 +183,11 @@ impl PartScales {
             .zip([self.all, self.legs, self.arms, self.spine, self.head])
         {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::InvalidArgument(format!(
-                    "scale factor {v} of '{name}' is not a positive number"
-                )));
+                return Err(Error::out_of_range(
+                    format!("scale factor of '{name}'"),
+                    v,
+                    "a positive number",
+                ));
             }
         }
         Ok(())
@@ -204,10 +212,13 @@ impl PartScales {
         };
         let need = |what: &str, found: bool, factor: f64| {
             if factor != 1.0 && !found {
-                Err(Error::InvalidArgument(format!(
-                    "scale part '{what}': the skeleton has no {what} (humanoid map misses {:?})",
-                    map.missing()
-                )))
+                Err(Error::missing_part(
+                    what,
+                    format!(
+                        "scale part '{what}': the skeleton has no {what} (humanoid map misses {:?})",
+                        map.missing()
+                    ),
+                ))
             } else {
                 Ok(())
             }
@@ -306,19 +317,22 @@ impl JointMapping {
         for (s, t) in pairs {
             let (s, t): (String, String) = (s.into(), t.into());
             if s.trim().is_empty() || t.trim().is_empty() {
-                return Err(Error::InvalidArgument(format!(
-                    "joint mapping '{s}' → '{t}' has an empty name"
-                )));
+                return Err(Error::Syntax {
+                    text: format!("{s}={t}"),
+                    what: format!("joint mapping '{s}' → '{t}' has an empty name"),
+                });
             }
             if !targets.insert(t.clone()) {
-                return Err(Error::InvalidArgument(format!(
-                    "joint mapping: target joint '{t}' is mapped twice"
-                )));
+                return Err(Error::joint(
+                    t.as_str(),
+                    format!("joint mapping: target joint '{t}' is mapped twice"),
+                ));
             }
             if out.insert(s.clone(), t).is_some() {
-                return Err(Error::InvalidArgument(format!(
-                    "joint mapping: source joint '{s}' is mapped twice"
-                )));
+                return Err(Error::joint(
+                    s.as_str(),
+                    format!("joint mapping: source joint '{s}' is mapped twice"),
+                ));
             }
         }
         Ok(JointMapping { pairs: out })
@@ -620,22 +634,25 @@ impl<'a> Rigs<'a> {
         // The parts the method needs: pelvis and legs, matched.
         let pelvis_t = map_t.pelvis();
         let pelvis_s = source_of[pelvis_t].ok_or_else(|| {
-            Error::InvalidArgument(format!(
+            Error::Incompatible { what: format!(
                 "incompatible skeletons: the target's pelvis '{}' matches no source joint ({} of {} target joints matched); give a joint mapping",
                 sk_t.joint(pelvis_t).name,
                 matches.len(),
                 sk_t.len()
-            ))
+            ) }
         })?;
         let mut legs = Vec::new();
         for foot in Foot::BOTH {
             let (Some(ls), Some(lt)) = (map_s.limb(foot.leg()), map_t.limb(foot.leg())) else {
-                return Err(Error::InvalidArgument(format!(
-                    "incompatible skeletons: the {} leg is missing (source misses {:?}, target misses {:?})",
-                    foot.name(),
-                    map_s.missing(),
-                    map_t.missing()
-                )));
+                return Err(Error::MissingPart {
+                    part: format!("{} leg", foot.name()),
+                    what: format!(
+                        "incompatible skeletons: the {} leg is missing (source misses {:?}, target misses {:?})",
+                        foot.name(),
+                        map_s.missing(),
+                        map_t.missing()
+                    ),
+                });
             };
             legs.push((foot, *ls, *lt));
         }
@@ -708,9 +725,11 @@ fn leg_ratio(
     }
     let ratio = lt_sum / ls_sum;
     if !(ratio.is_finite() && ratio > 0.0) {
-        return Err(Error::InvalidArgument(format!(
-            "leg length ratio {ratio} is not a positive number"
-        )));
+        return Err(Error::out_of_range(
+            "leg length ratio",
+            ratio,
+            "a positive number",
+        ));
     }
     Ok(ratio)
 }
@@ -895,8 +914,9 @@ fn hold_feet(
         });
     }
     let (Some(left_t), Some(right_t)) = (feet_t[0], feet_t[1]) else {
-        return Err(Error::InvalidArgument(
-            "retargeting needs two legs on the target".into(),
+        return Err(Error::missing_part(
+            "legs",
+            "retargeting needs two legs on the target",
         ));
     };
     // The target's floor: its planted ankle height less the heel's
@@ -954,24 +974,27 @@ fn pin_hands(
     let mut pinned = std::collections::BTreeSet::new();
     for (arm, range) in pins {
         if arm.is_leg() {
-            return Err(Error::InvalidArgument(format!(
-                "hand pin on {}: only arms can be pinned",
-                arm.name()
-            )));
+            return Err(Error::missing_part(
+                arm.name(),
+                format!("hand pin on {}: only arms can be pinned", arm.name()),
+            ));
         }
         if range.start >= range.end || range.end > n {
-            return Err(Error::InvalidArgument(format!(
-                "hand pin {}..{} of {} is not a non-empty range inside the clip's {n} frames",
-                range.start,
-                range.end,
-                arm.name()
-            )));
+            return Err(Error::FrameRangeOutOfRange {
+                what: format!("hand pin of the {}", arm.name()),
+                start: range.start,
+                end: range.end,
+                frames: n,
+            });
         }
         let (Some(a_s), Some(a_t)) = (rigs.map_s.limb(*arm), rigs.map_t.limb(*arm)) else {
-            return Err(Error::InvalidArgument(format!(
-                "hand pin: the {} is missing from the source or the target",
-                arm.name()
-            )));
+            return Err(Error::missing_part(
+                arm.name(),
+                format!(
+                    "hand pin: the {} is missing from the source or the target",
+                    arm.name()
+                ),
+            ));
         };
         for f in range.clone() {
             let goal = frames.source_world[f][a_s.lower()];
@@ -1149,12 +1172,18 @@ fn match_joints(
     if let Some(m) = mapping {
         for (s_name, t_name) in m.pairs() {
             let s = sk_s.find(s_name).ok_or_else(|| {
-                Error::InvalidArgument(format!("joint mapping: the source has no joint '{s_name}'"))
+                Error::joint(
+                    s_name,
+                    format!("joint mapping: the source has no joint '{s_name}'"),
+                )
             })?;
             let t = sk_t.find(t_name).ok_or_else(|| {
-                Error::InvalidArgument(format!(
-                    "joint mapping: the target has no joint '{t_name}' (mapped from '{s_name}')"
-                ))
+                Error::joint(
+                    t_name,
+                    format!(
+                        "joint mapping: the target has no joint '{t_name}' (mapped from '{s_name}')"
+                    ),
+                )
             })?;
             source_of[t] = Some((s, MatchRule::Mapping));
             used[s] = true;
@@ -1219,9 +1248,9 @@ fn match_joints(
         .filter_map(|(t, m)| m.map(|(s, r)| (s, t, r)))
         .collect();
     if out.is_empty() {
-        return Err(Error::InvalidArgument(
-            "incompatible skeletons: no target joint matches a source joint by name or humanoid part; give a joint mapping".into(),
-        ));
+        return Err(Error::Incompatible {
+            what: "incompatible skeletons: no target joint matches a source joint by name or humanoid part; give a joint mapping".into(),
+        });
     }
     Ok(out)
 }

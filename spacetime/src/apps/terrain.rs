@@ -68,13 +68,12 @@ pub fn contacts_on_surface(
         let ankle = fc.heel_joint;
         for r in &fc.foot {
             if r.end > motion.len() || r.start >= r.end {
-                return Err(Error::InvalidArgument(format!(
-                    "{} foot contact {}..{} is outside the clip's {} frames",
-                    foot.name(),
-                    r.start,
-                    r.end,
-                    motion.len()
-                )));
+                return Err(Error::FrameRangeOutOfRange {
+                    what: format!("{} foot contact", foot.name()),
+                    start: r.start,
+                    end: r.end,
+                    frames: motion.len(),
+                });
             }
             let mid = (r.start + r.end - 1) / 2;
             let p = worlds[mid][ankle].position_world;
@@ -180,10 +179,13 @@ impl FromStr for Doorway {
     fn from_str(s: &str) -> Result<Self, Error> {
         let parts: Vec<&str> = s.split(',').map(str::trim).collect();
         if parts.len() != 5 {
-            return Err(Error::InvalidArgument(format!(
-                "doorway '{s}': expected x0,z0,x1,z1,height (5 numbers), got {}",
-                parts.len()
-            )));
+            return Err(Error::Syntax {
+                text: s.to_string(),
+                what: format!(
+                    "doorway '{s}': expected x0,z0,x1,z1,height (5 numbers), got {}",
+                    parts.len()
+                ),
+            });
         }
         let mut v = [0.0; 5];
         for (k, (p, name)) in parts
@@ -191,8 +193,9 @@ impl FromStr for Doorway {
             .zip(["x0", "z0", "x1", "z1", "height"])
             .enumerate()
         {
-            v[k] = p.parse().map_err(|_| {
-                Error::InvalidArgument(format!("doorway '{s}': {name} '{p}' is not a number"))
+            v[k] = p.parse().map_err(|_| Error::Syntax {
+                text: s.to_string(),
+                what: format!("doorway '{s}': {name} '{p}' is not a number"),
             })?;
         }
         Self::new(v[0], v[1], v[2], v[3], v[4])
@@ -634,16 +637,18 @@ fn check_options(m: &Motion, options: &TerrainEditOptions) -> Result<(), Error> 
         return Err(Error::InvalidArgument("the clip has no frames".into()));
     }
     if !(options.max_tilt_degrees.is_finite() && (0.0..=89.0).contains(&options.max_tilt_degrees)) {
-        return Err(Error::InvalidArgument(format!(
-            "max tilt {}° must be between 0 and 89 degrees",
-            options.max_tilt_degrees
-        )));
+        return Err(Error::out_of_range(
+            "max tilt (degrees)",
+            options.max_tilt_degrees,
+            "a number from 0 to 89",
+        ));
     }
     if !(options.doorway_margin.is_finite() && options.doorway_margin >= 0.0) {
-        return Err(Error::InvalidArgument(format!(
-            "doorway margin {} must be a non-negative fraction of the height",
-            options.doorway_margin
-        )));
+        return Err(Error::out_of_range(
+            "doorway margin",
+            options.doorway_margin,
+            "a non-negative fraction of the height",
+        ));
     }
     Ok(())
 }
@@ -723,8 +728,9 @@ impl<'a> Doors<'a> {
             None
         } else {
             Some(head_point(sk, map).ok_or_else(|| {
-                Error::InvalidArgument(
-                    "doorways need a head, and no head joint was found in the skeleton".into(),
+                Error::missing_part(
+                    "head",
+                    "doorways need a head, and no head joint was found in the skeleton",
                 )
             })?)
         };

@@ -186,7 +186,9 @@ pub struct TransitionInfo {
 
 /// The first difference between two skeletons' joint layouts, if any.
 fn compatibility(a: &Skeleton, b: &Skeleton) -> Result<(), Error> {
-    let bad = |what: String| Error::InvalidArgument(format!("clips are not compatible: {what}"));
+    let bad = |what: String| Error::Incompatible {
+        what: format!("clips are not compatible: {what}"),
+    };
     let name =
         |s: &Skeleton, p: Option<usize>| p.map_or("none".to_string(), |p| s.joint(p).name.clone());
     for i in 0..a.len().min(b.len()) {
@@ -270,8 +272,9 @@ pub fn transition(
     };
     let map = HumanoidMap::detect(sk);
     let (Some(ll), Some(rl)) = (map.limb(LimbId::LeftLeg), map.limb(LimbId::RightLeg)) else {
-        return Err(Error::InvalidArgument(
-            "a transition needs a rig with two recognisable legs".into(),
+        return Err(Error::missing_part(
+            "legs",
+            "a transition needs a rig with two recognisable legs",
         ));
     };
     // 2. Contacts of both clips.
@@ -359,9 +362,11 @@ impl Window {
             .window
             .unwrap_or_else(|| ma.fps().round().max(2.0) as usize);
         if w < 2 {
-            return Err(Error::InvalidArgument(format!(
-                "the transition window must be at least 2 frames, got {w}"
-            )));
+            return Err(Error::out_of_range(
+                "the transition window (frames)",
+                w as f64,
+                "at least 2",
+            ));
         }
         if w >= na || w >= nb {
             return Err(Error::InvalidArgument(format!(

@@ -93,7 +93,7 @@ impl ApiError {
 impl From<Error> for ApiError {
     fn from(e: Error) -> ApiError {
         match e {
-            Error::InvalidArgument(m) => ApiError::new(400, m),
+            e if e.is_argument() => ApiError::new(400, e.message()),
             e => ApiError::new(500, e.to_string()),
         }
     }
@@ -692,7 +692,7 @@ impl Editor {
 
 fn not_found_pin(e: Error) -> ApiError {
     match e {
-        Error::InvalidArgument(m) if m.starts_with("no pin") => ApiError::new(404, m),
+        Error::NotFound { what } => ApiError::new(404, what),
         e => e.into(),
     }
 }

@@ -338,16 +338,18 @@ impl EditorOptions {
 
     fn validate(&self) -> Result<(), Error> {
         if !(self.coarsest_spacing.is_finite() && (1.0..=4096.0).contains(&self.coarsest_spacing)) {
-            return Err(Error::InvalidArgument(format!(
-                "coarsest_spacing {} is not a number of frames from 1 to 4096",
-                self.coarsest_spacing
-            )));
+            return Err(Error::out_of_range(
+                "coarsest_spacing",
+                self.coarsest_spacing,
+                "a number of frames from 1 to 4096",
+            ));
         }
         if !(1..=8).contains(&self.levels) {
-            return Err(Error::InvalidArgument(format!(
-                "levels {} is not from 1 to 8",
-                self.levels
-            )));
+            return Err(Error::out_of_range(
+                "levels",
+                self.levels as f64,
+                "a count from 1 to 8",
+            ));
         }
         Ok(())
     }
@@ -655,7 +657,9 @@ impl Session {
         self.pins
             .iter()
             .position(|p| p.id == id)
-            .ok_or_else(|| Error::InvalidArgument(format!("no pin {id} in this session")))
+            .ok_or_else(|| Error::NotFound {
+                what: format!("no pin {id} in this session"),
+            })
     }
 
     fn check_pin(&self, spec: &PinSpec) -> Result<(), Error> {

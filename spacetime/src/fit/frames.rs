@@ -228,8 +228,8 @@ impl Worker {
             }
             (FrameSolver::Hybrid(_), None) => {
                 // The fit always detects a map for the hybrid backend.
-                return Err(Error::InvalidArgument(
-                    "the hybrid IK backend needs a humanoid map".into(),
+                return Err(Error::Internal(
+                    "the hybrid IK backend needs a humanoid map",
                 ));
             }
             (FrameSolver::Numerical(s), _) => {

@@ -282,9 +282,7 @@ impl<'a> Cached<'a> {
         parallel: bool,
     ) -> Result<Option<UniformSpline>, Error> {
         let (Some(mut sp), Some(c)) = (self.spline.take(), self.prev.as_mut()) else {
-            return Err(Error::InvalidArgument(
-                "internal: a cached level without its spline".into(),
-            ));
+            return Err(Error::Internal("a cached level without its spline"));
         };
         let m = knots.control_count();
         let changed = &mut self.changed_controls;

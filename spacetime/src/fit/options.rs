@@ -229,23 +229,32 @@ pub(super) fn validate(
     height: f64,
     options: &FitOptions,
 ) -> Result<(), Error> {
-    let bad = |s: String| Err(Error::InvalidArgument(s));
     if !(height.is_finite() && height > 0.0) {
-        return bad(format!("character height {height} is not positive"));
+        return Err(Error::out_of_range(
+            "character height",
+            height,
+            "a positive number",
+        ));
     }
     if !(options.coarsest_spacing.is_finite() && options.coarsest_spacing > 0.0) {
-        return bad(format!(
-            "coarsest knot spacing {} is not a positive number of frames",
-            options.coarsest_spacing
+        return Err(Error::out_of_range(
+            "coarsest knot spacing (frames)",
+            options.coarsest_spacing,
+            "a positive number",
         ));
     }
     if options.levels == 0 || options.levels > 30 {
-        return bad(format!("{} levels; use 1 to 30", options.levels));
+        return Err(Error::out_of_range(
+            "levels",
+            options.levels as f64,
+            "a count from 1 to 30",
+        ));
     }
     if !(options.tolerance_percent.is_finite() && options.tolerance_percent >= 0.0) {
-        return bad(format!(
-            "tolerance {}% is not a non-negative number",
-            options.tolerance_percent
+        return Err(Error::out_of_range(
+            "tolerance (% of the height)",
+            options.tolerance_percent,
+            "a non-negative number",
         ));
     }
     // What `IkProblem::validate` checks per frame, once for the whole fit:
@@ -254,45 +263,56 @@ pub(super) fn validate(
     if motion.pose(0).len() != skeleton.len()
         || motion.frame_translations(0).len() != skeleton.translated_joints().len()
     {
-        return bad(format!(
-            "the motion's poses have {} rotations and {} translations, the skeleton has {} joints ({} translated)",
-            motion.pose(0).len(),
-            motion.frame_translations(0).len(),
-            skeleton.len(),
-            skeleton.translated_joints().len()
-        ));
+        return Err(Error::Incompatible {
+            what: format!(
+                "the motion's poses have {} rotations and {} translations, the skeleton has {} joints ({} translated)",
+                motion.pose(0).len(),
+                motion.frame_translations(0).len(),
+                skeleton.len(),
+                skeleton.translated_joints().len()
+            ),
+        });
     }
     if rigidity.weights().len() != skeleton.len() + 1 {
-        return bad(format!(
-            "rigidity has {} weights, the skeleton needs {}",
-            rigidity.weights().len(),
-            skeleton.len() + 1
-        ));
+        return Err(Error::Incompatible {
+            what: format!(
+                "rigidity has {} weights, the skeleton needs {}",
+                rigidity.weights().len(),
+                skeleton.len() + 1
+            ),
+        });
     }
     if let Some((i, l)) = limits
         .iter()
         .enumerate()
         .find(|(_, l)| l.joint() >= skeleton.len())
     {
-        return bad(format!(
-            "joint limit {i} names joint {} but the skeleton has {} joints",
-            l.joint(),
-            skeleton.len()
+        return Err(Error::joint(
+            l.joint().to_string(),
+            format!(
+                "joint limit {i} names joint {} but the skeleton has {} joints",
+                l.joint(),
+                skeleton.len()
+            ),
         ));
     }
     for (f, cs) in constraints.iter() {
         if f >= motion.len() {
-            return bad(format!(
-                "a constraint at frame {f} is outside the clip's frames 0..{}",
-                motion.len()
-            ));
+            return Err(Error::FrameOutOfRange {
+                what: "a constraint".into(),
+                frame: f,
+                frames: motion.len(),
+            });
         }
         for c in cs {
             if c.joint() >= skeleton.len() {
-                return bad(format!(
-                    "a constraint at frame {f} names joint {} but the skeleton has {} joints",
-                    c.joint(),
-                    skeleton.len()
+                return Err(Error::joint(
+                    c.joint().to_string(),
+                    format!(
+                        "a constraint at frame {f} names joint {} but the skeleton has {} joints",
+                        c.joint(),
+                        skeleton.len()
+                    ),
                 ));
             }
         }

@@ -52,9 +52,12 @@ impl<'a> Detector<'a> {
 
     pub(super) fn lookup(&self, name: &str) -> Result<usize, Error> {
         self.skeleton.find(name).ok_or_else(|| {
-            Error::InvalidArgument(format!(
-                "humanoid map override names joint '{name}', which the skeleton does not have"
-            ))
+            Error::joint(
+                name,
+                format!(
+                    "humanoid map override names joint '{name}', which the skeleton does not have"
+                ),
+            )
         })
     }
 
@@ -284,11 +287,14 @@ impl<'a> Detector<'a> {
                     .collect::<Result<_, _>>()?;
                 for w in ix.windows(2) {
                     if w[0] == w[1] || !self.skeleton.is_ancestor_or_self(w[0], w[1]) {
-                        return Err(Error::InvalidArgument(format!(
-                            "spine joint '{}' is not an ancestor of '{}'",
-                            self.skeleton.joint(w[0]).name,
-                            self.skeleton.joint(w[1]).name
-                        )));
+                        return Err(Error::joint(
+                            self.skeleton.joint(w[0]).name.clone(),
+                            format!(
+                                "spine joint '{}' is not an ancestor of '{}'",
+                                self.skeleton.joint(w[0]).name,
+                                self.skeleton.joint(w[1]).name
+                            ),
+                        ));
                     }
                 }
                 ix

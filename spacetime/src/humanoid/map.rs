@@ -131,30 +131,37 @@ impl Limb {
         let name = |i: usize| skeleton.joint(i).name.clone();
         for i in [upper, middle, lower].into_iter().chain(end) {
             if i >= n {
-                return Err(Error::InvalidArgument(format!(
-                    "limb joint index {i} is outside the skeleton's {n} joints"
-                )));
+                return Err(Error::joint(
+                    i.to_string(),
+                    format!("limb joint index {i} is outside the skeleton's {n} joints"),
+                ));
             }
         }
         let mut chain = vec![upper, middle, lower];
         chain.extend(end);
         for w in chain.windows(2) {
             if w[0] == w[1] || !skeleton.is_ancestor_or_self(w[0], w[1]) {
-                return Err(Error::InvalidArgument(format!(
-                    "limb joint '{}' is not an ancestor of '{}'",
+                return Err(Error::joint(
                     name(w[0]),
-                    name(w[1])
-                )));
+                    format!(
+                        "limb joint '{}' is not an ancestor of '{}'",
+                        name(w[0]),
+                        name(w[1])
+                    ),
+                ));
             }
         }
         let eps = length_epsilon(rest);
         for (a, b) in [(upper, middle), (middle, lower)] {
             if rest[a].distance(rest[b]) <= eps {
-                return Err(Error::InvalidArgument(format!(
-                    "limb bone '{}'–'{}' has zero length in the rest pose",
-                    name(a),
-                    name(b)
-                )));
+                return Err(Error::joint(
+                    name(b),
+                    format!(
+                        "limb bone '{}'–'{}' has zero length in the rest pose",
+                        name(a),
+                        name(b)
+                    ),
+                ));
             }
         }
         Ok(Limb {

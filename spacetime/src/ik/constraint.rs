@@ -164,9 +164,11 @@ impl Constraint {
     /// at most 10¹².
     pub fn with_weight(kind: ConstraintKind, weight: f64) -> Result<Self, Error> {
         if !(weight.is_finite() && weight > 0.0 && weight <= MAX_WEIGHT) {
-            return Err(Error::InvalidArgument(format!(
-                "constraint weight {weight} is not a positive number up to {MAX_WEIGHT:e}"
-            )));
+            return Err(Error::out_of_range(
+                "constraint weight",
+                weight,
+                format!("a positive number up to {MAX_WEIGHT:e}"),
+            ));
         }
         let finite_point = |p: &BodyPoint| p.offset_local.is_finite();
         let ok = match &kind {
@@ -315,9 +317,11 @@ impl Constraint {
     /// finite.
     pub fn with_ease(mut self, ease: f64) -> Result<Self, Error> {
         if !(ease.is_finite() && ease > 0.0 && ease <= 1.0) {
-            return Err(Error::InvalidArgument(format!(
-                "constraint ease {ease} is not in (0, 1]"
-            )));
+            return Err(Error::out_of_range(
+                "constraint ease",
+                ease,
+                "a number in (0, 1]",
+            ));
         }
         self.ease = ease;
         Ok(self)

@@ -76,24 +76,27 @@ impl HumanoidLimitOptions {
     fn validate(&self) -> Result<(), Error> {
         let pi = std::f64::consts::PI;
         if !(self.margin.is_finite() && (0.0..=pi).contains(&self.margin)) {
-            return Err(Error::InvalidArgument(format!(
-                "joint limit margin {} rad is not in [0, pi] radians",
-                self.margin
-            )));
+            return Err(Error::out_of_range(
+                "joint limit margin (radians)",
+                self.margin,
+                "a number in [0, pi]",
+            ));
         }
         if !(self.straight_tolerance.is_finite()
             && (0.0..=pi / 2.0).contains(&self.straight_tolerance))
         {
-            return Err(Error::InvalidArgument(format!(
-                "straight tolerance {} rad is not in [0, pi/2] radians",
-                self.straight_tolerance
-            )));
+            return Err(Error::out_of_range(
+                "straight tolerance (radians)",
+                self.straight_tolerance,
+                "a number in [0, pi/2]",
+            ));
         }
         if !(self.weight.is_finite() && self.weight > 0.0) {
-            return Err(Error::InvalidArgument(format!(
-                "joint limit weight {} is not positive",
-                self.weight
-            )));
+            return Err(Error::out_of_range(
+                "joint limit weight",
+                self.weight,
+                "a positive number",
+            ));
         }
         Ok(())
     }
@@ -431,10 +434,13 @@ impl LimitSummary {
     ) -> Result<Self, Error> {
         let j = limit.joint();
         if j >= skeleton.len() {
-            return Err(Error::InvalidArgument(format!(
-                "joint limit on joint {j}, but the skeleton has {} joints",
-                skeleton.len()
-            )));
+            return Err(Error::joint(
+                j.to_string(),
+                format!(
+                    "joint limit on joint {j}, but the skeleton has {} joints",
+                    skeleton.len()
+                ),
+            ));
         }
         let d = f64::to_degrees;
         let (axis, range) = match *limit.kind() {

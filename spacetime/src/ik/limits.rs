@@ -114,9 +114,10 @@ impl JointLimit {
     /// radians).
     pub fn new(joint: usize, kind: JointLimitKind) -> Result<Self, Error> {
         let bad = |what: &str| {
-            Err(Error::InvalidArgument(format!(
-                "joint limit on joint {joint}: {what}"
-            )))
+            Err(Error::joint(
+                joint.to_string(),
+                format!("joint limit on joint {joint}: {what}"),
+            ))
         };
         let pi = std::f64::consts::PI;
         let in_turn = |a: f64, b: f64| (-pi..=pi).contains(&a) && (-pi..=pi).contains(&b);
@@ -193,9 +194,11 @@ impl JointLimit {
     /// [`Error::InvalidArgument`] unless `weight` is positive and finite.
     pub fn with_weight(mut self, weight: f64) -> Result<Self, Error> {
         if !(weight.is_finite() && weight > 0.0) {
-            return Err(Error::InvalidArgument(format!(
-                "limit weight {weight} is not positive"
-            )));
+            return Err(Error::out_of_range(
+                "limit weight",
+                weight,
+                "a positive number",
+            ));
         }
         self.weight = weight;
         Ok(self)

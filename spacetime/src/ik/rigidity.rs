@@ -52,7 +52,11 @@ impl Rigidity {
         check(alpha, index)?;
         let n = self.alpha.len();
         let slot = self.alpha.get_mut(index).ok_or_else(|| {
-            Error::InvalidArgument(format!("rigidity index {index} out of range 0..{n}"))
+            Error::out_of_range(
+                "rigidity index",
+                index as f64,
+                format!("an index in 0..{n}"),
+            )
         })?;
         *slot = alpha;
         Ok(())
@@ -69,8 +73,10 @@ fn check(alpha: f64, index: usize) -> Result<(), Error> {
     if alpha.is_finite() && alpha > 0.0 {
         Ok(())
     } else {
-        Err(Error::InvalidArgument(format!(
-            "rigidity {alpha} for parameter {index} is not a positive number"
-        )))
+        Err(Error::out_of_range(
+            format!("rigidity of parameter {index}"),
+            alpha,
+            "a positive number",
+        ))
     }
 }

@@ -31,9 +31,10 @@ impl View {
             "front" => Ok(View::Front),
             "top" => Ok(View::Top),
             "persp" | "perspective" => Ok(View::Perspective),
-            _ => Err(Error::InvalidArgument(format!(
-                "unknown view '{s}' (expected side, front, top or persp)"
-            ))),
+            _ => Err(Error::Syntax {
+                text: s.to_string(),
+                what: format!("unknown view '{s}' (expected side, front, top or persp)"),
+            }),
         }
     }
 

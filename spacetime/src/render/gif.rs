@@ -57,7 +57,9 @@ pub fn to_gif(figures: &[Figure], delay_seconds: f64) -> Result<Vec<u8>, Error> 
             "{w}×{h} is too large for a GIF"
         )));
     };
-    let enc = |e: gif::EncodingError| Error::InvalidArgument(format!("GIF encoding failed: {e}"));
+    let enc = |e: gif::EncodingError| Error::Image {
+        what: format!("GIF encoding failed: {e}"),
+    };
     let centis = if delay_seconds.is_finite() {
         (delay_seconds * 100.0).round().clamp(2.0, 65535.0) as u16
     } else {
@@ -109,7 +111,9 @@ pub struct GifInfo {
 /// # Errors
 /// [`Error::InvalidArgument`] for bytes that are not a GIF.
 pub fn read_gif_info(bytes: &[u8]) -> Result<GifInfo, Error> {
-    let dec = |e: gif::DecodingError| Error::InvalidArgument(format!("not a readable GIF: {e}"));
+    let dec = |e: gif::DecodingError| Error::Image {
+        what: format!("not a readable GIF: {e}"),
+    };
     let mut options = gif::DecodeOptions::new();
     options.set_color_output(gif::ColorOutput::RGBA);
     let mut d = options.read_info(Cursor::new(bytes)).map_err(dec)?;

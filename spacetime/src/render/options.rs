@@ -58,10 +58,13 @@ impl Format {
             Some("png") => Ok(Format::Png),
             Some("svg") => Ok(Format::Svg),
             Some("gif") => Ok(Format::Gif),
-            _ => Err(Error::InvalidArgument(format!(
-                "{}: unknown output format (expected a .png, .svg or .gif file name)",
-                path.display()
-            ))),
+            _ => Err(Error::Syntax {
+                text: path.display().to_string(),
+                what: format!(
+                    "{}: unknown output format (expected a .png, .svg or .gif file name)",
+                    path.display()
+                ),
+            }),
         }
     }
 }
@@ -183,7 +186,7 @@ impl RenderOptions {
             }
             FrameSelection::Every(n) => {
                 if *n == 0 {
-                    return Err(Error::InvalidArgument("--every must be at least 1".into()));
+                    return Err(Error::out_of_range("--every", 0.0, "at least 1"));
                 }
                 Ok(((0..len).step_by(*n).collect(), *n))
             }
@@ -192,9 +195,11 @@ impl RenderOptions {
                     return Err(Error::InvalidArgument("the frame list is empty".into()));
                 }
                 if let Some(&f) = list.iter().find(|&&f| f >= len) {
-                    return Err(Error::InvalidArgument(format!(
-                        "frame {f} is outside the clip's {len} frames"
-                    )));
+                    return Err(Error::FrameOutOfRange {
+                        what: "render".into(),
+                        frame: f,
+                        frames: len,
+                    });
                 }
                 Ok((list.clone(), 1))
             }

@@ -33,7 +33,10 @@ pub fn error_series_from_json(json: &str, file: &str) -> Result<Vec<ErrorSeries>
         column: e.column(),
         what: e.to_string(),
     })?;
-    let bad = |what: String| Error::InvalidArgument(format!("{file}: {what}"));
+    let bad = |what: String| Error::InFile {
+        file: file.to_string(),
+        what,
+    };
     let levels = |v: &Value, at: &str| -> Result<Vec<(f64, f64, f64)>, Error> {
         let list = v
             .get("levels")

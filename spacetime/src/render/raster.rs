@@ -185,9 +185,9 @@ pub fn rasterize_image(figure: &Figure) -> Result<Image, Error> {
 /// # Errors
 /// As [`rasterize_image`], and when encoding fails.
 pub fn to_png(figure: &Figure) -> Result<Vec<u8>, Error> {
-    rasterize(figure)?
-        .encode_png()
-        .map_err(|e| Error::InvalidArgument(format!("PNG encoding failed: {e}")))
+    rasterize(figure)?.encode_png().map_err(|e| Error::Image {
+        what: format!("PNG encoding failed: {e}"),
+    })
 }
 
 /// Decodes PNG bytes (for checks and tests).
@@ -195,7 +195,8 @@ pub fn to_png(figure: &Figure) -> Result<Vec<u8>, Error> {
 /// # Errors
 /// [`Error::InvalidArgument`] for bytes that are not a PNG.
 pub fn decode_png(bytes: &[u8]) -> Result<Image, Error> {
-    let pm = Pixmap::decode_png(bytes)
-        .map_err(|e| Error::InvalidArgument(format!("not a readable PNG: {e}")))?;
+    let pm = Pixmap::decode_png(bytes).map_err(|e| Error::Image {
+        what: format!("not a readable PNG: {e}"),
+    })?;
     Ok(to_image(&pm))
 }

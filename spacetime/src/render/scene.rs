@@ -124,7 +124,10 @@ impl Scene {
             column: e.column(),
             what: e.to_string(),
         })?;
-        let bad = |what: String| Error::InvalidArgument(format!("{file}: {what}"));
+        let bad = |what: String| Error::InFile {
+            file: file.to_string(),
+            what,
+        };
         if !v.is_object() {
             return Err(bad("the scene is not a JSON object".into()));
         }
