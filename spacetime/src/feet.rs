@@ -919,6 +919,7 @@ pub(crate) fn add_contact_holds(
 /// Per frame and foot (left, right) the eased goal of a foot that follows
 /// the input through its contacts ([`HoldOptions::anchor`] off): the
 /// input ankle's world position and rotation, and the ease.
+#[cfg(feature = "editor")] // only the editor's session uses it
 pub(crate) fn follow_goals(
     worlds: &[Vec<WorldTransform>],
     contacts: &crate::Contacts,

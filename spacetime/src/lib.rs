@@ -4,14 +4,17 @@
 mod angle;
 pub mod apps;
 mod atomic;
+#[cfg(feature = "bench")]
 mod bench;
 mod bvh;
 mod contacts;
+#[cfg(feature = "editor")]
 pub mod editor;
 mod error;
 mod example;
 pub mod feet;
 mod fit;
+#[cfg(feature = "bench")]
 mod fit_global;
 mod fk;
 mod height;
@@ -19,12 +22,14 @@ mod humanoid;
 pub mod ik;
 mod motion;
 pub mod quality;
+#[cfg(feature = "render")]
 pub mod render;
 mod skeleton;
 mod terrain;
 mod travel;
 
 pub use atomic::{write_atomic, write_file_atomic};
+#[cfg(feature = "bench")]
 pub use bench::{
     BaselineReport, BenchOptions, BenchReport, ScenarioReport, TerrainWalkProblem, morphing,
     retarget_with_hands, terrain_walk, terrain_walk_problem, transition_scenario,
@@ -44,6 +49,7 @@ pub use fit::{
     FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, InitialGuess,
     LevelReport, fit_motion,
 };
+#[cfg(feature = "bench")]
 pub use fit_global::{GlobalFitReport, fit_motion_global};
 pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinematics_into};
 pub use height::{Height, HeightSource, character_height, measure_height};

@@ -91,8 +91,10 @@ use crate::{
     forward_kinematics_into,
 };
 
+#[cfg(feature = "render")]
 mod plot;
 
+#[cfg(feature = "render")]
 pub use plot::render_quality_plot;
 
 /// Options of [`measure_quality`].

@@ -486,6 +486,7 @@ fn build_terrain(
 
 /// The smallest and largest root positions of `motion` over the ground
 /// plane (x, z) (the Table 1 terrain walk's extent, [`crate::bench`]).
+#[cfg(feature = "bench")] // only the Table 1 scenarios use it
 pub(crate) fn root_extent_xz(motion: &Motion) -> (glam::DVec2, glam::DVec2) {
     let (mut lo, mut hi) = (
         glam::DVec2::splat(f64::INFINITY),

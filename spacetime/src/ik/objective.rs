@@ -60,6 +60,7 @@ pub(crate) struct Objective {
 impl Objective {
     /// Drops the regularisation (every `reg` 0) until the next
     /// [`Objective::prepare`], which computes it again.
+    #[cfg(feature = "bench")] // only the global baseline uses it
     pub(crate) fn zero_regularisation(&mut self) {
         self.reg.iter_mut().for_each(|r| *r = 0.0);
         self.reg_weights.clear();
@@ -186,6 +187,7 @@ impl Objective {
 
     /// Writes `m0 ⊕ x` into `self.pose` (joints with `vᵢ = 0` keep their
     /// reference rotation bit for bit) and runs forward kinematics.
+    #[cfg(feature = "bench")] // only the global baseline uses it
     pub(crate) fn set_pose(&mut self, problem: &IkProblem<'_>, x: &[f64]) {
         self.write_pose(problem, x);
         self.forward_kinematics(problem);
