@@ -4,13 +4,20 @@ use std::f64::consts::PI;
 
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
-use quatmap::strategies::{
-    displacement, pose, rotation_vector, rotation_vector_near_pi, unit_quat, vec3,
-};
 use quatmap::{
     Displacement, Pose, exp, log, make_hemisphere_continuous, pose_distance, right_jacobian,
     right_jacobian_inverse, rotated_point_jacobian,
 };
+
+// The strategies of `quatmap::strategies`, compiled into this test from the
+// same file rather than through quatmap's `proptest` feature: a dev-dependency
+// that turns the feature on would give quatmap other features under
+// `cargo test --workspace` than under `cargo build`, and so rebuild quatmap and
+// every crate above it between the two.
+#[path = "../src/strategies.rs"]
+#[allow(dead_code, unreachable_pub)]
+mod strategies;
+use strategies::{displacement, pose, rotation_vector, rotation_vector_near_pi, unit_quat, vec3};
 
 /// Angle between two rotations, ignoring quaternion sign.
 fn rot_angle(a: DQuat, b: DQuat) -> f64 {

@@ -7,13 +7,25 @@ use std::sync::Arc;
 
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
-use quatmap::strategies::rotation_vector;
 use quatmap::{Displacement, Pose};
 use spacetime::ik::{
     Backend, BodyPoint, Constraint, ConstraintKind, FlatGround, IkProblem, IkSolution, IkStatus,
     JointLimit, JointLimitKind, NumericalOptions, NumericalSolver, Rigidity,
 };
 use spacetime::{Joint, Skeleton, forward_kinematics};
+
+/// A rotation vector with angle in `[0, max_angle]` (radians), drawn as
+/// `quatmap::strategies::rotation_vector` draws it (same values for the same
+/// seed). Not taken from quatmap's `proptest` feature: turned on by a
+/// dev-dependency it would rebuild quatmap, and every crate above it,
+/// between `cargo build` and `cargo test --workspace`.
+fn rotation_vector(max_angle: f64) -> impl Strategy<Value = DVec3> {
+    let unit = (-1.0..=1.0f64, -1.0..=1.0f64, -1.0..=1.0f64)
+        .prop_map(|(x, y, z)| DVec3::new(x, y, z))
+        .prop_filter("away from zero", |v| v.length() > 1e-3)
+        .prop_map(DVec3::normalize);
+    (unit, 0.0..=max_angle).prop_map(|(a, t)| a * t)
+}
 
 /// A small humanoid tree (units: about 1.7 tall): pelvis, spine, chest,
 /// head, two arms and two legs of three segments each.

@@ -1,12 +1,13 @@
 //! Closed-form limb solves vs `k`'s Jacobian IK on the same human arm and
 //! the same random reachable position + orientation goals.
 //!
-//! Run: `cargo bench -p limb-ik --bench solve`. Success rates and errors
+//! Run: `cargo bench --manifest-path benches/Cargo.toml --bench limb_ik_solve`. Success rates and errors
 //! are printed to stderr during setup.
 
 // criterion_group! generates an undocumented `pub fn`.
 #![allow(missing_docs)]
 
+#[path = "limb_ik_support/mod.rs"]
 mod support;
 
 use std::hint::black_box;

@@ -6,7 +6,7 @@
 //! so their ratio is of one machine state.
 //!
 //! ```text
-//! cargo bench -p spacetime --bench table1
+//! cargo bench --manifest-path benches/Cargo.toml --bench table1
 //! ```
 //!
 //! On the built-in example walk (14 steps, as `spacetime bench`) and on

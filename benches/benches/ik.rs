@@ -3,7 +3,7 @@
 //! and the hybrid solver (closed-form limbs, Sec. 5.2).
 //!
 //! ```text
-//! cargo bench -p spacetime --bench ik
+//! cargo bench --manifest-path benches/Cargo.toml --bench ik
 //! ```
 //!
 //! The clip is `cmu_max_131_01_start_walk_stop.bvh` (frames 0..1000), found

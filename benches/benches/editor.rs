@@ -5,7 +5,7 @@
 //! whole round trip over HTTP is `spacetime bench --editor`.
 //!
 //! ```text
-//! cargo bench -p spacetime --bench editor
+//! cargo bench --manifest-path benches/Cargo.toml --bench editor
 //! ```
 //!
 //! The clip is `cmu_max_131_01_start_walk_stop.bvh` (frames 0..500) from

@@ -1,4 +1,4 @@
-//! Shared by `benches/solve.rs` and `examples/compare_k.rs`: a human arm
+//! Shared by `benches/limb_ik_solve.rs` and `examples/compare_k.rs`: a human arm
 //! (upper 0.30, fore 0.25) as a `limb_ik::Limb` and as a `k::SerialChain`
 //! of 3 + 1 + 3 revolute joints, and random reachable goals for both.
 

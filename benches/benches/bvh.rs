@@ -2,7 +2,7 @@
 //! the `bvh_anim` crate.
 //!
 //! ```text
-//! cargo bench -p spacetime --bench bvh
+//! cargo bench --manifest-path benches/Cargo.toml --bench bvh
 //! ```
 //!
 //! The clip is `cmu_mb_01_03_climb_ladder_hang.bvh`, found in

@@ -2,9 +2,9 @@
 //! arm (upper 0.30, fore 0.25) and the same random reachable position +
 //! orientation goals: time per solve, success rate, final errors.
 //!
-//! `cargo run -p limb-ik --release --example compare_k`
+//! `cargo run --manifest-path benches/Cargo.toml --release --example compare_k`
 
-#[path = "../benches/support/mod.rs"]
+#[path = "../benches/limb_ik_support/mod.rs"]
 mod support;
 
 use std::time::Instant;

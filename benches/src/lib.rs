@@ -1,0 +1,1 @@
+//! Nothing: the benches are in `benches/` (see `Cargo.toml`).
