@@ -4,38 +4,162 @@
 //! found through `$SPACETIME_MOCAP_DIR`, else in `../shared/data/mocap/`
 //! beside the project root (located from `CARGO_MANIFEST_DIR`, never the
 //! working directory). Where they are missing a test prints that it was
-//! skipped and why; under `CI=true` missing data is a failure.
+//! skipped and why; under `CI=true` missing data is a failure. The last test
+//! binary of the package (`tests/zz_data_summary.rs`) prints, past libtest's
+//! capture, how many tests of the run read the clips or skipped
+//! ([`data_test_summary`]).
 
 use std::path::PathBuf;
 
 pub mod fuzz;
 
-/// The folder of real BVH clips, or `None` (after printing why) when it is
-/// missing outside CI.
-///
-/// # Panics
-/// Under `CI=true` when the folder is missing: CI must have the data.
+/// Where the real clips are looked for, and what said so:
+/// `$SPACETIME_MOCAP_DIR`, else `../shared/data/mocap` beside the project
+/// root.
 #[must_use]
-pub fn mocap_dir() -> Option<PathBuf> {
-    let (dir, source) = match std::env::var_os("SPACETIME_MOCAP_DIR") {
+pub fn mocap_location() -> (PathBuf, &'static str) {
+    match std::env::var_os("SPACETIME_MOCAP_DIR") {
         Some(d) => (PathBuf::from(d), "$SPACETIME_MOCAP_DIR"),
         None => (
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mocap"),
             "../shared/data/mocap beside the project root",
         ),
-    };
-    if dir.is_dir() {
+    }
+}
+
+/// Whether this is a CI run (`CI=true`), where missing data is a failure.
+#[must_use]
+pub fn is_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// The folder of real BVH clips, or `None` (after printing why) when it is
+/// missing outside CI. Either way the calling test is recorded for the
+/// run's closing summary ([`data_test_summary`]).
+///
+/// # Panics
+/// Under `CI=true` when the folder is missing: CI must have the data.
+#[must_use]
+pub fn mocap_dir() -> Option<PathBuf> {
+    let (dir, source) = mocap_location();
+    let found = dir.is_dir();
+    run_record::record(found);
+    if found {
         return Some(dir);
     }
     let msg = format!(
         "real mocap clips not found at {} ({source}); set SPACETIME_MOCAP_DIR",
         dir.display()
     );
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
+    if is_ci() {
         panic!("{msg}: under CI=true the real-data tests must run");
     }
     eprintln!("SKIPPED: {msg}");
     None
+}
+
+/// The closing line of a test run about the real-data tests: how many of
+/// the run's tests read the clips (or skipped for want of them) and where
+/// the clips were looked for. The tests of one `cargo test` run are the
+/// test processes of one cargo process; each records itself when it asks
+/// for the data ([`mocap_dir`]), and this reads (then clears) the records
+/// of the calling process's parent, so it counts only the tests of the run
+/// it is part of, and only those that ran before it.
+#[must_use]
+pub fn data_test_summary() -> String {
+    let (dir, source) = mocap_location();
+    let (ran, skipped) = run_record::take();
+    if dir.is_dir() {
+        let clips = std::fs::read_dir(&dir)
+            .map(|rd| {
+                rd.filter_map(Result::ok)
+                    .filter(|e| {
+                        e.path()
+                            .extension()
+                            .is_some_and(|x| x.eq_ignore_ascii_case("bvh"))
+                    })
+                    .count()
+            })
+            .unwrap_or(0);
+        format!(
+            "real-data tests: {ran} ran on the {clips} clips in {} ({source})",
+            dir.display()
+        )
+    } else {
+        format!(
+            "real-data tests: {skipped} skipped — no mocap clips in {} ({source}); \
+             set SPACETIME_MOCAP_DIR to run them (under CI=true they fail instead)",
+            dir.display()
+        )
+    }
+}
+
+/// The per-run record of the tests that asked for the real clips.
+mod run_record {
+    use std::collections::BTreeSet;
+    use std::io::Write as _;
+    use std::path::PathBuf;
+
+    /// The record file of the current `cargo test` run (the parent process
+    /// of every test binary), in the target directory beside the test
+    /// executables; `None` where that is unknown.
+    fn file() -> Option<PathBuf> {
+        #[cfg(unix)]
+        let run = std::os::unix::process::parent_id();
+        #[cfg(not(unix))]
+        let run = 0u32;
+        let exe = std::env::current_exe().ok()?;
+        // target/<profile>/deps/<test binary>
+        let dir = exe.parent()?.parent()?.join("real-data-tests");
+        std::fs::create_dir_all(&dir).ok()?;
+        Some(dir.join(format!("run-{run}")))
+    }
+
+    /// Records the running test (its thread's name, which libtest sets to
+    /// the test's path) as having found the data or not. Best effort: a
+    /// record that cannot be written only makes the summary undercount.
+    pub(crate) fn record(found: bool) {
+        let Some(path) = file() else { return };
+        let test = std::thread::current()
+            .name()
+            .unwrap_or("unnamed")
+            .to_owned();
+        let exe = std::env::current_exe()
+            .ok()
+            .and_then(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .unwrap_or_default();
+        let line = format!("{} {exe} {test}\n", if found { "ran" } else { "skipped" });
+        if let Ok(mut f) = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+        {
+            // One short write per line: appends do not interleave.
+            let _ = f.write_all(line.as_bytes());
+        }
+    }
+
+    /// The number of distinct tests that ran on the data and that skipped,
+    /// and clears the run's record.
+    pub(crate) fn take() -> (usize, usize) {
+        let Some(path) = file() else { return (0, 0) };
+        let text = std::fs::read_to_string(&path).unwrap_or_default();
+        let _ = std::fs::remove_file(&path);
+        let mut ran = BTreeSet::new();
+        let mut skipped = BTreeSet::new();
+        for line in text.lines() {
+            match line.split_once(' ') {
+                Some(("ran", test)) => {
+                    ran.insert(test);
+                }
+                Some(("skipped", test)) => {
+                    skipped.insert(test);
+                }
+                _ => {}
+            }
+        }
+        (ran.len(), skipped.len())
+    }
 }
 
 /// The `spacetime` binary beside the running test executable (built by
@@ -81,7 +205,7 @@ pub fn mocap_clips() -> Vec<PathBuf> {
         .unwrap_or_default();
     clips.sort();
     assert!(
-        !clips.is_empty() || !std::env::var("CI").is_ok_and(|v| v == "true"),
+        !clips.is_empty() || !is_ci(),
         "no .bvh clip in {}",
         dir.display()
     );
