@@ -1,5 +1,4 @@
-//! Hierarchical motion editing of motion-capture clips (Lee & Shin,
-//! SIGGRAPH 99): skeletons, motions, BVH files, forward kinematics.
+#![doc = include_str!("../README.md")]
 
 mod angle;
 pub mod apps;

@@ -13,6 +13,13 @@ use std::path::PathBuf;
 
 pub mod fuzz;
 
+/// The project README's code blocks as doc-tests: its library example must
+/// keep compiling against the current API (it is `no_run`: it reads
+/// `walk.bvh`).
+#[cfg(doctest)]
+#[doc = include_str!("../../README.md")]
+pub struct ReadmeExamples;
+
 /// Where the real clips are looked for, and what said so:
 /// `$SPACETIME_MOCAP_DIR`, else `../shared/data/mocap` beside the project
 /// root.
