@@ -37,6 +37,7 @@ use crate::{Error, HumanoidMap, Motion, Skeleton};
 
 pub use constraints::FrameConstraints;
 pub use incremental::IncrementalFitter;
+#[cfg(feature = "bench")]
 pub(crate) use level::compose;
 pub(crate) use options::FINEST_SPACING;
 pub use options::{FitOptions, IkBackend, InitialGuess};
