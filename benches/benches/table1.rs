@@ -22,8 +22,8 @@ use std::path::PathBuf;
 use criterion::{Criterion, criterion_group, criterion_main};
 use spacetime::ik::limits_for;
 use spacetime::{
-    BenchOptions, Clip, ExampleWalkOptions, HumanoidMap, example_walk_with, fit_motion,
-    fit_motion_global, read_bvh_file, terrain_walk_problem,
+    BenchOptions, Clip, ExampleWalkOptions, GlobalFitOptions, HumanoidMap, example_walk_with,
+    fit_motion, fit_motion_global, read_bvh_file, terrain_walk_problem,
 };
 
 const WALK: &str = "cmu_max_131_01_start_walk_stop.bvh";
@@ -72,17 +72,13 @@ fn bench(c: &mut Criterion) {
         group.sample_size(10);
         group.bench_function("single_optimisation_to_same_error", |b| {
             b.iter(|| {
-                let (_, g) = fit_motion_global(
-                    sk,
-                    m,
-                    &p.constraints,
-                    p.height,
-                    finest,
-                    target,
-                    usize::MAX,
-                    120.0,
-                )
-                .unwrap();
+                let stop = GlobalFitOptions {
+                    spacing: finest,
+                    target_max_error_percent: target,
+                    max_iterations: usize::MAX,
+                    max_seconds: 120.0,
+                };
+                let (_, g) = fit_motion_global(sk, m, &p.constraints, p.height, &stop).unwrap();
                 assert!(g.reached_target, "{g:?}");
             });
         });

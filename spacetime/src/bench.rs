@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use crate::apps::terrain::{contacts_on_surface, root_extent_xz};
 use crate::fit::{FitOptions, FrameConstraints, LevelReport, fit_motion};
-use crate::fit_global::fit_motion_global;
+use crate::fit_global::{GlobalFitOptions, fit_motion_global};
 use crate::ik::{HumanoidLimitOptions, limits_for};
 use crate::{
     Clip, ContactOptions, Error, HumanoidMap, Terrain, TerrainOptions, character_height,
@@ -171,16 +171,13 @@ pub fn terrain_walk(
             let t = Instant::now();
             std::hint::black_box(fit_motion(sk, m, &constraints, &limits, h, &options.fit)?);
             hier.push(t.elapsed().as_secs_f64());
-            let (_, g) = fit_motion_global(
-                sk,
-                m,
-                &constraints,
-                h,
-                finest,
-                final_error,
-                usize::MAX,
-                options.baseline_seconds,
-            )?;
+            let stop = GlobalFitOptions {
+                spacing: finest,
+                target_max_error_percent: final_error,
+                max_iterations: usize::MAX,
+                max_seconds: options.baseline_seconds,
+            };
+            let (_, g) = fit_motion_global(sk, m, &constraints, h, &stop)?;
             base.push(g.seconds);
             let stop = !g.reached_target;
             last = Some(g);

@@ -37,26 +37,42 @@ pub struct GlobalFitReport {
     pub reached_target: bool,
 }
 
-/// Fits one displacement spline at `spacing` frames per knot to all
-/// constraints at once, stopping when the max length violation is at most
-/// `target_max_error_percent` of `height` (checked every 5 iterations of
-/// one conjugate-gradient run) or
-/// after `max_iterations` or `max_seconds`. Spacings below ¼ frame per
-/// knot are fitted at ¼, as [`crate::fit_motion`]'s levels are.
+/// The single optimisation's spline and when it stops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlobalFitOptions {
+    /// Frames per knot of the one spline (below ¼ it is fitted at ¼).
+    pub spacing: f64,
+    /// Stop once the max length violation is at most this % of the height
+    /// (checked every 5 iterations).
+    pub target_max_error_percent: f64,
+    /// Stop after this many conjugate-gradient iterations.
+    pub max_iterations: usize,
+    /// Stop after this many seconds.
+    pub max_seconds: f64,
+}
+
+/// Fits one displacement spline at `options.spacing` frames per knot to
+/// all constraints at once, stopping when the max length violation is at
+/// most `target_max_error_percent` of `height` (checked every 5 iterations
+/// of one conjugate-gradient run) or after `max_iterations` or
+/// `max_seconds`. Spacings below ¼ frame per knot are fitted at ¼, as
+/// [`crate::fit_motion`]'s levels are.
 ///
 /// # Errors
 /// As [`crate::fit_motion`] for bad frames, joints or spacing.
-#[allow(clippy::too_many_arguments)]
 pub fn fit_motion_global(
     skeleton: &Skeleton,
     motion: &Motion,
     constraints: &FrameConstraints,
     height: f64,
-    spacing: f64,
-    target_max_error_percent: f64,
-    max_iterations: usize,
-    max_seconds: f64,
+    options: &GlobalFitOptions,
 ) -> Result<(Motion, GlobalFitReport), Error> {
+    let GlobalFitOptions {
+        spacing,
+        target_max_error_percent,
+        max_iterations,
+        max_seconds,
+    } = *options;
     let t0 = Instant::now();
     let rigidity = Rigidity::for_skeleton(skeleton);
     let nj = skeleton.len();
@@ -369,6 +385,20 @@ mod tests {
     /// The baseline stops at the first check (every 5 iterations) where
     /// the output's error, measured independently, is at the target; an
     /// unreachable target runs to the iteration limit and says so.
+    fn stop(
+        spacing: f64,
+        target_max_error_percent: f64,
+        max_iterations: usize,
+        max_seconds: f64,
+    ) -> GlobalFitOptions {
+        GlobalFitOptions {
+            spacing,
+            target_max_error_percent,
+            max_iterations,
+            max_seconds,
+        }
+    }
+
     #[test]
     fn baseline_stops_at_the_target_and_reports_misses() {
         let (clip, fc, h) = raised_feet();
@@ -377,7 +407,7 @@ mod tests {
         assert!(start > 2.9, "start error {start} %");
         let target = 0.2;
         let (out, r) =
-            fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, target, 10_000, 60.0).unwrap();
+            fit_motion_global(&clip.skeleton, m, &fc, h, &stop(2.0, target, 10_000, 60.0)).unwrap();
         let e = max_error(&clip, &out, &fc, h);
         assert!(r.reached_target, "{r:?}");
         assert!(
@@ -388,21 +418,23 @@ mod tests {
         // A looser target is met sooner, and the error there is above the
         // tight one's.
         let (loose_out, loose) =
-            fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, 1.0, 10_000, 60.0).unwrap();
+            fit_motion_global(&clip.skeleton, m, &fc, h, &stop(2.0, 1.0, 10_000, 60.0)).unwrap();
         assert!(loose.iterations < r.iterations, "{loose:?} vs {r:?}");
         assert!(max_error(&clip, &loose_out, &fc, h) > e);
         // Out of iterations before an unreachable target.
-        let (_, miss) = fit_motion_global(&clip.skeleton, m, &fc, h, 2.0, 0.0, 7, 60.0).unwrap();
+        let (_, miss) =
+            fit_motion_global(&clip.skeleton, m, &fc, h, &stop(2.0, 0.0, 7, 60.0)).unwrap();
         assert!(!miss.reached_target && miss.iterations == 7, "{miss:?}");
         assert!(miss.max_error_percent > 0.0 && miss.max_error_percent < start);
         // A spacing of 1e-6 frames per knot is fitted at ¼ (it used to
         // ask for billions of control points and abort).
         let dim = 3 * (clip.skeleton.len() + 1);
-        let (_, tiny) = fit_motion_global(&clip.skeleton, m, &fc, h, 1e-6, 10.0, 1, 60.0).unwrap();
+        let (_, tiny) =
+            fit_motion_global(&clip.skeleton, m, &fc, h, &stop(1e-6, 10.0, 1, 60.0)).unwrap();
         let quarter = Knots::new(Domain::frames(m.len()), KnotSpacing::new(0.25).unwrap()).unwrap();
         assert_eq!(tiny.unknowns, quarter.control_count() * dim);
         for bad in [0.0, -1.0, f64::NAN] {
-            assert!(fit_motion_global(&clip.skeleton, m, &fc, h, bad, 1.0, 1, 1.0).is_err());
+            assert!(fit_motion_global(&clip.skeleton, m, &fc, h, &stop(bad, 1.0, 1, 1.0)).is_err());
         }
     }
 }

@@ -49,7 +49,7 @@ pub use fit::{
     LevelReport, fit_motion,
 };
 #[cfg(feature = "bench")]
-pub use fit_global::{GlobalFitReport, fit_motion_global};
+pub use fit_global::{GlobalFitOptions, GlobalFitReport, fit_motion_global};
 pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinematics_into};
 pub use height::{Height, HeightSource, character_height, measure_height};
 pub use humanoid::{HumanoidMap, HumanoidNames, Limb, LimbId};
