@@ -799,7 +799,7 @@ pub fn measure_quality(
     let (matched, matched_end_sites, unmatched_original, unmatched_edited) =
         match_points(so, se, options.end_sites);
     let feet = Feet::new(original, edited, (ho, he), options)?;
-    let bones: Vec<(usize, usize, usize, usize)> = matched
+    let bones: Vec<Bone> = matched
         .iter()
         .filter(|m| m.original.offset_local == DVec3::ZERO)
         .filter_map(|m| {
@@ -808,150 +808,17 @@ pub fn measure_quality(
         })
         .collect();
 
-    // One pass over the frames: forward kinematics of both clips, the
-    // matched points of the last three frames, the foot tracks, the bone
-    // length ranges.
+    let pass = Pass::run(
+        [original, edited],
+        &matched,
+        &bones,
+        feet.as_ref().ok(),
+        (ho, he),
+    );
     let m = matched.len();
-    let (mut wo, mut we): (Vec<WorldTransform>, Vec<WorldTransform>) = (Vec::new(), Vec::new());
-    let mut ring_o = [
-        vec![DVec3::ZERO; m],
-        vec![DVec3::ZERO; m],
-        vec![DVec3::ZERO; m],
-    ];
-    let mut ring_e = ring_o.clone();
-    // Capture glitches: frames where the original itself jumps by more
-    // than GLITCH_PERCENT of its height at a point (a synthetic T-pose
-    // frame, a marker swap); the edit's pop is not judged next to them.
-    // Per frame and point the edit's pop and whether the original jumps
-    // there (a capture glitch); the pops next to a glitch are left out
-    // after the pass, which needs the next frame's jump.
-    let mut pops = vec![0.0; n * m];
-    let mut glitch = vec![false; n * m];
-    let mut acc_o = vec![0.0; m];
-    let mut acc_e = vec![0.0; m];
-    let mut bone_range = vec![
-        [
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY
-        ];
-        bones.len()
-    ];
-    let foot_count = feet.as_ref().map_or(0, |f| f.points.len());
-    let mut track_o = vec![Vec::with_capacity(n); foot_count];
-    let mut track_e = vec![Vec::with_capacity(n); foot_count];
-    let mut scale = [vec![1.0; n], vec![1.0; n]];
-    for f in 0..n {
-        forward_kinematics_into(so, mo.pose(f), mo.frame_translations(f), &mut wo);
-        forward_kinematics_into(se, me.pose(f), me.frame_translations(f), &mut we);
-        let slot = f % 3;
-        for (j, p) in matched.iter().enumerate() {
-            ring_o[slot][j] = body_point_world(&wo, p.original);
-            ring_e[slot][j] = body_point_world(&we, p.edited);
-        }
-        if f >= 2 {
-            let (a, c, b) = ((f - 2) % 3, (f - 1) % 3, slot);
-            for j in 0..m {
-                let d = |s: usize| ring_e[s][j] - ring_o[s][j];
-                pops[(f - 1) * m + j] = 100.0 * (d(c) - 0.5 * (d(a) + d(b))).length() / he;
-                let jump = (ring_o[c][j] - 0.5 * (ring_o[a][j] + ring_o[b][j])).length();
-                glitch[(f - 1) * m + j] = 100.0 * jump / ho > GLITCH_PERCENT;
-                let acc = |r: &[Vec<DVec3>; 3]| (r[b][j] - 2.0 * r[c][j] + r[a][j]).length();
-                acc_o[j] += acc(&ring_o);
-                acc_e[j] += acc(&ring_e);
-            }
-        }
-        for (r, &(i, pi, k, pk)) in bone_range.iter_mut().zip(&bones) {
-            let lo = wo[i].position_world.distance(wo[pi].position_world);
-            let le = we[k].position_world.distance(we[pk].position_world);
-            *r = [r[0].min(lo), r[1].max(lo), r[2].min(le), r[3].max(le)];
-        }
-        if let Ok(ft) = &feet {
-            for (p, (to, te)) in ft
-                .points
-                .iter()
-                .zip(track_o.iter_mut().zip(track_e.iter_mut()))
-            {
-                to.push(body_point_world(&wo, p.contacts.point));
-                te.push(body_point_world(&we, p.edited));
-            }
-            for (s, size) in scale.iter_mut().zip(&ft.sizes) {
-                if let Some([hoo, too, hee, tee]) = size {
-                    let lo = body_point_world(&wo, *hoo).distance(body_point_world(&wo, *too));
-                    let le = body_point_world(&we, *hee).distance(body_point_world(&we, *tee));
-                    if lo > 1e-9 * ho && le.is_finite() {
-                        s[f] = le / lo;
-                    }
-                }
-            }
-        }
-    }
-
-    let mut glitch_frames = 0;
-    let mut pop_series = vec![0.0; n];
-    let mut pop_max: Option<(usize, usize, f64)> = None; // (point, frame, %)
-    for f in 1..n.saturating_sub(1) {
-        let mut skipped = false;
-        for j in 0..m {
-            let near = |g: usize| glitch[g * m + j];
-            if near(f - 1) || near(f) || near(f + 1) {
-                skipped = true;
-                continue;
-            }
-            let pop = pops[f * m + j];
-            pop_series[f] = f64::max(pop_series[f], pop);
-            if pop_max.is_none_or(|(_, _, v)| pop > v) {
-                pop_max = Some((j, f, pop));
-            }
-        }
-        glitch_frames += usize::from(skipped);
-    }
-    let pop = pop_max.map(|(j, frame, percent)| JointPeak {
-        joint: matched[j].name.clone(),
-        frame,
-        percent,
-    });
-    let accel = if n >= 3 {
-        let steps = (n - 2) as f64;
-        (0..m)
-            .filter_map(|j| {
-                let o = 100.0 * acc_o[j] / steps / ho;
-                let e = 100.0 * acc_e[j] / steps / he;
-                (o > 1e-7 && o.is_finite() && e.is_finite()).then(|| AccelRatio {
-                    joint: matched[j].name.clone(),
-                    ratio: e / o,
-                    edited_percent: e,
-                    original_percent: o,
-                })
-            })
-            .max_by(|a, b| a.ratio.total_cmp(&b.ratio))
-    } else {
-        None
-    };
-    let bone_drift = bone_range
-        .iter()
-        .zip(&bones)
-        // A joint the capture itself moves along its parent (position
-        // channels carrying motion, Bandai's pelvis under a still root) is
-        // no bone.
-        .filter(|(r, _)| r[1] - r[0] <= MAX_BONE_CHANGE * ho)
-        .map(|(r, &(_, _, k, pk))| {
-            let (co, ce) = (100.0 * (r[1] - r[0]) / ho, 100.0 * (r[3] - r[2]) / he);
-            BoneDrift {
-                joint: se.joint(k).name.clone(),
-                parent: se.joint(pk).name.clone(),
-                percent: (ce - co).max(0.0),
-                edited_change_percent: ce,
-                original_change_percent: co,
-            }
-        })
-        .max_by(|a, b| {
-            a.percent
-                .total_cmp(&b.percent)
-                .then(a.edited_change_percent.total_cmp(&b.edited_change_percent))
-        });
-
+    let (pop, pop_series, glitch_frames) = pass.pop_peak(&matched);
+    let accel = pass.accel_peak(&matched, (ho, he));
+    let bone_drift = pass.bone_drift(se, &bones, ho, he);
     let mut series = QualitySeries {
         pop: pop_series,
         slide_speed_edited: vec![0.0; n],
@@ -962,79 +829,13 @@ pub fn measure_quality(
     let (original_floor, edited_floor, feet_note) = match &feet {
         Err(note) => (None, None, Some(note.clone())),
         Ok(ft) => {
-            let floor_o = ft.contacts.floor;
-            let floor_e = ft.edited_floor;
-            for (p, (to, te)) in ft.points.iter().zip(track_o.iter().zip(&track_e)) {
-                let pc = &p.contacts;
-                let clearance = pc.ground - floor_o;
-                let s = &scale[usize::from(p.foot == Foot::Right)];
-                let depth_o: Vec<f64> = to.iter().map(|q| 100.0 * (pc.ground - q.y) / ho).collect();
-                let depth_e: Vec<f64> = te
-                    .iter()
-                    .zip(s)
-                    .map(|(q, s)| {
-                        let g = surface.map_or(floor_e, |sf| sf.height(q.x, q.z));
-                        100.0 * (g + clearance * s - q.y) / he
-                    })
-                    .collect();
-                let planted = |f: usize| pc.is_planted(f);
-                let [slide_edited, slide_original, slide_beyond] =
-                    slide_peaks(&pc.intervals, to, te, (ho, he));
-                let q = PointQuality {
-                    foot: p.foot,
-                    kind: pc.kind,
-                    original_point: p.original_name.clone(),
-                    edited_point: p.edited_name.clone(),
-                    contacts: pc.intervals.len(),
-                    planted_frames: pc.intervals.iter().map(|r| r.len()).sum(),
-                    slide_edited,
-                    slide_original,
-                    slide_beyond,
-                    depth_in_contact: depth_peaks(
-                        (0..n).filter(|&f| planted(f)),
-                        &depth_o,
-                        &depth_e,
-                    ),
-                    depth_between: depth_peaks((0..n).filter(|&f| !planted(f)), &depth_o, &depth_e),
-                };
-                for r in &pc.intervals {
-                    for f in r.start + 1..r.end.min(n) {
-                        let step = |t: &[DVec3]| {
-                            glam::DVec2::new(t[f].x - t[f - 1].x, t[f].z - t[f - 1].z).length()
-                        };
-                        let (ve, vo) = (100.0 * step(te) / he, 100.0 * step(to) / ho);
-                        series.slide_speed_edited[f] = series.slide_speed_edited[f].max(ve);
-                        series.slide_speed_original[f] = series.slide_speed_original[f].max(vo);
-                    }
-                }
-                let better =
-                    |w: &Option<PointPeak>, v: f64| w.as_ref().is_none_or(|w| v > w.percent);
-                if let Some(sb) = q.slide_beyond
-                    && better(&worst.slide_beyond, sb.percent)
-                {
-                    worst.slide_beyond = Some(PointPeak {
-                        point: q.label(),
-                        percent: sb.percent,
-                        frame: sb.interval[0],
-                    });
-                }
-                for (d, w) in [
-                    (&q.depth_in_contact, &mut worst.depth_in_contact),
-                    (&q.depth_between, &mut worst.depth_between),
-                ] {
-                    if let Some(d) = d
-                        && better(w, d.beyond.percent)
-                    {
-                        *w = Some(PointPeak {
-                            point: q.label(),
-                            percent: d.beyond.percent,
-                            frame: d.beyond.frame,
-                        });
-                    }
-                }
+            for (i, p) in ft.points.iter().enumerate() {
+                let tracks = [&pass.track_o[i][..], &pass.track_e[i][..]];
+                let q = point_quality(ft, p, tracks, &pass, surface, (ho, he), &mut series);
+                worst.take(&q);
                 points.push(q);
             }
-            (Some(floor_o), Some(floor_e), None)
+            (Some(ft.contacts.floor), Some(ft.edited_floor), None)
         }
     };
     Ok(QualityReport {
@@ -1057,6 +858,289 @@ pub fn measure_quality(
         bone_drift,
         series,
     })
+}
+
+/// The bones measured for drift: `(joint, parent)` in the original, then
+/// in the edit.
+type Bone = (usize, usize, usize, usize);
+
+/// One pass over the frames of both clips: forward kinematics, the pop and
+/// capture-glitch flag of every matched point at every frame, the summed
+/// accelerations, the bone length ranges, the foot points' tracks and the
+/// feet's size ratio per frame.
+struct Pass {
+    /// Frames and matched points.
+    n: usize,
+    m: usize,
+    /// Per frame and point (`f·m + j`): the edit's pop (% of the edited
+    /// height) and whether the original itself jumps there by more than
+    /// [`GLITCH_PERCENT`] (a synthetic T-pose frame, a marker swap).
+    pops: Vec<f64>,
+    glitch: Vec<bool>,
+    /// Per point, `Σ |x(f+1) − 2x(f) + x(f−1)|` of each clip.
+    acc_o: Vec<f64>,
+    acc_e: Vec<f64>,
+    /// Per bone, `[min, max]` of its length in the original, then the edit.
+    bone_range: Vec<[f64; 4]>,
+    /// Per foot point, its world positions in each clip.
+    track_o: Vec<Vec<DVec3>>,
+    track_e: Vec<Vec<DVec3>>,
+    /// Per foot, the edited foot's size over the original's, per frame.
+    scale: [Vec<f64>; 2],
+}
+
+impl Pass {
+    fn run(
+        [original, edited]: [&Clip; 2],
+        matched: &[Matched],
+        bones: &[Bone],
+        feet: Option<&Feet>,
+        (ho, he): (f64, f64),
+    ) -> Pass {
+        let (so, se) = (&original.skeleton, &edited.skeleton);
+        let (mo, me) = (&original.motion, &edited.motion);
+        let (n, m) = (mo.len(), matched.len());
+        let (mut wo, mut we): (Vec<WorldTransform>, Vec<WorldTransform>) = (Vec::new(), Vec::new());
+        // The matched points of the last three frames.
+        let mut ring_o = [
+            vec![DVec3::ZERO; m],
+            vec![DVec3::ZERO; m],
+            vec![DVec3::ZERO; m],
+        ];
+        let mut ring_e = ring_o.clone();
+        let foot_count = feet.map_or(0, |f| f.points.len());
+        let mut out = Pass {
+            n,
+            m,
+            pops: vec![0.0; n * m],
+            glitch: vec![false; n * m],
+            acc_o: vec![0.0; m],
+            acc_e: vec![0.0; m],
+            bone_range: vec![
+                [
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY
+                ];
+                bones.len()
+            ],
+            track_o: vec![Vec::with_capacity(n); foot_count],
+            track_e: vec![Vec::with_capacity(n); foot_count],
+            scale: [vec![1.0; n], vec![1.0; n]],
+        };
+        for f in 0..n {
+            forward_kinematics_into(so, mo.pose(f), mo.frame_translations(f), &mut wo);
+            forward_kinematics_into(se, me.pose(f), me.frame_translations(f), &mut we);
+            let slot = f % 3;
+            for (j, p) in matched.iter().enumerate() {
+                ring_o[slot][j] = body_point_world(&wo, p.original);
+                ring_e[slot][j] = body_point_world(&we, p.edited);
+            }
+            if f >= 2 {
+                let (a, c, b) = ((f - 2) % 3, (f - 1) % 3, slot);
+                for j in 0..m {
+                    let d = |s: usize| ring_e[s][j] - ring_o[s][j];
+                    out.pops[(f - 1) * m + j] = 100.0 * (d(c) - 0.5 * (d(a) + d(b))).length() / he;
+                    let jump = (ring_o[c][j] - 0.5 * (ring_o[a][j] + ring_o[b][j])).length();
+                    out.glitch[(f - 1) * m + j] = 100.0 * jump / ho > GLITCH_PERCENT;
+                    let acc = |r: &[Vec<DVec3>; 3]| (r[b][j] - 2.0 * r[c][j] + r[a][j]).length();
+                    out.acc_o[j] += acc(&ring_o);
+                    out.acc_e[j] += acc(&ring_e);
+                }
+            }
+            for (r, &(i, pi, k, pk)) in out.bone_range.iter_mut().zip(bones) {
+                let lo = wo[i].position_world.distance(wo[pi].position_world);
+                let le = we[k].position_world.distance(we[pk].position_world);
+                *r = [r[0].min(lo), r[1].max(lo), r[2].min(le), r[3].max(le)];
+            }
+            if let Some(ft) = feet {
+                for (p, (to, te)) in ft
+                    .points
+                    .iter()
+                    .zip(out.track_o.iter_mut().zip(out.track_e.iter_mut()))
+                {
+                    to.push(body_point_world(&wo, p.contacts.point));
+                    te.push(body_point_world(&we, p.edited));
+                }
+                for (s, size) in out.scale.iter_mut().zip(&ft.sizes) {
+                    if let Some([hoo, too, hee, tee]) = size {
+                        let lo = body_point_world(&wo, *hoo).distance(body_point_world(&wo, *too));
+                        let le = body_point_world(&we, *hee).distance(body_point_world(&we, *tee));
+                        if lo > 1e-9 * ho && le.is_finite() {
+                            s[f] = le / lo;
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The largest pop, the per-frame series (max over points) and the
+    /// number of frames left out next to a capture glitch (the pops within
+    /// a frame of one are not judged).
+    fn pop_peak(&self, matched: &[Matched]) -> (Option<JointPeak>, Vec<f64>, usize) {
+        let (n, m) = (self.n, self.m);
+        let mut glitch_frames = 0;
+        let mut pop_series = vec![0.0; n];
+        let mut pop_max: Option<(usize, usize, f64)> = None; // (point, frame, %)
+        for (f, series) in pop_series
+            .iter_mut()
+            .enumerate()
+            .take(n.saturating_sub(1))
+            .skip(1)
+        {
+            let mut skipped = false;
+            for j in 0..m {
+                let near = |g: usize| self.glitch[g * m + j];
+                if near(f - 1) || near(f) || near(f + 1) {
+                    skipped = true;
+                    continue;
+                }
+                let pop = self.pops[f * m + j];
+                *series = f64::max(*series, pop);
+                if pop_max.is_none_or(|(_, _, v)| pop > v) {
+                    pop_max = Some((j, f, pop));
+                }
+            }
+            glitch_frames += usize::from(skipped);
+        }
+        let pop = pop_max.map(|(j, frame, percent)| JointPeak {
+            joint: matched[j].name.clone(),
+            frame,
+            percent,
+        });
+        (pop, pop_series, glitch_frames)
+    }
+
+    /// The point whose mean acceleration grew the most, edit over original.
+    fn accel_peak(&self, matched: &[Matched], (ho, he): (f64, f64)) -> Option<AccelRatio> {
+        let n = self.n;
+        if n < 3 {
+            return None;
+        }
+        let steps = (n - 2) as f64;
+        (0..self.m)
+            .filter_map(|j| {
+                let o = 100.0 * self.acc_o[j] / steps / ho;
+                let e = 100.0 * self.acc_e[j] / steps / he;
+                (o > 1e-7 && o.is_finite() && e.is_finite()).then(|| AccelRatio {
+                    joint: matched[j].name.clone(),
+                    ratio: e / o,
+                    edited_percent: e,
+                    original_percent: o,
+                })
+            })
+            .max_by(|a, b| a.ratio.total_cmp(&b.ratio))
+    }
+
+    /// The bone whose length changed the most beyond the capture's own.
+    fn bone_drift(&self, se: &Skeleton, bones: &[Bone], ho: f64, he: f64) -> Option<BoneDrift> {
+        self.bone_range
+            .iter()
+            .zip(bones)
+            // A joint the capture itself moves along its parent (position
+            // channels carrying motion, Bandai's pelvis under a still root)
+            // is no bone.
+            .filter(|(r, _)| r[1] - r[0] <= MAX_BONE_CHANGE * ho)
+            .map(|(r, &(_, _, k, pk))| {
+                let (co, ce) = (100.0 * (r[1] - r[0]) / ho, 100.0 * (r[3] - r[2]) / he);
+                BoneDrift {
+                    joint: se.joint(k).name.clone(),
+                    parent: se.joint(pk).name.clone(),
+                    percent: (ce - co).max(0.0),
+                    edited_change_percent: ce,
+                    original_change_percent: co,
+                }
+            })
+            .max_by(|a, b| {
+                a.percent
+                    .total_cmp(&b.percent)
+                    .then(a.edited_change_percent.total_cmp(&b.edited_change_percent))
+            })
+    }
+}
+
+/// One foot point's slide and depth, from its tracks `[original, edited]`
+/// (its slide speed added to `series` through its contacts).
+fn point_quality(
+    ft: &Feet,
+    p: &FootPoint,
+    [to, te]: [&[DVec3]; 2],
+    pass: &Pass,
+    surface: Option<&dyn HeightField>,
+    (ho, he): (f64, f64),
+    series: &mut QualitySeries,
+) -> PointQuality {
+    let n = pass.n;
+    let (floor_o, floor_e) = (ft.contacts.floor, ft.edited_floor);
+    let pc = &p.contacts;
+    let clearance = pc.ground - floor_o;
+    let s = &pass.scale[usize::from(p.foot == Foot::Right)];
+    let depth_o: Vec<f64> = to.iter().map(|q| 100.0 * (pc.ground - q.y) / ho).collect();
+    let depth_e: Vec<f64> = te
+        .iter()
+        .zip(s)
+        .map(|(q, s)| {
+            let g = surface.map_or(floor_e, |sf| sf.height(q.x, q.z));
+            100.0 * (g + clearance * s - q.y) / he
+        })
+        .collect();
+    let planted = |f: usize| pc.is_planted(f);
+    let [slide_edited, slide_original, slide_beyond] = slide_peaks(&pc.intervals, to, te, (ho, he));
+    for r in &pc.intervals {
+        for f in r.start + 1..r.end.min(n) {
+            let step =
+                |t: &[DVec3]| glam::DVec2::new(t[f].x - t[f - 1].x, t[f].z - t[f - 1].z).length();
+            let (ve, vo) = (100.0 * step(te) / he, 100.0 * step(to) / ho);
+            series.slide_speed_edited[f] = series.slide_speed_edited[f].max(ve);
+            series.slide_speed_original[f] = series.slide_speed_original[f].max(vo);
+        }
+    }
+    PointQuality {
+        foot: p.foot,
+        kind: pc.kind,
+        original_point: p.original_name.clone(),
+        edited_point: p.edited_name.clone(),
+        contacts: pc.intervals.len(),
+        planted_frames: pc.intervals.iter().map(|r| r.len()).sum(),
+        slide_edited,
+        slide_original,
+        slide_beyond,
+        depth_in_contact: depth_peaks((0..n).filter(|&f| planted(f)), &depth_o, &depth_e),
+        depth_between: depth_peaks((0..n).filter(|&f| !planted(f)), &depth_o, &depth_e),
+    }
+}
+
+impl WorstFeet {
+    /// Keeps `q`'s slide and depths where they are the worst so far.
+    fn take(&mut self, q: &PointQuality) {
+        let better = |w: &Option<PointPeak>, v: f64| w.as_ref().is_none_or(|w| v > w.percent);
+        if let Some(sb) = q.slide_beyond
+            && better(&self.slide_beyond, sb.percent)
+        {
+            self.slide_beyond = Some(PointPeak {
+                point: q.label(),
+                percent: sb.percent,
+                frame: sb.interval[0],
+            });
+        }
+        for (d, w) in [
+            (&q.depth_in_contact, &mut self.depth_in_contact),
+            (&q.depth_between, &mut self.depth_between),
+        ] {
+            if let Some(d) = d
+                && better(w, d.beyond.percent)
+            {
+                *w = Some(PointPeak {
+                    point: q.label(),
+                    percent: d.beyond.percent,
+                    frame: d.beyond.frame,
+                });
+            }
+        }
+    }
 }
 
 #[cfg(test)]
