@@ -133,6 +133,10 @@ pub struct EditConstraint {
     pub contact: bool,
 }
 
+/// A contact override of a constraint file: a foot point's contact
+/// intervals, replacing the detected ones.
+pub type ContactOverride = (Foot, FootPointKind, Vec<Range<usize>>);
+
 /// A parsed and validated constraint file: the constraints and the fit
 /// options it sets.
 #[derive(Clone, Debug)]
@@ -155,7 +159,7 @@ pub struct EditSpec {
     pub hold_feet: bool,
     /// Contact intervals that replace the detected ones (the file's
     /// `"feet": {"contacts": …}`): per foot and point, frames `start..end`.
-    pub contact_overrides: Vec<(Foot, FootPointKind, Vec<Range<usize>>)>,
+    pub contact_overrides: Vec<ContactOverride>,
 }
 
 /// The rotation of Euler angles (radians) composed intrinsically in the
@@ -216,155 +220,14 @@ impl EditSpec {
         let mut constraints = Vec::with_capacity(raw.constraints.len());
         for (i, c) in raw.constraints.into_iter().enumerate() {
             let what = |s: String| bad(format!("constraint {i} (joint '{}'): {s}", c.joint));
-            let joint = skeleton.find(&c.joint).ok_or_else(|| {
-                what(format!(
-                    "no joint named '{}' in the skeleton ({} joints, e.g. '{}')",
-                    c.joint,
-                    skeleton.len(),
-                    skeleton.joint(0).name
-                ))
-            })?;
-            let range = match (c.frame, c.frames) {
-                (Some(f), None) => f..f.saturating_add(1),
-                (None, Some([a, b])) => a..b,
-                (Some(_), Some(_)) => {
-                    return Err(what("give either \"frame\" or \"frames\", not both".into()));
-                }
-                (None, None) => {
-                    return Err(what(
-                        "missing \"frame\": f or \"frames\": [start, end]".into(),
-                    ));
-                }
-            };
-            if range.start >= range.end || range.end > frames {
-                return Err(what(format!(
-                    "frames {}..{} (end exclusive) are empty or outside the clip's frames 0..{frames}",
-                    range.start, range.end
-                )));
-            }
-            let offset = c.offset.map_or(DVec3::ZERO, DVec3::from_array);
-            if !offset.is_finite() {
-                return Err(what("offset is not finite".into()));
-            }
-            let mut targets = Vec::new();
-            if let Some(p) = c.position {
-                targets.push(EditTarget::Position(DVec3::from_array(p)));
-            }
-            if let Some(o) = &c.orientation {
-                let q = match (o.quat, o.euler_deg) {
-                    (Some(q), None) => {
-                        if o.order.is_some() {
-                            return Err(what(
-                                "\"order\" goes with \"euler_deg\", not \"quat\"".into(),
-                            ));
-                        }
-                        DQuat::from_xyzw(q[0], q[1], q[2], q[3])
-                    }
-                    (None, Some(e)) => {
-                        let order = o.order.as_deref().unwrap_or("ZXY");
-                        euler(order, e.map(f64::to_radians)).ok_or_else(|| {
-                            what(format!(
-                                "Euler order '{order}' is not three distinct axes of X, Y, Z"
-                            ))
-                        })?
-                    }
-                    _ => {
-                        return Err(what(
-                            "orientation needs exactly one of \"quat\" or \"euler_deg\"".into(),
-                        ));
-                    }
-                };
-                if !(q.is_finite() && q.length() > 1e-9) {
-                    return Err(what(
-                        "orientation is not finite or is the zero quaternion".into(),
-                    ));
-                }
-                if c.offset.is_some() {
-                    return Err(what(
-                        "\"offset\" names a point; an orientation applies to the whole joint"
-                            .into(),
-                    ));
-                }
-                targets.push(EditTarget::Orientation(normalize_quat(q)));
-            }
-            if let Some(p) = &c.above_plane {
-                let n = DVec3::from_array(p.normal);
-                if !(n.is_finite() && n.length() > 1e-12 && p.distance.is_finite()) {
-                    return Err(what(
-                        "above_plane needs a finite non-zero normal and a finite distance".into(),
-                    ));
-                }
-                targets.push(EditTarget::AbovePlane {
-                    normal: DVec3::from_array(p.normal),
-                    distance: p.distance,
-                });
-            }
-            if let Some(hmax) = c.below_height {
-                targets.push(EditTarget::BelowHeight(hmax));
-            }
-            let [target] = targets[..] else {
-                return Err(what(format!(
-                    "give exactly one of \"position\", \"orientation\", \"above_plane\", \"below_height\" (found {})",
-                    targets.len()
-                )));
-            };
-            let weight = c.weight.unwrap_or(DEFAULT_CONSTRAINT_WEIGHT);
-            let point = BodyPoint::at(joint, offset);
-            // Validate the numbers once, here, with the constraint's name.
-            make(point, target, weight, false).map_err(|e| what(e.to_string()))?;
-            constraints.push(EditConstraint {
-                frames: range,
-                joint_name: c.joint.clone(),
-                point,
-                target,
-                weight,
-                contact: c.contact.unwrap_or(false),
-            });
+            constraints.push(constraint_of(&c, skeleton, frames, &what)?);
         }
         let (hold_feet, contact_overrides) = match raw.feet {
             None => (true, Vec::new()),
-            Some(feet) => {
-                let mut overrides = Vec::new();
-                for (foot_name, points) in feet.contacts.unwrap_or_default() {
-                    let foot = match foot_name.as_str() {
-                        "left" => Foot::Left,
-                        "right" => Foot::Right,
-                        other => {
-                            return Err(bad(format!(
-                                "feet.contacts: '{other}' is not a foot (\"left\" or \"right\")"
-                            )));
-                        }
-                    };
-                    for (kind_name, ranges) in points {
-                        let Some(kind) = FootPointKind::ALL
-                            .into_iter()
-                            .find(|k| k.name() == kind_name)
-                        else {
-                            return Err(bad(format!(
-                                "feet.contacts.{foot_name}: '{kind_name}' is not a foot point (\"heel\", \"ball\" or \"tip\")"
-                            )));
-                        };
-                        let mut rs: Vec<Range<usize>> = Vec::with_capacity(ranges.len());
-                        for [a, b] in ranges {
-                            if a >= b || b > frames {
-                                return Err(bad(format!(
-                                    "feet.contacts.{foot_name}.{kind_name}: [{a}, {b}] is not a non-empty range inside the clip's {frames} frames"
-                                )));
-                            }
-                            rs.push(a..b);
-                        }
-                        rs.sort_by_key(|r| r.start);
-                        if let Some(w) = rs.windows(2).find(|w| w[1].start < w[0].end) {
-                            return Err(bad(format!(
-                                "feet.contacts.{foot_name}.{kind_name}: [{}, {}] overlaps [{}, {}]",
-                                w[0].start, w[0].end, w[1].start, w[1].end
-                            )));
-                        }
-                        overrides.push((foot, kind, rs));
-                    }
-                }
-                (feet.hold.unwrap_or(true), overrides)
-            }
+            Some(feet) => (
+                feet.hold.unwrap_or(true),
+                contact_overrides_of(feet.contacts.unwrap_or_default(), frames, &bad)?,
+            ),
         };
         Ok(Self {
             constraints,
@@ -529,6 +392,170 @@ fn with_feet_held(
         }
     }
     Ok(fc)
+}
+
+/// One constraint of a constraint file, checked against the skeleton and
+/// the clip's `frames`; `what` turns a message into the error naming the
+/// constraint.
+fn constraint_of(
+    c: &RawConstraint,
+    skeleton: &Skeleton,
+    frames: usize,
+    what: &impl Fn(String) -> Error,
+) -> Result<EditConstraint, Error> {
+    let joint = skeleton.find(&c.joint).ok_or_else(|| {
+        what(format!(
+            "no joint named '{}' in the skeleton ({} joints, e.g. '{}')",
+            c.joint,
+            skeleton.len(),
+            skeleton.joint(0).name
+        ))
+    })?;
+    let range = match (c.frame, c.frames) {
+        (Some(f), None) => f..f.saturating_add(1),
+        (None, Some([a, b])) => a..b,
+        (Some(_), Some(_)) => {
+            return Err(what("give either \"frame\" or \"frames\", not both".into()));
+        }
+        (None, None) => {
+            return Err(what(
+                "missing \"frame\": f or \"frames\": [start, end]".into(),
+            ));
+        }
+    };
+    if range.start >= range.end || range.end > frames {
+        return Err(what(format!(
+            "frames {}..{} (end exclusive) are empty or outside the clip's frames 0..{frames}",
+            range.start, range.end
+        )));
+    }
+    let offset = c.offset.map_or(DVec3::ZERO, DVec3::from_array);
+    if !offset.is_finite() {
+        return Err(what("offset is not finite".into()));
+    }
+    let mut targets = Vec::new();
+    if let Some(p) = c.position {
+        targets.push(EditTarget::Position(DVec3::from_array(p)));
+    }
+    if let Some(o) = &c.orientation {
+        let q = match (o.quat, o.euler_deg) {
+            (Some(q), None) => {
+                if o.order.is_some() {
+                    return Err(what(
+                        "\"order\" goes with \"euler_deg\", not \"quat\"".into(),
+                    ));
+                }
+                DQuat::from_xyzw(q[0], q[1], q[2], q[3])
+            }
+            (None, Some(e)) => {
+                let order = o.order.as_deref().unwrap_or("ZXY");
+                euler(order, e.map(f64::to_radians)).ok_or_else(|| {
+                    what(format!(
+                        "Euler order '{order}' is not three distinct axes of X, Y, Z"
+                    ))
+                })?
+            }
+            _ => {
+                return Err(what(
+                    "orientation needs exactly one of \"quat\" or \"euler_deg\"".into(),
+                ));
+            }
+        };
+        if !(q.is_finite() && q.length() > 1e-9) {
+            return Err(what(
+                "orientation is not finite or is the zero quaternion".into(),
+            ));
+        }
+        if c.offset.is_some() {
+            return Err(what(
+                "\"offset\" names a point; an orientation applies to the whole joint".into(),
+            ));
+        }
+        targets.push(EditTarget::Orientation(normalize_quat(q)));
+    }
+    if let Some(p) = &c.above_plane {
+        let n = DVec3::from_array(p.normal);
+        if !(n.is_finite() && n.length() > 1e-12 && p.distance.is_finite()) {
+            return Err(what(
+                "above_plane needs a finite non-zero normal and a finite distance".into(),
+            ));
+        }
+        targets.push(EditTarget::AbovePlane {
+            normal: DVec3::from_array(p.normal),
+            distance: p.distance,
+        });
+    }
+    if let Some(hmax) = c.below_height {
+        targets.push(EditTarget::BelowHeight(hmax));
+    }
+    let [target] = targets[..] else {
+        return Err(what(format!(
+            "give exactly one of \"position\", \"orientation\", \"above_plane\", \"below_height\" (found {})",
+            targets.len()
+        )));
+    };
+    let weight = c.weight.unwrap_or(DEFAULT_CONSTRAINT_WEIGHT);
+    let point = BodyPoint::at(joint, offset);
+    // Validate the numbers once, here, with the constraint's name.
+    make(point, target, weight, false).map_err(|e| what(e.to_string()))?;
+    Ok(EditConstraint {
+        frames: range,
+        joint_name: c.joint.clone(),
+        point,
+        target,
+        weight,
+        contact: c.contact.unwrap_or(false),
+    })
+}
+
+/// The `feet.contacts` overrides of a constraint file: per foot and point,
+/// sorted, non-overlapping frame ranges inside the clip's `frames`; `bad`
+/// turns a message into the error naming the file.
+fn contact_overrides_of(
+    contacts: RawContacts,
+    frames: usize,
+    bad: &impl Fn(String) -> Error,
+) -> Result<Vec<ContactOverride>, Error> {
+    let mut overrides = Vec::new();
+    for (foot_name, points) in contacts {
+        let foot = match foot_name.as_str() {
+            "left" => Foot::Left,
+            "right" => Foot::Right,
+            other => {
+                return Err(bad(format!(
+                    "feet.contacts: '{other}' is not a foot (\"left\" or \"right\")"
+                )));
+            }
+        };
+        for (kind_name, ranges) in points {
+            let Some(kind) = FootPointKind::ALL
+                .into_iter()
+                .find(|k| k.name() == kind_name)
+            else {
+                return Err(bad(format!(
+                    "feet.contacts.{foot_name}: '{kind_name}' is not a foot point (\"heel\", \"ball\" or \"tip\")"
+                )));
+            };
+            let mut rs: Vec<Range<usize>> = Vec::with_capacity(ranges.len());
+            for [a, b] in ranges {
+                if a >= b || b > frames {
+                    return Err(bad(format!(
+                        "feet.contacts.{foot_name}.{kind_name}: [{a}, {b}] is not a non-empty range inside the clip's {frames} frames"
+                    )));
+                }
+                rs.push(a..b);
+            }
+            rs.sort_by_key(|r| r.start);
+            if let Some(w) = rs.windows(2).find(|w| w[1].start < w[0].end) {
+                return Err(bad(format!(
+                    "feet.contacts.{foot_name}.{kind_name}: [{}, {}] overlaps [{}, {}]",
+                    w[0].start, w[0].end, w[1].start, w[1].end
+                )));
+            }
+            overrides.push((foot, kind, rs));
+        }
+    }
+    Ok(overrides)
 }
 
 #[cfg(test)]
