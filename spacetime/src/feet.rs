@@ -316,23 +316,62 @@ pub(crate) fn ankle_goals(
     ease: usize,
 ) -> Vec<AnkleGoal> {
     let n = local.len();
-    let point_free = |f: usize, kind: usize| -> Option<DVec3> {
-        let u = local[f][kind]?;
-        let (x, r) = (foot.free)(f);
-        Some(x + r * u)
+    let goals = Goals {
+        foot,
+        local,
+        ground,
+        ease,
+        // Each frame belongs to the nearest foot contact (the frames
+        // between two are split half way), and only that contact's holds
+        // act there: a ramp never reaches into the next step's.
+        near: nearest_interval(&foot.contacts.foot, n, ease),
     };
-    // The goal at frame `f` from `holds`.
-    // Each frame belongs to the nearest foot contact (the frames between
-    // two are split half way), and only that contact's holds act there:
-    // a ramp never reaches into the next step's.
-    let near = nearest_interval(&foot.contacts.foot, n, ease);
-    let contact_of = |r: &Range<usize>| {
-        foot.contacts
+    let holds = goals.anchor(goals.hold_intervals());
+    // Frames any contact reaches, eased ramps included.
+    let mut reach: Vec<bool> = vec![false; n];
+    for r in &foot.contacts.foot {
+        let lo = r.start.saturating_sub(ease).min(n);
+        let hi = (r.end + ease).min(n);
+        reach[lo..hi].iter_mut().for_each(|v| *v = true);
+    }
+    (0..n)
+        .filter(|&f| reach[f])
+        .filter_map(|f| goals.at(f, &holds))
+        .collect()
+}
+
+/// One foot's goals through the clip: its input, every frame's foot
+/// points in the ankle's frame, the ground, the ease and each frame's
+/// nearest foot contact.
+struct Goals<'a, 'b> {
+    foot: &'b FootInput<'a>,
+    local: &'b [[Option<DVec3>; 3]],
+    ground: &'b Ground,
+    ease: usize,
+    near: Vec<Option<usize>>,
+}
+
+impl Goals<'_, '_> {
+    /// Point `kind`'s place in the free foot trajectory at frame `f`.
+    fn point_free(&self, f: usize, kind: usize) -> Option<DVec3> {
+        let u = self.local[f][kind]?;
+        let (x, r) = (self.foot.free)(f);
+        Some(x + r * u)
+    }
+
+    /// The foot contact that holds the interval `r`.
+    fn contact_of(&self, r: &Range<usize>) -> Option<usize> {
+        self.foot
+            .contacts
             .foot
             .iter()
             .position(|c| c.start <= r.start && r.end <= c.end)
-    };
-    let goal_at = |f: usize, holds: &[Hold]| -> Option<AnkleGoal> {
+    }
+
+    /// The goal at frame `f` from `holds`.
+    fn at(&self, f: usize, holds: &[Hold]) -> Option<AnkleGoal> {
+        let (foot, local, ground, ease, near) =
+            (self.foot, self.local, self.ground, self.ease, &self.near);
         // Per kind the strongest hold at f.
         let mut held: [Option<(f64, DVec3)>; 3] = [None; 3];
         for h in holds.iter().filter(|h| h.contact == near[f]) {
@@ -399,100 +438,105 @@ pub(crate) fn ankle_goals(
             orientation,
             ease: smax.min(1.0),
         })
-    };
-    // Anchors, in the order the holds begin: each point at the stillest
-    // frame of each of its intervals (in the free trajectory), where the
-    // holds begun before it put it then (so a ball landing while the heel
-    // is held lands where the held foot brings it, not where the sliding
-    // capture had it), raised onto its ground where it is below.
-    let mut holds: Vec<Hold> = Vec::new();
-    let mut pending: Vec<(usize, Range<usize>, usize)> = Vec::new();
-    for pc in foot.contacts.points.iter().filter(|_| foot.anchor) {
-        let kind = pc.kind as usize;
-        if foot.points[kind].is_none() {
-            continue;
-        }
-        for r in &pc.intervals {
-            let r = r.start.min(n)..r.end.min(n);
-            if r.is_empty() {
+    }
+
+    /// Per foot point and contact interval, the frames it is held (around
+    /// its stillest frame, while the free point stays near its stillest
+    /// place or nothing it could turn about is planted) and that frame:
+    /// `(kind, frames, stillest)`.
+    fn hold_intervals(&self) -> Vec<(usize, Range<usize>, usize)> {
+        let (foot, n) = (self.foot, self.local.len());
+        let point_free = |f: usize, kind: usize| self.point_free(f, kind);
+        let mut pending: Vec<(usize, Range<usize>, usize)> = Vec::new();
+        for pc in foot.contacts.points.iter().filter(|_| foot.anchor) {
+            let kind = pc.kind as usize;
+            if foot.points[kind].is_none() {
                 continue;
             }
-            let speed = |f: usize| {
-                let (lo, hi) = (f.saturating_sub(1).max(r.start), (f + 1).min(r.end - 1));
-                match (point_free(hi, kind), point_free(lo, kind)) {
-                    (Some(a), Some(b)) => a.distance(b),
-                    _ => f64::INFINITY,
+            for r in &pc.intervals {
+                let r = r.start.min(n)..r.end.min(n);
+                if r.is_empty() {
+                    continue;
                 }
-            };
-            let a = r
-                .clone()
-                .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
-                .unwrap_or(r.start);
-            // Held only while the free point stays near its stillest place
-            // or nothing it could turn about is planted.
-            let Some(pa) = point_free(a, kind) else {
-                continue;
-            };
-            // Only a ball or tip turning about a lower point of the foot
-            // that is planted then (the heel, or the ball for the tip) is
-            // let go: a foot the capture slides as a whole stays held.
-            let pivot_about = |f: usize| {
-                foot.contacts
-                    .points
-                    .iter()
-                    .any(|q| (q.kind as usize) < kind && q.is_planted(f))
-            };
-            let near = |f: usize| {
-                !pivot_about(f)
-                    || point_free(f, kind).is_some_and(|p| {
-                        let d = p - pa;
-                        d.x.hypot(d.z) <= foot.still_radius
-                    })
-            };
-            let mut lo = a;
-            while lo > r.start && near(lo - 1) {
-                lo -= 1;
+                let speed = |f: usize| {
+                    let (lo, hi) = (f.saturating_sub(1).max(r.start), (f + 1).min(r.end - 1));
+                    match (point_free(hi, kind), point_free(lo, kind)) {
+                        (Some(a), Some(b)) => a.distance(b),
+                        _ => f64::INFINITY,
+                    }
+                };
+                let a = r
+                    .clone()
+                    .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
+                    .unwrap_or(r.start);
+                // Held only while the free point stays near its stillest place
+                // or nothing it could turn about is planted.
+                let Some(pa) = point_free(a, kind) else {
+                    continue;
+                };
+                // Only a ball or tip turning about a lower point of the foot
+                // that is planted then (the heel, or the ball for the tip) is
+                // let go: a foot the capture slides as a whole stays held.
+                let pivot_about = |f: usize| {
+                    foot.contacts
+                        .points
+                        .iter()
+                        .any(|q| (q.kind as usize) < kind && q.is_planted(f))
+                };
+                let near = |f: usize| {
+                    !pivot_about(f)
+                        || point_free(f, kind).is_some_and(|p| {
+                            let d = p - pa;
+                            d.x.hypot(d.z) <= foot.still_radius
+                        })
+                };
+                let mut lo = a;
+                while lo > r.start && near(lo - 1) {
+                    lo -= 1;
+                }
+                let mut hi = a + 1;
+                while hi < r.end && near(hi) {
+                    hi += 1;
+                }
+                pending.push((kind, lo..hi, a));
             }
-            let mut hi = a + 1;
-            while hi < r.end && near(hi) {
-                hi += 1;
-            }
-            pending.push((kind, lo..hi, a));
         }
+        pending
     }
-    pending.sort_by_key(|(kind, r, _)| (r.start, *kind));
-    for (kind, interval, a) in pending {
-        let Some(u) = local[a][kind] else { continue };
-        let mut anchor = match goal_at(a, &holds) {
-            Some(g) => g.position + g.orientation * u,
-            None => match point_free(a, kind) {
-                Some(p) => p,
-                None => continue,
-            },
-        };
-        // Never below its ground.
-        anchor.y = anchor.y.max(
-            ground.height(anchor.x, anchor.z) + foot.clearance[kind] * (foot.clearance_scale)(a),
-        );
-        let contact = contact_of(&interval);
-        holds.push(Hold {
-            kind,
-            interval,
-            anchor,
-            contact,
-        });
+
+    /// Anchors, in the order the holds begin: each point at the stillest
+    /// frame of each of its intervals (in the free trajectory), where the
+    /// holds begun before it put it then (so a ball landing while the heel
+    /// is held lands where the held foot brings it, not where the sliding
+    /// capture had it), raised onto its ground where it is below.
+    fn anchor(&self, mut pending: Vec<(usize, Range<usize>, usize)>) -> Vec<Hold> {
+        let (foot, local, ground) = (self.foot, self.local, self.ground);
+        let mut holds: Vec<Hold> = Vec::new();
+        pending.sort_by_key(|(kind, r, _)| (r.start, *kind));
+        for (kind, interval, a) in pending {
+            let Some(u) = local[a][kind] else { continue };
+            let mut anchor = match self.at(a, &holds) {
+                Some(g) => g.position + g.orientation * u,
+                None => match self.point_free(a, kind) {
+                    Some(p) => p,
+                    None => continue,
+                },
+            };
+            // Never below its ground.
+            anchor.y = anchor.y.max(
+                ground.height(anchor.x, anchor.z)
+                    + foot.clearance[kind] * (foot.clearance_scale)(a),
+            );
+            let contact = self.contact_of(&interval);
+            holds.push(Hold {
+                kind,
+                interval,
+                anchor,
+                contact,
+            });
+        }
+        holds
     }
-    // Frames any contact reaches, eased ramps included.
-    let mut reach: Vec<bool> = vec![false; n];
-    for r in &foot.contacts.foot {
-        let lo = r.start.saturating_sub(ease).min(n);
-        let hi = (r.end + ease).min(n);
-        reach[lo..hi].iter_mut().for_each(|v| *v = true);
-    }
-    (0..n)
-        .filter(|&f| reach[f])
-        .filter_map(|f| goal_at(f, &holds))
-        .collect()
 }
 
 /// The weight of the ankle's position prior `|x − x_f|²`: small, so it
