@@ -502,7 +502,69 @@ pub fn detect_contacts_with_height(
         (heel, toe, foot_points(skeleton, heel, leg.end()))
     });
 
-    // World positions of every foot point at every frame.
+    let n = motion.len();
+    let fps = motion.fps();
+    let tracks = foot_tracks(skeleton, motion, &feet, options);
+    let grounds = Grounds::of(&feet, &tracks, options);
+    let ground_heel = grounds.heel();
+    let frames_of = |secs: f64| (secs * fps).round() as usize;
+    let max_gap = frames_of(options.max_gap);
+    let min_len = frames_of(options.min_duration).max(MIN_CONTACT_FRAMES);
+    let h_on = options.height_tolerance * height;
+    let v_on = options.speed_tolerance * height;
+    let planted = |track: &[DVec3], g: f64| {
+        let raw = threshold(track, g, h_on, v_on, options.hysteresis, fps);
+        clean(raw, max_gap, min_len)
+    };
+    let mut out = feet
+        .iter()
+        .zip(&tracks)
+        .map(|((heel, toe, points), tracks)| {
+            let points: Vec<PointContacts> = points
+                .iter()
+                .zip(tracks)
+                .map(|((kind, point), track)| {
+                    let ground = grounds.by_kind[*kind as usize].unwrap_or(ground_heel);
+                    PointContacts {
+                        kind: *kind,
+                        point: *point,
+                        ground,
+                        intervals: planted(track, ground),
+                    }
+                })
+                .collect();
+            foot_contacts(*heel, *toe, points, max_gap, min_len)
+        });
+    let (Some(left), Some(right)) = (out.next(), out.next()) else {
+        return Err(Error::missing_part(
+            "feet",
+            "contact detection needs two feet",
+        ));
+    };
+    let (ground_toe, floor) = (grounds.toe(&feet), grounds.floor());
+    Ok(Contacts {
+        left,
+        right,
+        height,
+        ground_heel,
+        ground_toe,
+        floor,
+        frames: n,
+    })
+}
+
+/// A foot of the contact detector: its heel joint, its toe point and its
+/// heel, ball and tip.
+type FootSetup = (usize, Option<ToePoint>, Vec<(FootPointKind, BodyPoint)>);
+
+/// Per foot and foot point, its world positions at every frame, smoothed
+/// by a moving average over [`ContactOptions::smoothing`].
+fn foot_tracks(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    feet: &[FootSetup; 2],
+    options: &ContactOptions,
+) -> [Vec<Vec<DVec3>>; 2] {
     let n = motion.len();
     let mut world: Vec<WorldTransform> = Vec::with_capacity(skeleton.len());
     let mut tracks: [Vec<Vec<DVec3>>; 2] = [
@@ -522,109 +584,100 @@ pub fn detect_contacts_with_height(
             }
         }
     }
-    let fps = motion.fps();
-    let half = (options.smoothing * fps / 2.0).round() as usize;
-    let tracks = tracks.map(|t| {
+    let half = (options.smoothing * motion.fps() / 2.0).round() as usize;
+    tracks.map(|t| {
         t.iter()
             .map(|v| moving_average(v, half))
             .collect::<Vec<_>>()
-    });
-
-    // The ground of each point kind: a low percentile of its heights over
-    // both feet and all frames.
-    let ground_of = |kind: FootPointKind| {
-        let mut ys: Vec<f64> = (0..2)
-            .flat_map(|k| {
-                feet[k]
-                    .2
-                    .iter()
-                    .zip(&tracks[k])
-                    .filter(|((kk, _), _)| *kk == kind)
-                    .flat_map(|(_, t)| t.iter().map(|p| p.y))
-            })
-            .collect();
-        percentile(&mut ys, options.ground_percentile)
-    };
-    let grounds = FootPointKind::ALL.map(ground_of);
-    let ground_heel = grounds[0].unwrap_or(0.0);
-    let ground_toe = feet
-        .iter()
-        .find_map(|(_, toe, _)| match toe {
-            Some(ToePoint::Joint(_)) => grounds[1],
-            Some(ToePoint::EndSite(_)) => grounds[2],
-            None => None,
-        })
-        .unwrap_or(ground_heel);
-    let floor = grounds
-        .iter()
-        .flatten()
-        .copied()
-        .fold(ground_heel, f64::min);
-
-    let frames_of = |secs: f64| (secs * fps).round() as usize;
-    let max_gap = frames_of(options.max_gap);
-    let min_len = frames_of(options.min_duration).max(MIN_CONTACT_FRAMES);
-    let h_on = options.height_tolerance * height;
-    let v_on = options.speed_tolerance * height;
-    let planted = |track: &[DVec3], g: f64| {
-        let raw = threshold(track, g, h_on, v_on, options.hysteresis, fps);
-        clean(raw, max_gap, min_len)
-    };
-    let mut out = feet.iter().enumerate().map(|(k, (heel, toe, points))| {
-        let points: Vec<PointContacts> = points
-            .iter()
-            .zip(&tracks[k])
-            .map(|((kind, point), track)| {
-                let ground = grounds[*kind as usize].unwrap_or(ground_heel);
-                PointContacts {
-                    kind: *kind,
-                    point: *point,
-                    ground,
-                    intervals: planted(track, ground),
-                }
-            })
-            .collect();
-        let of = |kind: FootPointKind| {
-            points
-                .iter()
-                .find(|p| p.kind == kind)
-                .map(|p| p.intervals.clone())
-                .unwrap_or_default()
-        };
-        let heel_iv = of(FootPointKind::Heel);
-        let toe_iv = match toe {
-            Some(ToePoint::Joint(_)) => of(FootPointKind::Ball),
-            Some(ToePoint::EndSite(_)) => of(FootPointKind::Tip),
-            None => Vec::new(),
-        };
-        let all = points
-            .iter()
-            .fold(Vec::new(), |acc, p| union(&acc, &p.intervals));
-        let foot = clean(all, max_gap, min_len);
-        FootContacts {
-            heel_joint: *heel,
-            toe: *toe,
-            heel: heel_iv,
-            toe_intervals: toe_iv,
-            foot,
-            points,
-        }
-    });
-    let (Some(left), Some(right)) = (out.next(), out.next()) else {
-        return Err(Error::missing_part(
-            "feet",
-            "contact detection needs two feet",
-        ));
-    };
-    Ok(Contacts {
-        left,
-        right,
-        height,
-        ground_heel,
-        ground_toe,
-        floor,
-        frames: n,
     })
+}
+
+/// The ground of each foot point kind: a low percentile of its heights
+/// over both feet and all frames (`None` for a kind neither foot has).
+struct Grounds {
+    by_kind: [Option<f64>; 3],
+}
+
+impl Grounds {
+    fn of(feet: &[FootSetup; 2], tracks: &[Vec<Vec<DVec3>>; 2], options: &ContactOptions) -> Self {
+        let ground_of = |kind: FootPointKind| {
+            let mut ys: Vec<f64> = (0..2)
+                .flat_map(|k| {
+                    feet[k]
+                        .2
+                        .iter()
+                        .zip(&tracks[k])
+                        .filter(|((kk, _), _)| *kk == kind)
+                        .flat_map(|(_, t)| t.iter().map(|p| p.y))
+                })
+                .collect();
+            percentile(&mut ys, options.ground_percentile)
+        };
+        Grounds {
+            by_kind: FootPointKind::ALL.map(ground_of),
+        }
+    }
+
+    /// The heel's ground (0 without heels).
+    fn heel(&self) -> f64 {
+        self.by_kind[0].unwrap_or(0.0)
+    }
+
+    /// The ground of the toe point ([`Contacts::ground_toe`]).
+    fn toe(&self, feet: &[FootSetup; 2]) -> f64 {
+        feet.iter()
+            .find_map(|(_, toe, _)| match toe {
+                Some(ToePoint::Joint(_)) => self.by_kind[1],
+                Some(ToePoint::EndSite(_)) => self.by_kind[2],
+                None => None,
+            })
+            .unwrap_or(self.heel())
+    }
+
+    /// The floor: the lowest of the points' grounds.
+    fn floor(&self) -> f64 {
+        self.by_kind
+            .iter()
+            .flatten()
+            .copied()
+            .fold(self.heel(), f64::min)
+    }
+}
+
+/// A foot's contacts from its points': the heel's and the toe point's
+/// intervals, and the foot planted while any of its points is.
+fn foot_contacts(
+    heel: usize,
+    toe: Option<ToePoint>,
+    points: Vec<PointContacts>,
+    max_gap: usize,
+    min_len: usize,
+) -> FootContacts {
+    let of = |kind: FootPointKind| {
+        points
+            .iter()
+            .find(|p| p.kind == kind)
+            .map(|p| p.intervals.clone())
+            .unwrap_or_default()
+    };
+    let heel_iv = of(FootPointKind::Heel);
+    let toe_iv = match toe {
+        Some(ToePoint::Joint(_)) => of(FootPointKind::Ball),
+        Some(ToePoint::EndSite(_)) => of(FootPointKind::Tip),
+        None => Vec::new(),
+    };
+    let all = points
+        .iter()
+        .fold(Vec::new(), |acc, p| union(&acc, &p.intervals));
+    let foot = clean(all, max_gap, min_len);
+    FootContacts {
+        heel_joint: heel,
+        toe,
+        heel: heel_iv,
+        toe_intervals: toe_iv,
+        foot,
+        points,
+    }
 }
 
 /// No point contact is shorter than this many frames: a one- or two-frame
