@@ -161,8 +161,34 @@ pub fn humanoid_limits(
     let rest = rest_positions(skeleton);
     let axes = hinge_axes_from_motion(skeleton, motion, map);
     let mut out = Vec::new();
-    let rotations = |j: usize| (0..motion.len()).map(move |f| motion.pose(f).rotations[j]);
-    // Ball joints: (joint, the joint its bone runs to).
+    for (j, toward) in ball_joints(skeleton, map, options) {
+        if j >= nj || out.iter().any(|l: &JointLimit| l.joint() == j) {
+            continue;
+        }
+        if let Some(limit) = ball_limit(skeleton, motion, &rest, j, &toward, options)? {
+            out.push(limit);
+        }
+    }
+    for (k, id) in LimbId::ALL.into_iter().enumerate() {
+        let (Some(l), Some(axis)) = (map.limb(id), axes[k]) else {
+            continue;
+        };
+        if let Some(limit) = hinge_limit(skeleton, motion, &rest, l, axis, options)? {
+            out.push(limit);
+        }
+    }
+    out.sort_by_key(JointLimit::joint);
+    Ok(out)
+}
+
+/// The ball joints to limit, each with the joints its bone runs towards:
+/// the spine above the pelvis, the neck (with [`HumanoidLimitOptions::neck`])
+/// and the limbs' upper joints.
+fn ball_joints(
+    skeleton: &Skeleton,
+    map: &HumanoidMap,
+    options: &HumanoidLimitOptions,
+) -> Vec<(usize, Vec<usize>)> {
     let mut balls: Vec<(usize, Vec<usize>)> = Vec::new();
     let spine = map.spine();
     for (i, &s) in spine.iter().enumerate() {
@@ -189,91 +215,111 @@ pub fn humanoid_limits(
             balls.push((l.upper(), vec![l.middle(), l.lower()]));
         }
     }
-    for (j, toward) in balls {
-        if j >= nj || out.iter().any(|l: &JointLimit| l.joint() == j) {
-            continue;
-        }
-        let Some(axis) = bone_axis(skeleton, &rest, j, &toward) else {
-            continue;
-        };
-        let (mut min_dot, mut t_lo, mut t_hi) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
-        for q in rotations(j) {
-            min_dot = min_dot.min(axis.dot(q * axis).clamp(-1.0, 1.0));
-            let t = twist(q, axis).0;
-            t_lo = t_lo.min(t);
-            t_hi = t_hi.max(t);
-        }
-        let pi = std::f64::consts::PI;
-        let kind = JointLimitKind::Cone {
-            axis_local: axis,
-            max_swing: (min_dot.acos() + options.margin + SLACK).min(pi),
-            twist_min: (t_lo - options.margin - SLACK).max(-pi),
-            twist_max: (t_hi + options.margin + SLACK).min(pi),
-        };
-        out.push(JointLimit::new(j, kind)?.with_weight(options.weight)?);
+    balls
+}
+
+/// The cone-and-twist limit of ball joint `j` about its bone (towards
+/// `toward`): the clip's largest swing and its twist range, widened by the
+/// margin; `None` for a joint without a bone direction.
+fn ball_limit(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    rest: &[DVec3],
+    j: usize,
+    toward: &[usize],
+    options: &HumanoidLimitOptions,
+) -> Result<Option<JointLimit>, Error> {
+    let rotations = |j: usize| (0..motion.len()).map(move |f| motion.pose(f).rotations[j]);
+    let Some(axis) = bone_axis(skeleton, rest, j, toward) else {
+        return Ok(None);
+    };
+    let (mut min_dot, mut t_lo, mut t_hi) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for q in rotations(j) {
+        min_dot = min_dot.min(axis.dot(q * axis).clamp(-1.0, 1.0));
+        let t = twist(q, axis).0;
+        t_lo = t_lo.min(t);
+        t_hi = t_hi.max(t);
     }
-    for (k, id) in LimbId::ALL.into_iter().enumerate() {
-        let (Some(l), Some(axis)) = (map.limb(id), axes[k]) else {
-            continue;
-        };
-        let (upper, middle, lower) = (l.upper(), l.middle(), l.lower());
-        if skeleton.parent(middle) != Some(upper) {
-            continue;
-        }
-        // Straight: the twist about the axis at which the lower bone
-        // (rest direction middle → lower, in the middle joint's frame)
-        // lines up with the upper one (upper → middle, in the upper's).
-        let u = rest[middle] - rest[upper];
-        let w = rest[lower] - rest[middle];
-        let (up, wp) = (u - axis * axis.dot(u), w - axis * axis.dot(w));
-        let straight = if up.length() > 0.0 && wp.length() > 0.0 {
-            axis.dot(wp.cross(up)).atan2(wp.dot(up))
-        } else {
-            0.0
-        };
-        // The clip's bends, measured from straight.
-        let (mut d_lo, mut d_hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut raw_lo, mut raw_hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        let mut min_dot = 1.0f64;
-        for q in rotations(middle) {
-            min_dot = min_dot.min(axis.dot(q * axis).clamp(-1.0, 1.0));
-            let t = twist(q, axis).0;
-            raw_lo = raw_lo.min(t);
-            raw_hi = raw_hi.max(t);
-            let d = wrap_pi(t - straight);
-            d_lo = d_lo.min(d);
-            d_hi = d_hi.max(d);
-        }
-        let pi = std::f64::consts::PI;
-        let tol = options.straight_tolerance;
-        let lo = if d_lo >= -tol {
-            (d_lo - options.margin).max(-tol)
-        } else {
-            d_lo
-        };
-        let hi = (d_hi + options.margin).min(pi);
-        // Back in raw twist (the limit compares the twist itself, in
-        // (−π, π]): within [−π, π], and never narrower than the clip.
-        let min = (straight + lo - SLACK)
-            .max(-pi)
-            .min(raw_lo - SLACK)
-            .max(-pi);
-        let max = (straight + hi + SLACK).min(pi).max(raw_hi + SLACK).min(pi);
-        // The hinge, with the joint's turn off its axis bounded too: the
-        // twist about the axis is the bend, the swing of the axis is the
-        // wobble a mocap knee shows (and the numerical IK would otherwise
-        // be free to add: a knee swung sideways far enough looks bent
-        // backwards however straight its twist).
-        let kind = JointLimitKind::Cone {
-            axis_local: axis,
-            max_swing: (min_dot.acos() + options.margin + SLACK).min(pi),
-            twist_min: min,
-            twist_max: max,
-        };
-        out.push(JointLimit::new(middle, kind)?.with_weight(options.weight)?);
+    let pi = std::f64::consts::PI;
+    let kind = JointLimitKind::Cone {
+        axis_local: axis,
+        max_swing: (min_dot.acos() + options.margin + SLACK).min(pi),
+        twist_min: (t_lo - options.margin - SLACK).max(-pi),
+        twist_max: (t_hi + options.margin + SLACK).min(pi),
+    };
+    Ok(Some(JointLimit::new(j, kind)?.with_weight(options.weight)?))
+}
+
+/// The one-sided hinge of limb `l`'s middle joint (a knee, an elbow) about
+/// `axis`: the clip's bends from straight widened by the margin, never
+/// past straight by more than the tolerance, and its wobble off the axis
+/// bounded; `None` where the middle joint is not the upper's child.
+fn hinge_limit(
+    skeleton: &Skeleton,
+    motion: &Motion,
+    rest: &[DVec3],
+    l: &crate::Limb,
+    axis: DVec3,
+    options: &HumanoidLimitOptions,
+) -> Result<Option<JointLimit>, Error> {
+    let rotations = |j: usize| (0..motion.len()).map(move |f| motion.pose(f).rotations[j]);
+    let (upper, middle, lower) = (l.upper(), l.middle(), l.lower());
+    if skeleton.parent(middle) != Some(upper) {
+        return Ok(None);
     }
-    out.sort_by_key(JointLimit::joint);
-    Ok(out)
+    // Straight: the twist about the axis at which the lower bone
+    // (rest direction middle → lower, in the middle joint's frame)
+    // lines up with the upper one (upper → middle, in the upper's).
+    let u = rest[middle] - rest[upper];
+    let w = rest[lower] - rest[middle];
+    let (up, wp) = (u - axis * axis.dot(u), w - axis * axis.dot(w));
+    let straight = if up.length() > 0.0 && wp.length() > 0.0 {
+        axis.dot(wp.cross(up)).atan2(wp.dot(up))
+    } else {
+        0.0
+    };
+    // The clip's bends, measured from straight.
+    let (mut d_lo, mut d_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut raw_lo, mut raw_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut min_dot = 1.0f64;
+    for q in rotations(middle) {
+        min_dot = min_dot.min(axis.dot(q * axis).clamp(-1.0, 1.0));
+        let t = twist(q, axis).0;
+        raw_lo = raw_lo.min(t);
+        raw_hi = raw_hi.max(t);
+        let d = wrap_pi(t - straight);
+        d_lo = d_lo.min(d);
+        d_hi = d_hi.max(d);
+    }
+    let pi = std::f64::consts::PI;
+    let tol = options.straight_tolerance;
+    let lo = if d_lo >= -tol {
+        (d_lo - options.margin).max(-tol)
+    } else {
+        d_lo
+    };
+    let hi = (d_hi + options.margin).min(pi);
+    // Back in raw twist (the limit compares the twist itself, in
+    // (−π, π]): within [−π, π], and never narrower than the clip.
+    let min = (straight + lo - SLACK)
+        .max(-pi)
+        .min(raw_lo - SLACK)
+        .max(-pi);
+    let max = (straight + hi + SLACK).min(pi).max(raw_hi + SLACK).min(pi);
+    // The hinge, with the joint's turn off its axis bounded too: the
+    // twist about the axis is the bend, the swing of the axis is the
+    // wobble a mocap knee shows (and the numerical IK would otherwise
+    // be free to add: a knee swung sideways far enough looks bent
+    // backwards however straight its twist).
+    let kind = JointLimitKind::Cone {
+        axis_local: axis,
+        max_swing: (min_dot.acos() + options.margin + SLACK).min(pi),
+        twist_min: min,
+        twist_max: max,
+    };
+    Ok(Some(
+        JointLimit::new(middle, kind)?.with_weight(options.weight)?,
+    ))
 }
 
 /// [`humanoid_limits`] when `options` is given, else no limits: the
