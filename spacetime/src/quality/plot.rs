@@ -111,13 +111,6 @@ pub fn render_quality_plot(
     let ph = ((h - top - bottom - gap) / 2.0).max(10.0);
     let lw = (h / 300.0).clamp(1.0, 4.0) as f32;
     let px = |x: f64, y: f64| (x as f32, y as f32);
-    let x_of = |f: f64| {
-        if n == 1 {
-            left + 0.5 * pw
-        } else {
-            left + pw * f / (n - 1) as f64
-        }
-    };
     let mut fig = Figure::new(width, height, Rgba::rgb(255, 255, 255));
     let pop_name = match &report.pop {
         Some(p) => format!(
@@ -137,7 +130,84 @@ pub fn render_quality_plot(
         ),
     ];
     let frame_step = nice_step((n - 1).max(1) as f64, (pw / (8.0 * t)).max(2.0)).max(1.0);
+    let layout = Layout {
+        n,
+        left,
+        top,
+        gap,
+        pw,
+        ph,
+        lw,
+        text,
+        frame_step,
+    };
     for (k, (title, series)) in panels.iter().enumerate() {
+        layout.panel(&mut fig, k, title, series, report);
+    }
+    let xlabel = "frame";
+    fig.shapes.push(Shape::Text {
+        at: px(
+            left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
+            h - t,
+        ),
+        text: xlabel.into(),
+        size: text,
+        color: AXIS,
+    });
+    Ok(fig)
+}
+
+/// Where the quality plot's panels go, in pixels.
+struct Layout {
+    /// Frames.
+    n: usize,
+    left: f64,
+    top: f64,
+    gap: f64,
+    /// A panel's width and height.
+    pw: f64,
+    ph: f64,
+    /// Line width and text size.
+    lw: f32,
+    text: f32,
+    /// Frames between the frame grid's lines.
+    frame_step: f64,
+}
+
+impl Layout {
+    /// The x of frame `f`.
+    fn x_of(&self, f: f64) -> f64 {
+        if self.n == 1 {
+            self.left + 0.5 * self.pw
+        } else {
+            self.left + self.pw * f / (self.n - 1) as f64
+        }
+    }
+
+    /// Panel `k` (0: pop, 1: slide): grids, labels, the series and their
+    /// legend, and the pop's peak marked.
+    fn panel(
+        &self,
+        fig: &mut Figure,
+        k: usize,
+        title: &str,
+        series: &[Series<'_>],
+        report: &QualityReport,
+    ) {
+        let Layout {
+            n,
+            left,
+            top,
+            gap,
+            pw,
+            ph,
+            lw,
+            text,
+            frame_step,
+        } = *self;
+        let t = f64::from(text);
+        let px = |x: f64, y: f64| (x as f32, y as f32);
+        let x_of = |f: f64| self.x_of(f);
         let y0 = top + k as f64 * (ph + gap);
         let vmax = series
             .iter()
@@ -201,7 +271,7 @@ pub fn render_quality_plot(
         });
         fig.shapes.push(Shape::Text {
             at: px(left, y0 - 0.8 * t),
-            text: title.clone(),
+            text: title.to_owned(),
             size: text,
             color: AXIS,
         });
@@ -250,17 +320,6 @@ pub fn render_quality_plot(
             });
         }
     }
-    let xlabel = "frame";
-    fig.shapes.push(Shape::Text {
-        at: px(
-            left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
-            h - t,
-        ),
-        text: xlabel.into(),
-        size: text,
-        color: AXIS,
-    });
-    Ok(fig)
 }
 
 #[cfg(test)]
