@@ -148,144 +148,215 @@ pub fn render_error_plot(series: &[ErrorSeries], width: u32, height: u32) -> Res
         f64::from(text) * 5.0,
     );
     let (pw, ph) = ((w - left - right).max(10.0), (h - top - bottom).max(10.0));
-    let x_of = |i: usize| {
-        if n_levels == 1 {
-            left + 0.5 * pw
-        } else {
-            left + pw * i as f64 / (n_levels - 1) as f64
-        }
-    };
-    let y_of = |v: f64| {
-        let l = v.max(floor).log10();
-        top + ph * (1.0 - (l - dlo) / (dhi - dlo))
+    let plot = LogPlot {
+        n_levels,
+        left,
+        top,
+        pw,
+        ph,
+        h,
+        text,
+        lw: (h / 300.0).clamp(1.0, 4.0) as f32,
+        floor,
+        decades: (dlo, dhi),
     };
     let mut fig = Figure::new(width, height, Rgba::rgb(255, 255, 255));
-    let lw = (h / 300.0).clamp(1.0, 4.0) as f32;
-    let px = |x: f64, y: f64| (x as f32, y as f32);
-    // Decades and their labels.
-    let mut d = dlo;
-    while d <= dhi + 1e-9 {
-        let v = 10f64.powf(d);
-        let y = y_of(v);
-        fig.shapes.push(Shape::Line {
-            a: px(left, y),
-            b: px(left + pw, y),
-            color: GRID,
-            width: lw,
-            dash: None,
-            role: Role::Axis,
-        });
-        let label = fmt_value(v);
-        fig.shapes.push(Shape::Text {
-            at: px(
-                left - f64::from(text_width(&label, text)) - f64::from(text),
-                y + f64::from(text) / 2.0,
-            ),
-            text: label,
-            size: text,
-            color: AXIS,
-        });
-        d += 1.0;
+    plot.axes(&mut fig, series);
+    plot.series(&mut fig, series);
+    Ok(fig)
+}
+
+/// Where the error plot goes, in pixels, and its log scale.
+struct LogPlot {
+    /// Levels on the horizontal axis.
+    n_levels: usize,
+    left: f64,
+    top: f64,
+    /// The plot area's width and height, and the figure's height.
+    pw: f64,
+    ph: f64,
+    h: f64,
+    text: f32,
+    lw: f32,
+    /// The smallest value drawn (zero errors sit there) and the decades
+    /// `log10` spans.
+    floor: f64,
+    decades: (f64, f64),
+}
+
+impl LogPlot {
+    /// The x of level `i` (from 0).
+    fn x_of(&self, i: usize) -> f64 {
+        if self.n_levels == 1 {
+            self.left + 0.5 * self.pw
+        } else {
+            self.left + self.pw * i as f64 / (self.n_levels - 1) as f64
+        }
     }
-    // Level ticks labelled with frames per knot (of the first series that has the level).
-    for i in 0..n_levels {
-        let x = x_of(i);
-        fig.shapes.push(Shape::Line {
-            a: px(x, top),
-            b: px(x, top + ph),
-            color: GRID,
-            width: lw,
-            dash: None,
-            role: Role::Axis,
-        });
-        if let Some(fpk) = series.iter().find_map(|s| s.levels.get(i).map(|l| l.0)) {
-            let label = fmt_value(fpk);
+
+    /// The y of error `v` on the log scale.
+    fn y_of(&self, v: f64) -> f64 {
+        let (dlo, dhi) = self.decades;
+        let l = v.max(self.floor).log10();
+        self.top + self.ph * (1.0 - (l - dlo) / (dhi - dlo))
+    }
+
+    /// The decades with their labels, the level ticks labelled with frames
+    /// per knot, the axis lines and the axis labels.
+    fn axes(&self, fig: &mut Figure, series: &[ErrorSeries]) {
+        let LogPlot {
+            n_levels,
+            left,
+            top,
+            pw,
+            ph,
+            h,
+            text,
+            lw,
+            floor: _,
+            decades: (dlo, dhi),
+        } = *self;
+        let px = |x: f64, y: f64| (x as f32, y as f32);
+        let (x_of, y_of) = (|i: usize| self.x_of(i), |v: f64| self.y_of(v));
+        // Decades and their labels.
+        let mut d = dlo;
+        while d <= dhi + 1e-9 {
+            let v = 10f64.powf(d);
+            let y = y_of(v);
+            fig.shapes.push(Shape::Line {
+                a: px(left, y),
+                b: px(left + pw, y),
+                color: GRID,
+                width: lw,
+                dash: None,
+                role: Role::Axis,
+            });
+            let label = fmt_value(v);
             fig.shapes.push(Shape::Text {
                 at: px(
-                    x - f64::from(text_width(&label, text)) / 2.0,
-                    top + ph + 2.0 * f64::from(text),
+                    left - f64::from(text_width(&label, text)) - f64::from(text),
+                    y + f64::from(text) / 2.0,
                 ),
                 text: label,
                 size: text,
                 color: AXIS,
             });
+            d += 1.0;
         }
-    }
-    fig.shapes.push(Shape::Polyline {
-        points: vec![px(left, top), px(left, top + ph), px(left + pw, top + ph)],
-        color: AXIS,
-        width: lw,
-        dash: None,
-        role: Role::Axis,
-    });
-    let xlabel = "frames per knot (level)";
-    fig.shapes.push(Shape::Text {
-        at: px(
-            left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
-            h - f64::from(text),
-        ),
-        text: xlabel.into(),
-        size: text,
-        color: AXIS,
-    });
-    fig.shapes.push(Shape::Text {
-        at: px(f64::from(text), top - f64::from(text)),
-        text: "error % of height (log)".into(),
-        size: text,
-        color: AXIS,
-    });
-    // Series.
-    let mut legend_y = top + f64::from(text) * 1.5;
-    for (k, s) in series.iter().enumerate() {
-        let color = EDIT_COLORS[k % EDIT_COLORS.len()];
-        for (which, dash) in [(1usize, None), (2usize, Some(4.0 * lw))] {
-            let pts: Vec<(f32, f32)> = s
-                .levels
-                .iter()
-                .enumerate()
-                .map(|(i, l)| px(x_of(i), y_of(if which == 1 { l.1 } else { l.2 })))
-                .collect();
-            for &c in &pts {
-                fig.shapes.push(Shape::Dot {
-                    c,
-                    r: 2.0 * lw,
-                    color,
-                    role: Role::Series,
+        // Level ticks labelled with frames per knot (of the first series that has the level).
+        for i in 0..n_levels {
+            let x = x_of(i);
+            fig.shapes.push(Shape::Line {
+                a: px(x, top),
+                b: px(x, top + ph),
+                color: GRID,
+                width: lw,
+                dash: None,
+                role: Role::Axis,
+            });
+            if let Some(fpk) = series.iter().find_map(|s| s.levels.get(i).map(|l| l.0)) {
+                let label = fmt_value(fpk);
+                fig.shapes.push(Shape::Text {
+                    at: px(
+                        x - f64::from(text_width(&label, text)) / 2.0,
+                        top + ph + 2.0 * f64::from(text),
+                    ),
+                    text: label,
+                    size: text,
+                    color: AXIS,
                 });
             }
-            fig.shapes.push(Shape::Polyline {
-                points: pts,
-                color,
-                width: 1.5 * lw,
-                dash,
-                role: Role::Series,
-            });
-            let name = if s.name.is_empty() {
-                if which == 1 {
-                    "max".to_owned()
-                } else {
-                    "mean".to_owned()
+        }
+        fig.shapes.push(Shape::Polyline {
+            points: vec![px(left, top), px(left, top + ph), px(left + pw, top + ph)],
+            color: AXIS,
+            width: lw,
+            dash: None,
+            role: Role::Axis,
+        });
+        let xlabel = "frames per knot (level)";
+        fig.shapes.push(Shape::Text {
+            at: px(
+                left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
+                h - f64::from(text),
+            ),
+            text: xlabel.into(),
+            size: text,
+            color: AXIS,
+        });
+        fig.shapes.push(Shape::Text {
+            at: px(f64::from(text), top - f64::from(text)),
+            text: "error % of height (log)".into(),
+            size: text,
+            color: AXIS,
+        });
+    }
+
+    /// Per series its max error solid with dots and its mean dashed, with
+    /// a legend.
+    fn series(&self, fig: &mut Figure, series: &[ErrorSeries]) {
+        let LogPlot {
+            left,
+            top,
+            pw,
+            text,
+            lw,
+            ..
+        } = *self;
+        let px = |x: f64, y: f64| (x as f32, y as f32);
+        let (x_of, y_of) = (|i: usize| self.x_of(i), |v: f64| self.y_of(v));
+        // Series.
+        let mut legend_y = top + f64::from(text) * 1.5;
+        for (k, s) in series.iter().enumerate() {
+            let color = EDIT_COLORS[k % EDIT_COLORS.len()];
+            for (which, dash) in [(1usize, None), (2usize, Some(4.0 * lw))] {
+                let pts: Vec<(f32, f32)> = s
+                    .levels
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| px(x_of(i), y_of(if which == 1 { l.1 } else { l.2 })))
+                    .collect();
+                for &c in &pts {
+                    fig.shapes.push(Shape::Dot {
+                        c,
+                        r: 2.0 * lw,
+                        color,
+                        role: Role::Series,
+                    });
                 }
-            } else {
-                format!("{} {}", s.name, if which == 1 { "max" } else { "mean" })
-            };
-            let lx = left + pw - f64::from(text_width(&name, text)) - 4.0 * f64::from(text);
-            fig.shapes.push(Shape::Line {
-                a: px(lx, legend_y - f64::from(text) / 2.0),
-                b: px(lx + 2.5 * f64::from(text), legend_y - f64::from(text) / 2.0),
-                color,
-                width: 1.5 * lw,
-                dash,
-                role: Role::Series,
-            });
-            fig.shapes.push(Shape::Text {
-                at: px(lx + 3.0 * f64::from(text), legend_y),
-                text: name,
-                size: text,
-                color: AXIS,
-            });
-            legend_y += f64::from(text) * 1.6;
+                fig.shapes.push(Shape::Polyline {
+                    points: pts,
+                    color,
+                    width: 1.5 * lw,
+                    dash,
+                    role: Role::Series,
+                });
+                let name = if s.name.is_empty() {
+                    if which == 1 {
+                        "max".to_owned()
+                    } else {
+                        "mean".to_owned()
+                    }
+                } else {
+                    format!("{} {}", s.name, if which == 1 { "max" } else { "mean" })
+                };
+                let lx = left + pw - f64::from(text_width(&name, text)) - 4.0 * f64::from(text);
+                fig.shapes.push(Shape::Line {
+                    a: px(lx, legend_y - f64::from(text) / 2.0),
+                    b: px(lx + 2.5 * f64::from(text), legend_y - f64::from(text) / 2.0),
+                    color,
+                    width: 1.5 * lw,
+                    dash,
+                    role: Role::Series,
+                });
+                fig.shapes.push(Shape::Text {
+                    at: px(lx + 3.0 * f64::from(text), legend_y),
+                    text: name,
+                    size: text,
+                    color: AXIS,
+                });
+                legend_y += f64::from(text) * 1.6;
+            }
         }
     }
-    Ok(fig)
 }
