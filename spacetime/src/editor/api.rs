@@ -448,34 +448,7 @@ impl Editor {
     fn answer(&self, request: Request) -> Result<Response, ApiError> {
         match request {
             Request::Clip => Ok(Response::json(200, &self.clip_json())),
-            Request::CreateSession { options, points } => {
-                let options = merge_options(EditorOptions::default(), &options);
-                let session = Session::new(Arc::clone(&self.clip), options)?;
-                let id = self.next_session.fetch_add(1, Ordering::Relaxed);
-                let session = Arc::new(Mutex::new(session));
-                {
-                    let mut sessions = lock(&self.sessions);
-                    while sessions.len() >= MAX_SESSIONS {
-                        let oldest = sessions
-                            .iter()
-                            .min_by_key(|(_, s)| s.last_used)
-                            .map(|(k, _)| *k);
-                        match oldest {
-                            Some(k) => sessions.remove(&k),
-                            None => break,
-                        };
-                    }
-                    sessions.insert(
-                        id,
-                        Slot {
-                            session: Arc::clone(&session),
-                            last_used: Instant::now(),
-                        },
-                    );
-                }
-                let mut s = lock(&session);
-                Ok(Response::json(201, &state(id, &mut s, points, None)))
-            }
+            Request::CreateSession { options, points } => self.create_session(&options, points),
             Request::GetSession { session, points } => {
                 let s = self.session(session)?;
                 let mut s = lock(&s);
@@ -538,48 +511,9 @@ impl Editor {
                 s.set_options(o)?;
                 Ok(Response::json(200, &state(session, &mut s, points, None)))
             }
-            Request::Undo { session, points } | Request::Redo { session, points } => {
-                let undo = matches!(request, Request::Undo { .. });
-                let s = self.session(session)?;
-                let mut s = lock(&s);
-                let done = if undo { s.undo()? } else { s.redo()? };
-                if !done {
-                    return Err(ApiError::new(
-                        409,
-                        if undo {
-                            "nothing to undo"
-                        } else {
-                            "nothing to redo"
-                        },
-                    ));
-                }
-                Ok(Response::json(200, &state(session, &mut s, points, None)))
-            }
-            Request::Joints { session, frame } => {
-                let s = self.session(session)?;
-                let mut s = lock(&s);
-                if frame >= self.clip.frames() {
-                    return Err(ApiError::bad(format!(
-                        "frame {frame} is outside the clip's frames 0..={}",
-                        self.clip.frames() - 1
-                    )));
-                }
-                let sk = &self.clip.clip().skeleton;
-                let joints: Vec<JointJson> = (0..sk.len())
-                    .map(|j| {
-                        let w = s.world(frame, j);
-                        JointJson {
-                            name: sk.joint(j).name.clone(),
-                            position: w.position_world.to_array(),
-                            orientation: w.rotation_world.to_array(),
-                        }
-                    })
-                    .collect();
-                Ok(Response::json(
-                    200,
-                    &serde_json::json!({ "frame": frame, "joints": joints }),
-                ))
-            }
+            Request::Undo { session, points } => self.undo_redo(session, points, true),
+            Request::Redo { session, points } => self.undo_redo(session, points, false),
+            Request::Joints { session, frame } => self.joints(session, frame),
             Request::Export(session) => {
                 let s = self.session(session)?;
                 let clip = lock(&s).edited_clip();
@@ -592,22 +526,101 @@ impl Editor {
                     download_name: Some(self.export_name()),
                 })
             }
-            Request::Save(session) => {
-                let Some(path) = &self.save_path else {
-                    return Err(ApiError::new(
-                        403,
-                        "the server was started without --save PATH, so it writes nothing",
-                    ));
-                };
-                let s = self.session(session)?;
-                let clip = lock(&s).edited_clip();
-                write_bvh_file_atomic(path, &clip, true)?;
-                Ok(Response::json(
-                    200,
-                    &serde_json::json!({ "saved": path.display().to_string() }),
-                ))
-            }
+            Request::Save(session) => self.save(session),
         }
+    }
+
+    /// `POST /api/sessions`: a new session (the least recently used one
+    /// closed beyond [`MAX_SESSIONS`]).
+    fn create_session(&self, options: &OptionsBody, points: bool) -> Result<Response, ApiError> {
+        let options = merge_options(EditorOptions::default(), options);
+        let session = Session::new(Arc::clone(&self.clip), options)?;
+        let id = self.next_session.fetch_add(1, Ordering::Relaxed);
+        let session = Arc::new(Mutex::new(session));
+        {
+            let mut sessions = lock(&self.sessions);
+            while sessions.len() >= MAX_SESSIONS {
+                let oldest = sessions
+                    .iter()
+                    .min_by_key(|(_, s)| s.last_used)
+                    .map(|(k, _)| *k);
+                match oldest {
+                    Some(k) => sessions.remove(&k),
+                    None => break,
+                };
+            }
+            sessions.insert(
+                id,
+                Slot {
+                    session: Arc::clone(&session),
+                    last_used: Instant::now(),
+                },
+            );
+        }
+        let mut s = lock(&session);
+        Ok(Response::json(201, &state(id, &mut s, points, None)))
+    }
+
+    /// `POST …/undo` (`undo`) or `…/redo`.
+    fn undo_redo(&self, session: u64, points: bool, undo: bool) -> Result<Response, ApiError> {
+        let s = self.session(session)?;
+        let mut s = lock(&s);
+        let done = if undo { s.undo()? } else { s.redo()? };
+        if !done {
+            return Err(ApiError::new(
+                409,
+                if undo {
+                    "nothing to undo"
+                } else {
+                    "nothing to redo"
+                },
+            ));
+        }
+        Ok(Response::json(200, &state(session, &mut s, points, None)))
+    }
+
+    /// `GET …/joints?frame=F`: every joint's world transform at frame `F`.
+    fn joints(&self, session: u64, frame: usize) -> Result<Response, ApiError> {
+        let s = self.session(session)?;
+        let mut s = lock(&s);
+        if frame >= self.clip.frames() {
+            return Err(ApiError::bad(format!(
+                "frame {frame} is outside the clip's frames 0..={}",
+                self.clip.frames() - 1
+            )));
+        }
+        let sk = &self.clip.clip().skeleton;
+        let joints: Vec<JointJson> = (0..sk.len())
+            .map(|j| {
+                let w = s.world(frame, j);
+                JointJson {
+                    name: sk.joint(j).name.clone(),
+                    position: w.position_world.to_array(),
+                    orientation: w.rotation_world.to_array(),
+                }
+            })
+            .collect();
+        Ok(Response::json(
+            200,
+            &serde_json::json!({ "frame": frame, "joints": joints }),
+        ))
+    }
+
+    /// `POST …/save`: the edited clip written over `--save PATH`.
+    fn save(&self, session: u64) -> Result<Response, ApiError> {
+        let Some(path) = &self.save_path else {
+            return Err(ApiError::new(
+                403,
+                "the server was started without --save PATH, so it writes nothing",
+            ));
+        };
+        let s = self.session(session)?;
+        let clip = lock(&s).edited_clip();
+        write_bvh_file_atomic(path, &clip, true)?;
+        Ok(Response::json(
+            200,
+            &serde_json::json!({ "saved": path.display().to_string() }),
+        ))
     }
 
     fn export_name(&self) -> String {
