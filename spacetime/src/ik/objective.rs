@@ -253,9 +253,6 @@ impl Objective {
         jacobian: bool,
     ) -> f64 {
         self.forward_kinematics(problem);
-        let n = self.n();
-        let h = problem.length_scale;
-        let sk = problem.skeleton;
         if jacobian {
             for (s, &d) in self.slots.iter().enumerate() {
                 if d > 0 {
@@ -272,6 +269,18 @@ impl Objective {
             let r = self.reg[i] * xi;
             g += 0.5 * r * r;
         }
+        let row = self.constraint_rows(problem, jacobian);
+        let row = self.limit_rows(problem, x, row, jacobian);
+        debug_assert_eq!(row, self.r.len());
+        g + 0.5 * self.r.iter().map(|r| r * r).sum::<f64>()
+    }
+
+    /// The constraints' rows of `r` (and of the Jacobian) from row 0;
+    /// returns the next row.
+    #[inline]
+    fn constraint_rows(&mut self, problem: &IkProblem<'_>, jacobian: bool) -> usize {
+        let h = problem.length_scale;
+        let sk = problem.skeleton;
         let mut row = 0;
         for c in problem.constraints {
             let sw = (2.0 * c.weight()).sqrt() * c.ease();
@@ -353,6 +362,20 @@ impl Objective {
                 }
             }
         }
+        row
+    }
+
+    /// The joint limits' rows of `r` (and of the Jacobian) from `row`;
+    /// returns the next row.
+    #[inline]
+    fn limit_rows(
+        &mut self,
+        problem: &IkProblem<'_>,
+        x: &[f64],
+        mut row: usize,
+        jacobian: bool,
+    ) -> usize {
+        let n = self.n();
         let mut vals = [(0.0, DVec3::ZERO); 2];
         for l in problem.limits {
             let s = self.slot_of[1 + l.joint()];
@@ -390,8 +413,7 @@ impl Objective {
                 row += 1;
             }
         }
-        debug_assert_eq!(row, self.r.len());
-        g + 0.5 * self.r.iter().map(|r| r * r).sum::<f64>()
+        row
     }
 
     fn point_world(&self, joint: usize, offset_local: DVec3) -> DVec3 {
