@@ -768,9 +768,16 @@ pub(crate) fn add_foot_holds(
     ease: usize,
     margin: Option<f64>,
 ) -> Result<usize, Error> {
-    let goals = ankle_goals(foot, local, ground, ease);
     let n = local.len();
-    let mut full = vec![false; n];
+    // A capture glitch of the foot (a marker swap, a synthetic first
+    // frame) gets no constraint: a hold or a ground inequality there would
+    // move the edit at that frame alone.
+    let glitch = capture_glitches(foot, local, input_world);
+    let goals: Vec<AnkleGoal> = ankle_goals(foot, local, ground, ease)
+        .into_iter()
+        .filter(|g| !glitch[g.frame])
+        .collect();
+    let mut full = glitch.clone();
     for g in &goals {
         if !(g.position.is_finite() && g.orientation.is_finite()) {
             return Err(Error::InvalidArgument(format!(
@@ -817,6 +824,88 @@ pub(crate) fn add_foot_holds(
         }
     }
     Ok(goals.len())
+}
+
+/// Frames where the fit's input has a point of `foot` off its own track,
+/// in the world or in the ankle's frame ([`mark_spikes`] at half the
+/// foot's length, ankle to its farthest point): a spike of at most 3
+/// frames, which a captured foot shows only where its markers swap or a
+/// frame is not of the take (a T-pose frame 0).
+fn capture_glitches(
+    foot: &FootInput<'_>,
+    local: &[[Option<DVec3>; 3]],
+    input_world: &dyn Fn(usize, BodyPoint) -> DVec3,
+) -> Vec<bool> {
+    let n = local.len();
+    let mut lengths: Vec<f64> = local
+        .iter()
+        .filter_map(|l| l.iter().flatten().map(|u| u.length()).reduce(f64::max))
+        .collect();
+    let mut glitch = vec![false; n];
+    let Some(size) = percentile_mid(&mut lengths) else {
+        return glitch;
+    };
+    let radius = 0.5 * size;
+    for point in foot.points.iter().flatten() {
+        let track: Vec<DVec3> = (0..n).map(|f| input_world(f, *point)).collect();
+        mark_spikes(&track, radius, &mut glitch);
+    }
+    // In the ankle's frame too: a toe flipped over for a few frames is a
+    // spike there even where the fit's input slides the whole foot (a
+    // morph's scaled motion).
+    for kind in 0..3 {
+        if local.iter().any(|l| l[kind].is_none()) {
+            continue;
+        }
+        let track: Vec<DVec3> = local.iter().filter_map(|l| l[kind]).collect();
+        mark_spikes(&track, radius, &mut glitch);
+    }
+    glitch
+}
+
+/// Marks in `out` the frames where `track` is a spike of at most 3 frames
+/// off an otherwise slow point: farther than `radius` from the
+/// component-wise median of its positions over the 7 frames around it
+/// (fewer at the ends), while the median of its steps over those frames
+/// is under a quarter of `radius`. Smooth motion stays near that median
+/// (the median of a monotone run is its middle), and a fast turn-about
+/// (a running foot at 30 fps) has long steps.
+pub(crate) fn mark_spikes(track: &[DVec3], radius: f64, out: &mut [bool]) {
+    let n = track.len();
+    let mut axis: Vec<f64> = Vec::with_capacity(7);
+    for f in 0..n {
+        let (lo, hi) = (f.saturating_sub(3), (f + 4).min(n));
+        let window = &track[lo..hi];
+        axis.clear();
+        axis.extend(window.windows(2).map(|w| w[0].distance(w[1])));
+        if axis.is_empty() {
+            continue;
+        }
+        axis.sort_by(f64::total_cmp);
+        if axis[axis.len() / 2] >= 0.25 * radius {
+            continue;
+        }
+        let mut median = [0.0; 3];
+        for (k, m) in median.iter_mut().enumerate() {
+            axis.clear();
+            axis.extend(window.iter().map(|p| p.to_array()[k]));
+            axis.sort_by(f64::total_cmp);
+            *m = axis[axis.len() / 2];
+        }
+        if track[f].distance(DVec3::from_array(median)) > radius {
+            out[f] = true;
+        }
+    }
+}
+
+/// The median of `values` (the upper one of an even count); `None` when
+/// empty.
+pub(crate) fn percentile_mid(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    Some(values[values.len() / 2])
 }
 
 /// Per frame, the index of the interval of `intervals` that is nearest,
@@ -1039,6 +1128,38 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::single_range_in_vec_init)]
 
     use super::*;
+
+    /// A spike of up to 3 frames off a still point is marked, and nothing
+    /// of a point moving fast and smoothly, turning about fast, or
+    /// standing still.
+    #[test]
+    fn spikes_off_a_slow_track_are_marked_and_fast_motion_is_not() {
+        let still = |f: usize| DVec3::new(1.0, 0.0, 0.01 * f as f64);
+        let mut track: Vec<DVec3> = (0..40).map(still).collect();
+        track[0] = DVec3::new(3.0, 0.5, 0.0); // a synthetic frame 0
+        for p in &mut track[20..23] {
+            *p += DVec3::new(0.0, -2.0, 1.0); // a marker swap, 3 frames
+        }
+        let mut out = vec![false; 40];
+        mark_spikes(&track, 1.0, &mut out);
+        let marked: Vec<usize> = (0..40).filter(|&f| out[f]).collect();
+        assert_eq!(marked, vec![0, 20, 21, 22]);
+        // Fast (a foot at 0.5 radius per frame) and turning about.
+        let fast: Vec<DVec3> = (0..40)
+            .map(|f| {
+                let t = f as f64;
+                DVec3::new(0.5 * t, (0.4 * t).sin(), 0.0)
+            })
+            .collect();
+        let back: Vec<DVec3> = (0..40)
+            .map(|f| DVec3::new(0.6 * (f as f64 - 20.0).abs(), 0.0, 0.0))
+            .collect();
+        for t in [fast, back] {
+            let mut out = vec![false; 40];
+            mark_spikes(&t, 1.0, &mut out);
+            assert!(out.iter().all(|g| !g), "{out:?}");
+        }
+    }
 
     /// Per frame the points in the ankle's frame.
     type Local = Vec<[Option<DVec3>; 3]>;

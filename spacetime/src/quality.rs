@@ -299,6 +299,13 @@ pub struct QualityReport {
     /// itself jumps there by more than 5 % of its height in one frame
     /// (a capture glitch or a synthetic T-pose frame), ± 1 frame.
     pub pop_glitch_frames: usize,
+    /// Frames where a foot point of the original is a capture glitch (a
+    /// spike off its own track: farther than half the foot's length from
+    /// its median over the 7 frames around it, such as a marker swap or a
+    /// frame 0 that is not of the take): the depth of that foot is not
+    /// judged there, as the edit carries its neighbours' displacement
+    /// across such frames and leaves the glitch as captured.
+    pub foot_glitch_frames: usize,
     /// The largest pop (`None` without matched joints or with fewer than 3
     /// frames).
     pub pop: Option<JointPeak>,
@@ -826,11 +833,18 @@ pub fn measure_quality(
     };
     let mut points = Vec::new();
     let mut worst = WorstFeet::default();
+    let mut foot_glitch_frames = 0;
     let (original_floor, edited_floor, feet_note) = match &feet {
         Err(note) => (None, None, Some(note.clone())),
         Ok(ft) => {
+            let glitches = foot_glitches(ft, &pass);
+            foot_glitch_frames = (0..n).filter(|&f| glitches[0][f] || glitches[1][f]).count();
             for (i, p) in ft.points.iter().enumerate() {
-                let tracks = [&pass.track_o[i][..], &pass.track_e[i][..]];
+                let tracks = PointTracks {
+                    original: &pass.track_o[i],
+                    edited: &pass.track_e[i],
+                    glitch: &glitches[usize::from(p.foot == Foot::Right)],
+                };
                 let q = point_quality(ft, p, tracks, &pass, surface, (ho, he), &mut series);
                 worst.take(&q);
                 points.push(q);
@@ -853,6 +867,7 @@ pub fn measure_quality(
         points,
         worst,
         pop_glitch_frames: glitch_frames,
+        foot_glitch_frames,
         pop,
         accel,
         bone_drift,
@@ -1062,17 +1077,31 @@ impl Pass {
     }
 }
 
+/// One foot point's world positions in each clip, and its foot's
+/// capture-glitch frames.
+#[derive(Clone, Copy)]
+struct PointTracks<'a> {
+    original: &'a [DVec3],
+    edited: &'a [DVec3],
+    glitch: &'a [bool],
+}
+
 /// One foot point's slide and depth, from its tracks `[original, edited]`
 /// (its slide speed added to `series` through its contacts).
 fn point_quality(
     ft: &Feet,
     p: &FootPoint,
-    [to, te]: [&[DVec3]; 2],
+    tracks: PointTracks<'_>,
     pass: &Pass,
     surface: Option<&dyn HeightField>,
     (ho, he): (f64, f64),
     series: &mut QualitySeries,
 ) -> PointQuality {
+    let PointTracks {
+        original: to,
+        edited: te,
+        glitch,
+    } = tracks;
     let n = pass.n;
     let (floor_o, floor_e) = (ft.contacts.floor, ft.edited_floor);
     let pc = &p.contacts;
@@ -1108,9 +1137,58 @@ fn point_quality(
         slide_edited,
         slide_original,
         slide_beyond,
-        depth_in_contact: depth_peaks((0..n).filter(|&f| planted(f)), &depth_o, &depth_e),
-        depth_between: depth_peaks((0..n).filter(|&f| !planted(f)), &depth_o, &depth_e),
+        depth_in_contact: depth_peaks(
+            (0..n).filter(|&f| planted(f) && !glitch[f]),
+            &depth_o,
+            &depth_e,
+        ),
+        depth_between: depth_peaks(
+            (0..n).filter(|&f| !planted(f) && !glitch[f]),
+            &depth_o,
+            &depth_e,
+        ),
     }
+}
+
+/// Per foot, the frames where a point of the original foot is a capture
+/// glitch ([`QualityReport::foot_glitch_frames`]; the same rule as the
+/// holds', `crate::feet::mark_spikes` at half the foot's length).
+fn foot_glitches(ft: &Feet, pass: &Pass) -> [Vec<bool>; 2] {
+    let n = pass.n;
+    let mut out = [vec![false; n], vec![false; n]];
+    for (k, foot) in Foot::BOTH.into_iter().enumerate() {
+        let tracks: Vec<&Vec<DVec3>> = ft
+            .points
+            .iter()
+            .zip(&pass.track_o)
+            .filter(|(p, _)| p.foot == foot)
+            .map(|(_, t)| t)
+            .collect();
+        let Some(heel) = ft
+            .points
+            .iter()
+            .zip(&pass.track_o)
+            .find(|(p, _)| p.foot == foot && p.contacts.kind == FootPointKind::Heel)
+            .map(|(_, t)| t)
+        else {
+            continue;
+        };
+        let mut sizes: Vec<f64> = (0..n)
+            .map(|f| {
+                tracks
+                    .iter()
+                    .map(|t| t[f].distance(heel[f]))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let Some(size) = crate::feet::percentile_mid(&mut sizes) else {
+            continue;
+        };
+        for t in tracks {
+            crate::feet::mark_spikes(t, 0.5 * size, &mut out[k]);
+        }
+    }
+    out
 }
 
 impl WorstFeet {

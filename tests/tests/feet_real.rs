@@ -196,6 +196,41 @@ fn one_frame_pops_at_contact_boundaries() {
     );
 }
 
+/// A capture glitch of a foot (frame 0 of the CMU MotionBuilder clips,
+/// a foot turned for one frame; frames 677–679 of `cmu_mb_05_20`, a toe
+/// flipped below the floor; frame 783 of the DAZ dance) no longer makes
+/// the edit jump there: holds and ground inequalities at such frames
+/// moved that frame alone, up to 6.9 % of the height on `cmu_mb_05_20`
+/// and 6.2 % on `cmu_mb_01_03`. Every clip of every rig, every one of the
+/// three edits.
+#[test]
+fn a_capture_glitch_does_not_pop_the_edit() {
+    let Some(all) = measured() else { return };
+    for (clip, edit) in [
+        ("cmu_mb_05_20", "retarget"),
+        ("cmu_mb_05_20", "terrain"),
+        ("cmu_mb_05_20", "morph"),
+        ("cmu_mb_01_03", "retarget"),
+        ("cmu_mb_01_03", "morph"),
+    ] {
+        let m = one(all, clip, edit);
+        assert!(pop(m) < 1.6, "{clip} {edit}: {}", m.report.summary_line());
+    }
+    let worst = all
+        .iter()
+        .filter(|m| m.edit != "edit")
+        .map(|m| (pop(m), m))
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap();
+    assert!(
+        worst.0 < 1.7,
+        "{} {}: {}",
+        worst.1.clip,
+        worst.1.edit,
+        worst.1.report.summary_line()
+    );
+}
+
 /// The ball pivot of `cmu_max_131_01` (frames 230–300 turn about 100° on
 /// the ball of the left foot): the left ball and tip slid 9.8 % of the
 /// height during retarget and 8.2 % on terrain with the old model; now
