@@ -181,14 +181,20 @@ fn one_frame_pops_at_contact_boundaries() {
     // Every walk, every one of the three edits (an `edit`'s largest pop is
     // at the dragged hand, where the file's own constraint starts and
     // ends).
+    assert_worst_pop_below(all, |m| walking(&m.clip), 1.7);
+}
+
+/// The largest pop of the retarget, terrain and morph edits `keep`
+/// chooses is under `bound` % of the height.
+fn assert_worst_pop_below(all: &[Measured], keep: impl Fn(&Measured) -> bool, bound: f64) {
     let worst = all
         .iter()
-        .filter(|m| walking(&m.clip) && m.edit != "edit")
+        .filter(|m| keep(m) && m.edit != "edit")
         .map(|m| (pop(m), m))
         .max_by(|a, b| a.0.total_cmp(&b.0))
         .unwrap();
     assert!(
-        worst.0 < 1.7,
+        worst.0 < bound,
         "{} {}: {}",
         worst.1.clip,
         worst.1.edit,
@@ -216,19 +222,7 @@ fn a_capture_glitch_does_not_pop_the_edit() {
         let m = one(all, clip, edit);
         assert!(pop(m) < 1.6, "{clip} {edit}: {}", m.report.summary_line());
     }
-    let worst = all
-        .iter()
-        .filter(|m| m.edit != "edit")
-        .map(|m| (pop(m), m))
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .unwrap();
-    assert!(
-        worst.0 < 1.7,
-        "{} {}: {}",
-        worst.1.clip,
-        worst.1.edit,
-        worst.1.report.summary_line()
-    );
+    assert_worst_pop_below(all, |_| true, 1.7);
 }
 
 /// The ball pivot of `cmu_max_131_01` (frames 230–300 turn about 100° on
