@@ -4,20 +4,13 @@
 
 use crate::Error;
 use crate::quality::QualityReport;
+use crate::render::font::text_width;
+use crate::render::plot::{AXIS, GRID, Pen, grid_row, legend_entry};
 use crate::render::{EDIT_COLORS, Figure, Rgba, Role, Shape};
 
-const AXIS: Rgba = Rgba::rgb(51, 51, 51);
-const GRID: Rgba = Rgba::rgb(221, 221, 221);
 /// The original's series: darker than the renderer's ghost so that a thin
 /// dashed line still shows.
 const ORIGINAL: Rgba = Rgba::rgb(128, 128, 128);
-
-/// The advance width of `text` in the renderer's 3×5 bitmap font at glyph
-/// height `size` (four cells per character less the last gap), pixels.
-fn text_width(text: &str, size: f32) -> f32 {
-    let cell = (size / 5.0).max(1.0);
-    (text.chars().count() as f32 * 4.0 - 1.0).max(0.0) * cell
-}
 
 /// A step of 1, 2 or 5 times a power of ten giving about `ticks` ticks
 /// over `range` (> 0).
@@ -220,22 +213,13 @@ impl Layout {
         // Horizontal grid and value labels.
         let mut v = 0.0;
         while v <= top_value + 1e-9 * step {
-            let y = y_of(v);
-            fig.shapes.push(Shape::Line {
-                a: px(left, y),
-                b: px(left + pw, y),
-                color: GRID,
-                width: lw,
-                dash: None,
-                role: Role::Axis,
-            });
-            let label = fmt_tick(v, step);
-            fig.shapes.push(Shape::Text {
-                at: px(left - f64::from(text_width(&label, text)) - t, y + t / 2.0),
-                text: label,
-                size: text,
-                color: AXIS,
-            });
+            grid_row(
+                fig,
+                (left, pw),
+                y_of(v),
+                fmt_tick(v, step),
+                Pen { lw, text },
+            );
             v += step;
         }
         // Frame grid, labelled under each panel.
@@ -290,21 +274,13 @@ impl Layout {
                 role: Role::Series,
             });
             if series.len() > 1 {
-                let lx = left + pw - f64::from(text_width(name, text)) - 4.0 * t;
-                fig.shapes.push(Shape::Line {
-                    a: px(lx, legend_y - t / 2.0),
-                    b: px(lx + 2.5 * t, legend_y - t / 2.0),
-                    color: *color,
-                    width: 1.5 * lw,
-                    dash,
-                    role: Role::Series,
-                });
-                fig.shapes.push(Shape::Text {
-                    at: px(lx + 3.0 * t, legend_y),
-                    text: (*name).to_owned(),
-                    size: text,
-                    color: AXIS,
-                });
+                legend_entry(
+                    fig,
+                    (left + pw, legend_y),
+                    (*name).to_owned(),
+                    (*color, dash),
+                    Pen { lw, text },
+                );
                 legend_y += 1.6 * t;
             }
         }

@@ -29,11 +29,11 @@
 mod camera;
 mod draw;
 mod figure;
-mod font;
+pub(crate) mod font;
 mod gif;
 mod options;
 mod output;
-mod plot;
+pub(crate) mod plot;
 mod raster;
 mod scene;
 mod svg;

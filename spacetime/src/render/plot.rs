@@ -96,8 +96,75 @@ pub fn error_series_from_json(json: &str, file: &str) -> Result<Vec<ErrorSeries>
     Ok(series)
 }
 
-const AXIS: Rgba = Rgba::rgb(51, 51, 51);
-const GRID: Rgba = Rgba::rgb(221, 221, 221);
+/// Axis lines and labels of the plots.
+pub(crate) const AXIS: Rgba = Rgba::rgb(51, 51, 51);
+/// Grid lines of the plots.
+pub(crate) const GRID: Rgba = Rgba::rgb(221, 221, 221);
+
+/// A plot's line width and text size, pixels.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Pen {
+    pub(crate) lw: f32,
+    pub(crate) text: f32,
+}
+
+/// A horizontal grid line from `left` across `width` at `y`, with `label`
+/// right-aligned one text height left of it.
+pub(crate) fn grid_row(
+    fig: &mut Figure,
+    (left, width): (f64, f64),
+    y: f64,
+    label: String,
+    pen: Pen,
+) {
+    let px = |x: f64, y: f64| (x as f32, y as f32);
+    let t = f64::from(pen.text);
+    fig.shapes.push(Shape::Line {
+        a: px(left, y),
+        b: px(left + width, y),
+        color: GRID,
+        width: pen.lw,
+        dash: None,
+        role: Role::Axis,
+    });
+    fig.shapes.push(Shape::Text {
+        at: px(
+            left - f64::from(text_width(&label, pen.text)) - t,
+            y + t / 2.0,
+        ),
+        text: label,
+        size: pen.text,
+        color: AXIS,
+    });
+}
+
+/// A legend entry ending `4·text` left of `right` at baseline `y`: a
+/// short line of the series' colour and dash, then its name.
+pub(crate) fn legend_entry(
+    fig: &mut Figure,
+    (right, y): (f64, f64),
+    name: String,
+    (color, dash): (Rgba, Option<f32>),
+    pen: Pen,
+) {
+    let px = |x: f64, y: f64| (x as f32, y as f32);
+    let t = f64::from(pen.text);
+    let lx = right - f64::from(text_width(&name, pen.text)) - 4.0 * t;
+    fig.shapes.push(Shape::Line {
+        a: px(lx, y - t / 2.0),
+        b: px(lx + 2.5 * t, y - t / 2.0),
+        color,
+        width: 1.5 * pen.lw,
+        dash,
+        role: Role::Series,
+    });
+    fig.shapes.push(Shape::Text {
+        at: px(lx + 3.0 * t, y),
+        text: name,
+        size: pen.text,
+        color: AXIS,
+    });
+}
 
 fn fmt_value(v: f64) -> String {
     if v >= 1.0 {
@@ -222,25 +289,7 @@ impl LogPlot {
         let mut d = dlo;
         while d <= dhi + 1e-9 {
             let v = 10f64.powf(d);
-            let y = y_of(v);
-            fig.shapes.push(Shape::Line {
-                a: px(left, y),
-                b: px(left + pw, y),
-                color: GRID,
-                width: lw,
-                dash: None,
-                role: Role::Axis,
-            });
-            let label = fmt_value(v);
-            fig.shapes.push(Shape::Text {
-                at: px(
-                    left - f64::from(text_width(&label, text)) - f64::from(text),
-                    y + f64::from(text) / 2.0,
-                ),
-                text: label,
-                size: text,
-                color: AXIS,
-            });
+            grid_row(fig, (left, pw), y_of(v), fmt_value(v), Pen { lw, text });
             d += 1.0;
         }
         // Level ticks labelled with frames per knot (of the first series that has the level).
@@ -340,21 +389,13 @@ impl LogPlot {
                 } else {
                     format!("{} {}", s.name, if which == 1 { "max" } else { "mean" })
                 };
-                let lx = left + pw - f64::from(text_width(&name, text)) - 4.0 * f64::from(text);
-                fig.shapes.push(Shape::Line {
-                    a: px(lx, legend_y - f64::from(text) / 2.0),
-                    b: px(lx + 2.5 * f64::from(text), legend_y - f64::from(text) / 2.0),
-                    color,
-                    width: 1.5 * lw,
-                    dash,
-                    role: Role::Series,
-                });
-                fig.shapes.push(Shape::Text {
-                    at: px(lx + 3.0 * f64::from(text), legend_y),
-                    text: name,
-                    size: text,
-                    color: AXIS,
-                });
+                legend_entry(
+                    fig,
+                    (left + pw, legend_y),
+                    name,
+                    (color, dash),
+                    Pen { lw, text },
+                );
                 legend_y += f64::from(text) * 1.6;
             }
         }
