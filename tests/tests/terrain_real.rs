@@ -130,17 +130,21 @@ fn check(orig: &Clip, out: &Clip, info: &TerrainEditInfo, max_tilt_deg: f64) -> 
             };
             f.slide = f.slide.max((slide_of(&wn) - slide_of(&wo)) / h * 100.0);
         }
-        // Feet above the terrain at every frame: heel (ankle) and toe
-        // points, each less its height above the floor when planted.
+        // Feet above the terrain at every frame, beyond how far the
+        // capture itself has them below its own floor there (a T-pose
+        // frame 0, a toe flipped through the floor by a marker swap, which
+        // the edit leaves as captured): heel (ankle) and toe points, each
+        // less its height above the floor when planted.
         let mut pts = vec![(BodyPoint::joint(ankle), contacts.ground_heel - ground)];
         if let Some(t) = tp {
             pts.push((t, contacts.ground_toe - ground));
         }
-        for w in &wn {
+        for (w, w0) in wn.iter().zip(&wo) {
             for (p, clear) in &pts {
                 let q = point(w, *p);
                 let depth = terrain.height(q.x, q.z) - (q.y - clear);
-                f.below = f.below.max(depth / h * 100.0);
+                let captured = (ground + clear - point(w0, *p).y).max(0.0);
+                f.below = f.below.max((depth - captured) / h * 100.0);
             }
         }
     }
