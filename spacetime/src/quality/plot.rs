@@ -177,6 +177,36 @@ impl Layout {
         }
     }
 
+    /// The frame grid of the panel at `y0`, labelled under it.
+    fn frame_grid(&self, fig: &mut Figure, y0: f64) {
+        let (text, lw, ph) = (self.text, self.lw, self.ph);
+        let t = f64::from(text);
+        let px = |x: f64, y: f64| (x as f32, y as f32);
+        let mut f = 0.0;
+        while f <= (self.n - 1) as f64 + 1e-9 {
+            let x = self.x_of(f);
+            fig.shapes.push(Shape::Line {
+                a: px(x, y0),
+                b: px(x, y0 + ph),
+                color: GRID,
+                width: lw,
+                dash: None,
+                role: Role::Axis,
+            });
+            let label = fmt_tick(f, self.frame_step);
+            fig.shapes.push(Shape::Text {
+                at: px(
+                    x - f64::from(text_width(&label, text)) / 2.0,
+                    y0 + ph + 1.8 * t,
+                ),
+                text: label,
+                size: text,
+                color: AXIS,
+            });
+            f += self.frame_step;
+        }
+    }
+
     /// Panel `k` (0: pop, 1: slide): grids, labels, the series and their
     /// legend, and the pop's peak marked.
     fn panel(
@@ -188,7 +218,6 @@ impl Layout {
         report: &QualityReport,
     ) {
         let Layout {
-            n,
             left,
             top,
             gap,
@@ -196,7 +225,7 @@ impl Layout {
             ph,
             lw,
             text,
-            frame_step,
+            ..
         } = *self;
         let t = f64::from(text);
         let px = |x: f64, y: f64| (x as f32, y as f32);
@@ -222,30 +251,7 @@ impl Layout {
             );
             v += step;
         }
-        // Frame grid, labelled under each panel.
-        let mut f = 0.0;
-        while f <= (n - 1) as f64 + 1e-9 {
-            let x = x_of(f);
-            fig.shapes.push(Shape::Line {
-                a: px(x, y0),
-                b: px(x, y0 + ph),
-                color: GRID,
-                width: lw,
-                dash: None,
-                role: Role::Axis,
-            });
-            let label = fmt_tick(f, frame_step);
-            fig.shapes.push(Shape::Text {
-                at: px(
-                    x - f64::from(text_width(&label, text)) / 2.0,
-                    y0 + ph + 1.8 * t,
-                ),
-                text: label,
-                size: text,
-                color: AXIS,
-            });
-            f += frame_step;
-        }
+        self.frame_grid(fig, y0);
         fig.shapes.push(Shape::Polyline {
             points: vec![px(left, y0), px(left, y0 + ph), px(left + pw, y0 + ph)],
             color: AXIS,
