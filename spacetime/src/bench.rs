@@ -273,7 +273,9 @@ fn timed_scenario(
         last = Some(report);
     }
     let Some(report) = last else {
-        return Err(Error::InvalidArgument("no run".into()));
+        return Err(Error::Internal(
+            "a scenario ran no time (runs are at least 1)",
+        ));
     };
     Ok(ScenarioReport {
         name: name.into(),

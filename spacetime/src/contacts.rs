@@ -437,7 +437,7 @@ impl Contacts {
 /// end**, in frames of the motion given.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when an option is out of range or `map`
+/// An argument error ([`Error::is_argument`]) when an option is out of range or `map`
 /// lacks a leg.
 ///
 /// # Panics

@@ -127,10 +127,32 @@ pub enum Error {
         /// The encoder's or decoder's message.
         what: String,
     },
-    /// Any other invalid argument (a window longer than a clip, too many
-    /// pins): the message says what and where.
-    #[error("invalid argument: {0}")]
-    InvalidArgument(String),
+    /// An input that must not be empty and is: a clip without frames, a
+    /// frame list, a curve without keys, a report without levels.
+    #[error("invalid argument: {what}")]
+    Empty {
+        /// What is empty, in words.
+        what: String,
+    },
+    /// A value that must be finite and is not (NaN or infinite), or a
+    /// degenerate one (a zero axis, a zero quaternion).
+    #[error("invalid argument: {what}")]
+    NotFinite {
+        /// What value, and where.
+        what: String,
+    },
+    /// An image, plot or grid size outside what can be made.
+    #[error("invalid argument: {what} {width}×{height} {expected}")]
+    SizeOutOfRange {
+        /// What the size is of (`"plot size"`, `"terrain grid"`).
+        what: String,
+        /// Width (columns).
+        width: u64,
+        /// Height (rows).
+        height: u64,
+        /// What it must be, in words (`"is outside 64..=8192 pixels per side"`).
+        expected: String,
+    },
     /// A broken invariant of the library itself (a bug, please report
     /// it), never caused by input.
     #[error("internal error (a bug; please report it): {0}")]
@@ -198,7 +220,9 @@ impl Error {
                 | Error::InFile { .. }
                 | Error::Syntax { .. }
                 | Error::NotFound { .. }
-                | Error::InvalidArgument(_)
+                | Error::Empty { .. }
+                | Error::NotFinite { .. }
+                | Error::SizeOutOfRange { .. }
         )
     }
 

@@ -162,7 +162,7 @@ pub fn example_walk() -> Clip {
 /// Deterministic: the same options give the same clip, bit for bit.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when `steps` is 0 or above
+/// An argument error ([`Error::is_argument`]) when `steps` is 0 or above
 /// [`ExampleWalkOptions::MAX_STEPS`] (10 000), or `fps`,
 /// `step_length` or `step_time` is not a positive finite number, or the
 /// step is too long for the legs (more than 100 cm) or too quick (under
@@ -191,11 +191,19 @@ pub fn example_walk_with(options: &ExampleWalkOptions) -> Result<Clip, Error> {
             format!("a count in 1..={}", ExampleWalkOptions::MAX_STEPS),
         ));
     }
-    if o.step_length > 100.0 || o.step_time < 0.2 {
-        return Err(Error::InvalidArgument(format!(
-            "example walk: a step of {} cm in {} s is beyond the figure (at most 100 cm, at least 0.2 s)",
-            o.step_length, o.step_time
-        )));
+    if o.step_length > 100.0 {
+        return Err(Error::out_of_range(
+            "example walk: step_length (cm)",
+            o.step_length,
+            "at most 100 (the figure's stride)",
+        ));
+    }
+    if o.step_time < 0.2 {
+        return Err(Error::out_of_range(
+            "example walk: step_time (s)",
+            o.step_time,
+            "at least 0.2",
+        ));
     }
     if o.extra_joints > ExampleWalkOptions::MAX_EXTRA_JOINTS {
         return Err(Error::out_of_range(

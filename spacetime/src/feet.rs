@@ -126,7 +126,7 @@ impl HoldOptions {
     /// Checks the options.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a negative or non-finite value.
+    /// An argument error ([`Error::is_argument`]) for a negative or non-finite value.
     pub fn validate(&self) -> Result<(), Error> {
         for (name, v) in [
             ("ease_seconds", self.ease_seconds),
@@ -780,10 +780,12 @@ pub(crate) fn add_foot_holds(
     let mut full = glitch.clone();
     for g in &goals {
         if !(g.position.is_finite() && g.orientation.is_finite()) {
-            return Err(Error::InvalidArgument(format!(
-                "the foot goal of joint {} at frame {} is not finite",
-                foot.ankle, g.frame
-            )));
+            return Err(Error::NotFinite {
+                what: format!(
+                    "the foot goal of joint {} at frame {} is not finite",
+                    foot.ankle, g.frame
+                ),
+            });
         }
         out.add(
             g.frame,

@@ -265,7 +265,7 @@ impl Motion {
     /// Frames `range` (end exclusive) as a new motion.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when the range is empty or outside the
+    /// An argument error ([`Error::is_argument`]) when the range is empty or outside the
     /// motion.
     pub fn slice(&self, range: std::ops::Range<usize>) -> Result<Motion, Error> {
         if range.start >= range.end || range.end > self.len() {
@@ -289,7 +289,7 @@ impl Motion {
     /// duration (the last frame is the last source frame or earlier).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when `fps` is not a positive finite
+    /// An argument error ([`Error::is_argument`]) when `fps` is not a positive finite
     /// number or the result would exceed 10⁸ frames.
     pub fn resample(&self, fps: f64) -> Result<Motion, Error> {
         if !(fps.is_finite() && fps > 0.0) {

@@ -778,7 +778,7 @@ fn slide_peaks(
 /// ```
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when the clips' frame counts differ (naming
+/// An argument error ([`Error::is_argument`]) when the clips' frame counts differ (naming
 /// both), a clip's motion does not fit its skeleton, or a contact option
 /// is out of range.
 pub fn measure_quality(

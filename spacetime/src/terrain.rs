@@ -109,10 +109,12 @@ impl GridOptions {
             && self.origin.0.is_finite()
             && self.origin.1.is_finite())
         {
-            return Err(Error::InvalidArgument(format!(
-                "grid scale {} / offset {} / origin {:?} must be finite",
-                self.scale, self.offset, self.origin
-            )));
+            return Err(Error::NotFinite {
+                what: format!(
+                    "grid scale {} / offset {} / origin {:?} must be finite",
+                    self.scale, self.offset, self.origin
+                ),
+            });
         }
         Ok(())
     }
@@ -137,7 +139,7 @@ impl Terrain {
     /// along Z (`heights[k·nx + i]` at `(x0 + i·s, z0 + k·s)`).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-positive spacing, an empty grid,
+    /// An argument error ([`Error::is_argument`]) for a non-positive spacing, an empty grid,
     /// a length mismatch or a non-finite value.
     pub fn new(
         x0: f64,
@@ -147,7 +149,6 @@ impl Terrain {
         nz: usize,
         heights: Vec<f64>,
     ) -> Result<Self, Error> {
-        let bad = |s: String| Err(Error::InvalidArgument(s));
         if !(spacing.is_finite() && spacing > 0.0) {
             return Err(Error::out_of_range(
                 "terrain spacing",
@@ -156,16 +157,22 @@ impl Terrain {
             ));
         }
         if nx == 0 || nz == 0 || heights.len() != nx * nz {
-            return bad(format!(
-                "terrain grid {nx}×{nz} does not match {} heights",
-                heights.len()
-            ));
+            return Err(Error::SizeOutOfRange {
+                what: "terrain grid".into(),
+                width: nx as u64,
+                height: nz as u64,
+                expected: format!("does not match {} heights", heights.len()),
+            });
         }
         if !(x0.is_finite() && z0.is_finite()) {
-            return bad("terrain origin is not finite".into());
+            return Err(Error::NotFinite {
+                what: "terrain origin is not finite".into(),
+            });
         }
         if let Some(i) = heights.iter().position(|h| !h.is_finite()) {
-            return bad(format!("terrain height {i} is not finite"));
+            return Err(Error::NotFinite {
+                what: format!("terrain height {i} is not finite"),
+            });
         }
         Ok(Self {
             x0,
@@ -181,7 +188,7 @@ impl Terrain {
     /// [min_z, max_z]` (with two control points of margin on every side).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-positive spacing, a negative or
+    /// An argument error ([`Error::is_argument`]) for a non-positive spacing, a negative or
     /// non-finite amplitude, or a non-finite rectangle.
     pub fn random(
         min_x: f64,
@@ -193,23 +200,28 @@ impl Terrain {
         let s = options.spacing;
         if !(options.amplitude.is_finite() && options.amplitude >= 0.0 && options.base.is_finite())
         {
-            return Err(Error::InvalidArgument(format!(
-                "terrain amplitude {} / base {} must be finite, amplitude ≥ 0",
-                options.amplitude, options.base
-            )));
+            return Err(Error::NotFinite {
+                what: format!(
+                    "terrain amplitude {} / base {} must be finite, amplitude ≥ 0",
+                    options.amplitude, options.base
+                ),
+            });
         }
         if !(s.is_finite() && s > 0.0 && [min_x, max_x, min_z, max_z].iter().all(|v| v.is_finite()))
         {
-            return Err(Error::InvalidArgument(
-                "terrain extent or spacing is not finite".into(),
-            ));
+            return Err(Error::NotFinite {
+                what: "terrain extent or spacing is not finite".into(),
+            });
         }
         let count = |a: f64, b: f64| (((b - a).max(0.0) / s).ceil() as usize + 5).min(100_000);
         let (nx, nz) = (count(min_x, max_x), count(min_z, max_z));
         if nx.saturating_mul(nz) > 50_000_000 {
-            return Err(Error::InvalidArgument(format!(
-                "terrain grid {nx}×{nz} is too large"
-            )));
+            return Err(Error::SizeOutOfRange {
+                what: "terrain grid".into(),
+                width: nx as u64,
+                height: nz as u64,
+                expected: "is too large".into(),
+            });
         }
         let mut state = options.seed ^ 0x9E37_79B9_7F4A_7C15;
         let mut next = || {
@@ -235,7 +247,7 @@ impl Terrain {
     ///
     /// # Errors
     /// [`Error::Io`] when the file cannot be read, [`Error::Parse`] (file,
-    /// line, column) for malformed content, [`Error::InvalidArgument`] for
+    /// line, column) for malformed content, an argument error ([`Error::is_argument`]) for
     /// bad options.
     pub fn read_grid_file(path: &Path, options: &GridOptions) -> Result<Self, Error> {
         options.validate()?;
@@ -469,7 +481,7 @@ impl Terrain {
     /// The same surface moved by `(dx, dy, dz)` world units.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-finite shift.
+    /// An argument error ([`Error::is_argument`]) for a non-finite shift.
     pub fn translated(&self, dx: f64, dy: f64, dz: f64) -> Result<Self, Error> {
         Self::new(
             self.x0 + dx,

@@ -190,7 +190,7 @@ impl TravelJoint {
     /// identity (a clone).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when `skeleton` lacks the joint or it
+    /// An argument error ([`Error::is_argument`]) when `skeleton` lacks the joint or it
     /// cannot carry the travel in this skeleton (see
     /// [`TravelJoint::at_rest`]); [`Error::InvalidMotion`] for a motion
     /// that does not fit `skeleton`.

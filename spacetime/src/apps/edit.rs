@@ -184,7 +184,7 @@ impl EditSpec {
     ///
     /// # Errors
     /// [`Error::Parse`] with line and column for malformed JSON, an unknown
-    /// field or a value of the wrong type; [`Error::InvalidArgument`]
+    /// field or a value of the wrong type; an argument error ([`Error::is_argument`])
     /// naming the constraint (index from 0) and joint for an unknown
     /// joint, a frame range outside the clip, a missing or doubled frame
     /// or target, or a non-finite number.
@@ -350,7 +350,10 @@ fn with_feet_held(
     for (foot, kind, ranges) in &spec.contact_overrides {
         contacts
             .override_point(*foot, *kind, ranges.clone())
-            .map_err(|e| Error::InvalidArgument(format!("feet.contacts: {e}")))?;
+            .map_err(|e| Error::InFile {
+                file: "feet.contacts".into(),
+                what: e,
+            })?;
     }
     let mut holds = FrameConstraints::new();
     let worlds = crate::feet::all_worlds(sk, m);

@@ -117,29 +117,38 @@ impl ScaleCurve {
     /// A curve through `keys`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] naming the key when there is none, a
+    /// An argument error ([`Error::is_argument`]) naming the key when there is none, a
     /// value is not finite, a scale is not positive or frames do not
     /// increase.
     pub fn new(keys: Vec<(f64, f64)>) -> Result<ScaleCurve, Error> {
         if keys.is_empty() {
-            return Err(Error::InvalidArgument("a scale curve needs a key".into()));
+            return Err(Error::Empty {
+                what: "a scale curve needs a key".into(),
+            });
         }
         for (i, &(f, s)) in keys.iter().enumerate() {
             if !(f.is_finite() && f >= 0.0) {
-                return Err(Error::InvalidArgument(format!(
-                    "scale key {i} ({f}:{s}): the frame must be a non-negative number"
-                )));
+                return Err(Error::out_of_range(
+                    format!("scale key {i} ({f}:{s}): the frame"),
+                    f,
+                    "a non-negative number",
+                ));
             }
             if !(s.is_finite() && s > 0.0) {
-                return Err(Error::InvalidArgument(format!(
-                    "scale key {i} ({f}:{s}): the scale must be a positive number"
-                )));
+                return Err(Error::out_of_range(
+                    format!("scale key {i} ({f}:{s}): the scale"),
+                    s,
+                    "a positive number",
+                ));
             }
             if i > 0 && f <= keys[i - 1].0 {
-                return Err(Error::InvalidArgument(format!(
-                    "scale key {i} ({f}:{s}): frames must increase (previous key at frame {})",
-                    keys[i - 1].0
-                )));
+                return Err(Error::Syntax {
+                    text: format!("{f}:{s}"),
+                    what: format!(
+                        "scale key {i} ({f}:{s}): frames must increase (previous key at frame {})",
+                        keys[i - 1].0
+                    ),
+                });
             }
         }
         Ok(ScaleCurve { keys })
@@ -201,7 +210,7 @@ impl ScaleCurve {
 /// `legs=0:1.0,100:1.5,200:0.8`.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] naming the bad part or key.
+/// An argument error ([`Error::is_argument`]) naming the bad part or key.
 pub fn parse_scale_keys(spec: &str) -> Result<(BodyPart, ScaleCurve), Error> {
     let bad = |what: String| Error::Syntax {
         text: spec.to_string(),
@@ -365,14 +374,14 @@ fn part_joints(sk: &Skeleton, map: &HumanoidMap, part: BodyPart) -> Result<Vec<u
 /// character height.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when no curve is given, the skeleton lacks a
+/// An argument error ([`Error::is_argument`]) when no curve is given, the skeleton lacks a
 /// part a curve names or its legs, or the fit fails.
 pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
     if options.curves.is_empty() {
-        return Err(Error::InvalidArgument(
-            "morph needs at least one scale curve".into(),
-        ));
+        return Err(Error::Empty {
+            what: "morph needs at least one scale curve".into(),
+        });
     }
     let map = HumanoidMap::detect(sk);
     for id in [LimbId::LeftLeg, LimbId::RightLeg] {

@@ -128,7 +128,7 @@ impl PartScales {
     /// each at most once, factors finite and positive).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] naming the bad item.
+    /// An argument error ([`Error::is_argument`]) naming the bad item.
     pub fn parse(spec: &str) -> Result<PartScales, Error> {
         let mut out = PartScales::default();
         let mut seen = Vec::new();
@@ -196,7 +196,7 @@ impl PartScales {
     /// The source skeleton with these factors applied to its bones.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when a factor is not positive, or a part
+    /// An argument error ([`Error::is_argument`]) when a factor is not positive, or a part
     /// scaled by other than 1 is not found in `map` (no legs, no arms, no
     /// head).
     pub fn apply(&self, skeleton: &Skeleton, map: &HumanoidMap) -> Result<Skeleton, Error> {
@@ -304,7 +304,7 @@ impl JointMapping {
     /// A mapping from `(source, target)` name pairs.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when a source or target name is used
+    /// An argument error ([`Error::is_argument`]) when a source or target name is used
     /// twice or is empty.
     pub fn new<I, S, T>(pairs: I) -> Result<JointMapping, Error>
     where
@@ -507,7 +507,7 @@ pub struct RetargetReport {
 /// of step 8 of the module docs) and a report.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when the skeletons share no joint or the
+/// An argument error ([`Error::is_argument`]) when the skeletons share no joint or the
 /// target's pelvis or legs match nothing ("incompatible skeletons"), a
 /// mapping names a joint that does not exist, a scale part is missing, a
 /// hand pin is not an arm or lies outside the clip; errors of contact

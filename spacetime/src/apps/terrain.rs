@@ -51,7 +51,7 @@ pub struct LiftedContact {
 /// Returns the constraints and, per contact, its lift.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when a contact lies outside the motion or a
+/// An argument error ([`Error::is_argument`]) when a contact lies outside the motion or a
 /// lifted target is not finite.
 pub fn contacts_on_surface(
     skeleton: &Skeleton,
@@ -79,10 +79,12 @@ pub fn contacts_on_surface(
             let p = worlds[mid][ankle].position_world;
             let lift = surface.height(p.x, p.z) - ground;
             if !lift.is_finite() {
-                return Err(Error::InvalidArgument(format!(
-                    "the surface height under the {} foot at frame {mid} is not finite",
-                    foot.name()
-                )));
+                return Err(Error::NotFinite {
+                    what: format!(
+                        "the surface height under the {} foot at frame {mid} is not finite",
+                        foot.name()
+                    ),
+                });
             }
             placements[k].push(Placement {
                 rotation: DQuat::IDENTITY,
@@ -130,18 +132,21 @@ impl Doorway {
     /// (in either order) and ceiling `height`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-finite number or a rectangle of
+    /// An argument error ([`Error::is_argument`]) for a non-finite number or a rectangle of
     /// zero width or depth.
     pub fn new(x0: f64, z0: f64, x1: f64, z1: f64, height: f64) -> Result<Self, Error> {
         if ![x0, z0, x1, z1, height].iter().all(|v| v.is_finite()) {
-            return Err(Error::InvalidArgument(format!(
-                "doorway {x0},{z0},{x1},{z1},{height}: every number must be finite"
-            )));
+            return Err(Error::NotFinite {
+                what: format!("doorway {x0},{z0},{x1},{z1},{height}: every number must be finite"),
+            });
         }
         if x0 == x1 || z0 == z1 {
-            return Err(Error::InvalidArgument(format!(
-                "doorway {x0},{z0},{x1},{z1},{height}: the rectangle has zero width or depth"
-            )));
+            return Err(Error::Syntax {
+                text: format!("{x0},{z0},{x1},{z1},{height}"),
+                what: format!(
+                    "doorway {x0},{z0},{x1},{z1},{height}: the rectangle has zero width or depth"
+                ),
+            });
         }
         Ok(Self {
             x0: x0.min(x1),
@@ -363,7 +368,7 @@ impl TerrainScene {
     ///
     /// # Errors
     /// [`Error::Parse`] with line and column for malformed JSON,
-    /// [`Error::InvalidArgument`] for bad values.
+    /// An argument error ([`Error::is_argument`]) for bad values.
     pub fn from_json_str(json: &str, file: &str) -> Result<Self, Error> {
         let raw: RawScene =
             serde_json::from_str(json).map_err(|e| crate::apps::edit::json_error(&e, file))?;
@@ -442,7 +447,7 @@ fn feet_extent_xz(
 /// centred under the middle of that travel.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a clip without two legs (no feet) or bad
+/// An argument error ([`Error::is_argument`]) for a clip without two legs (no feet) or bad
 /// terrain options.
 pub fn terrain_for(clip: &Clip, source: &TerrainSource) -> Result<Terrain, Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
@@ -560,7 +565,7 @@ fn tilt_towards(n: DVec3, max_tilt: f64) -> (DQuat, f64) {
 /// The terrain covers the feet's whole travel ([`terrain_for`]).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a clip without two legs, bad options or
+/// An argument error ([`Error::is_argument`]) for a clip without two legs, bad options or
 /// a doorway on a figure without a head; the fitter's errors.
 pub fn terrain_edit(
     clip: &Clip,
@@ -635,7 +640,9 @@ pub fn terrain_edit(
 /// The options [`terrain_edit`] checks before it starts.
 fn check_options(m: &Motion, options: &TerrainEditOptions) -> Result<(), Error> {
     if m.is_empty() {
-        return Err(Error::InvalidArgument("the clip has no frames".into()));
+        return Err(Error::Empty {
+            what: "the clip has no frames".into(),
+        });
     }
     if !(options.max_tilt_degrees.is_finite() && (0.0..=89.0).contains(&options.max_tilt_degrees)) {
         return Err(Error::out_of_range(

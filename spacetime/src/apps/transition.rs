@@ -253,7 +253,7 @@ fn merge(mut v: Vec<Range<usize>>) -> Vec<Range<usize>> {
 /// (errors in % of A's character height) and what was chosen.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] when the skeletons differ (naming the first
+/// An argument error ([`Error::is_argument`]) when the skeletons differ (naming the first
 /// mismatch), the rig has no legs, or the window does not fit in the
 /// clips.
 pub fn transition(
@@ -369,9 +369,11 @@ impl Window {
             ));
         }
         if w >= na || w >= nb {
-            return Err(Error::InvalidArgument(format!(
-                "the {w}-frame window is longer than a clip (A {na} frames, B {nb})"
-            )));
+            return Err(Error::out_of_range(
+                "the transition window (frames)",
+                w as f64,
+                format!("shorter than both clips (A {na} frames, B {nb})"),
+            ));
         }
         let half = w / 2;
         // A's key and the window start.
@@ -379,10 +381,12 @@ impl Window {
         let (a0, ka, a_ok) = match options.at {
             Some(at) => {
                 if at + w > na {
-                    return Err(Error::InvalidArgument(format!(
-                        "window start {at}: the window {at}..{} runs past A's {na} frames",
-                        at + w
-                    )));
+                    return Err(Error::FrameRangeOutOfRange {
+                        what: format!("window start {at}: the window in A"),
+                        start: at,
+                        end: at + w,
+                        frames: na,
+                    });
                 }
                 let centre = at + half;
                 match sa.iter().min_by_key(|&&s| s.abs_diff(centre)) {
@@ -422,11 +426,13 @@ impl Window {
             },
         };
         if !fits(kb) {
-            return Err(Error::InvalidArgument(format!(
-                "B ({nb} frames) is too short for the window: B frames {}..{} are needed",
-                kb - lead,
-                kb + tail + 2
-            )));
+            return Err(Error::Incompatible {
+                what: format!(
+                    "B ({nb} frames) is too short for the window: B frames {}..{} are needed",
+                    kb - lead,
+                    kb + tail + 2
+                ),
+            });
         }
         let shift = kb - ka as i64;
         Ok(Window {

@@ -49,19 +49,21 @@ impl EditorClip {
     /// joint limits ([`humanoid_limits`], default options).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a clip without frames or of zero
+    /// An argument error ([`Error::is_argument`]) for a clip without frames or of zero
     /// height.
     pub fn new(name: &str, clip: Clip) -> Result<Self, Error> {
         if clip.motion.is_empty() {
-            return Err(Error::InvalidArgument(format!(
-                "{name}: the clip has no frames"
-            )));
+            return Err(Error::Empty {
+                what: format!("{name}: the clip has no frames"),
+            });
         }
         let height = character_height(&clip.skeleton, Some(&clip.motion));
         if !(height.is_finite() && height > 0.0) {
-            return Err(Error::InvalidArgument(format!(
-                "{name}: the figure has no height (every joint at one point)"
-            )));
+            return Err(Error::out_of_range(
+                format!("{name}: the figure's height"),
+                height,
+                "a positive number (not every joint at one point)",
+            ));
         }
         let map = HumanoidMap::detect(&clip.skeleton);
         let contacts = detect_contacts_with_height(
@@ -514,9 +516,11 @@ impl Session {
     pub fn add_pin(&mut self, spec: PinSpec) -> Result<u64, Error> {
         self.check_pin(&spec)?;
         if self.pins.len() >= MAX_PINS {
-            return Err(Error::InvalidArgument(format!(
-                "a session holds at most {MAX_PINS} pins"
-            )));
+            return Err(Error::out_of_range(
+                "the pins of a session",
+                (MAX_PINS + 1) as f64,
+                format!("at most {MAX_PINS}"),
+            ));
         }
         let id = self.next_id;
         let revision = self.bump();
@@ -663,38 +667,46 @@ impl Session {
     }
 
     fn check_pin(&self, spec: &PinSpec) -> Result<(), Error> {
-        let bad = |s: String| Err(Error::InvalidArgument(s));
         let sk = &self.clip.clip.skeleton;
         if spec.joint >= sk.len() {
-            return bad(format!(
-                "joint {} is out of range: the skeleton has {} joints",
-                spec.joint,
-                sk.len()
+            return Err(Error::joint(
+                spec.joint.to_string(),
+                format!(
+                    "joint {} is out of range: the skeleton has {} joints",
+                    spec.joint,
+                    sk.len()
+                ),
             ));
         }
         let n = self.clip.frames();
         if spec.first > spec.last || spec.last >= n {
-            return bad(format!(
-                "frames {}..={} are not a range within the clip's frames 0..={}",
-                spec.first,
-                spec.last,
-                n - 1
-            ));
+            return Err(Error::FrameRangeOutOfRange {
+                what: "a pin's frame range (end exclusive)".into(),
+                start: spec.first,
+                end: spec.last.saturating_add(1),
+                frames: n,
+            });
         }
         if spec.position.is_none() && spec.orientation.is_none() {
-            return bad("a pin holds a position, an orientation or both; it has neither".into());
+            return Err(Error::Empty {
+                what: "a pin holds a position, an orientation or both; it has neither".into(),
+            });
         }
         if let Some(p) = spec.position {
             // Farther than a million heights is no edit, and keeps every
             // squared distance far from overflow.
             if !p.is_finite() || p.length() > 1e6 * self.clip.height {
-                return bad(format!("position {p} is not finite or absurdly far"));
+                return Err(Error::NotFinite {
+                    what: format!("position {p} is not finite or absurdly far"),
+                });
             }
         }
         if let Some(q) = spec.orientation
             && !(q.is_finite() && q.length() > 1e-9)
         {
-            return bad("orientation is not finite or is the zero quaternion".into());
+            return Err(Error::NotFinite {
+                what: "orientation is not finite or is the zero quaternion".into(),
+            });
         }
         Ok(())
     }

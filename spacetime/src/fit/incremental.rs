@@ -543,7 +543,7 @@ impl IncrementalFitter {
     /// A fitter of `original` with no constraints yet.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a height that is not positive or bad
+    /// An argument error ([`Error::is_argument`]) for a height that is not positive or bad
     /// options.
     pub fn new(
         skeleton: Skeleton,

@@ -62,7 +62,7 @@ use report::aggregate_errors;
 /// ([`JointLimit::clamped`]), after the report's errors were measured.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a constrained frame outside the motion, a
+/// An argument error ([`Error::is_argument`]) for a constrained frame outside the motion, a
 /// constraint naming a joint outside the skeleton, or bad options;
 /// [`Error::Spline`] for a spacing the spline cannot use.
 pub fn fit_motion(

@@ -219,7 +219,7 @@ pub(super) fn default_rigidity(skeleton: &Skeleton) -> Rigidity {
 /// would check per frame).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] naming what is wrong.
+/// An argument error ([`Error::is_argument`]) naming what is wrong.
 pub(super) fn validate(
     skeleton: &Skeleton,
     motion: &Motion,

@@ -206,10 +206,11 @@ impl<'a> Detector<'a> {
 
     pub(super) fn limb_override(&self, names: &[String]) -> Result<Limb, Error> {
         if !(3..=4).contains(&names.len()) {
-            return Err(Error::InvalidArgument(format!(
-                "a limb override lists {} joints; it needs 3 or 4 (upper, middle, lower[, end])",
-                names.len()
-            )));
+            return Err(Error::out_of_range(
+                "the joints of a limb override",
+                names.len() as f64,
+                "3 or 4 (upper, middle, lower[, end])",
+            ));
         }
         let ix: Vec<usize> = names
             .iter()

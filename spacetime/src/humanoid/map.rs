@@ -105,7 +105,7 @@ impl Limb {
     /// A limb from joint indices of `skeleton`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when an index is out of range, the joints
+    /// An argument error ([`Error::is_argument`]) when an index is out of range, the joints
     /// do not form an ancestor chain, or a bone of the limb has zero length
     /// in the rest pose.
     pub fn new(
@@ -300,7 +300,7 @@ impl HumanoidMap {
     /// the overridden limbs unless overridden themselves).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when an override names a joint the
+    /// An argument error ([`Error::is_argument`]) when an override names a joint the
     /// skeleton does not have, a limb lists other than 3 or 4 joints, or
     /// the named joints do not form a valid chain (see [`Limb::new`]).
     pub fn detect_with(

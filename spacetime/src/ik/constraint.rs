@@ -149,7 +149,7 @@ impl Constraint {
     /// A constraint with the default weight.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a non-finite target, a zero plane
+    /// An argument error ([`Error::is_argument`]) for a non-finite target, a zero plane
     /// normal or orientation, a coordinate (target, offset, plane distance,
     /// height) beyond ±10¹², or a joint index that the caller will find out
     /// of range (checked by the solvers against their skeleton).
@@ -195,9 +195,9 @@ impl Constraint {
             }
         };
         if !ok {
-            return Err(Error::InvalidArgument(format!(
-                "constraint {kind:?} has a non-finite or degenerate target"
-            )));
+            return Err(Error::NotFinite {
+                what: format!("constraint {kind:?} has a non-finite or degenerate target"),
+            });
         }
         let kind = match kind {
             ConstraintKind::AbovePlane {
@@ -244,9 +244,9 @@ impl Constraint {
             }
         };
         if !in_range {
-            return Err(Error::InvalidArgument(format!(
-                "constraint {kind:?} has a coordinate beyond ±{MAX_COORDINATE:e}"
-            )));
+            return Err(Error::NotFinite {
+                what: format!("constraint {kind:?} has a coordinate beyond ±{MAX_COORDINATE:e}"),
+            });
         }
         Ok(Self {
             kind,
@@ -313,7 +313,7 @@ impl Constraint {
     /// are never moved (`ease` only scales their penalty and error).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for `ease` outside `(0, 1]` or not
+    /// An argument error ([`Error::is_argument`]) for `ease` outside `(0, 1]` or not
     /// finite.
     pub fn with_ease(mut self, ease: f64) -> Result<Self, Error> {
         if !(ease.is_finite() && ease > 0.0 && ease <= 1.0) {

@@ -136,7 +136,7 @@ const SLACK: f64 = 1e-9;
 /// limited. Every frame of `motion` satisfies every limit returned.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for options out of range (a negative or
+/// An argument error ([`Error::is_argument`]) for options out of range (a negative or
 /// non-finite margin, a tolerance above π/2, a non-positive weight), a
 /// motion without frames, or a motion whose poses do not fit `skeleton`.
 pub fn humanoid_limits(
@@ -148,15 +148,17 @@ pub fn humanoid_limits(
     options.validate()?;
     let nj = skeleton.len();
     if motion.is_empty() {
-        return Err(Error::InvalidArgument(
-            "joint limits need a motion with frames to measure".into(),
-        ));
+        return Err(Error::Empty {
+            what: "joint limits need a motion with frames to measure".into(),
+        });
     }
     if motion.pose(0).len() != nj {
-        return Err(Error::InvalidArgument(format!(
-            "joint limits: the motion's poses have {} rotations, the skeleton has {nj} joints",
-            motion.pose(0).len()
-        )));
+        return Err(Error::Incompatible {
+            what: format!(
+                "joint limits: the motion's poses have {} rotations, the skeleton has {nj} joints",
+                motion.pose(0).len()
+            ),
+        });
     }
     let rest = rest_positions(skeleton);
     let axes = hinge_axes_from_motion(skeleton, motion, map);
@@ -471,7 +473,7 @@ impl LimitSummary {
     /// when given.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when the limit names a joint the
+    /// An argument error ([`Error::is_argument`]) when the limit names a joint the
     /// skeleton does not have.
     pub fn new(
         skeleton: &Skeleton,

@@ -107,7 +107,7 @@ impl JointLimit {
     /// A limit on `joint`, with the default constraint weight.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a zero or non-finite axis, a range
+    /// An argument error ([`Error::is_argument`]) for a zero or non-finite axis, a range
     /// with `min > max`, or bounds that are not finite or lie outside
     /// `[−π, π]` (the twist angle's range: a bound beyond it is either
     /// never reached or never met, and most likely degrees given for
@@ -191,7 +191,7 @@ impl JointLimit {
     /// The same limit with penalty weight `weight`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] unless `weight` is positive and finite.
+    /// An argument error ([`Error::is_argument`]) unless `weight` is positive and finite.
     pub fn with_weight(mut self, weight: f64) -> Result<Self, Error> {
         if !(weight.is_finite() && weight > 0.0) {
             return Err(Error::out_of_range(

@@ -153,7 +153,7 @@ impl NumericalSolver {
     /// compromise with [`IkStatus::Compromise`] and its residuals.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when the problem does not fit its
+    /// An argument error ([`Error::is_argument`]) when the problem does not fit its
     /// skeleton (see [`IkProblem::validate`]).
     pub fn solve(&mut self, problem: &IkProblem<'_>, out: &mut IkSolution) -> Result<(), Error> {
         problem.validate()?;

@@ -110,15 +110,15 @@ impl IkProblem<'_> {
     /// Checks the problem against its skeleton.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] naming the constraint or limit whose
+    /// An argument error ([`Error::is_argument`]) naming the constraint or limit whose
     /// joint is out of range, a reference pose or translations of the
     /// wrong size or non-finite, rigidity of the wrong length, or a
     /// non-positive length scale.
     pub fn validate(&self) -> Result<(), Error> {
         let n = self.skeleton.len();
-        let bad = |s: String| Err(Error::InvalidArgument(s));
+        let mismatch = |what: String| Err(Error::Incompatible { what });
         if self.reference.len() != n || !self.reference.is_finite() {
-            return bad(format!(
+            return mismatch(format!(
                 "reference pose has {} rotations (skeleton has {n} joints) or non-finite values",
                 self.reference.len()
             ));
@@ -126,34 +126,41 @@ impl IkProblem<'_> {
         if self.translations.len() != self.skeleton.translated_joints().len()
             || !self.translations.iter().all(|t| t.is_finite())
         {
-            return bad("translations do not match the skeleton's translated joints".into());
+            return mismatch("translations do not match the skeleton's translated joints".into());
         }
         if self.rigidity.weights().len() != n + 1 {
-            return bad(format!(
+            return mismatch(format!(
                 "rigidity has {} weights, the skeleton needs {}",
                 self.rigidity.weights().len(),
                 n + 1
             ));
         }
         if !(self.length_scale.is_finite() && self.length_scale > 0.0) {
-            return bad(format!(
-                "length scale {} is not positive",
-                self.length_scale
+            return Err(Error::out_of_range(
+                "length scale",
+                self.length_scale,
+                "a positive number",
             ));
         }
         for (i, c) in self.constraints.iter().enumerate() {
             if c.joint() >= n {
-                return bad(format!(
-                    "constraint {i} names joint {} but the skeleton has {n} joints",
-                    c.joint()
+                return Err(Error::joint(
+                    c.joint().to_string(),
+                    format!(
+                        "constraint {i} names joint {} but the skeleton has {n} joints",
+                        c.joint()
+                    ),
                 ));
             }
         }
         for (i, l) in self.limits.iter().enumerate() {
             if l.joint() >= n {
-                return bad(format!(
-                    "joint limit {i} names joint {} but the skeleton has {n} joints",
-                    l.joint()
+                return Err(Error::joint(
+                    l.joint().to_string(),
+                    format!(
+                        "joint limit {i} names joint {} but the skeleton has {n} joints",
+                        l.joint()
+                    ),
                 ));
             }
         }

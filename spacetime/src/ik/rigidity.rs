@@ -14,7 +14,7 @@ impl Rigidity {
     /// The same weight for every parameter.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] unless `alpha` is positive and finite.
+    /// An argument error ([`Error::is_argument`]) unless `alpha` is positive and finite.
     pub fn uniform(joints: usize, alpha: f64) -> Result<Self, Error> {
         check(alpha, 0)?;
         Ok(Self {
@@ -46,7 +46,7 @@ impl Rigidity {
     /// `1 + i` = joint `i`).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for an index out of range or a weight
+    /// An argument error ([`Error::is_argument`]) for an index out of range or a weight
     /// that is not positive and finite.
     pub fn set(&mut self, index: usize, alpha: f64) -> Result<(), Error> {
         check(alpha, index)?;

@@ -82,7 +82,7 @@ type Series<'a> = (&'a str, &'a [f64], Rgba, bool);
 /// ```
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a size outside 64..=8192 pixels per
+/// An argument error ([`Error::is_argument`]) for a size outside 64..=8192 pixels per
 /// side.
 pub fn render_quality_plot(
     report: &QualityReport,
@@ -90,9 +90,12 @@ pub fn render_quality_plot(
     height: u32,
 ) -> Result<Figure, Error> {
     if !(64..=8192).contains(&width) || !(64..=8192).contains(&height) {
-        return Err(Error::InvalidArgument(format!(
-            "plot size {width}×{height} is outside 64..=8192 pixels per side"
-        )));
+        return Err(Error::SizeOutOfRange {
+            what: "plot size".into(),
+            width: u64::from(width),
+            height: u64::from(height),
+            expected: "is outside 64..=8192 pixels per side".into(),
+        });
     }
     let s = &report.series;
     let n = s.pop.len().max(1);

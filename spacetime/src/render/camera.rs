@@ -24,7 +24,7 @@ impl View {
     /// Parses `side`, `front`, `top` or `persp`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for any other name.
+    /// An argument error ([`Error::is_argument`]) for any other name.
     pub fn from_name(s: &str) -> Result<View, Error> {
         match s.to_ascii_lowercase().as_str() {
             "side" => Ok(View::Side),

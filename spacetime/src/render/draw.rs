@@ -530,7 +530,7 @@ fn line_width(p: &Prepared, xf: &Xf) -> f32 {
 /// ground or terrain, doorways, planted feet and targets.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a bad size or frame selection, or a
+/// An argument error ([`Error::is_argument`]) for a bad size or frame selection, or a
 /// scene whose clips have no frames.
 pub fn render_still(scene: &Scene, options: &RenderOptions) -> Result<Figure, Error> {
     let p = prepare(scene, options, false)?;

@@ -43,19 +43,22 @@ fn index(r: u8, g: u8, b: u8) -> u8 {
 /// to the GIF's hundredths, at least 0.02 s).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for no frames, frames of different or too
+/// An argument error ([`Error::is_argument`]) for no frames, frames of different or too
 /// large sizes (GIF sides are at most 65535), or an encoding failure.
 pub fn to_gif(figures: &[Figure], delay_seconds: f64) -> Result<Vec<u8>, Error> {
     let Some(first) = figures.first() else {
-        return Err(Error::InvalidArgument(
-            "an animation needs at least one frame".into(),
-        ));
+        return Err(Error::Empty {
+            what: "an animation needs at least one frame".into(),
+        });
     };
     let (w, h) = (first.width, first.height);
     let (Ok(w16), Ok(h16)) = (u16::try_from(w), u16::try_from(h)) else {
-        return Err(Error::InvalidArgument(format!(
-            "{w}×{h} is too large for a GIF"
-        )));
+        return Err(Error::SizeOutOfRange {
+            what: "an animation of".into(),
+            width: u64::from(w),
+            height: u64::from(h),
+            expected: "is too large for a GIF".into(),
+        });
     };
     let enc = |e: gif::EncodingError| Error::Image {
         what: format!("GIF encoding failed: {e}"),
@@ -71,9 +74,9 @@ pub fn to_gif(figures: &[Figure], delay_seconds: f64) -> Result<Vec<u8>, Error> 
         encoder.set_repeat(gif::Repeat::Infinite).map_err(enc)?;
         for fig in figures {
             if (fig.width, fig.height) != (w, h) {
-                return Err(Error::InvalidArgument(
-                    "animation frames differ in size".into(),
-                ));
+                return Err(Error::Incompatible {
+                    what: "animation frames differ in size".into(),
+                });
             }
             let pm = rasterize(fig)?;
             let indices: Vec<u8> = pm
@@ -109,7 +112,7 @@ pub struct GifInfo {
 /// Decodes a GIF far enough to describe it (for checks and tests).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for bytes that are not a GIF.
+/// An argument error ([`Error::is_argument`]) for bytes that are not a GIF.
 pub fn read_gif_info(bytes: &[u8]) -> Result<GifInfo, Error> {
     let dec = |e: gif::DecodingError| Error::Image {
         what: format!("not a readable GIF: {e}"),

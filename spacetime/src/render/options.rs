@@ -49,7 +49,7 @@ impl Format {
     /// any case).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for another or no extension.
+    /// An argument error ([`Error::is_argument`]) for another or no extension.
     pub fn from_path(path: &Path) -> Result<Format, Error> {
         let ext = path
             .extension()
@@ -143,10 +143,12 @@ impl RenderOptions {
     /// Checks the size.
     pub(crate) fn validate(&self) -> Result<(), Error> {
         if !(16..=MAX_SIDE).contains(&self.width) || !(16..=MAX_SIDE).contains(&self.height) {
-            return Err(Error::InvalidArgument(format!(
-                "image size {}×{} is outside 16..={MAX_SIDE} pixels per side",
-                self.width, self.height
-            )));
+            return Err(Error::SizeOutOfRange {
+                what: "image size".into(),
+                width: u64::from(self.width),
+                height: u64::from(self.height),
+                expected: format!("is outside 16..={MAX_SIDE} pixels per side"),
+            });
         }
         Ok(())
     }
@@ -161,7 +163,9 @@ impl RenderOptions {
         animation: bool,
     ) -> Result<(Vec<usize>, usize), Error> {
         if len == 0 {
-            return Err(Error::InvalidArgument("the clip has no frames".into()));
+            return Err(Error::Empty {
+                what: "the clip has no frames".into(),
+            });
         }
         match &self.frames {
             FrameSelection::Auto if animation => {
@@ -192,7 +196,9 @@ impl RenderOptions {
             }
             FrameSelection::List(list) => {
                 if list.is_empty() {
-                    return Err(Error::InvalidArgument("the frame list is empty".into()));
+                    return Err(Error::Empty {
+                        what: "the frame list is empty".into(),
+                    });
                 }
                 if let Some(&f) = list.iter().find(|&&f| f >= len) {
                     return Err(Error::FrameOutOfRange {

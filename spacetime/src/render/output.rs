@@ -15,7 +15,7 @@ pub use crate::atomic::write_file_atomic;
 /// rendered before anything is written, so on error no file appears.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for an unknown extension or bad options,
+/// An argument error ([`Error::is_argument`]) for an unknown extension or bad options,
 /// [`Error::Io`] as [`write_file_atomic`].
 pub fn write_render(
     path: &Path,

@@ -23,7 +23,7 @@ pub struct ErrorSeries {
 /// "levels": […]}]}`). `file` names the source in errors.
 ///
 /// # Errors
-/// [`Error::Parse`] for malformed JSON; [`Error::InvalidArgument`] for
+/// [`Error::Parse`] for malformed JSON; an argument error ([`Error::is_argument`]) for
 /// another shape, a missing or non-finite field (naming it), or no
 /// levels at all.
 pub fn error_series_from_json(json: &str, file: &str) -> Result<Vec<ErrorSeries>, Error> {
@@ -181,17 +181,22 @@ fn fmt_value(v: f64) -> String {
 /// its mean error dashed. Zero errors are drawn at the axis floor.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a size outside 64..=8192 pixels or no
+/// An argument error ([`Error::is_argument`]) for a size outside 64..=8192 pixels or no
 /// levels.
 pub fn render_error_plot(series: &[ErrorSeries], width: u32, height: u32) -> Result<Figure, Error> {
     if !(64..=8192).contains(&width) || !(64..=8192).contains(&height) {
-        return Err(Error::InvalidArgument(format!(
-            "plot size {width}×{height} is outside 64..=8192 pixels per side"
-        )));
+        return Err(Error::SizeOutOfRange {
+            what: "plot size".into(),
+            width: u64::from(width),
+            height: u64::from(height),
+            expected: "is outside 64..=8192 pixels per side".into(),
+        });
     }
     let n_levels = series.iter().map(|s| s.levels.len()).max().unwrap_or(0);
     if n_levels == 0 {
-        return Err(Error::InvalidArgument("the report has no levels".into()));
+        return Err(Error::Empty {
+            what: "the report has no levels".into(),
+        });
     }
     let positive = series
         .iter()

@@ -82,11 +82,11 @@ fn finite(p: (f32, f32)) -> bool {
 
 /// Draws `figure` into a new pixmap.
 pub(crate) fn rasterize(figure: &Figure) -> Result<Pixmap, Error> {
-    let mut pm = Pixmap::new(figure.width, figure.height).ok_or_else(|| {
-        Error::InvalidArgument(format!(
-            "cannot make a {}×{} image",
-            figure.width, figure.height
-        ))
+    let mut pm = Pixmap::new(figure.width, figure.height).ok_or_else(|| Error::SizeOutOfRange {
+        what: "an image of".into(),
+        width: u64::from(figure.width),
+        height: u64::from(figure.height),
+        expected: "cannot be made".into(),
     })?;
     let bg = figure.background;
     pm.fill(tiny_skia::Color::from_rgba8(bg.r, bg.g, bg.b, bg.a));
@@ -175,7 +175,7 @@ fn to_image(pm: &Pixmap) -> Image {
 /// Draws `figure` into an RGBA image.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a zero or huge size.
+/// An argument error ([`Error::is_argument`]) for a zero or huge size.
 pub fn rasterize_image(figure: &Figure) -> Result<Image, Error> {
     Ok(to_image(&rasterize(figure)?))
 }
@@ -193,7 +193,7 @@ pub fn to_png(figure: &Figure) -> Result<Vec<u8>, Error> {
 /// Decodes PNG bytes (for checks and tests).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for bytes that are not a PNG.
+/// An argument error ([`Error::is_argument`]) for bytes that are not a PNG.
 pub fn decode_png(bytes: &[u8]) -> Result<Image, Error> {
     let pm = Pixmap::decode_png(bytes).map_err(|e| Error::Image {
         what: format!("not a readable PNG: {e}"),

@@ -115,7 +115,7 @@ impl Scene {
     /// z]}]}`, every key optional. `file` names the source in errors.
     ///
     /// # Errors
-    /// [`Error::Parse`] for malformed JSON, [`Error::InvalidArgument`] for
+    /// [`Error::Parse`] for malformed JSON, an argument error ([`Error::is_argument`]) for
     /// a missing or bad field (naming it) or a bad terrain grid.
     pub fn with_setting_json(mut self, json: &str, file: &str) -> Result<Self, Error> {
         let v: Value = serde_json::from_str(json).map_err(|e| Error::Parse {

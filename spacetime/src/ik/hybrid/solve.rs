@@ -102,7 +102,7 @@ impl HybridSolver {
     /// `iterations` is 0 when the closed-form limbs alone meet the goals).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when the problem does not fit its
+    /// An argument error ([`Error::is_argument`]) when the problem does not fit its
     /// skeleton (see [`IkProblem::validate`]).
     pub fn solve(
         &mut self,
