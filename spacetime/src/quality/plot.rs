@@ -5,7 +5,7 @@
 use crate::Error;
 use crate::quality::QualityReport;
 use crate::render::font::text_width;
-use crate::render::plot::{AXIS, GRID, Pen, grid_row, legend_entry};
+use crate::render::plot::{AXIS, GRID, Pen, check_plot_size, grid_row, legend_entry};
 use crate::render::{EDIT_COLORS, Figure, Rgba, Role, Shape};
 
 /// The original's series: darker than the renderer's ghost so that a thin
@@ -89,14 +89,7 @@ pub fn render_quality_plot(
     width: u32,
     height: u32,
 ) -> Result<Figure, Error> {
-    if !(64..=8192).contains(&width) || !(64..=8192).contains(&height) {
-        return Err(Error::SizeOutOfRange {
-            what: "plot size".into(),
-            width: u64::from(width),
-            height: u64::from(height),
-            expected: "is outside 64..=8192 pixels per side".into(),
-        });
-    }
+    check_plot_size(width, height)?;
     let s = &report.series;
     let n = s.pop.len().max(1);
     let (w, h) = (f64::from(width), f64::from(height));

@@ -101,6 +101,22 @@ pub(crate) const AXIS: Rgba = Rgba::rgb(51, 51, 51);
 /// Grid lines of the plots.
 pub(crate) const GRID: Rgba = Rgba::rgb(221, 221, 221);
 
+/// A plot's size is 64 to 8192 pixels per side.
+///
+/// # Errors
+/// [`Error::SizeOutOfRange`] outside that.
+pub(crate) fn check_plot_size(width: u32, height: u32) -> Result<(), Error> {
+    if (64..=8192).contains(&width) && (64..=8192).contains(&height) {
+        return Ok(());
+    }
+    Err(Error::SizeOutOfRange {
+        what: "plot size".into(),
+        width: u64::from(width),
+        height: u64::from(height),
+        expected: "is outside 64..=8192 pixels per side".into(),
+    })
+}
+
 /// A plot's line width and text size, pixels.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Pen {
@@ -184,14 +200,7 @@ fn fmt_value(v: f64) -> String {
 /// An argument error ([`Error::is_argument`]) for a size outside 64..=8192 pixels or no
 /// levels.
 pub fn render_error_plot(series: &[ErrorSeries], width: u32, height: u32) -> Result<Figure, Error> {
-    if !(64..=8192).contains(&width) || !(64..=8192).contains(&height) {
-        return Err(Error::SizeOutOfRange {
-            what: "plot size".into(),
-            width: u64::from(width),
-            height: u64::from(height),
-            expected: "is outside 64..=8192 pixels per side".into(),
-        });
-    }
+    check_plot_size(width, height)?;
     let n_levels = series.iter().map(|s| s.levels.len()).max().unwrap_or(0);
     if n_levels == 0 {
         return Err(Error::Empty {
