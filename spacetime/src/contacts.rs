@@ -749,7 +749,7 @@ fn moving_average(v: &[DVec3], half: usize) -> Vec<DVec3> {
 /// The `p`-th percentile (0–100) by linear interpolation between order
 /// statistics; `None` for no values. NaN never occurs (FK of a validated
 /// motion is finite) and sorts last.
-fn percentile(v: &mut [f64], p: f64) -> Option<f64> {
+pub(crate) fn percentile(v: &mut [f64], p: f64) -> Option<f64> {
     if v.is_empty() {
         return None;
     }

@@ -844,7 +844,7 @@ fn capture_glitches(
         .filter_map(|l| l.iter().flatten().map(|u| u.length()).reduce(f64::max))
         .collect();
     let mut glitch = vec![false; n];
-    let Some(size) = percentile_mid(&mut lengths) else {
+    let Some(size) = crate::contacts::percentile(&mut lengths, 50.0) else {
         return glitch;
     };
     let radius = 0.5 * size;
@@ -898,16 +898,6 @@ pub(crate) fn mark_spikes(track: &[DVec3], radius: f64, out: &mut [bool]) {
             out[f] = true;
         }
     }
-}
-
-/// The median of `values` (the upper one of an even count); `None` when
-/// empty.
-pub(crate) fn percentile_mid(values: &mut [f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f64::total_cmp);
-    Some(values[values.len() / 2])
 }
 
 /// Per frame, the index of the interval of `intervals` that is nearest,

@@ -1181,7 +1181,7 @@ fn foot_glitches(ft: &Feet, pass: &Pass) -> [Vec<bool>; 2] {
                     .fold(0.0, f64::max)
             })
             .collect();
-        let Some(size) = crate::feet::percentile_mid(&mut sizes) else {
+        let Some(size) = crate::contacts::percentile(&mut sizes, 50.0) else {
             continue;
         };
         for t in tracks {
