@@ -215,7 +215,7 @@ pub(crate) struct FootInput<'a> {
     /// Per point kind, its clearance above the ground when planted, world
     /// units of the fit's skeleton.
     pub(crate) clearance: [f64; 3],
-    /// The clearances' scale at each frame (1, or the leg scale of a
+    /// The clearances' scale at each frame (1, or the foot's scale on a
     /// character whose feet grow and shrink).
     pub(crate) clearance_scale: &'a dyn Fn(usize) -> f64,
     /// The free ankle pose at each frame (world position, rotation): where
@@ -981,8 +981,8 @@ pub(crate) struct HoldProblem<'a> {
     pub(crate) ankle: &'a dyn Fn(crate::Foot, usize) -> (DVec3, DQuat),
     /// Where a foot contact (an index into [`FootContacts::foot`]) goes.
     pub(crate) placement: &'a dyn Fn(crate::Foot, usize) -> Placement,
-    /// The clearances' scale at each frame (see [`FootInput`]).
-    pub(crate) clearance_scale: &'a dyn Fn(usize) -> f64,
+    /// Per foot, the clearances' scale at each frame (see [`FootInput`]).
+    pub(crate) clearance_scale: &'a dyn Fn(crate::Foot, usize) -> f64,
 }
 
 /// Both feet's holds (and ground inequalities) for an edit that moves
@@ -1017,12 +1017,13 @@ pub(crate) fn add_contact_holds(
                 None => (x, r),
             }
         };
+        let clearance_scale = |f: usize| (problem.clearance_scale)(foot, f);
         let input = FootInput {
             contacts: fc,
             ankle: fit.ankle,
             points: fit.points,
             clearance: fit.clearance,
-            clearance_scale: problem.clearance_scale,
+            clearance_scale: &clearance_scale,
             free: &free,
             still_radius: options.still_radius * problem.height,
             anchor: options.anchor,
@@ -1109,7 +1110,7 @@ pub(crate) fn add_placed_contact_holds(
             ground,
             ankle: &ankle,
             placement,
-            clearance_scale: &|_| 1.0,
+            clearance_scale: &|_, _| 1.0,
         },
         options,
     )

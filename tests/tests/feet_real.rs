@@ -292,9 +292,7 @@ fn toes_stay_out_of_the_ground() {
 /// The morph held the ankle through the whole contact, so the toe slid
 /// through heel-off (2.3 % on `accad_f1_C05_walk_to_run`), with periodic
 /// pops where the hold ended. Now each point is held through its own
-/// contact and the heel rises: no pop above 1.5 % on any walk. The ball's
-/// slide is not yet at the aim: a foot that grows or shrinks while its
-/// heel is held moves its ball (2.75 % on C05; docs/feet.md).
+/// contact and the heel rises: no pop above 1.6 % on any walk.
 #[test]
 fn morph_lets_the_heel_rise() {
     let Some(all) = measured() else { return };
@@ -323,6 +321,30 @@ fn edit_keeps_the_feet_planted() {
     for m in all.iter().filter(|m| m.edit == "edit") {
         assert!(
             slide_beyond(m) < 0.5,
+            "{}: {}",
+            m.clip,
+            m.report.summary_line()
+        );
+    }
+}
+
+/// A morphed foot grew or shrank while planted, so its ball slid away from
+/// the held heel: 3.4 % of the height on `accad_f1_A05_pick_up_box`, 3.8 %
+/// on `bandai2_raise_up_right_hand_normal_001`, 2.8–3.2 % on the walks
+/// B02, B24, B25 and C05. The foot's bones now keep their scale through
+/// each contact: every walk's morph, and the clips that stand in place,
+/// keep their planted points within 0.55 % of the height of the capture's
+/// own slide (the stylised `cmu_max_131_01` excepted, as for retarget).
+#[test]
+fn a_growing_foot_does_not_slide_its_ball() {
+    let Some(all) = measured() else { return };
+    for m in all.iter().filter(|m| {
+        m.edit == "morph"
+            && !m.clip.starts_with("cmu_max_131_01")
+            && (walking(&m.clip) || m.clip.contains("pick_up") || m.clip.contains("raise_up"))
+    }) {
+        assert!(
+            slide_beyond(m) < 0.55,
             "{}: {}",
             m.clip,
             m.report.summary_line()

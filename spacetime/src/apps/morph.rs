@@ -15,7 +15,12 @@
 //!    (`s_j(f) · OFFSET_j`, [`Skeleton::translated_joints`],
 //!    [`Motion::frame_translations`]); the OFFSET written is frame 0's.
 //!    `End Site` offsets stay as in the input (a BVH End Site has no
-//!    channels).
+//!    channels). The bones below each ankle (the foot) keep the scale they
+//!    have at the middle of each of the foot's contacts through the whole
+//!    contact and catch up with the curve while the foot is in the air
+//!    (`g(f)`: held at its mid-contact value, eased between contacts): a planted foot that grew would
+//!    push its ball away from its held heel (3.4 % of the height on
+//!    `accad_f1_A05_pick_up_box` with legs 1.0 → 1.3 → 0.85).
 //! 3. **Travel.** The leg scale `s(f)` (legs × all) scales the height of
 //!    the body's carrier above the floor and its horizontal velocity:
 //!    `r'(f) = r'(f−1) + s(f − ½)·(r(f) − r(f−1))`. The carrier is the
@@ -41,13 +46,16 @@
 //!    and the carrier stay together even where the scale changes during a
 //!    long contact (a stop).
 //! 5. **Feet.** Through each contact, and the eased frames around it, the
-//!    foot's free trajectory is the input ankle scaled by `s(f)` about
-//!    `P_c` and placed at `Q_c` (its height above the floor scaled by
-//!    `s(f)` too), with the input's rotation; each foot point is then held
-//!    through its own contacts, eased in and out, every point kept above
-//!    the floor by its clearance times `s(f)` ([`crate::feet`]), so the
-//!    heel rises and the foot rolls over its ball as captured.
+//!    foot's free trajectory is the input ankle scaled by the foot's
+//!    scale `g(f)` about `P_c` and placed at `Q_c` (its height above the
+//!    floor scaled by `g(f)` too), with the input's rotation; each foot
+//!    point is then held through its own contacts, eased in and out,
+//!    every point kept above the floor by its clearance times `g(f)`
+//!    ([`crate::feet`]), so the heel rises and the foot rolls over its
+//!    ball as captured.
 //! 6. **Fit.** [`fit_motion`] edits the scaled motion to meet them.
+
+use std::ops::Range;
 
 use glam::DVec3;
 use quatmap::Pose;
@@ -403,6 +411,8 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
     let travel_joint = TravelJoint::detect(sk, m, h);
     let contacts = detect_contacts_with_height(sk, m, &map, h, &options.contacts)?;
     let floor = contacts.floor;
+    let mut curves = curves;
+    curves.freeze_feet(sk, &contacts, m.len());
     // 3. The travel: scaled height above the floor and horizontal velocity.
     let new_travel = carrier.scaled_travel(m, &curves, floor);
     // 2. The time-varying skeleton and the scaled motion.
@@ -511,10 +521,16 @@ impl Carrier {
 }
 
 /// Step 1: per joint the curves that scale it, and the leg scale `s(f)`
-/// for the travel and the stride.
+/// for the travel and the stride; after [`Curves::freeze_feet`], the
+/// scale of each foot's bones per frame.
 struct Curves<'a> {
     joint: Vec<Vec<&'a ScaleCurve>>,
     leg: Vec<&'a ScaleCurve>,
+    /// Per joint below an ankle, its scale at every frame, held still
+    /// through the foot's contacts.
+    frozen: Vec<Option<Vec<f64>>>,
+    /// Per foot (left, right), the foot's scale `g(f)` at every frame.
+    foot: [Vec<f64>; 2],
 }
 
 impl<'a> Curves<'a> {
@@ -536,7 +552,48 @@ impl<'a> Curves<'a> {
                 leg.push(curve);
             }
         }
-        Ok(Curves { joint, leg })
+        Ok(Curves {
+            frozen: vec![None; joint.len()],
+            joint,
+            leg,
+            foot: [Vec::new(), Vec::new()],
+        })
+    }
+
+    /// Holds the scale of each foot's bones (the joints below its ankle)
+    /// still through the foot's contacts: a planted foot that grew would
+    /// slide its ball away from its heel. Over contact `c` the scale is
+    /// the value at its mid frame, `v_c`; between contacts it is the
+    /// curve's plus a correction eased from the end of one contact to the
+    /// start of the next, `g(f) = p(f) + (1 − w)·(v_c − p(e_c)) +
+    /// w·(v_{c+1} − p(b_{c+1}))` with `w` the smooth step over the gap,
+    /// so the foot catches up while it is in the air ([`frozen_scale`]).
+    fn freeze_feet(&mut self, sk: &Skeleton, contacts: &crate::Contacts, n: usize) {
+        for (k, foot) in Foot::BOTH.into_iter().enumerate() {
+            let fc = contacts.foot(foot);
+            let ankle = fc.heel_joint;
+            for j in 1..sk.len() {
+                if j != ankle && sk.is_ancestor_or_self(ankle, j) && !self.joint[j].is_empty() {
+                    let curves = &self.joint[j];
+                    self.frozen[j] = Some(frozen_scale(
+                        |f| Self::product(curves, f as f64),
+                        &fc.foot,
+                        n,
+                    ));
+                }
+            }
+            let leg = &self.leg;
+            self.foot[k] = frozen_scale(|f| Self::product(leg, f as f64), &fc.foot, n);
+        }
+    }
+
+    /// Foot `k`'s scale at frame `f` (the leg scale before
+    /// [`Curves::freeze_feet`]).
+    fn of_foot(&self, k: usize, f: usize) -> f64 {
+        self.foot[k]
+            .get(f)
+            .copied()
+            .unwrap_or_else(|| self.leg(f as f64))
     }
 
     /// The product of `curves` at time `t` (frames).
@@ -544,15 +601,54 @@ impl<'a> Curves<'a> {
         curves.iter().map(|c| c.at(t)).product::<f64>()
     }
 
-    /// Joint `j`'s scale at `t`.
-    fn of_joint(&self, j: usize, t: f64) -> f64 {
-        Self::product(&self.joint[j], t)
+    /// Joint `j`'s scale at frame `f`.
+    fn of_joint(&self, j: usize, f: usize) -> f64 {
+        match &self.frozen[j] {
+            Some(v) if f < v.len() => v[f],
+            _ => Self::product(&self.joint[j], f as f64),
+        }
     }
 
     /// The leg scale `s(t)`.
     fn leg(&self, t: f64) -> f64 {
         Self::product(&self.leg, t)
     }
+}
+
+/// `p(f)` for `f` in `0..n`, held at `p(mid)` through each interval of
+/// `contacts` and eased between them (see [`Curves::freeze_feet`]).
+fn frozen_scale(p: impl Fn(usize) -> f64, contacts: &[Range<usize>], n: usize) -> Vec<f64> {
+    let mut g: Vec<f64> = (0..n).map(&p).collect();
+    let held: Vec<(usize, usize, f64)> = contacts
+        .iter()
+        .map(|r| (r.start.min(n), r.end.min(n)))
+        .filter(|(a, b)| a < b)
+        .map(|(a, b)| (a, b - 1, p((a + b - 1) / 2)))
+        .collect();
+    let Some((&(first, _, v0), &(_, last, vl))) = held.first().zip(held.last()) else {
+        return g;
+    };
+    for (f, x) in g.iter_mut().enumerate().take(first) {
+        *x = p(f) + v0 - p(first);
+    }
+    for (f, x) in g.iter_mut().enumerate().skip(last + 1) {
+        *x = p(f) + vl - p(last);
+    }
+    for w in held.windows(2) {
+        let ((_, e, va), (b, _, vb)) = (w[0], w[1]);
+        let (da, db) = (va - p(e), vb - p(b));
+        for (f, x) in g.iter_mut().enumerate().take(b).skip(e + 1) {
+            let t = (f - e) as f64 / (b - e) as f64;
+            let s = t * t * (3.0 - 2.0 * t);
+            *x = p(f) + (1.0 - s) * da + s * db;
+        }
+    }
+    for &(a, e, v) in &held {
+        for x in &mut g[a..=e] {
+            *x = v;
+        }
+    }
+    g
 }
 
 /// Step 2: the output skeleton (position channels on every scaled joint,
@@ -590,11 +686,11 @@ fn scaled_motion(
     let mut translations = Vec::with_capacity(n * new_translated.len());
     for f in 0..n {
         for &j in &new_translated {
-            translations.push(local(f, j) * curves.of_joint(j, f as f64));
+            translations.push(local(f, j) * curves.of_joint(j, f));
         }
     }
     for &j in &new_translated {
-        out_sk.set_offset(j, local(0, j) * curves.of_joint(j, 0.0))?;
+        out_sk.set_offset(j, local(0, j) * curves.of_joint(j, 0))?;
     }
     let mut poses: Vec<Pose> = m.poses().to_vec();
     if carrier.k.is_none() {
@@ -726,7 +822,7 @@ fn hold_feet(
         let k = usize::from(foot == Foot::Right);
         let w = worlds_in[f][feet[k].ankle];
         let x = w.position_world;
-        let s = curves.leg(f as f64);
+        let s = curves.of_foot(k, f);
         let pos = match prints.nears[k][f] {
             Some(c) => {
                 let (p, q) = prints.prints[k][c];
@@ -742,7 +838,7 @@ fn hold_feet(
         from: DVec3::ZERO,
         to: DVec3::ZERO,
     };
-    let leg_scale = |f: usize| curves.leg(f as f64);
+    let foot_scale = |foot: Foot, f: usize| curves.of_foot(usize::from(foot == Foot::Right), f);
     let worlds_out = crate::feet::all_worlds(out_sk, scaled_motion);
     let mut constraints = FrameConstraints::new();
     add_contact_holds(
@@ -756,7 +852,7 @@ fn hold_feet(
             ground: &Ground::Flat(floor),
             ankle: &ankle,
             placement: &identity,
-            clearance_scale: &leg_scale,
+            clearance_scale: &foot_scale,
         },
         holds,
     )?;
@@ -803,6 +899,75 @@ mod tests {
         let (p, c) = parse_scale_keys("spine=0:1,10:2").unwrap();
         assert_eq!(p, BodyPart::Spine);
         assert_eq!(c.keys().len(), 2);
+    }
+
+    #[test]
+    fn frozen_scale_holds_through_contacts_and_eases_between() {
+        let p = |f: usize| 1.0 + 0.01 * f as f64;
+        let g = frozen_scale(p, &[10..20, 40..50], 60);
+        // Held at the mid frame's value through each contact.
+        assert!(g[10..20].iter().all(|&x| x == p(14)), "{:?}", &g[10..20]);
+        assert!(g[40..50].iter().all(|&x| x == p(44)));
+        // Continuous into and out of the contacts: steps between frames no
+        // larger than the curve's own plus the catch-up spread over the gap.
+        for w in g.windows(2) {
+            assert!((w[1] - w[0]).abs() < 0.02, "{w:?}");
+        }
+        // Outside the contacts it moves with the curve, offset.
+        assert!((g[5] - (p(5) + p(14) - p(10))).abs() < 1e-12);
+        assert!((g[55] - (p(55) + p(44) - p(49))).abs() < 1e-12);
+        // No contacts: the curve itself.
+        assert_eq!(frozen_scale(p, &[], 5), (0..5).map(p).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_planted_foot_keeps_its_size_while_the_legs_grow() {
+        let clip = example_walk();
+        let n = clip.motion.len() as f64;
+        let opts = MorphOptions::default().curve(
+            BodyPart::Legs,
+            ScaleCurve::new(vec![(0.0, 1.0), (n - 1.0, 1.3)]).unwrap(),
+        );
+        let (out, _) = morph(&clip, &opts).unwrap();
+        let map = HumanoidMap::detect(&clip.skeleton);
+        let h = character_height(&clip.skeleton, Some(&clip.motion));
+        let contacts = detect_contacts_with_height(
+            &clip.skeleton,
+            &clip.motion,
+            &map,
+            h,
+            &ContactOptions::default(),
+        )
+        .unwrap();
+        let worlds = crate::feet::all_worlds(&out.skeleton, &out.motion);
+        let mut checked = 0;
+        for foot in Foot::BOTH {
+            let fc = contacts.foot(foot);
+            let Some(crate::ToePoint::Joint(ball)) = fc.toe else {
+                panic!("the example has toe joints")
+            };
+            for r in &fc.foot {
+                let len = |f: usize| {
+                    worlds[f][fc.heel_joint]
+                        .position_world
+                        .distance(worlds[f][ball].position_world)
+                };
+                let l0 = len(r.start);
+                for f in r.clone() {
+                    assert!((len(f) - l0).abs() < 1e-9 * h, "frame {f}");
+                }
+                checked += 1;
+            }
+            // The foot did grow over the clip, between its contacts.
+            let (first, last) = (fc.foot[0].start, fc.foot[fc.foot.len() - 1].start);
+            let grew = |f: usize| {
+                worlds[f][fc.heel_joint]
+                    .position_world
+                    .distance(worlds[f][ball].position_world)
+            };
+            assert!(grew(last) > 1.1 * grew(first));
+        }
+        assert!(checked >= 4);
     }
 
     #[test]

@@ -954,7 +954,7 @@ fn hold_feet(
             ground: &Ground::Flat(floor_t),
             ankle: &ankle,
             placement: &placement,
-            clearance_scale: &|_| 1.0,
+            clearance_scale: &|_, _| 1.0,
         },
         holds,
     )?;
