@@ -1,0 +1,1007 @@
+//! A human clip onto the robot, the paper's way.
+//!
+//! # Method
+//!
+//! 1. **Axes and scale.** Human world positions (BVH: Y up, any unit) go
+//!    to the robot's world (Z up, metres) by `c(x, y, z) = (z, x, y)` (the
+//!    clip's +Z, its usual facing, becomes the robot's +X) and the leg
+//!    ratio `s = L_robot / L_human` (hip–knee plus knee–ankle lengths):
+//!    `P(p) = s·c(p − o) + (0, 0, ground)`, with `o` the pelvis's place at
+//!    frame 0 on the clip's floor. Hands and elbows are placed from the
+//!    scaled shoulder by the arm ratio, `P(sh) + s_arm·c(p − sh)`; the
+//!    ankle's height above the floor changes by the difference of the two
+//!    figures' ankle heights (the robot's sole from its foot's collision
+//!    shapes).
+//! 2. **Goals per frame.** The hips (the legs' upper links) and knees at
+//!    the scaled human ones, the pelvis turned as the human hips (left to
+//!    right, level), the torso as the human shoulders over the hips, the
+//!    wrists and elbows at the placed hands and elbows, and each foot at
+//!    the scaled ankle, turned to the human foot's heading and its pitch
+//!    relative to the human's own flat foot.
+//! 3. **Feet held.** Through each foot contact of the human clip (the foot
+//!    model of [`spacetime::detect_contacts`]) the robot's foot has one
+//!    anchor: the scaled ankle's place and the foot's heading at the
+//!    contact's stillest frame, flat on the ground. Where the human heel
+//!    is planted the robot's heel (its rearmost contact points) is held
+//!    there, where the ball is its toe (the frontmost), and while both are
+//!    the foot is held flat; the holds ease in and out over
+//!    [`RetargetOptions::ease_seconds`] with the smooth step.
+//! 4. **Per-frame answers, fitted coarse to fine.** Level `k` solves every
+//!    frame's goals ([`crate::ik`]) starting from, and nearest to, the
+//!    motion `M_k` so far; the displacements `D(f) = A(f) ⊖ M_k(f)` (base
+//!    translation, base rotation `log(R_A·R_Mᵀ)`, joint differences: the
+//!    joint space is Euclidean) are fitted by one uniform cubic B-spline
+//!    with knot spacing halving each level ([`bspline_ml`], Eq. 2) and
+//!    composed, `M_{k+1} = M_k ⊕ D̃`, so the trajectory is smooth by
+//!    construction. `M_0` is the robot in its zero configuration carried
+//!    by the pelvis goal.
+//! 5. **Limits.** Every joint is clamped into its position limits, then
+//!    its per-frame change limited to `velocity · Δt` by a forward and a
+//!    backward pass (which keeps it inside the position limits), so no
+//!    output frame exceeds a URDF limit.
+//!
+//! [`per_frame`] is the baseline the robotics tools use: the same goals
+//! solved frame after frame, each from the last answer, without the fit.
+
+use std::ops::Range;
+
+use bspline_ml::{Domain, FitScratch, KnotSpacing, Knots, UniformSpline};
+use glam::{DQuat, DVec3};
+use spacetime::{Clip, ContactOptions, Foot, FootPointKind, HumanoidMap, LimbId, WorldTransform};
+
+use crate::Error;
+use crate::ik::{Goal, IkOptions, RobotPose, Solver};
+use crate::map::RobotMap;
+use crate::model::{Frame, RobotModel};
+
+/// Options of [`retarget`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RetargetOptions {
+    /// Output frame rate (the human clip is resampled to it); `None`: the
+    /// clip's own.
+    pub fps: Option<f64>,
+    /// The ground's height in the robot's world, metres (0).
+    pub ground: f64,
+    /// Spline levels (4).
+    pub levels: usize,
+    /// Knot spacing of the coarsest level, seconds (0.5); it halves each
+    /// level.
+    pub coarsest_seconds: f64,
+    /// How long a foot hold eases in and out, seconds (0.1).
+    pub ease_seconds: f64,
+    /// How much lower the hips go than the scaled human's, as a share of
+    /// the robot's leg length (0.03): slack for the legs to reach.
+    pub crouch: f64,
+    /// Knot spacing of the legs' finish, frames (2).
+    pub finish_frames: f64,
+    /// The per-frame solver (its iteration cap applies to the first
+    /// level and the per-frame baseline).
+    pub ik: IkOptions,
+    /// The iteration cap of the later levels and the finish, which start
+    /// from a motion already near the goals (4).
+    pub later_iterations: usize,
+}
+
+impl Default for RetargetOptions {
+    fn default() -> Self {
+        Self {
+            fps: None,
+            ground: 0.0,
+            levels: 4,
+            coarsest_seconds: 0.5,
+            ease_seconds: 0.1,
+            crouch: 0.03,
+            finish_frames: 2.0,
+            ik: IkOptions::default(),
+            later_iterations: 4,
+        }
+    }
+}
+
+impl RetargetOptions {
+    fn validate(&self) -> Result<(), Error> {
+        let check = |what: &str, v: f64, ok: bool, expected: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::OutOfRange {
+                    what: what.into(),
+                    value: v,
+                    expected: expected.into(),
+                })
+            }
+        };
+        if let Some(fps) = self.fps {
+            check(
+                "fps",
+                fps,
+                fps.is_finite() && fps > 0.0 && fps <= 1000.0,
+                "in (0, 1000]",
+            )?;
+        }
+        check(
+            "ground",
+            self.ground,
+            self.ground.is_finite() && self.ground.abs() < 1e3,
+            "a height within ±1000 m",
+        )?;
+        check(
+            "levels",
+            self.levels as f64,
+            (1..=12).contains(&self.levels),
+            "1 to 12",
+        )?;
+        check(
+            "coarsest knot spacing (s)",
+            self.coarsest_seconds,
+            self.coarsest_seconds.is_finite()
+                && self.coarsest_seconds > 0.0
+                && self.coarsest_seconds <= 60.0,
+            "in (0, 60]",
+        )?;
+        check(
+            "ease (s)",
+            self.ease_seconds,
+            self.ease_seconds.is_finite() && (0.0..=10.0).contains(&self.ease_seconds),
+            "in [0, 10]",
+        )
+    }
+}
+
+/// A robot trajectory: per frame the base (root link) frame and the joint
+/// positions in the URDF's order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotMotion {
+    /// Frames per second.
+    pub fps: f64,
+    /// The actuated joints' names, URDF order.
+    pub joint_names: Vec<String>,
+    /// The base frame per frame.
+    pub base: Vec<Frame>,
+    /// Joint positions per frame (`frames × joints`).
+    pub q: Vec<Vec<f64>>,
+}
+
+impl RobotMotion {
+    /// The number of frames.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.base.len()
+    }
+
+    /// Whether there are no frames.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.base.is_empty()
+    }
+}
+
+/// What a retarget did.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RetargetReport {
+    /// The leg scale `s` (robot metres per human unit).
+    pub leg_scale: f64,
+    /// The arm scale.
+    pub arm_scale: f64,
+    /// Frames.
+    pub frames: usize,
+    /// Foot contacts of the human clip (left, right).
+    pub contacts: [usize; 2],
+    /// Per level: knot spacing (frames) and the largest foot-goal error
+    /// over held frames after it, cm; the last entry (spacing 0) is after
+    /// the legs' finish.
+    pub levels: Vec<(f64, f64)>,
+    /// Joint frames the velocity pass changed.
+    pub velocity_limited: usize,
+}
+
+/// The scaled human motion and the goals it gives.
+pub(crate) struct Problem {
+    pub(crate) fps: f64,
+    /// Per frame its goals.
+    pub(crate) goals: Vec<Vec<Goal>>,
+    /// Per frame, whether a foot is held in full (for the report).
+    pub(crate) held: Vec<bool>,
+    /// Per frame and foot, how far the foot is held (the contact's ease
+    /// times its strongest point's weight), in [0, 1].
+    pub(crate) hold: Vec<[f64; 2]>,
+    /// Per frame the initial base (pelvis goal).
+    pub(crate) base0: Vec<Frame>,
+    pub(crate) leg_scale: f64,
+    pub(crate) arm_scale: f64,
+    pub(crate) contacts: [usize; 2],
+}
+
+/// The body frame with `left` as its Y axis and `up` as near its Z axis
+/// as `left` allows (X forward = Y × Z).
+fn body_frame(left: DVec3, up: DVec3) -> DQuat {
+    let y = left.normalize_or(DVec3::Y);
+    let x = y.cross(up).normalize_or(DVec3::X);
+    let z = x.cross(y);
+    DQuat::from_mat3(&glam::DMat3::from_cols(x, y, z)).normalize()
+}
+
+/// Y up to Z up: the clip's +Z (forward) becomes +X.
+fn c(p: DVec3) -> DVec3 {
+    DVec3::new(p.z, p.x, p.y)
+}
+
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// 1 through `r`, eased in over the `k` frames before it and out over the
+/// `k` after it by the smooth step.
+fn hold_weight(r: &Range<usize>, f: usize, k: usize) -> f64 {
+    if r.is_empty() {
+        0.0
+    } else if r.contains(&f) {
+        1.0
+    } else if f < r.start {
+        smoothstep(1.0 - (r.start - f) as f64 / (k + 1) as f64)
+    } else {
+        smoothstep(1.0 - (f + 1 - r.end) as f64 / (k + 1) as f64)
+    }
+}
+
+/// The weight of a foot point at frame `f` of contact `c`, from its
+/// intervals `iv` within the contact: 1 inside an interval, eased in over
+/// the `k` frames before it and out over the `k` after it (so the toe is
+/// brought down before the human ball lands and the heel let go after the
+/// human heel lifts: the point is fully held while the human's is
+/// planted), 0 farther.
+fn inner_weight(iv: &[Range<usize>], c: &Range<usize>, f: usize, k: usize) -> f64 {
+    iv.iter()
+        .map(|r| r.start.max(c.start)..r.end.min(c.end))
+        .map(|r| hold_weight(&r, f, k))
+        .fold(0.0, f64::max)
+}
+
+/// Per frame the contact it belongs to: the one it is in, else the nearest
+/// within `k` frames (a frame between two goes to the nearer).
+fn nearest_contact(contacts: &[Range<usize>], n: usize, k: usize) -> Vec<Option<usize>> {
+    (0..n)
+        .map(|f| {
+            contacts
+                .iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let d = if r.contains(&f) {
+                        0
+                    } else if f < r.start {
+                        r.start - f
+                    } else {
+                        f + 1 - r.end
+                    };
+                    (d, i)
+                })
+                .filter(|&(d, _)| d <= k)
+                .min()
+                .map(|(_, i)| i)
+        })
+        .collect()
+}
+
+/// The weight of a fully held foot point's goal.
+pub(crate) const HOLD_WEIGHT: f64 = w::HOLD;
+
+/// Weights of the goals (metres and radians).
+mod w {
+    pub(super) const HIP: f64 = 30.0;
+    pub(super) const KNEE: f64 = 2.0;
+    pub(super) const ANKLE: f64 = 30.0;
+    pub(super) const FOOT_TURN: f64 = 3.0;
+    pub(super) const HOLD: f64 = 300.0;
+    pub(super) const HOLD_TURN: f64 = 30.0;
+    pub(super) const PELVIS_TURN: f64 = 10.0;
+    pub(super) const TORSO_TURN: f64 = 5.0;
+    pub(super) const WRIST: f64 = 5.0;
+    pub(super) const ELBOW: f64 = 1.0;
+}
+
+/// The robot's foot: its ankle link, heel and toe points (link frame),
+/// the ankle's height above the sole and the rest rotation of the foot
+/// relative to its heading frame.
+#[derive(Clone, Debug)]
+pub(crate) struct RobotFoot {
+    pub(crate) link: usize,
+    pub(crate) heel: DVec3,
+    pub(crate) toe: DVec3,
+    pub(crate) ankle_height: f64,
+    /// Every contact point of the foot (link frame).
+    pub(crate) points: Vec<DVec3>,
+    /// `R_link = R_z(heading)·offset` for a flat foot.
+    offset: DQuat,
+}
+
+pub(crate) fn robot_foot(model: &RobotModel, map: &RobotMap, k: usize) -> RobotFoot {
+    let link = map.legs[k].lower;
+    let rest = model.forward(&Frame::IDENTITY, &model.neutral());
+    let rl = rest[link];
+    // Contact points of the foot link and its descendants, in its frame.
+    let mut pts: Vec<DVec3> = Vec::new();
+    for (i, l) in model.links().iter().enumerate() {
+        if model.is_ancestor_or_self(link, i) {
+            let to_foot = |p: DVec3| rl.rotation.conjugate() * (rest[i].apply(p) - rl.translation);
+            pts.extend(l.contact_points.iter().map(|&p| to_foot(p)));
+        }
+    }
+    if pts.is_empty() {
+        pts.push(DVec3::ZERO);
+    }
+    // Forward: the pelvis's +X at rest (the robot's facing), in the foot's frame.
+    let fwd = rl.rotation.conjugate() * (rest[map.pelvis].rotation * DVec3::X);
+    let along = |p: &DVec3| p.dot(fwd);
+    let lo = pts.iter().map(along).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(along).fold(f64::NEG_INFINITY, f64::max);
+    let mean = |sel: &dyn Fn(f64) -> bool| {
+        let v: Vec<DVec3> = pts.iter().copied().filter(|p| sel(along(p))).collect();
+        v.iter().copied().sum::<DVec3>() / v.len().max(1) as f64
+    };
+    let heel = mean(&|a| a <= lo + 0.01);
+    let toe = mean(&|a| a >= hi - 0.01);
+    let sole = pts
+        .iter()
+        .map(|p| (rl.rotation * *p).z)
+        .fold(f64::INFINITY, f64::min);
+    let world_fwd = rest[map.pelvis].rotation * DVec3::X;
+    let heading = world_fwd.y.atan2(world_fwd.x);
+    RobotFoot {
+        link,
+        heel,
+        toe,
+        ankle_height: -sole,
+        points: pts.clone(),
+        offset: (DQuat::from_rotation_z(heading).conjugate() * rl.rotation).normalize(),
+    }
+}
+
+/// The human side: per frame the world transforms of the clip.
+struct Human<'a> {
+    clip: &'a Clip,
+    map: HumanoidMap,
+    worlds: Vec<Vec<WorldTransform>>,
+}
+
+impl Human<'_> {
+    fn at(&self, f: usize, j: usize) -> DVec3 {
+        self.worlds[f][j].position_world
+    }
+}
+
+fn limb(map: &HumanoidMap, id: LimbId) -> Result<spacetime::Limb, Error> {
+    map.limb(id)
+        .cloned()
+        .ok_or_else(|| Error::Map(format!("the clip has no recognisable {}", id.name())))
+}
+
+fn limb_length(sk: &spacetime::Skeleton, l: &spacetime::Limb) -> f64 {
+    sk.joint(l.middle()).offset.length() + sk.joint(l.lower()).offset.length()
+}
+
+/// Builds the goals of every frame (steps 1–3).
+pub(crate) fn problem(
+    clip: &Clip,
+    model: &RobotModel,
+    map: &RobotMap,
+    options: &RetargetOptions,
+) -> Result<Problem, Error> {
+    let (sk, m) = (&clip.skeleton, &clip.motion);
+    let hmap = HumanoidMap::detect(sk);
+    let legs = [
+        limb(&hmap, LimbId::LeftLeg)?,
+        limb(&hmap, LimbId::RightLeg)?,
+    ];
+    let arms = [
+        limb(&hmap, LimbId::LeftArm)?,
+        limb(&hmap, LimbId::RightArm)?,
+    ];
+    let n = m.len();
+    let worlds: Vec<Vec<WorldTransform>> = (0..n)
+        .map(|f| spacetime::forward_kinematics(sk, m.pose(f), m.frame_translations(f)))
+        .collect();
+    let human = Human {
+        clip,
+        map: hmap,
+        worlds,
+    };
+    let h = spacetime::character_height(sk, Some(m));
+    let contacts =
+        spacetime::detect_contacts_with_height(sk, m, &human.map, h, &ContactOptions::default())?;
+    let rest = model.forward(&Frame::IDENTITY, &model.neutral());
+    let rpos = |l: usize| rest[l].translation;
+    let rlen = |l: &crate::map::Limb| {
+        rpos(l.upper).distance(rpos(l.middle)) + rpos(l.middle).distance(rpos(l.lower))
+    };
+    let leg_scale = 0.5 * (rlen(&map.legs[0]) + rlen(&map.legs[1]))
+        / (0.5 * (limb_length(sk, &legs[0]) + limb_length(sk, &legs[1])));
+    let arm_scale = 0.5 * (rlen(&map.arms[0]) + rlen(&map.arms[1]))
+        / (0.5 * (limb_length(sk, &arms[0]) + limb_length(sk, &arms[1])));
+    if !(leg_scale.is_finite() && leg_scale > 0.0 && arm_scale.is_finite() && arm_scale > 0.0) {
+        return Err(Error::Map(
+            "the clip's or the robot's legs or arms have no length".into(),
+        ));
+    }
+    let floor = contacts.floor;
+    let p0 = human.at(0, human.map.pelvis());
+    let origin = DVec3::new(p0.x, floor, p0.z);
+    let ground = options.ground;
+    let place = |p: DVec3| leg_scale * c(p - origin) + DVec3::new(0.0, 0.0, ground);
+    // The hips a little lower than the scaled human's (a share of the leg
+    // length): a leg stretched straight at heel strike, as human legs are,
+    // has no reach left for the robot's other proportions.
+    let crouch = DVec3::new(
+        0.0,
+        0.0,
+        options.crouch * 0.5 * (rlen(&map.legs[0]) + rlen(&map.legs[1])),
+    );
+    let feet = [robot_foot(model, map, 0), robot_foot(model, map, 1)];
+    let feet = &feet;
+    // Body-frame offsets of the robot at rest.
+    let mid = |a: DVec3, b: DVec3| 0.5 * (a + b);
+    let pelvis_rest = body_frame(rpos(map.legs[0].upper) - rpos(map.legs[1].upper), DVec3::Z);
+    let pelvis_off = pelvis_rest.conjugate() * rest[map.pelvis].rotation;
+    let torso_rest = body_frame(
+        rpos(map.arms[0].upper) - rpos(map.arms[1].upper),
+        mid(rpos(map.arms[0].upper), rpos(map.arms[1].upper))
+            - mid(rpos(map.legs[0].upper), rpos(map.legs[1].upper)),
+    );
+    let torso_off = torso_rest.conjugate() * rest[map.torso].rotation;
+    let fps = m.fps();
+    let ease = (options.ease_seconds * fps).round().max(0.0) as usize;
+    let mut goals: Vec<Vec<Goal>> = vec![Vec::with_capacity(16); n];
+    let mut held = vec![false; n];
+    let mut hold = vec![[0.0; 2]; n];
+    let mut base0 = Vec::with_capacity(n);
+    // The human foot's heading and pitch (robot axes) per frame and foot.
+    let foot_dir = |f: usize, k: usize| -> Option<DVec3> {
+        let fc = contacts.foot(Foot::BOTH[k]);
+        let ball = fc.points.iter().find(|p| p.kind == FootPointKind::Ball)?;
+        let w = &human.worlds[f][ball.point.joint];
+        let b = w.position_world + w.rotation_world * ball.point.offset_local;
+        Some(c(b - human.at(f, fc.heel_joint)))
+    };
+    let mut pitch0 = [0.0; 2];
+    let mut ankle_lift = [0.0; 2];
+    for k in 0..2 {
+        let fc = contacts.foot(Foot::BOTH[k]);
+        let planted = |kind: FootPointKind, f: usize| {
+            fc.points.iter().any(|p| p.kind == kind && p.is_planted(f))
+        };
+        let mut flat: Vec<f64> = (0..n)
+            .filter(|&f| planted(FootPointKind::Heel, f) && planted(FootPointKind::Ball, f))
+            .filter_map(|f| foot_dir(f, k))
+            .map(|d| d.z.atan2(d.truncate().length()))
+            .collect();
+        flat.sort_by(f64::total_cmp);
+        pitch0[k] = flat.get(flat.len() / 2).copied().unwrap_or(0.0);
+        let heel_clear = fc
+            .points
+            .iter()
+            .find(|p| p.kind == FootPointKind::Heel)
+            .map_or(0.0, |p| p.ground - floor);
+        ankle_lift[k] = feet[k].ankle_height - leg_scale * heel_clear;
+    }
+    let foot_turn = |f: usize, k: usize, heading: Option<f64>| -> DQuat {
+        let d = foot_dir(f, k).unwrap_or(DVec3::X);
+        let yaw = heading.unwrap_or_else(|| d.y.atan2(d.x));
+        let pitch = d.z.atan2(d.truncate().length()) - pitch0[k];
+        (DQuat::from_rotation_z(yaw) * DQuat::from_rotation_y(-pitch) * feet[k].offset).normalize()
+    };
+    for (f, g) in goals.iter_mut().enumerate() {
+        let hip = [
+            place(human.at(f, legs[0].upper())) - crouch,
+            place(human.at(f, legs[1].upper())) - crouch,
+        ];
+        for k in 0..2 {
+            g.push(Goal::on(map.legs[k].upper, DVec3::ZERO).at(hip[k], w::HIP));
+            g.push(
+                Goal::on(map.legs[k].middle, DVec3::ZERO)
+                    .at(place(human.at(f, legs[k].middle())), w::KNEE),
+            );
+        }
+        let pelvis_turn = (body_frame(
+            c(human.at(f, legs[0].upper()) - human.at(f, legs[1].upper())),
+            DVec3::Z,
+        ) * pelvis_off)
+            .normalize();
+        g.push(Goal::on(map.pelvis, DVec3::ZERO).turned(pelvis_turn, w::PELVIS_TURN));
+        let sh = [human.at(f, arms[0].upper()), human.at(f, arms[1].upper())];
+        let hips_mid = mid(human.at(f, legs[0].upper()), human.at(f, legs[1].upper()));
+        let torso_turn = body_frame(c(sh[0] - sh[1]), c(mid(sh[0], sh[1]) - hips_mid)) * torso_off;
+        g.push(Goal::on(map.torso, DVec3::ZERO).turned(torso_turn.normalize(), w::TORSO_TURN));
+        for k in 0..2 {
+            let s = place(sh[k]);
+            let arm = |j: usize| s + arm_scale * c(human.at(f, j) - sh[k]);
+            g.push(Goal::on(map.arms[k].lower, DVec3::ZERO).at(arm(arms[k].lower()), w::WRIST));
+            g.push(Goal::on(map.arms[k].middle, DVec3::ZERO).at(arm(arms[k].middle()), w::ELBOW));
+        }
+        // The initial base: the pelvis where the hips put it.
+        let hips_mid_r = mid(hip[0], hip[1]);
+        let rest_mid = mid(rpos(map.legs[0].upper), rpos(map.legs[1].upper));
+        base0.push(Frame {
+            translation: hips_mid_r
+                - pelvis_turn
+                    * (rest[map.pelvis].rotation.conjugate() * (rest_mid - rpos(map.pelvis))),
+            rotation: pelvis_turn,
+        });
+    }
+    // Feet: free goals, and holds through the contacts.
+    let mut counts = [0; 2];
+    for k in 0..2 {
+        let fc = contacts.foot(Foot::BOTH[k]);
+        counts[k] = fc.foot.len();
+        let foot = &feet[k];
+        let ankle_free =
+            |f: usize| place(human.at(f, fc.heel_joint)) + DVec3::new(0.0, 0.0, ankle_lift[k]);
+        let intervals = |kind: FootPointKind| -> Vec<Range<usize>> {
+            fc.points
+                .iter()
+                .filter(|p| p.kind == kind)
+                .flat_map(|p| p.intervals.iter().cloned())
+                .collect()
+        };
+        let (heel_iv, ball_iv) = (
+            intervals(FootPointKind::Heel),
+            intervals(FootPointKind::Ball),
+        );
+        // Each frame's foot contact (the nearest within the ease) and the
+        // anchors of the contacts.
+        let near = nearest_contact(&fc.foot, n, ease);
+        let mut anchors: Vec<(DVec3, f64)> = Vec::with_capacity(fc.foot.len());
+        for r in &fc.foot {
+            let r: Range<usize> = r.start.min(n)..r.end.min(n).max(r.start.min(n));
+            if r.is_empty() {
+                anchors.push((DVec3::ZERO, 0.0));
+                continue;
+            }
+            let speed = |f: usize| {
+                let (a, b) = (f.saturating_sub(1).max(r.start), (f + 1).min(r.end - 1));
+                (ankle_free(b) - ankle_free(a)).truncate().length()
+            };
+            let a = r
+                .clone()
+                .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
+                .unwrap_or(r.start);
+            let d = foot_dir(a, k).unwrap_or(DVec3::X);
+            let p = ankle_free(a);
+            anchors.push((
+                DVec3::new(p.x, p.y, ground + foot.ankle_height),
+                d.y.atan2(d.x),
+            ));
+        }
+        for f in 0..n {
+            let g = &mut goals[f];
+            // Every contact point stays on or above the ground.
+            for &u in &foot.points {
+                g.push(Goal::on(foot.link, u).above(ground, w::HOLD));
+            }
+            let Some(ci) = near[f] else {
+                g.push(
+                    Goal::on(foot.link, DVec3::ZERO)
+                        .at(ankle_free(f), w::ANKLE)
+                        .turned(foot_turn(f, k, None), w::FOOT_TURN),
+                );
+                continue;
+            };
+            let c = &fc.foot[ci];
+            let s = hold_weight(c, f, ease);
+            held[f] |= s >= 1.0;
+            if s < 1.0 {
+                g.push(
+                    Goal::on(foot.link, DVec3::ZERO)
+                        .at(ankle_free(f), w::ANKLE * (1.0 - s))
+                        .turned(foot_turn(f, k, None), w::FOOT_TURN * (1.0 - s)),
+                );
+            }
+            // Each point's weight at the nearest frame of the contact, eased
+            // around its own intervals ([`inner_weight`]) so the holds hand
+            // over without a step; a contact where only the tip is planted
+            // holds the toe.
+            let at = f.clamp(c.start, c.end.saturating_sub(1).max(c.start));
+            let (wh, wb) = (
+                inner_weight(&heel_iv, c, at, ease),
+                inner_weight(&ball_iv, c, at, ease),
+            );
+            let wb = if wh == 0.0 && wb == 0.0 { 1.0 } else { wb };
+            let (anchor, yaw) = anchors[ci];
+            let flat = (DQuat::from_rotation_z(yaw) * foot.offset).normalize();
+            let point = |u: DVec3| anchor + flat * u;
+            if wh > 0.0 {
+                g.push(
+                    Goal::on(foot.link, foot.heel)
+                        .at(point(foot.heel), w::HOLD * s * wh)
+                        .held(),
+                );
+            }
+            if wb > 0.0 {
+                g.push(
+                    Goal::on(foot.link, foot.toe)
+                        .at(point(foot.toe), w::HOLD * s * wb)
+                        .held(),
+                );
+            }
+            hold[f][k] = s * wh.max(wb);
+            let wf = wh.min(wb);
+            if wf > 0.0 {
+                g.push(
+                    Goal::on(foot.link, DVec3::ZERO)
+                        .turned(flat, w::HOLD_TURN * s * wf)
+                        .held(),
+                );
+            }
+            if wf < 1.0 {
+                g.push(
+                    Goal::on(foot.link, DVec3::ZERO)
+                        .turned(foot_turn(at, k, Some(yaw)), w::FOOT_TURN * s * (1.0 - wf)),
+                );
+            }
+        }
+    }
+    let _ = human.clip;
+    Ok(Problem {
+        fps,
+        goals,
+        held,
+        hold,
+        base0,
+        leg_scale,
+        arm_scale,
+        contacts: counts,
+    })
+}
+
+/// The zero configuration with each knee and elbow bent a little the way
+/// its limits let it bend most: a straight knee at its limit is a local
+/// minimum of every reach nearer than the leg's length.
+fn ready_pose(model: &RobotModel, map: &RobotMap) -> Vec<f64> {
+    let mut q = model.neutral();
+    for l in map.legs.iter().chain(&map.arms) {
+        if let Some(j) = model.links()[l.middle].joint {
+            let joint = &model.joints()[j];
+            let bend = if joint.upper >= -joint.lower {
+                0.3
+            } else {
+                -0.3
+            };
+            q[j] = (q[j] + bend).clamp(joint.lower, joint.upper);
+        }
+    }
+    q
+}
+
+/// The unknowns of the legs' joints (the joints between the pelvis and
+/// each foot), for [`Solver::solve_some`].
+fn leg_unknowns(model: &RobotModel, map: &RobotMap) -> Vec<bool> {
+    let mut free = vec![false; 6 + model.joints().len()];
+    let above_pelvis = model.joints_to(map.pelvis);
+    for l in &map.legs {
+        for j in model.joints_to(l.lower) {
+            if !above_pelvis.contains(&j) {
+                free[6 + j] = true;
+            }
+        }
+    }
+    free
+}
+
+pub(crate) fn resampled(
+    clip: &Clip,
+    fps: Option<f64>,
+) -> Result<std::borrow::Cow<'_, Clip>, Error> {
+    Ok(match fps {
+        Some(fps) if (fps - clip.motion.fps()).abs() > 1e-9 => std::borrow::Cow::Owned(Clip {
+            skeleton: clip.skeleton.clone(),
+            motion: clip.motion.resample(fps)?,
+        }),
+        _ => std::borrow::Cow::Borrowed(clip),
+    })
+}
+
+/// The largest error of the held foot goals over `poses`, cm.
+fn held_error(model: &RobotModel, problem: &Problem, poses: &[RobotPose]) -> f64 {
+    let mut worst: f64 = 0.0;
+    let mut frames = Vec::new();
+    for (f, pose) in poses.iter().enumerate() {
+        if !problem.held[f] {
+            continue;
+        }
+        model.forward_into(&pose.base, &pose.q, &mut frames);
+        for g in &problem.goals[f] {
+            if let Some((p, w)) = g.position
+                && g.hold
+                && w >= w::HOLD
+            {
+                worst = worst.max(100.0 * frames[g.link].apply(g.offset).distance(p));
+            }
+        }
+    }
+    worst
+}
+
+/// Limits: clamp into the position limits, then the per-frame change to
+/// `velocity/fps` (forward, then backward). Returns the joint-frames the
+/// velocity pass changed.
+fn apply_limits(model: &RobotModel, poses: &mut [RobotPose], fps: f64) -> usize {
+    for p in poses.iter_mut() {
+        model.clamp(&mut p.q);
+    }
+    let mut changed = 0;
+    for (j, joint) in model.joints().iter().enumerate() {
+        // A hair inside the limit, so rounding never puts it over.
+        let m = joint.velocity / fps * (1.0 - 1e-12);
+        if !m.is_finite() {
+            continue;
+        }
+        for f in 1..poses.len() {
+            let prev = poses[f - 1].q[j];
+            let x = &mut poses[f].q[j];
+            let y = x.clamp(prev - m, prev + m);
+            if y != *x {
+                changed += 1;
+                *x = y;
+            }
+        }
+        for f in (0..poses.len().saturating_sub(1)).rev() {
+            let next = poses[f + 1].q[j];
+            let x = &mut poses[f].q[j];
+            let y = x.clamp(next - m, next + m);
+            if y != *x {
+                changed += 1;
+                *x = y;
+            }
+        }
+    }
+    changed
+}
+
+fn into_motion(model: &RobotModel, fps: f64, poses: Vec<RobotPose>) -> RobotMotion {
+    let (base, q) = poses.into_iter().map(|p| (p.base, p.q)).unzip();
+    RobotMotion {
+        fps,
+        joint_names: model.joints().iter().map(|j| j.name.clone()).collect(),
+        base,
+        q,
+    }
+}
+
+/// The fit's solver and memory.
+struct Fit {
+    solver: Solver,
+    dim: usize,
+    answer: RobotPose,
+    params: Vec<f64>,
+    values: Vec<f64>,
+    eval: Vec<f64>,
+    scratch: FitScratch,
+    foot_goals: Vec<Goal>,
+}
+
+impl Fit {
+    fn new(model: &RobotModel, options: &RetargetOptions, n: usize) -> Fit {
+        let dim = 6 + model.joints().len();
+        Fit {
+            solver: Solver::new(model, options.ik),
+            dim,
+            answer: RobotPose {
+                base: Frame::IDENTITY,
+                q: model.neutral(),
+            },
+            params: Vec::with_capacity(n),
+            values: Vec::with_capacity(n * dim),
+            eval: vec![0.0; n * dim],
+            scratch: FitScratch::new(),
+            foot_goals: Vec::new(),
+        }
+    }
+
+    /// The displacement `A(f) ⊖ M(f)` of the answer into `row`.
+    fn displacement(answer: &RobotPose, m: &RobotPose, row: &mut [f64]) {
+        let dt = answer.base.translation - m.base.translation;
+        let dr = quatmap::log(answer.base.rotation * m.base.rotation.conjugate());
+        row[..3].copy_from_slice(&dt.to_array());
+        row[3..6].copy_from_slice(&dr.to_array());
+        for (x, (a, b)) in row[6..].iter_mut().zip(answer.q.iter().zip(&m.q)) {
+            *x = a - b;
+        }
+    }
+
+    /// One level (step 4): answers at every `step`-th frame, their
+    /// displacements fitted with knot `spacing` and composed onto `motion`.
+    fn level(
+        &mut self,
+        model: &RobotModel,
+        problem: &Problem,
+        motion: &mut [RobotPose],
+        spacing: f64,
+        step: usize,
+    ) -> Result<(), Error> {
+        let (n, dim) = (motion.len(), self.dim);
+        self.params.clear();
+        self.values.clear();
+        let mut frames: Vec<usize> = (0..n).step_by(step).collect();
+        if frames.last() != Some(&(n - 1)) {
+            frames.push(n - 1);
+        }
+        for &f in &frames {
+            self.answer.base = motion[f].base;
+            self.answer.q.clone_from(&motion[f].q);
+            self.solver
+                .solve(model, &mut self.answer, &motion[f], &problem.goals[f]);
+            self.params.push(f as f64);
+            let k = self.values.len();
+            self.values.resize(k + dim, 0.0);
+            Self::displacement(&self.answer, &motion[f], &mut self.values[k..]);
+        }
+        let knots = Knots::new(
+            Domain::frames(n),
+            KnotSpacing::new(spacing).map_err(spline_error)?,
+        )
+        .map_err(spline_error)?;
+        let spline =
+            UniformSpline::fit_with(knots, dim, &self.params, &self.values, &mut self.scratch)
+                .map_err(spline_error)?;
+        spline.eval_frames_into(0..n, &mut self.eval);
+        for (f, pose) in motion.iter_mut().enumerate() {
+            let d = &self.eval[f * dim..(f + 1) * dim];
+            pose.base.translation += DVec3::new(d[0], d[1], d[2]);
+            pose.base.rotation =
+                (quatmap::exp(DVec3::new(d[3], d[4], d[5])) * pose.base.rotation).normalize();
+            for (q, x) in pose.q.iter_mut().zip(&d[6..]) {
+                *q += x;
+            }
+            model.clamp(&mut pose.q);
+        }
+        Ok(())
+    }
+
+    /// The legs' finish (step 5 of the module docs).
+    fn finish(
+        &mut self,
+        model: &RobotModel,
+        map: &RobotMap,
+        problem: &Problem,
+        motion: &mut [RobotPose],
+        spacing: f64,
+    ) -> Result<(), Error> {
+        let (n, dim) = (motion.len(), self.dim);
+        let free = leg_unknowns(model, map);
+        self.params.clear();
+        self.values.clear();
+        self.values.resize(n * dim, 0.0);
+        for (f, (m, goals)) in motion.iter().zip(&problem.goals).enumerate() {
+            // The holds and the ground only: a swing foot keeps the fit's
+            // smooth path (the human ankle's own noise is not brought back).
+            self.foot_goals.clear();
+            self.foot_goals.extend(
+                goals
+                    .iter()
+                    .filter(|g| map.legs.iter().any(|l| l.lower == g.link))
+                    .filter(|g| g.floor.is_some() || g.hold),
+            );
+            self.answer.base = m.base;
+            self.answer.q.clone_from(&m.q);
+            self.solver
+                .solve_some(model, &mut self.answer, m, &self.foot_goals, &free);
+            self.params.push(f as f64);
+            Self::displacement(&self.answer, m, &mut self.values[f * dim..(f + 1) * dim]);
+            self.values[f * dim..f * dim + 6].fill(0.0);
+        }
+        let knots = Knots::new(
+            Domain::frames(n),
+            KnotSpacing::new(spacing).map_err(spline_error)?,
+        )
+        .map_err(spline_error)?;
+        let spline =
+            UniformSpline::fit_with(knots, dim, &self.params, &self.values, &mut self.scratch)
+                .map_err(spline_error)?;
+        spline.eval_frames_into(0..n, &mut self.eval);
+        // The fitted correction, and where a foot is held the exact one,
+        // blended by how far it is held (the holds ease in and out).
+        let leg_of: Vec<Option<usize>> = (0..model.joints().len())
+            .map(|j| {
+                (0..2).find(|&k| free[6 + j] && model.joints_to(map.legs[k].lower).contains(&j))
+            })
+            .collect();
+        for (f, pose) in motion.iter_mut().enumerate() {
+            for (j, q) in pose.q.iter_mut().enumerate() {
+                let (smooth, exact) = (self.eval[f * dim + 6 + j], self.values[f * dim + 6 + j]);
+                let lambda = leg_of[j].map_or(0.0, |k| problem.hold[f][k]);
+                *q += smooth + lambda * (exact - smooth);
+            }
+            model.clamp(&mut pose.q);
+        }
+        Ok(())
+    }
+}
+
+/// Retargets `clip` onto the robot (see the module docs).
+///
+/// # Errors
+/// Bad options ([`Error::OutOfRange`]), a clip without legs or arms the
+/// humanoid map finds ([`Error::Map`]), or a failing contact detection or
+/// resampling ([`Error::Human`]).
+pub fn retarget(
+    clip: &Clip,
+    model: &RobotModel,
+    map: &RobotMap,
+    options: &RetargetOptions,
+) -> Result<(RobotMotion, RetargetReport), Error> {
+    options.validate()?;
+    let clip = resampled(clip, options.fps)?;
+    let problem = problem(&clip, model, map, options)?;
+    let n = problem.goals.len();
+    let mut motion: Vec<RobotPose> = problem
+        .base0
+        .iter()
+        .map(|b| RobotPose {
+            base: *b,
+            q: ready_pose(model, map),
+        })
+        .collect();
+    let mut fit = Fit::new(model, options, n);
+    let mut levels = Vec::new();
+    let mut spacing = (options.coarsest_seconds * problem.fps).max(1.0);
+    for level in 0..options.levels {
+        if level == 1 {
+            fit.solver.set_max_iterations(options.later_iterations);
+        }
+        // Coarse levels sample every `step`-th frame: two samples per knot
+        // interval (eight per control point) are plenty for a spline that
+        // coarse.
+        let step = ((spacing / 2.0).floor() as usize).max(1);
+        fit.level(model, &problem, &mut motion, spacing, step)?;
+        levels.push((spacing, held_error(model, &problem, &motion)));
+        if spacing <= 1.0 {
+            break;
+        }
+        spacing = (spacing / 2.0).max(1.0);
+    }
+    fit.finish(model, map, &problem, &mut motion, options.finish_frames)?;
+    levels.push((options.finish_frames, held_error(model, &problem, &motion)));
+    let velocity_limited = apply_limits(model, &mut motion, problem.fps);
+    let report = RetargetReport {
+        leg_scale: problem.leg_scale,
+        arm_scale: problem.arm_scale,
+        frames: n,
+        contacts: problem.contacts,
+        levels,
+        velocity_limited,
+    };
+    Ok((into_motion(model, problem.fps, motion), report))
+}
+
+/// The per-frame baseline: the same goals solved frame after frame, each
+/// from (and nearest) the previous answer, without the fit; the same
+/// limits pass.
+///
+/// # Errors
+/// As [`retarget`].
+pub fn per_frame(
+    clip: &Clip,
+    model: &RobotModel,
+    map: &RobotMap,
+    options: &RetargetOptions,
+) -> Result<RobotMotion, Error> {
+    options.validate()?;
+    let clip = resampled(clip, options.fps)?;
+    let problem = problem(&clip, model, map, options)?;
+    let mut solver = Solver::new(model, options.ik);
+    let mut poses: Vec<RobotPose> = Vec::with_capacity(problem.goals.len());
+    let mut pose = RobotPose {
+        base: problem.base0.first().copied().unwrap_or(Frame::IDENTITY),
+        q: ready_pose(model, map),
+    };
+    for goals in &problem.goals {
+        let reference = pose.clone();
+        solver.solve(model, &mut pose, &reference, goals);
+        poses.push(pose.clone());
+    }
+    apply_limits(model, &mut poses, problem.fps);
+    Ok(into_motion(model, problem.fps, poses))
+}
+
+fn spline_error(e: bspline_ml::Error) -> Error {
+    Error::Map(format!("displacement fit: {e}"))
+}
