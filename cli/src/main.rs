@@ -45,6 +45,8 @@ enum Command {
     Edit(commands::edit::Args),
     /// How an edit changed a motion: foot slide and depth, pops, accelerations, bone drift.
     Quality(commands::quality::Args),
+    /// Retarget a human clip onto a humanoid robot (URDF): CSV/JSON/NPZ/BVH joint trajectories.
+    Robot(commands::robot::Args),
     /// Draw clips (original ghosted under edits) to PNG, SVG or GIF.
     Render(commands::render::Args),
     /// The motion editor in the browser: drag joints, the clip follows.
@@ -66,6 +68,7 @@ fn main() -> ExitCode {
         Command::Transition(a) => commands::transition::run(a),
         Command::Edit(a) => commands::edit::run(a),
         Command::Quality(a) => commands::quality::run(a),
+        Command::Robot(a) => commands::robot::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Serve(a) => commands::serve::run(a),
     };

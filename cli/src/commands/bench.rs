@@ -66,6 +66,13 @@ pub(crate) struct Args {
     /// With --editor: the number of pin moves.
     #[arg(long, default_value_t = 60)]
     moves: usize,
+    /// The human-to-robot retarget on this URDF against per-frame IK, per
+    /// clip (--clip, or every .bvh of --clips DIR).
+    #[arg(long, value_name = "ROBOT.urdf")]
+    robot: Option<PathBuf>,
+    /// With --robot: every .bvh of this folder whose name says walk or run.
+    #[arg(long, value_name = "DIR")]
+    clips: Option<PathBuf>,
 }
 
 /// `--guess`.
@@ -97,6 +104,28 @@ pub(crate) enum IkChoice {
 pub(crate) fn run(args: Args) -> Result<(), String> {
     if args.editor {
         return super::bench_editor::run(args.clip.as_deref(), args.frames, args.moves, args.json);
+    }
+    if let Some(urdf) = &args.robot {
+        let mut clips: Vec<PathBuf> = args.clip.iter().cloned().collect();
+        if let Some(dir) = &args.clips {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+                .map_err(|e| format!("{}: {e}", dir.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    let n = p
+                        .file_name()
+                        .map(|n| n.to_string_lossy().to_lowercase())
+                        .unwrap_or_default();
+                    n.ends_with(".bvh") && (n.contains("walk") || n.contains("run"))
+                })
+                .collect();
+            found.sort();
+            clips.extend(found);
+        }
+        if clips.is_empty() {
+            return Err("bench --robot needs --clip X.bvh or --clips DIR".into());
+        }
+        return super::bench_robot::run(urdf, &clips, args.runs, args.json);
     }
     let (clip, name) = match &args.clip {
         Some(p) => (read_clip(p)?, p.display().to_string()),

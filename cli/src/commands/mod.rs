@@ -3,6 +3,7 @@
 mod batch;
 pub(crate) mod bench;
 mod bench_editor;
+mod bench_robot;
 pub(crate) mod convert;
 pub(crate) mod demo;
 pub(crate) mod edit;
@@ -14,6 +15,7 @@ pub(crate) mod positions;
 pub(crate) mod quality;
 pub(crate) mod render;
 pub(crate) mod retarget;
+pub(crate) mod robot;
 pub(crate) mod serve;
 pub(crate) mod terrain;
 pub(crate) mod transition;
