@@ -65,6 +65,39 @@ pub fn mocap_dir() -> Option<PathBuf> {
     None
 }
 
+/// The G1 robot model of the shared data (`$SPACETIME_ROBOTS_DIR`, else
+/// `../shared/data/robots` beside the project root), or `None` (after
+/// printing why) when it is missing outside CI; recorded like
+/// [`mocap_dir`].
+///
+/// # Panics
+/// Under `CI=true` when it is missing.
+#[must_use]
+pub fn g1_urdf() -> Option<PathBuf> {
+    let (dir, source) = match std::env::var_os("SPACETIME_ROBOTS_DIR") {
+        Some(d) => (PathBuf::from(d), "$SPACETIME_ROBOTS_DIR"),
+        None => (
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/robots"),
+            "../shared/data/robots beside the project root",
+        ),
+    };
+    let path = dir.join("unitree_g1/g1_29dof_rev_1_0.urdf");
+    let found = path.is_file();
+    run_record::record(found);
+    if found {
+        return Some(path);
+    }
+    let msg = format!(
+        "robot model not found at {} ({source}); set SPACETIME_ROBOTS_DIR",
+        path.display()
+    );
+    if is_ci() {
+        panic!("{msg}: under CI=true the real-data tests must run");
+    }
+    eprintln!("SKIPPED: {msg}");
+    None
+}
+
 /// The closing line of a test run about the real-data tests: how many of
 /// the run's tests read the clips (or skipped for want of them) and where
 /// the clips were looked for. The tests of one `cargo test` run are the
