@@ -796,6 +796,24 @@ impl Fit {
         }
     }
 
+    /// Fits `self.values` at `self.params` with knot `spacing` over frames
+    /// `0..n` (Eq. 2) and evaluates the spline at every frame into
+    /// `self.eval`.
+    fn fit_values(&mut self, n: usize, spacing: f64) -> Result<(), Error> {
+        let spacing = KnotSpacing::new(spacing).map_err(spline_error)?;
+        let knots = Knots::new(Domain::frames(n), spacing).map_err(spline_error)?;
+        let spline = UniformSpline::fit_with(
+            knots,
+            self.dim,
+            &self.params,
+            &self.values,
+            &mut self.scratch,
+        )
+        .map_err(spline_error)?;
+        spline.eval_frames_into(0..n, &mut self.eval);
+        Ok(())
+    }
+
     /// The displacement `A(f) ⊖ M(f)` of the answer into `row`.
     fn displacement(answer: &RobotPose, m: &RobotPose, row: &mut [f64]) {
         let dt = answer.base.translation - m.base.translation;
@@ -834,15 +852,7 @@ impl Fit {
             self.values.resize(k + dim, 0.0);
             Self::displacement(&self.answer, &motion[f], &mut self.values[k..]);
         }
-        let knots = Knots::new(
-            Domain::frames(n),
-            KnotSpacing::new(spacing).map_err(spline_error)?,
-        )
-        .map_err(spline_error)?;
-        let spline =
-            UniformSpline::fit_with(knots, dim, &self.params, &self.values, &mut self.scratch)
-                .map_err(spline_error)?;
-        spline.eval_frames_into(0..n, &mut self.eval);
+        self.fit_values(n, spacing)?;
         for (f, pose) in motion.iter_mut().enumerate() {
             let d = &self.eval[f * dim..(f + 1) * dim];
             pose.base.translation += DVec3::new(d[0], d[1], d[2]);
@@ -888,15 +898,7 @@ impl Fit {
             Self::displacement(&self.answer, m, &mut self.values[f * dim..(f + 1) * dim]);
             self.values[f * dim..f * dim + 6].fill(0.0);
         }
-        let knots = Knots::new(
-            Domain::frames(n),
-            KnotSpacing::new(spacing).map_err(spline_error)?,
-        )
-        .map_err(spline_error)?;
-        let spline =
-            UniformSpline::fit_with(knots, dim, &self.params, &self.values, &mut self.scratch)
-                .map_err(spline_error)?;
-        spline.eval_frames_into(0..n, &mut self.eval);
+        self.fit_values(n, spacing)?;
         // The fitted correction, and where a foot is held the exact one,
         // blended by how far it is held (the holds ease in and out).
         let leg_of: Vec<Option<usize>> = (0..model.joints().len())
