@@ -50,14 +50,27 @@ pub fn is_ci() -> bool {
 pub fn mocap_dir() -> Option<PathBuf> {
     let (dir, source) = mocap_location();
     let found = dir.is_dir();
+    required_data(dir, found, |p| {
+        format!(
+            "real mocap clips not found at {} ({source}); set SPACETIME_MOCAP_DIR",
+            p.display()
+        )
+    })
+}
+
+/// `path` if `found`; else, after printing `why(path)`, `None`, or a
+/// panic under `CI=true`. Either way the calling test is recorded for the
+/// run's closing summary.
+fn required_data(
+    path: PathBuf,
+    found: bool,
+    why: impl FnOnce(&std::path::Path) -> String,
+) -> Option<PathBuf> {
     run_record::record(found);
     if found {
-        return Some(dir);
+        return Some(path);
     }
-    let msg = format!(
-        "real mocap clips not found at {} ({source}); set SPACETIME_MOCAP_DIR",
-        dir.display()
-    );
+    let msg = why(&path);
     if is_ci() {
         panic!("{msg}: under CI=true the real-data tests must run");
     }
@@ -83,19 +96,12 @@ pub fn g1_urdf() -> Option<PathBuf> {
     };
     let path = dir.join("unitree_g1/g1_29dof_rev_1_0.urdf");
     let found = path.is_file();
-    run_record::record(found);
-    if found {
-        return Some(path);
-    }
-    let msg = format!(
-        "robot model not found at {} ({source}); set SPACETIME_ROBOTS_DIR",
-        path.display()
-    );
-    if is_ci() {
-        panic!("{msg}: under CI=true the real-data tests must run");
-    }
-    eprintln!("SKIPPED: {msg}");
-    None
+    required_data(path, found, |p| {
+        format!(
+            "robot model not found at {} ({source}); set SPACETIME_ROBOTS_DIR",
+            p.display()
+        )
+    })
 }
 
 /// The closing line of a test run about the real-data tests: how many of
