@@ -341,10 +341,26 @@ pub fn read_npz(bytes: &[u8], path: &Path) -> Result<RobotMotion, Error> {
     })
 }
 
-/// The robot's axes (Z up, metres) to BVH's (Y up, centimetres): the
-/// inverse of the retarget's `c`, `(x, y, z) ↦ (y, z, x)`.
-fn to_bvh_axes() -> DQuat {
-    DQuat::from_mat3(&glam::DMat3::from_cols(DVec3::Z, DVec3::X, DVec3::Y)).normalize()
+/// Where a robot's world goes in a BVH file: `p ↦ offset + scale·(rotation·p)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    /// BVH units per metre.
+    pub scale: f64,
+    /// The robot's axes to the BVH's.
+    pub rotation: DQuat,
+    /// Where the robot world's origin goes.
+    pub offset: DVec3,
+}
+
+impl Placement {
+    /// Y up and centimetres: the inverse of the retarget's `c`, `(x, y, z)
+    /// ↦ (y, z, x)`, so the robot's +X faces the BVH's +Z.
+    pub const VIEW: Placement = Placement {
+        scale: 100.0,
+        // The rotation taking X to Z, Y to X and Z to Y: −120° about (1, 1, 1).
+        rotation: DQuat::from_xyzw(-0.5, -0.5, -0.5, 0.5),
+        offset: DVec3::ZERO,
+    };
 }
 
 /// `motion` of `model` as a BVH clip of its link frames (see the module
@@ -355,6 +371,20 @@ fn to_bvh_axes() -> DQuat {
 /// need position channels; CSV, JSON and NPZ carry it) or a motion whose
 /// joints are not the model's; [`Error::Human`] if the clip is refused.
 pub fn to_bvh(model: &crate::RobotModel, motion: &RobotMotion) -> Result<spacetime::Clip, Error> {
+    to_bvh_placed(model, motion, &Placement::VIEW)
+}
+
+/// [`to_bvh`] with the robot's world placed by `place` (for instance over
+/// the human clip it came from,
+/// [`crate::retarget::RetargetReport::placement_in_clip`]).
+///
+/// # Errors
+/// As [`to_bvh`].
+pub fn to_bvh_placed(
+    model: &crate::RobotModel,
+    motion: &RobotMotion,
+    place: &Placement,
+) -> Result<spacetime::Clip, Error> {
     use spacetime::Channel as C;
     if motion.joint_names.len() != model.joints().len()
         || motion
@@ -377,8 +407,8 @@ pub fn to_bvh(model: &crate::RobotModel, motion: &RobotMotion) -> Result<spaceti
             j.name
         )));
     }
-    let axes = to_bvh_axes();
-    let cm = |p: DVec3| 100.0 * (axes * p);
+    let axes = place.rotation;
+    let cm = |p: DVec3| place.scale * (axes * p);
     let turn = |r: DQuat| (axes * r * axes.conjugate()).normalize();
     let links = model.links();
     let mut has_child = vec![false; links.len()];
@@ -419,7 +449,7 @@ pub fn to_bvh(model: &crate::RobotModel, motion: &RobotMotion) -> Result<spaceti
         .iter()
         .zip(&motion.q)
         .map(|(b, q)| spacetime::Pose {
-            root_position: cm(b.translation),
+            root_position: place.offset + cm(b.translation),
             rotations: links
                 .iter()
                 .enumerate()
@@ -519,6 +549,14 @@ mod tests {
             ],
             q: vec![vec![0.5, -1.0 / 7.0], vec![1e-17, 2.5]],
         }
+    }
+
+    #[test]
+    fn the_view_placement_is_y_up_with_x_forward_to_z() {
+        let r = Placement::VIEW.rotation;
+        assert!((r * DVec3::X - DVec3::Z).length() < 1e-15);
+        assert!((r * DVec3::Y - DVec3::X).length() < 1e-15);
+        assert!((r * DVec3::Z - DVec3::Y).length() < 1e-15);
     }
 
     #[test]

@@ -187,12 +187,34 @@ pub struct RetargetReport {
     pub frames: usize,
     /// Foot contacts of the human clip (left, right).
     pub contacts: [usize; 2],
+    /// The point of the clip (its units, Y up) that became the robot
+    /// world's origin on the ground: the pelvis at frame 0, on the floor.
+    pub origin: [f64; 3],
+    /// The ground height of the robot's world, metres.
+    pub ground: f64,
     /// Per level: knot spacing (frames) and the largest foot-goal error
-    /// over held frames after it, cm; the last entry (spacing 0) is after
-    /// the legs' finish.
+    /// over held frames after it, cm; the last entry is after the legs'
+    /// finish (its knot spacing).
     pub levels: Vec<(f64, f64)>,
     /// Joint frames the velocity pass changed.
     pub velocity_limited: usize,
+}
+
+impl RetargetReport {
+    /// Where the robot's world lies in the clip's: the placement that
+    /// draws a robot trajectory ([`crate::output::to_bvh_placed`]) over the
+    /// human clip it came from, in the clip's units and axes.
+    #[must_use]
+    pub fn placement_in_clip(&self) -> crate::output::Placement {
+        let rotation = crate::output::Placement::VIEW.rotation;
+        let scale = 1.0 / self.leg_scale;
+        let o = DVec3::from_array(self.origin);
+        crate::output::Placement {
+            scale,
+            rotation,
+            offset: o - scale * (rotation * DVec3::new(0.0, 0.0, self.ground)),
+        }
+    }
 }
 
 /// The scaled human motion and the goals it gives.
@@ -210,6 +232,7 @@ pub(crate) struct Problem {
     pub(crate) leg_scale: f64,
     pub(crate) arm_scale: f64,
     pub(crate) contacts: [usize; 2],
+    pub(crate) origin: DVec3,
 }
 
 /// The body frame with `left` as its Y axis and `up` as near its Z axis
@@ -649,6 +672,7 @@ pub(crate) fn problem(
         leg_scale,
         arm_scale,
         contacts: counts,
+        origin,
     })
 }
 
@@ -968,10 +992,40 @@ pub fn retarget(
         arm_scale: problem.arm_scale,
         frames: n,
         contacts: problem.contacts,
+        origin: problem.origin.to_array(),
+        ground: options.ground,
         levels,
         velocity_limited,
     };
     Ok((into_motion(model, problem.fps, motion), report))
+}
+
+/// Where the robot's world lies in `clip`'s (as
+/// [`RetargetReport::placement_in_clip`], for a trajectory made from
+/// `clip` with `options`, fitted or per frame).
+///
+/// # Errors
+/// As [`retarget`].
+pub fn placement_in_clip(
+    clip: &Clip,
+    model: &RobotModel,
+    map: &RobotMap,
+    options: &RetargetOptions,
+) -> Result<crate::output::Placement, Error> {
+    options.validate()?;
+    let clip = resampled(clip, options.fps)?;
+    let problem = problem(&clip, model, map, options)?;
+    Ok(RetargetReport {
+        leg_scale: problem.leg_scale,
+        arm_scale: problem.arm_scale,
+        frames: problem.goals.len(),
+        contacts: problem.contacts,
+        origin: problem.origin.to_array(),
+        ground: options.ground,
+        levels: Vec::new(),
+        velocity_limited: 0,
+    }
+    .placement_in_clip())
 }
 
 /// The per-frame baseline: the same goals solved frame after frame, each

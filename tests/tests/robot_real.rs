@@ -658,3 +658,83 @@ fn bad_urdf_files_are_refused_naming_the_element_and_nothing_is_written() {
         assert!(!out.exists(), "{what}: wrote an output");
     }
 }
+
+/// `--render` draws the robot over the human clip: a PNG whose robot
+/// (the BVH of its link frames placed back into the clip) stands where the
+/// human does: at every frame the robot's feet (ankle links) are within a
+/// tenth of the human's height of the human's ankles, in the clip's units.
+#[test]
+fn the_robot_is_drawn_where_the_human_walks() {
+    let (Some(urdf), Some(clip), Some(b)) = (
+        tests::g1_urdf(),
+        tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
+        bin(),
+    ) else {
+        return;
+    };
+    let dir = out_dir("render");
+    let png = dir.join("robot.png");
+    let _ = std::fs::remove_file(&png);
+    let run = |extra: &[&str]| {
+        Command::new(&b)
+            .arg("robot")
+            .arg(&clip)
+            .arg("--urdf")
+            .arg(&urdf)
+            .arg("-o")
+            .arg(dir.join("m.csv"))
+            .arg("--render")
+            .arg(&png)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let s = run(&["--force"]);
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000);
+    // Without --force an existing drawing is kept.
+    let s = run(&[]);
+    assert!(!s.status.success());
+    assert_eq!(std::fs::read(&png).unwrap(), bytes);
+    // The placement: robot ankles near the human ankles, in the clip.
+    let source = read_bvh_file(&clip).unwrap().clip;
+    let model = RobotModel::from_urdf_file(&urdf).unwrap();
+    let map = RobotMap::detect(&model).unwrap();
+    let opts = RetargetOptions::default();
+    let (motion, report) = spacetime_robot::retarget(&source, &model, &map, &opts).unwrap();
+    let placed =
+        spacetime_robot::output::to_bvh_placed(&model, &motion, &report.placement_in_clip())
+            .unwrap();
+    let hmap = HumanoidMap::detect(&source.skeleton);
+    let h = spacetime::character_height(&source.skeleton, Some(&source.motion));
+    for f in (0..motion.len()).step_by(10) {
+        let hw = spacetime::forward_kinematics(
+            &source.skeleton,
+            source.motion.pose(f),
+            source.motion.frame_translations(f),
+        );
+        let rw = spacetime::forward_kinematics(
+            &placed.skeleton,
+            placed.motion.pose(f),
+            placed.motion.frame_translations(f),
+        );
+        for (limb, link) in [
+            (spacetime::LimbId::LeftLeg, "left_ankle_roll_link"),
+            (spacetime::LimbId::RightLeg, "right_ankle_roll_link"),
+        ] {
+            let human = hw[hmap.limb(limb).unwrap().lower()].position_world;
+            let i = placed
+                .skeleton
+                .joints()
+                .iter()
+                .position(|j| j.name == link)
+                .unwrap();
+            let d = rw[i].position_world.distance(human);
+            assert!(
+                d < 0.1 * h,
+                "frame {f} {link}: {d} from the human ankle (height {h})"
+            );
+        }
+    }
+}

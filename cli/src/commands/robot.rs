@@ -58,6 +58,11 @@ pub(crate) struct Args {
     /// displacement-map fit), for comparison.
     #[arg(long)]
     per_frame: bool,
+    /// Also draw the robot (its link frames, in colour) over the human clip
+    /// (ghosted), where the retarget put it: .png or .svg (a filmstrip of
+    /// frames) or .gif (an animation).
+    #[arg(long, value_name = "OUT.png")]
+    render: Option<PathBuf>,
     /// Print the fit and quality report as JSON on standard output.
     #[arg(long)]
     json: bool,
@@ -101,6 +106,31 @@ fn check_output(args: &Args, out: &Path) -> Result<Format, String> {
     Ok(format)
 }
 
+/// Draws the robot over the human clip it came from.
+fn render(
+    clip: &spacetime::Clip,
+    (model, map): (&RobotModel, &RobotMap),
+    motion: &spacetime_robot::RobotMotion,
+    options: &RetargetOptions,
+    path: &Path,
+    force: bool,
+) -> Result<(), String> {
+    use spacetime::render::{RenderOptions, Scene, write_render};
+    let placement = spacetime_robot::retarget::placement_in_clip(clip, model, map, options)
+        .map_err(|e| e.to_string())?;
+    let robot = spacetime_robot::output::to_bvh_placed(model, motion, &placement)
+        .map_err(|e| e.to_string())?;
+    let human = match options.fps {
+        Some(fps) => spacetime::Clip {
+            skeleton: clip.skeleton.clone(),
+            motion: clip.motion.resample(fps).map_err(|e| e.to_string())?,
+        },
+        None => clip.clone(),
+    };
+    let scene = Scene::new(human).with_edited(robot);
+    write_render(path, &scene, &RenderOptions::default(), force).map_err(|e| e.to_string())
+}
+
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let (model, map) = load(&args)?;
     if args.print_map {
@@ -111,6 +141,21 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         return Err("give the clip and -o OUT (or --print-map)".into());
     };
     let format = check_output(&args, out)?;
+    if let Some(r) = &args.render {
+        if is_same_file(r, out) || args.input.as_ref().is_some_and(|i| is_same_file(i, r)) {
+            return Err(format!(
+                "--render {} is the input or the output",
+                r.display()
+            ));
+        }
+        if r.exists() && !args.force {
+            return Err(format!(
+                "{} exists (pass --force to replace it)",
+                r.display()
+            ));
+        }
+        spacetime::render::Format::from_path(r).map_err(|e| format!("--render: {e}"))?;
+    }
     let clip = read_clip(input)?;
     let options = RetargetOptions {
         fps: args.fps,
@@ -131,6 +176,10 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let seconds = start.elapsed().as_secs_f64();
     let quality = measure(&clip, &model, &map, &options, &motion).map_err(|e| e.to_string())?;
     write(&model, &motion, out, format, args.force).map_err(|e| e.to_string())?;
+    if let Some(path) = &args.render {
+        render(&clip, (&model, &map), &motion, &options, path, args.force)?;
+        eprintln!("drew {}", path.display());
+    }
     eprintln!(
         "robot: {} frames of {} onto '{}' ({} joints) at {:.6} fps in {:.3} s ({:.0} frames/s){}",
         motion.len(),
