@@ -53,7 +53,46 @@ enum Command {
     Serve(commands::serve::Args),
 }
 
+/// The exit status of a process whose reader went away (128 + SIGPIPE),
+/// as `yes | head` has.
+const BROKEN_PIPE: u8 = 141;
+
+fn is_broken_pipe(message: &str) -> bool {
+    message.contains("Broken pipe (os error 32)") || message.ends_with("Broken pipe")
+}
+
 fn main() -> ExitCode {
+    // A reader that stops early (`spacetime info - | head`) is not an
+    // error to report: printing to the closed pipe ends the run quietly.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if !(text.starts_with("failed printing to stdout") && is_broken_pipe(text)) {
+            default_hook(info);
+        }
+    }));
+    match std::panic::catch_unwind(run) {
+        Ok(code) => code,
+        Err(payload) => {
+            let text = payload
+                .downcast_ref::<String>()
+                .map(String::as_str)
+                .unwrap_or("");
+            if is_broken_pipe(text) {
+                ExitCode::from(BROKEN_PIPE)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn run() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(a) => commands::demo::run(a),
@@ -74,6 +113,8 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // Writing to a reader that went away (standard output closed).
+        Err(e) if is_broken_pipe(&e) => ExitCode::from(BROKEN_PIPE),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -391,9 +391,13 @@ fn a_full_device_as_output_is_an_error_and_stays_a_device() {
     let Some(full) = full_device(&d) else {
         return;
     };
-    let o = run(&["convert", s(&i.walk), s(&full)]);
-    assert_clean_failure(&o, "convert without --force", &[s(&full), "--force"]);
+    // A device is written to with or without --force (there is no file to
+    // keep): the full one reports its full disk either way.
     for (what, args) in [
+        (
+            "convert without --force",
+            vec!["convert", s(&i.walk), s(&full)],
+        ),
         ("convert", vec!["convert", s(&i.walk), s(&full), "--force"]),
         ("example", vec!["example", "-o", s(&full), "--force"]),
     ] {

@@ -12,10 +12,12 @@ fn quality_reports_json_plots_and_names_bad_files() {
     let walk = d.join("walk.bvh");
     let tall = d.join("tall.bvh");
     assert_ok(&run(&["example", "-o", s(&walk)]), "example");
-    // The edit commands print the one-line summary after the fit report.
+    // The edit commands print the one-line summary after the fit report,
+    // both messages on standard error (standard output is for data).
     let o = run(&["retarget", s(&walk), "--scale", "legs=1.2", "-o", s(&tall)]);
     assert_ok(&o, "retarget");
-    let out = text(&o.stdout);
+    assert!(o.stdout.is_empty(), "{}", text(&o.stdout));
+    let out = text(&o.stderr);
     let last = out.lines().last().unwrap();
     assert!(
         last.starts_with("quality: pop ") && last.contains("bone drift"),

@@ -18,15 +18,22 @@ use crate::Error;
 /// file is put in place by a hard link, which fails if `path` appeared
 /// meanwhile (no race).
 ///
-/// What an existing `path` is matters with `overwrite`:
+/// What `path` is matters:
 ///
-/// * a **symbolic link** to a file is kept: the file it points to is
-///   replaced (the temporary file goes beside that file);
+/// * `-` and `/dev/stdout` are the process's **standard output**, and
+///   `/dev/stderr` its standard error, written directly (whatever the
+///   shell made of them: a pipe, a terminal, a file it redirected to);
 /// * a **character device, FIFO or socket** (`/dev/null`, `/dev/stdout`
-///   on a pipe, `/dev/full`) is written to directly, never replaced by a
-///   regular file (as root a rename would replace `/dev/null` itself);
-///   there is no atomicity to keep there;
+///   on a pipe, `/dev/full`) is written to directly, with or without
+///   `overwrite` (there is no file to keep), never replaced by a regular
+///   file (as root a rename would replace `/dev/null` itself); there is no
+///   atomicity to keep there;
+/// * a **symbolic link** to a file is kept (with `overwrite`): the file it
+///   points to is replaced (the temporary file goes beside that file);
 /// * a **block device** is refused.
+///
+/// [`would_replace`] tells a caller beforehand whether a write without
+/// `overwrite` would be refused.
 ///
 /// After a successful write, temporary files of the same output left
 /// behind by writers that were killed (their process no longer exists)
@@ -58,6 +65,21 @@ pub fn write_atomic(
     write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> Result<(), Error> {
     let path = path.as_ref();
+    if path == Path::new("-") || path == Path::new("/dev/stdout") {
+        // The process's own standard output (whatever the shell made of it:
+        // a pipe, a terminal, a file it truncated or appends to).
+        let stdout = io::stdout();
+        let mut w = BufWriter::with_capacity(1 << 16, stdout.lock());
+        return write(&mut w)
+            .and_then(|()| w.flush())
+            .map_err(|e| io_error(Path::new("<standard output>"), e));
+    }
+    if path == Path::new("/dev/stderr") {
+        let mut w = BufWriter::with_capacity(1 << 16, io::stderr().lock());
+        return write(&mut w)
+            .and_then(|()| w.flush())
+            .map_err(|e| io_error(Path::new("<standard error>"), e));
+    }
     let exists = || {
         io_error(
             path,
@@ -68,9 +90,6 @@ pub fn write_atomic(
         )
     };
     let link = fs::symlink_metadata(path).ok();
-    if !overwrite && link.is_some() {
-        return Err(exists());
-    }
     // What the path leads to (following links), when it exists.
     let target_meta = link.as_ref().and_then(|_| fs::metadata(path).ok());
     if let Some(meta) = &target_meta {
@@ -87,6 +106,9 @@ pub fn write_atomic(
                 ));
             }
         }
+    }
+    if !overwrite && link.is_some() {
+        return Err(exists());
     }
     // A link to an existing file: replace the file, keep the link.
     let resolved;
@@ -183,6 +205,32 @@ fn special_kind(meta: &fs::Metadata) -> Special {
 #[cfg(not(unix))]
 fn special_kind(_meta: &fs::Metadata) -> Special {
     Special::Regular
+}
+
+/// Whether writing `path` without the overwrite option would be refused
+/// because something is there to replace: a file, a link (even a dangling
+/// one) or a folder. `-` and `/dev/stdout` (standard output),
+/// `/dev/stderr`, character devices, FIFOs and sockets are written to, not
+/// replaced: `false`.
+#[must_use]
+pub fn would_replace(path: impl AsRef<Path>) -> bool {
+    let path = path.as_ref();
+    if [
+        Path::new("-"),
+        Path::new("/dev/stdout"),
+        Path::new("/dev/stderr"),
+    ]
+    .contains(&path)
+    {
+        return false;
+    }
+    match fs::symlink_metadata(path) {
+        Err(_) => false,
+        Ok(_) => !matches!(
+            fs::metadata(path).map(|m| special_kind(&m)),
+            Ok(Special::Stream)
+        ),
+    }
 }
 
 /// Writes straight into an existing device or FIFO.
@@ -475,12 +523,15 @@ mod tests {
         use std::os::unix::fs::FileTypeExt;
         // A null device takes anything; a full one reports a full disk.
         // Neither may be replaced by a regular file.
+        // (would_replace: a stream is written to, not replaced.)
         let d = scratch("devices");
         let Some((null, full)) = devices(&d) else {
             return;
         };
-        assert!(write_file_atomic(&null, b"gone", false).is_err(), "exists");
+        // A stream has no file to keep: written with or without overwrite.
+        write_file_atomic(&null, b"gone", false).unwrap();
         write_file_atomic(&null, b"gone", true).unwrap();
+        assert!(!would_replace(&null));
         let e = write_file_atomic(&full, &[b'x'; 1 << 17], true).unwrap_err();
         let Error::Io { path, source } = &e else {
             panic!("{e}")

@@ -27,7 +27,7 @@ mod skeleton;
 mod terrain;
 mod travel;
 
-pub use atomic::{write_atomic, write_file_atomic};
+pub use atomic::{would_replace, write_atomic, write_file_atomic};
 #[cfg(feature = "bench")]
 pub use bench::{
     BaselineReport, BenchOptions, BenchReport, ScenarioReport, TerrainWalkProblem, morphing,

@@ -40,7 +40,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         motion,
     };
     write_clip(&args.output, &out, &[&args.input], args.force)?;
-    println!(
+    eprintln!(
         "wrote {} ({} frames at {:.4} fps)",
         args.output.display(),
         out.motion.len(),

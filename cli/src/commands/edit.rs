@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use spacetime::apps::edit::{EditSpec, edit_clip};
 
-use super::output::{print_levels, read_clip, write_clip};
+use super::output::{eprint_levels, read_clip, write_clip};
 
 /// Arguments of `spacetime edit`.
 #[derive(clap::Args)]
@@ -33,6 +33,7 @@ pub(crate) struct Args {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    super::output::one_stdout(&args.output, args.json)?;
     let clip = read_clip(&args.input)?;
     let text = std::fs::read_to_string(&args.constraints)
         .map_err(|e| format!("{}: {e}", args.constraints.display()))?;
@@ -54,7 +55,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
         );
     } else {
-        println!(
+        eprintln!(
             "{} -> {}: {} constraints on {} frames; initial max error {:.4} % of height {:.3}",
             args.input.display(),
             args.output.display(),
@@ -63,7 +64,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             report.initial_max_error_percent,
             report.height
         );
-        print_levels(&report.levels);
+        eprint_levels(&report.levels);
     }
     let quality = super::quality::edit_summary(&clip, &out, None);
     super::quality::print_edit_summary(quality.as_deref(), args.json);

@@ -33,7 +33,7 @@ pub(crate) struct Args {
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let clip = build(&args)?;
     write_clip(&args.output, &clip, &[], args.force)?;
-    println!(
+    eprintln!(
         "wrote {} ({} joints, {} frames at {:.0} fps)",
         args.output.display(),
         clip.skeleton.len(),

@@ -93,7 +93,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                    "floor": c.floor})
         });
         let out = json!({
-            "file": args.input.display().to_string(),
+            "file": shown(&args.input),
             "joints": sk.joints().iter().map(|j| json!({
                 "name": j.name,
                 "parent": j.parent.map(name),
@@ -128,7 +128,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         );
         return Ok(());
     }
-    println!("file:      {}", args.input.display());
+    println!("file:      {}", shown(&args.input));
     println!(
         "joints:    {} ({} channels per frame, {} End Sites)",
         sk.len(),
@@ -214,4 +214,13 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         println!("  {l}");
     }
     Ok(())
+}
+
+/// The input's name as shown: `-` is standard input.
+fn shown(path: &std::path::Path) -> String {
+    if path == std::path::Path::new("-") {
+        "<standard input>".to_string()
+    } else {
+        path.display().to_string()
+    }
 }

@@ -38,6 +38,7 @@ pub(crate) struct Args {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    super::output::one_stdout(&args.output, args.json)?;
     let mut options = MorphOptions::default();
     for spec in &args.keys {
         let (part, curve) = parse_scale_keys(spec).map_err(|e| e.to_string())?;
@@ -47,7 +48,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     if args.no_limits {
         options = options.limits(None);
     }
-    if args.output.exists() && !args.force {
+    if spacetime::would_replace(&args.output) && !args.force {
         return Err(format!(
             "{}: the file exists (pass --force to replace it)",
             args.output.display()
@@ -63,7 +64,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
         );
     } else {
-        println!(
+        eprintln!(
             "morphed {} -> {}",
             args.input.display(),
             args.output.display()

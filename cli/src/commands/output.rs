@@ -22,12 +22,24 @@ pub(crate) fn write_clip(
     }
     write_bvh_file_atomic(out, clip, force).map_err(|e| {
         let s = e.to_string();
-        if out.exists() && !force {
+        if spacetime::would_replace(out) && !force {
             format!("{s} (pass --force to replace it)")
         } else {
             s
         }
     })
+}
+
+/// Standard output carries one thing: refuses `--json` with an output of
+/// `-` (or `/dev/stdout`), which would interleave the report with the clip.
+pub(crate) fn one_stdout(out: &Path, json: bool) -> Result<(), String> {
+    if json && (out == Path::new("-") || out == Path::new("/dev/stdout")) {
+        return Err(format!(
+            "-o {} and --json both write to standard output; write the clip to a file, or drop --json (the report goes to standard error)",
+            out.display()
+        ));
+    }
+    Ok(())
 }
 
 /// The value of `--levels`: a number of fitting levels, 1 to 30 (clap
@@ -39,9 +51,15 @@ pub(crate) fn parse_levels(s: &str) -> Result<usize, String> {
     }
 }
 
-/// Reads a clip, printing the reader's warnings to stderr.
+/// Reads a clip (`-`: standard input), printing the reader's warnings to
+/// stderr.
 pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
-    let read = spacetime::read_bvh_file(path).map_err(|e| e.to_string())?;
+    let read = if path == Path::new("-") {
+        spacetime::read_bvh(std::io::stdin().lock(), "<standard input>")
+    } else {
+        spacetime::read_bvh_file(path)
+    }
+    .map_err(|e| e.to_string())?;
     for w in &read.warnings {
         eprintln!("warning: {w}");
     }
@@ -49,14 +67,28 @@ pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
 }
 
 /// Prints the per-level table of a fit (the paper's Table 1 columns, the IK
-/// iterations, and the frame of each level's largest error).
+/// iterations, and the frame of each level's largest error) on standard
+/// output: `bench`'s result.
 pub(crate) fn print_levels(levels: &[spacetime::LevelReport]) {
-    println!(
-        "  level  frames/knot  time (ms)  IK iter.  max error (%)  at frame  mean error (%)  max orient. (deg)  at frame"
+    print!("{}", levels_table(levels));
+}
+
+/// The same table on standard error: an edit command's report is a
+/// message (standard output carries only data: `--json`, or the clip when
+/// the output is `-`).
+pub(crate) fn eprint_levels(levels: &[spacetime::LevelReport]) {
+    eprint!("{}", levels_table(levels));
+}
+
+fn levels_table(levels: &[spacetime::LevelReport]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from(
+        "  level  frames/knot  time (ms)  IK iter.  max error (%)  at frame  mean error (%)  max orient. (deg)  at frame\n",
     );
     let frame = |f: Option<usize>| f.map_or_else(|| "-".to_owned(), |f| f.to_string());
     for (k, l) in levels.iter().enumerate() {
-        println!(
+        let _ = writeln!(
+            s,
             "  {:>5}  {:>11}  {:>9.3}  {:>8}  {:>13.4}  {:>8}  {:>14.4}  {:>17.3}  {:>8}",
             k + 1,
             l.frames_per_knot,
@@ -69,11 +101,12 @@ pub(crate) fn print_levels(levels: &[spacetime::LevelReport]) {
             frame(l.max_orientation_error_frame),
         );
     }
+    s
 }
 
 /// A fit's constraint count, initial error and per-level table.
 pub(crate) fn print_fit(report: &spacetime::FitReport) {
-    println!(
+    eprintln!(
         "  {} constraints on {} frames; error before level 1 {:.4} % of height {:.3}{}",
         report.constraints,
         report.constrained_frames,
@@ -83,5 +116,5 @@ pub(crate) fn print_fit(report: &spacetime::FitReport) {
             .initial_max_error_frame
             .map_or_else(String::new, |f| format!(" (at frame {f})"))
     );
-    print_levels(&report.levels);
+    eprint_levels(&report.levels);
 }

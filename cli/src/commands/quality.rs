@@ -68,7 +68,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                     out.display()
                 ));
             }
-            if out.exists() && !args.force {
+            if spacetime::would_replace(out) && !args.force {
                 return Err(format!(
                     "{} exists (pass --force to replace it)",
                     out.display()
@@ -211,10 +211,9 @@ pub(crate) const TRANSITION_NOTE: &str =
 
 /// Prints an edit command's quality line after its fit report: on stdout,
 /// or on stderr under `--json` so that stdout stays one JSON document.
-pub(crate) fn print_edit_summary(line: Option<&str>, json: bool) {
-    match (line, json) {
-        (Some(l), false) => println!("{l}"),
-        (Some(l), true) => eprintln!("{l}"),
-        (None, _) => {}
+pub(crate) fn print_edit_summary(line: Option<&str>, _json: bool) {
+    // A message: standard error (standard output carries data only).
+    if let Some(l) = line {
+        eprintln!("{l}");
     }
 }

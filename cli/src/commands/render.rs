@@ -74,7 +74,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         }
     }
     let format = Format::from_path(out).map_err(|e| e.to_string())?;
-    if !args.force && out.exists() {
+    if !args.force && spacetime::would_replace(out) {
         return Err(format!(
             "{} exists (pass --force to replace it)",
             out.display()
@@ -82,7 +82,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     }
     let write_err = |e: spacetime::Error| {
         let s = e.to_string();
-        if out.exists() && !args.force {
+        if spacetime::would_replace(out) && !args.force {
             format!("{s} (pass --force to replace it)")
         } else {
             s

@@ -11,7 +11,7 @@ use spacetime::apps::retarget::{
 };
 
 use super::batch::{Done, run_batch};
-use super::output::{print_levels, read_clip, write_clip};
+use super::output::{eprint_levels, read_clip, write_clip};
 use crate::frames::parse_frame_range;
 
 /// Arguments of `spacetime retarget`.
@@ -72,6 +72,7 @@ struct Job {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    super::output::one_stdout(&args.output, args.json)?;
     let (target, target_path) = match (&args.target, &args.scale) {
         (Some(p), _) => (
             RetargetTarget::Skeleton(read_clip(p)?.skeleton),
@@ -200,8 +201,8 @@ fn report_json(input: &Path, output: &Path, r: &RetargetReport) -> serde_json::V
 }
 
 fn print_report(input: &Path, output: &Path, r: &RetargetReport) {
-    println!("{} -> {}", input.display(), output.display());
-    println!(
+    eprintln!("{} -> {}", input.display(), output.display());
+    eprintln!(
         "matched {} joints, {} target joints unmatched{}",
         r.matched.len(),
         r.unmatched_target.len(),
@@ -211,13 +212,13 @@ fn print_report(input: &Path, output: &Path, r: &RetargetReport) {
             format!(" (identity rotations): {}", r.unmatched_target.join(", "))
         }
     );
-    println!(
+    eprintln!(
         "leg ratio {:.4}, height {:.3} -> {:.3}, {} contacts, {} pinned frames",
         r.leg_ratio, r.source_height, r.target_height, r.contacts, r.pinned_frames
     );
-    println!(
+    eprintln!(
         "initial max error {:.3} % of height",
         r.fit.initial_max_error_percent
     );
-    print_levels(&r.fit.levels);
+    eprint_levels(&r.fit.levels);
 }

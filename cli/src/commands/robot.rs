@@ -40,6 +40,10 @@ pub(crate) struct Args {
         required_unless_present = "print_map"
     )]
     output: Option<PathBuf>,
+    /// The output's format (csv, json, npz or bvh), where its name does not
+    /// say (`-o -` is standard output, CSV by default).
+    #[arg(long, value_name = "FORMAT")]
+    format: Option<String>,
     /// Output frame rate (the clip is resampled); default the clip's.
     #[arg(long, value_name = "F")]
     fps: Option<f64>,
@@ -84,12 +88,17 @@ fn load(args: &Args) -> Result<(RobotModel, RobotMap), String> {
 }
 
 fn check_output(args: &Args, out: &Path) -> Result<Format, String> {
-    let format = Format::from_path(out).ok_or_else(|| {
-        format!(
-            "-o {}: the extension must be .csv, .json, .npz or .bvh",
-            out.display()
-        )
-    })?;
+    let format = match &args.format {
+        Some(f) => Format::from_path(Path::new(&format!("x.{f}")))
+            .ok_or_else(|| format!("--format {f}: expected csv, json, npz or bvh"))?,
+        None if out == Path::new("-") => Format::Csv,
+        None => Format::from_path(out).ok_or_else(|| {
+            format!(
+                "-o {}: the extension must be .csv, .json, .npz or .bvh (or give --format)",
+                out.display()
+            )
+        })?,
+    };
     let inputs = [args.input.as_ref(), Some(&args.urdf), args.map.as_ref()];
     if inputs.into_iter().flatten().any(|i| is_same_file(i, out)) {
         return Err(format!(
@@ -97,7 +106,7 @@ fn check_output(args: &Args, out: &Path) -> Result<Format, String> {
             out.display()
         ));
     }
-    if out.exists() && !args.force && out.is_file() {
+    if spacetime::would_replace(out) && !args.force {
         return Err(format!(
             "{} exists (pass --force to replace it)",
             out.display()
@@ -141,6 +150,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         return Err("give the clip and -o OUT (or --print-map)".into());
     };
     let format = check_output(&args, out)?;
+    super::output::one_stdout(out, args.json)?;
     if let Some(r) = &args.render {
         if is_same_file(r, out) || args.input.as_ref().is_some_and(|i| is_same_file(i, r)) {
             return Err(format!(
@@ -148,7 +158,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                 r.display()
             ));
         }
-        if r.exists() && !args.force {
+        if spacetime::would_replace(r) && !args.force {
             return Err(format!(
                 "{} exists (pass --force to replace it)",
                 r.display()

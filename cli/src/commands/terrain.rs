@@ -10,7 +10,7 @@ use spacetime::apps::terrain::{
 use spacetime::{FitReport, Terrain};
 
 use super::batch::{Done, run_batch};
-use super::output::{print_levels, read_clip, write_clip};
+use super::output::{eprint_levels, read_clip, write_clip};
 
 /// Arguments of `spacetime terrain`.
 #[derive(clap::Args)]
@@ -139,6 +139,7 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    super::output::one_stdout(&args.output, args.json)?;
     let opts = options(&args)?;
     if let Some(dir) = &args.batch {
         let force = args.force;
@@ -172,7 +173,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             scene.display()
         ));
     }
-    if !args.force && args.output.exists() {
+    if !args.force && spacetime::would_replace(&args.output) {
         return Err(format!(
             "{} exists (pass --force to replace it)",
             args.output.display()
@@ -227,8 +228,8 @@ fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditIn
         .iter()
         .map(|c| c.tilt_degrees)
         .fold(0.0, f64::max);
-    println!("{} -> {}", input.display(), output.display());
-    println!(
+    eprintln!("{} -> {}", input.display(), output.display());
+    eprintln!(
         "  {} foot contacts lifted {:.3} .. {:.3} ({:.1} .. {:.1} % of height {:.3}), max tilt {:.1}°",
         info.contacts.len(),
         lo,
@@ -238,9 +239,9 @@ fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditIn
         info.height,
         tilt
     );
-    println!(
+    eprintln!(
         "  {} constraints on {} frames ({} frames under doorways); initial max error {:.4} %",
         r.constraints, r.constrained_frames, info.doorway_frames, r.initial_max_error_percent
     );
-    print_levels(&r.levels);
+    eprint_levels(&r.levels);
 }

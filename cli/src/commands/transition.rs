@@ -44,6 +44,7 @@ pub(crate) struct Args {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    super::output::one_stdout(&args.output, args.json)?;
     let mut options = TransitionOptions::default();
     options.at = args.at;
     options.window = args.window;
@@ -52,7 +53,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     if args.no_limits {
         options.limits = None;
     }
-    if args.output.exists() && !args.force {
+    if spacetime::would_replace(&args.output) && !args.force {
         return Err(format!(
             "{}: the file exists (pass --force to replace it)",
             args.output.display()
@@ -74,14 +75,14 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
         );
     } else {
-        println!(
+        eprintln!(
             "{} -> {} -> {}: {} frames",
             args.a.display(),
             args.b.display(),
             args.output.display(),
             info.frames
         );
-        println!(
+        eprintln!(
             "  window A frames {}..{} ↔ B frames {}..{}; left-foot contact start A {} ↔ B {}{}",
             info.window_start,
             info.window_start + info.window_frames,
@@ -95,7 +96,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                 " (no contact start to align: window centre used)"
             }
         );
-        println!(
+        eprintln!(
             "  B turned {:.2}° about the vertical and moved by ({:.3}, {:.3}){}; {} heel contacts held",
             info.heading_degrees,
             info.translation_xz[0],

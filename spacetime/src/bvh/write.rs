@@ -283,6 +283,10 @@ pub fn write_bvh_file_atomic(
 /// folder and file name.
 #[must_use]
 pub fn is_same_file(a: impl AsRef<Path>, b: impl AsRef<Path>) -> bool {
+    // `-` is a stream (standard input or output), never a file.
+    if a.as_ref() == Path::new("-") || b.as_ref() == Path::new("-") {
+        return false;
+    }
     fn resolve(p: &Path) -> Option<PathBuf> {
         if let Ok(c) = fs::canonicalize(p) {
             return Some(c);
