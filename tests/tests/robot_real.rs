@@ -175,6 +175,15 @@ fn bin() -> Option<PathBuf> {
     tests::spacetime_binary()
 }
 
+/// The G1, the B09 walk and the binary, when all three are there.
+fn g1_b09_binary() -> Option<(PathBuf, PathBuf, PathBuf)> {
+    Some((
+        tests::g1_urdf()?,
+        tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh")?,
+        bin()?,
+    ))
+}
+
 fn out_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("spacetime-robot-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -620,11 +629,7 @@ fn renamed_and_reordered_g1_gives_the_same_map_and_motion() {
 
 #[test]
 fn bad_urdf_files_are_refused_naming_the_element_and_nothing_is_written() {
-    let (Some(urdf), Some(clip), Some(b)) = (
-        tests::g1_urdf(),
-        tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
-        bin(),
-    ) else {
+    let Some((urdf, clip, b)) = g1_b09_binary() else {
         return;
     };
     let text = std::fs::read_to_string(&urdf).unwrap();
@@ -665,11 +670,7 @@ fn bad_urdf_files_are_refused_naming_the_element_and_nothing_is_written() {
 /// tenth of the human's height of the human's ankles, in the clip's units.
 #[test]
 fn the_robot_is_drawn_where_the_human_walks() {
-    let (Some(urdf), Some(clip), Some(b)) = (
-        tests::g1_urdf(),
-        tests::mocap_clip("accad_f1_B09_walk_turn_left90.bvh"),
-        bin(),
-    ) else {
+    let Some((urdf, clip, b)) = g1_b09_binary() else {
         return;
     };
     let dir = out_dir("render");
