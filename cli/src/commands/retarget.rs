@@ -16,6 +16,9 @@ use crate::frames::parse_frame_range;
 
 /// Arguments of `spacetime retarget`.
 #[derive(clap::Args)]
+// One of --target and --scale, and only one: clap names both when neither
+// is given.
+#[command(group(clap::ArgGroup::new("character").required(true).args(["target", "scale"])))]
 pub(crate) struct Args {
     /// The clip to retarget (omit with --batch).
     #[arg(required_unless_present = "batch", conflicts_with = "batch")]
@@ -24,12 +27,7 @@ pub(crate) struct Args {
     #[arg(long, value_name = "DIR")]
     batch: Option<PathBuf>,
     /// A BVH file whose skeleton (hierarchy) is the target character.
-    #[arg(
-        long,
-        value_name = "SKELETON.bvh",
-        required_unless_present = "scale",
-        conflicts_with = "scale"
-    )]
+    #[arg(long, value_name = "SKELETON.bvh")]
     target: Option<PathBuf>,
     /// Per-part scale factors of the source skeleton: parts all, legs, arms, spine, head.
     #[arg(long, value_name = "legs=1.2,arms=0.9,spine=0.8")]

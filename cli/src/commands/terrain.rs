@@ -27,8 +27,9 @@ pub(crate) struct Args {
     /// Every .bvh of this folder, in parallel, into the folder given by -o.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["input", "scene"])]
     batch: Option<PathBuf>,
-    /// Random terrain seed.
-    #[arg(long, default_value_t = 1)]
+    /// Random terrain seed: any integer (a negative one is taken as its
+    /// 64-bit two's complement, so every integer names its own terrain).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = parse_seed)]
     seed: u64,
     /// Random terrain amplitude: control heights within ± this fraction of the character height.
     #[arg(long, default_value_t = 0.15)]
@@ -74,6 +75,12 @@ pub(crate) struct Args {
     /// ranges widened by 15°; `spacetime info` lists them).
     #[arg(long)]
     no_limits: bool,
+}
+
+fn parse_seed(s: &str) -> Result<u64, String> {
+    s.parse::<u64>()
+        .or_else(|_| s.parse::<i64>().map(|v| v as u64))
+        .map_err(|_| format!("'{s}' is not an integer seed"))
 }
 
 fn parse_pair(s: &str) -> Result<(f64, f64), String> {
@@ -229,16 +236,26 @@ fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditIn
         .map(|c| c.tilt_degrees)
         .fold(0.0, f64::max);
     eprintln!("{} -> {}", input.display(), output.display());
-    eprintln!(
-        "  {} foot contacts lifted {:.3} .. {:.3} ({:.1} .. {:.1} % of height {:.3}), max tilt {:.1}°",
-        info.contacts.len(),
-        lo,
-        hi,
-        100.0 * lo / info.height,
-        100.0 * hi / info.height,
-        info.height,
-        tilt
-    );
+    if info.contacts.is_empty() {
+        eprintln!("  no foot contacts: nothing stands on the terrain");
+    } else {
+        eprintln!(
+            "  {} foot contacts lifted {:.3} .. {:.3} ({:.1} .. {:.1} % of height {:.3}), max tilt {:.1}°",
+            info.contacts.len(),
+            lo,
+            hi,
+            100.0 * lo / info.height,
+            100.0 * hi / info.height,
+            info.height,
+            tilt
+        );
+        if hi - lo > 0.5 * info.height {
+            eprintln!(
+                "warning: the planted feet's heights span {:.0} % of the character's height; a terrain that steep is more climbing than walking (lower --amplitude)",
+                100.0 * (hi - lo) / info.height
+            );
+        }
+    }
     eprintln!(
         "  {} constraints on {} frames ({} frames under doorways); initial max error {:.4} %",
         r.constraints, r.constrained_frames, info.doorway_frames, r.initial_max_error_percent

@@ -1,7 +1,8 @@
-//! Pipes (#20): `-` is standard input for an input and standard output
-//! for an output, `/dev/stdout` is written without `--force` whatever the
-//! shell made of it, messages go to standard error, and a reader that
-//! stops early ends the run quietly.
+//! Command-line conventions (#20). Pipes: `-` is standard input for an
+//! input and standard output for an output, `/dev/stdout` is written
+//! without `--force` whatever the shell made of it, messages go to
+//! standard error, and a reader that stops early ends the run quietly.
+//! Messages that name what is wrong.
 #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
 mod common;
@@ -149,4 +150,77 @@ fn a_reader_that_stops_early_ends_the_run_quietly() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(!err.contains("error"), "{err}");
     assert_eq!(o.status.code(), Some(141), "{err}");
+}
+
+/// Messages that said the wrong thing (#20): the retarget's missing
+/// character names both ways to give one, a negative seed is a seed, and
+/// a terrain steeper than a walk says so.
+#[test]
+fn messages_say_what_is_wrong() {
+    let d = scratch("messages");
+    let (p, _) = walk(&d);
+    let out = d.join("o.bvh");
+    let o = run(&["retarget", p.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o.stderr);
+    assert!(e.contains("--target") && e.contains("--scale"), "{e}");
+    // --seed -3 is the seed 2^64 − 3.
+    let a = d.join("a.bvh");
+    let b = d.join("b.bvh");
+    let o = run(&[
+        "terrain",
+        p.to_str().unwrap(),
+        "--seed",
+        "-3",
+        "-o",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o = run(&[
+        "terrain",
+        p.to_str().unwrap(),
+        "--seed",
+        "18446744073709551613",
+        "-o",
+        b.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let o = run(&[
+        "terrain",
+        p.to_str().unwrap(),
+        "--seed",
+        "x",
+        "-o",
+        b.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(
+        text(&o.stderr).contains("'x' is not an integer seed"),
+        "{}",
+        text(&o.stderr)
+    );
+    // A terrain five times the default amplitude warns; the default does not.
+    let o = run(&[
+        "terrain",
+        p.to_str().unwrap(),
+        "--amplitude",
+        "5",
+        "-o",
+        b.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(
+        text(&o.stderr).contains("warning: the planted feet's heights span"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = run(&[
+        "terrain",
+        p.to_str().unwrap(),
+        "-o",
+        b.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(!text(&o.stderr).contains("warning:"), "{}", text(&o.stderr));
 }
