@@ -109,6 +109,30 @@ fn extra_data_lines_warn_but_do_not_fail() {
     assert!(w.to_string().starts_with("<input>:21:1: warning: "), "{w}");
 }
 
+/// Some tools write a joint's rest rotation after its OFFSET, six numbers
+/// on the line, and read back the first three (#20): so does this reader,
+/// with a warning naming the joint; four or five numbers stay an error.
+#[test]
+fn a_six_number_offset_reads_its_first_three_with_a_warning() {
+    let text = GOOD.replace("\t\tOFFSET 0 10 0\n", "\t\tOFFSET 0 10 0 0.0 90.0 0.0\n");
+    let r = read_bvh_str(&text).unwrap();
+    assert_eq!(
+        r.clip.skeleton.joint(1).offset,
+        glam::DVec3::new(0.0, 10.0, 0.0)
+    );
+    assert_eq!(r.warnings.len(), 1);
+    let w = &r.warnings[0];
+    assert_eq!((w.line, w.column), (8, 17));
+    assert!(
+        w.what.contains("'Chest'") && w.what.contains("six numbers"),
+        "{w}"
+    );
+    let good = read_bvh_str(GOOD).unwrap();
+    assert_eq!(r.clip.motion.poses(), good.clip.motion.poses());
+    let text = GOOD.replace("\t\tOFFSET 0 10 0\n", "\t\tOFFSET 0 10 0 0.0 90.0\n");
+    assert_error(&text, 8, 17, "unknown keyword '0.0'");
+}
+
 #[test]
 fn wrong_channel_count_on_a_frame_line() {
     // Too few: the column is one past the end of the line.

@@ -45,7 +45,9 @@
 //! the joint's opening brace). Every error names the line and column and what
 //! was expected. A file with fewer data lines than `Frames:` declares is an
 //! error (a truncated file is not a shorter clip); extra data lines after
-//! the declared frames are ignored with a [`Warning`]. Values must be
+//! the declared frames are ignored with a [`Warning`], and so are three
+//! more numbers on an OFFSET line (some tools write the joint's rest
+//! rotation there, and their readers take the first three). Values must be
 //! finite and at most 10¹² in magnitude, and the frame time at least
 //! 10⁻¹² s.
 //!

@@ -179,6 +179,35 @@ impl<R: BufRead> Reader<R> {
         Ok((name.to_owned(), brace))
     }
 
+    /// Some tools write a joint's rest rotation after its OFFSET (six
+    /// numbers on the line) and their own readers use the first three: so
+    /// does this one, with a warning, when exactly three more numbers
+    /// follow on the OFFSET's line.
+    fn rest_rotation_after_offset(&mut self, joint: &str) {
+        let rest = String::from_utf8_lossy(self.lex.line_bytes()).into_owned();
+        let words: Vec<&str> = rest.split_ascii_whitespace().collect();
+        if words.len() == 3
+            && words
+                .iter()
+                .all(|w| w.parse::<f64>().is_ok_and(f64::is_finite))
+        {
+            let first = self.lex.next_in_line();
+            let _ = self.lex.next_in_line();
+            let _ = self.lex.next_in_line();
+            if let Some(t) = first {
+                self.warnings.push(Warning {
+                    file: self.lex.file().to_owned(),
+                    line: t.line,
+                    column: t.column,
+                    what: format!(
+                        "the OFFSET of '{joint}' has six numbers; read the first three as the offset and ignored the rest ({})",
+                        words.join(" ")
+                    ),
+                });
+            }
+        }
+    }
+
     /// Three numbers after OFFSET.
     fn vec3(&mut self, what: &str) -> Result<DVec3, Error> {
         let mut v = [0.0; 3];
@@ -246,6 +275,7 @@ impl<R: BufRead> Reader<R> {
                 }
                 let what = format!("the OFFSET of '{}'", joints[j].name);
                 joints[j].offset = self.vec3(&what)?;
+                self.rest_rotation_after_offset(&joints[j].name);
                 if let Some(top) = stack.last_mut() {
                     top.2 = true;
                 }
