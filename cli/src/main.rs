@@ -45,6 +45,8 @@ enum Command {
     Edit(commands::edit::Args),
     /// How an edit changed a motion: foot slide and depth, pops, accelerations, bone drift.
     Quality(commands::quality::Args),
+    /// Export a clip as glTF 2.0 (.glb or .gltf) for game engines and web viewers.
+    Export(commands::export::Args),
     /// Retarget a human clip onto a humanoid robot (URDF): CSV/JSON/NPZ/BVH joint trajectories.
     Robot(commands::robot::Args),
     /// Draw clips (original ghosted under edits) to PNG, SVG or GIF.
@@ -108,6 +110,7 @@ fn run() -> ExitCode {
         Command::Edit(a) => commands::edit::run(a),
         Command::Quality(a) => commands::quality::run(a),
         Command::Robot(a) => commands::robot::run(a),
+        Command::Export(a) => commands::export::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Serve(a) => commands::serve::run(a),
     };

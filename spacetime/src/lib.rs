@@ -16,6 +16,8 @@ mod fit;
 #[cfg(feature = "bench")]
 mod fit_global;
 mod fk;
+#[cfg(feature = "gltf")]
+pub mod gltf;
 mod height;
 mod humanoid;
 pub mod ik;

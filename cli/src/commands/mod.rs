@@ -8,6 +8,7 @@ pub(crate) mod convert;
 pub(crate) mod demo;
 pub(crate) mod edit;
 pub(crate) mod example;
+pub(crate) mod export;
 pub(crate) mod info;
 pub(crate) mod morph;
 mod output;

@@ -1,0 +1,91 @@
+//! `spacetime export IN.bvh OUT.glb|OUT.gltf [--unit cm|m|in|auto |
+//! --metres-per-unit X]`: the clip as glTF 2.0 for game engines and web
+//! viewers (node hierarchy, rest pose, one animation).
+
+use std::path::{Path, PathBuf};
+
+use spacetime::gltf::{GltfOptions, guess_metres_per_unit, to_glb, to_gltf_text};
+use spacetime::{is_same_file, would_replace, write_file_atomic};
+
+use super::output::read_clip;
+
+/// Arguments of `spacetime export`.
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    /// The clip (BVH; `-` for standard input).
+    input: PathBuf,
+    /// The glTF file: .glb (binary) or .gltf (JSON, buffer embedded).
+    output: PathBuf,
+    /// The clip's unit: cm, m, in, or auto (from the character height:
+    /// 100–250 cm, 1–2.5 m, 40–100 in, else scaled to 1.7 m).
+    #[arg(long, default_value = "auto", conflicts_with = "metres_per_unit")]
+    unit: String,
+    /// Metres per clip unit, instead of --unit.
+    #[arg(long, value_name = "X")]
+    metres_per_unit: Option<f64>,
+    /// Replace an existing output.
+    #[arg(long)]
+    force: bool,
+}
+
+pub(crate) fn run(args: Args) -> Result<(), String> {
+    let out = &args.output;
+    let binary = match out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+    {
+        Some(e) if e == "glb" => true,
+        Some(e) if e == "gltf" => false,
+        _ => {
+            return Err(format!(
+                "{}: the output must be a .glb or a .gltf file",
+                out.display()
+            ));
+        }
+    };
+    if is_same_file(&args.input, out) {
+        return Err(format!("output {} is the input file", out.display()));
+    }
+    if would_replace(out) && !args.force {
+        return Err(format!(
+            "{} exists (pass --force to replace it)",
+            out.display()
+        ));
+    }
+    let clip = read_clip(&args.input)?;
+    let unit = match (args.metres_per_unit, args.unit.as_str()) {
+        (Some(x), _) => x,
+        (None, "cm") => 0.01,
+        (None, "m") => 1.0,
+        (None, "in") => 0.0254,
+        (None, "auto") => guess_metres_per_unit(spacetime::character_height(
+            &clip.skeleton,
+            Some(&clip.motion),
+        )),
+        (None, other) => return Err(format!("--unit {other}: expected cm, m, in or auto")),
+    };
+    let options = GltfOptions {
+        metres_per_unit: Some(unit),
+    };
+    let bytes = if binary {
+        to_glb(&clip, &options).map_err(|e| e.to_string())?
+    } else {
+        to_gltf_text(&clip, &options)
+            .map_err(|e| e.to_string())?
+            .into_bytes()
+    };
+    write_file_atomic(out, &bytes, args.force).map_err(|e| e.to_string())?;
+    eprintln!(
+        "wrote {} ({} joints, {} frames at {:.4} fps, {unit} m per unit)",
+        shown(out),
+        clip.skeleton.len(),
+        clip.motion.len(),
+        clip.motion.fps()
+    );
+    Ok(())
+}
+
+fn shown(p: &Path) -> String {
+    p.display().to_string()
+}
