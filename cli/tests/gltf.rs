@@ -54,6 +54,21 @@ fn the_khronos_validator_finds_no_error_and_no_warning() {
             files.push(out);
         }
     }
+    // An edit command writes glTF when its output says .glb.
+    let edited = d.join("tall.glb");
+    let walk = d.join("walk.bvh");
+    assert_ok(
+        &run(&[
+            "retarget",
+            s(&walk),
+            "--scale",
+            "legs=1.2",
+            "-o",
+            s(&edited),
+        ]),
+        "retarget -o tall.glb",
+    );
+    files.push(edited);
     let o = Command::new("node")
         .arg("validate-gltf.mjs")
         .args(&files)
@@ -238,6 +253,34 @@ fn the_joints_of_the_file_stand_where_positions_puts_them() {
                     "every joint and End Site"
                 );
             }
+        }
+    }
+}
+
+/// `-o out.glb` on an edit command carries the same motion as its BVH.
+#[test]
+fn an_edit_written_as_glb_is_the_edit() {
+    let d = scratch("gltf-edit");
+    let walk = d.join("walk.bvh");
+    assert_ok(&run(&["example", "-o", s(&walk)]), "example");
+    let bvh = d.join("tall.bvh");
+    let glb = d.join("tall.glb");
+    for out in [&bvh, &glb] {
+        assert_ok(
+            &run(&["retarget", s(&walk), "--scale", "legs=1.2", "-o", s(out)]),
+            "retarget",
+        );
+    }
+    let via = d.join("via.glb");
+    assert_ok(&run(&["export", s(&bvh), s(&via)]), "export");
+    // The edit's own glTF and the export of its BVH agree to the BVH
+    // text's rounding (6 decimals) in float32.
+    let (a, abin) = read_gltf(&glb);
+    let (b, bbin) = read_gltf(&via);
+    for f in [0, 100, 200] {
+        for ((na, pa), (nb, pb)) in positions(&a, &abin, f).iter().zip(positions(&b, &bbin, f)) {
+            assert_eq!(na, &nb);
+            assert!(pa.distance(pb) < 1e-5, "frame {f} {na}: {pa} vs {pb}");
         }
     }
 }

@@ -4,8 +4,9 @@ use std::path::Path;
 
 use spacetime::{Clip, is_same_file, write_bvh_file_atomic};
 
-/// Writes `clip` to `out` atomically; refuses to write onto any of
-/// `inputs`, and to replace an existing file unless `force`.
+/// Writes `clip` to `out` atomically (BVH, or glTF when `out` ends in
+/// `.glb` or `.gltf`); refuses to write onto any of `inputs`, and to
+/// replace an existing file unless `force`.
 pub(crate) fn write_clip(
     out: &Path,
     clip: &Clip,
@@ -19,6 +20,35 @@ pub(crate) fn write_clip(
                 out.display()
             ));
         }
+    }
+    // An output named .glb or .gltf is written as glTF (the clip's unit
+    // guessed from its height, as `spacetime export` does by default).
+    let gltf = match out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+    {
+        Some(e) if e == "glb" => Some(true),
+        Some(e) if e == "gltf" => Some(false),
+        _ => None,
+    };
+    if let Some(binary) = gltf {
+        let options = spacetime::gltf::GltfOptions::default();
+        let bytes = if binary {
+            spacetime::gltf::to_glb(clip, &options).map_err(|e| e.to_string())?
+        } else {
+            spacetime::gltf::to_gltf_text(clip, &options)
+                .map_err(|e| e.to_string())?
+                .into_bytes()
+        };
+        return spacetime::write_file_atomic(out, &bytes, force).map_err(|e| {
+            let s = e.to_string();
+            if spacetime::would_replace(out) && !force {
+                format!("{s} (pass --force to replace it)")
+            } else {
+                s
+            }
+        });
     }
     write_bvh_file_atomic(out, clip, force).map_err(|e| {
         let s = e.to_string();
