@@ -305,3 +305,83 @@ fn bad_outputs_are_refused() {
     assert!(text(&o.stderr).contains("--force"), "{}", text(&o.stderr));
     assert_eq!(std::fs::read(&glb).unwrap(), before);
 }
+
+/// three.js's GLTFLoader in Chromium loads an export, finds its animation
+/// and, played to a few frames, puts the feet and the head where
+/// `spacetime positions` does (to 0.1 mm). Needs Node.js, Chromium and
+/// `npm ci --prefix e2e` (playwright-core, three); skipped without them
+/// except under `CI=true`.
+#[test]
+fn three_js_loads_and_plays_the_export() {
+    let e2e = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../e2e");
+    let ci = std::env::var("CI").is_ok_and(|v| v == "true");
+    let missing = |what: &str| {
+        assert!(!ci, "three.js glTF test: {what}; under CI=true it must run");
+        eprintln!("SKIPPED: three.js glTF test: {what}");
+    };
+    let chromium = std::env::var_os("CHROMIUM")
+        .map_or_else(|| PathBuf::from("/usr/bin/chromium"), PathBuf::from);
+    if Command::new("node").arg("--version").output().is_err() {
+        return missing("node is not installed");
+    }
+    if !chromium.is_file() {
+        return missing("chromium is not installed");
+    }
+    if !e2e.join("node_modules/three").is_dir()
+        || !e2e.join("node_modules/playwright-core").is_dir()
+    {
+        return missing("three or playwright-core is not installed (npm ci --prefix e2e)");
+    }
+    let d = scratch("gltf-three");
+    let walk = d.join("walk.bvh");
+    assert_ok(&run(&["example", "-o", s(&walk)]), "example");
+    let glb = d.join("walk.glb");
+    assert_ok(&run(&["export", s(&walk), s(&glb)]), "export");
+    let clip = spacetime::read_bvh_file(&walk).unwrap().clip;
+    let unit = spacetime::gltf::guess_metres_per_unit(spacetime::character_height(
+        &clip.skeleton,
+        Some(&clip.motion),
+    ));
+    let n = clip.motion.len();
+    let o = run(&[
+        "positions",
+        s(&walk),
+        "--frames",
+        &format!("0,{},{}", n / 2, n - 1),
+        "--json",
+    ]);
+    assert_ok(&o, "positions");
+    let want: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mut checks = Vec::new();
+    for f in [0, n / 2, n - 1] {
+        for joint in ["LeftFoot", "RightToeBase_end", "Head"] {
+            let p = &want["positions"][f.to_string()][joint];
+            let p: Vec<f64> = (0..3).map(|k| p[k].as_f64().unwrap() * unit).collect();
+            checks.push(serde_json::json!({"frame": f, "joint": joint, "position": p}));
+        }
+    }
+    let expect = d.join("expect.json");
+    std::fs::write(
+        &expect,
+        serde_json::json!({"frame_time": clip.motion.frame_time(), "frames": n, "checks": checks})
+            .to_string(),
+    )
+    .unwrap();
+    let o = Command::new("node")
+        .arg("gltf.test.mjs")
+        .arg(&glb)
+        .arg(&expect)
+        .current_dir(&e2e)
+        .env("CHROMIUM", &chromium)
+        .output()
+        .unwrap();
+    let out = text(&o.stdout);
+    assert!(o.status.success(), "{out}\n{}", text(&o.stderr));
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(r["animations"], 1, "{r}");
+    let duration = (n - 1) as f64 * clip.motion.frame_time();
+    assert!(
+        (r["duration"].as_f64().unwrap() - duration).abs() < 1e-4,
+        "{r}"
+    );
+}
