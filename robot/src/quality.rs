@@ -139,9 +139,10 @@ pub fn measure(
     let ground = options.ground;
     for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let rf = crate::retarget::robot_foot(model, map, k);
-        let pts = foot_points(model, map, k);
+        let pts = &rf.points;
         let world = |f: usize, p: DVec3| frames[f][rf.link].apply(p);
         let fc = contacts.foot(foot);
+        let toe = crate::retarget::toe_kind(fc);
         let planted = |kind: FootPointKind, f: usize| {
             fc.points.iter().any(|p| p.kind == kind && p.is_planted(f))
         };
@@ -152,18 +153,15 @@ pub fn measure(
                 .fold(f64::INFINITY, f64::min)
                 - ground;
             q.penetration_cm = q.penetration_cm.max(-100.0 * low);
-            if planted(FootPointKind::Heel, f) && planted(FootPointKind::Ball, f) {
+            if planted(FootPointKind::Heel, f) && planted(toe, f) {
                 q.float_cm = q.float_cm.max(100.0 * low);
             }
         }
         for r in &fc.foot {
             let flat: Vec<usize> = (r.start..r.end.min(n))
-                .filter(|&f| planted(FootPointKind::Heel, f) && planted(FootPointKind::Ball, f))
+                .filter(|&f| planted(FootPointKind::Heel, f) && planted(toe, f))
                 .collect();
-            for (u, kind) in [
-                (rf.heel, FootPointKind::Heel),
-                (rf.toe, FootPointKind::Ball),
-            ] {
+            for (u, kind) in [(rf.heel, FootPointKind::Heel), (rf.toe, toe)] {
                 // The flat frames, and every frame its own point is planted.
                 let held: Vec<usize> = (r.start..r.end.min(n))
                     .filter(|&f| planted(kind, f))
@@ -214,26 +212,4 @@ pub fn measure(
     q.feet_error_cm = stats([map.legs[0].lower, map.legs[1].lower], true);
     q.hands_error_cm = stats([map.arms[0].lower, map.arms[1].lower], false);
     Ok(q)
-}
-
-/// The contact points of a foot (its lower link and the links below it),
-/// in the lower link's frame.
-fn foot_points(model: &RobotModel, map: &RobotMap, k: usize) -> Vec<DVec3> {
-    let link = map.legs[k].lower;
-    let rest = model.forward(&Frame::IDENTITY, &model.neutral());
-    let rl = rest[link];
-    let mut pts = Vec::new();
-    for (i, l) in model.links().iter().enumerate() {
-        if model.is_ancestor_or_self(link, i) {
-            pts.extend(
-                l.contact_points
-                    .iter()
-                    .map(|&p| rl.rotation.conjugate() * (rest[i].apply(p) - rl.translation)),
-            );
-        }
-    }
-    if pts.is_empty() {
-        pts.push(DVec3::ZERO);
-    }
-    pts
 }

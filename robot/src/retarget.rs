@@ -47,7 +47,9 @@ use std::ops::Range;
 
 use bspline_ml::{Domain, FitScratch, KnotSpacing, Knots, UniformSpline};
 use glam::{DQuat, DVec3};
-use spacetime::{Clip, ContactOptions, Foot, FootPointKind, HumanoidMap, LimbId, WorldTransform};
+use spacetime::{
+    Clip, ContactOptions, Foot, FootPointKind, HumanoidMap, LimbId, WorldTransform, hold_weight,
+};
 
 use crate::Error;
 use crate::ik::{Goal, IkOptions, RobotPose, Solver};
@@ -249,25 +251,6 @@ fn c(p: DVec3) -> DVec3 {
     DVec3::new(p.z, p.x, p.y)
 }
 
-fn smoothstep(t: f64) -> f64 {
-    let t = t.clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
-}
-
-/// 1 through `r`, eased in over the `k` frames before it and out over the
-/// `k` after it by the smooth step.
-fn hold_weight(r: &Range<usize>, f: usize, k: usize) -> f64 {
-    if r.is_empty() {
-        0.0
-    } else if r.contains(&f) {
-        1.0
-    } else if f < r.start {
-        smoothstep(1.0 - (r.start - f) as f64 / (k + 1) as f64)
-    } else {
-        smoothstep(1.0 - (f + 1 - r.end) as f64 / (k + 1) as f64)
-    }
-}
-
 /// The weight of a foot point at frame `f` of contact `c`, from its
 /// intervals `iv` within the contact: 1 inside an interval, eased in over
 /// the `k` frames before it and out over the `k` after it (so the toe is
@@ -279,31 +262,6 @@ fn inner_weight(iv: &[Range<usize>], c: &Range<usize>, f: usize, k: usize) -> f6
         .map(|r| r.start.max(c.start)..r.end.min(c.end))
         .map(|r| hold_weight(&r, f, k))
         .fold(0.0, f64::max)
-}
-
-/// Per frame the contact it belongs to: the one it is in, else the nearest
-/// within `k` frames (a frame between two goes to the nearer).
-fn nearest_contact(contacts: &[Range<usize>], n: usize, k: usize) -> Vec<Option<usize>> {
-    (0..n)
-        .map(|f| {
-            contacts
-                .iter()
-                .enumerate()
-                .map(|(i, r)| {
-                    let d = if r.contains(&f) {
-                        0
-                    } else if f < r.start {
-                        r.start - f
-                    } else {
-                        f + 1 - r.end
-                    };
-                    (d, i)
-                })
-                .filter(|&(d, _)| d <= k)
-                .min()
-                .map(|(_, i)| i)
-        })
-        .collect()
 }
 
 /// The weight of a fully held foot point's goal.
@@ -480,7 +438,8 @@ pub(crate) fn problem(
     // The human foot's heading and pitch (robot axes) per frame and foot.
     let foot_dir = |f: usize, k: usize| -> Option<DVec3> {
         let fc = contacts.foot(Foot::BOTH[k]);
-        let ball = fc.points.iter().find(|p| p.kind == FootPointKind::Ball)?;
+        let front = toe_kind(fc);
+        let ball = fc.points.iter().find(|p| p.kind == front)?;
         let w = &human.worlds[f][ball.point.joint];
         let b = w.position_world + w.rotation_world * ball.point.offset_local;
         Some(c(b - human.at(f, fc.heel_joint)))
@@ -493,7 +452,7 @@ pub(crate) fn problem(
             fc.points.iter().any(|p| p.kind == kind && p.is_planted(f))
         };
         let mut flat: Vec<f64> = (0..n)
-            .filter(|&f| planted(FootPointKind::Heel, f) && planted(FootPointKind::Ball, f))
+            .filter(|&f| planted(FootPointKind::Heel, f) && planted(toe_kind(fc), f))
             .filter_map(|f| foot_dir(f, k))
             .map(|d| d.z.atan2(d.truncate().length()))
             .collect();
@@ -565,13 +524,10 @@ pub(crate) fn problem(
                 .flat_map(|p| p.intervals.iter().cloned())
                 .collect()
         };
-        let (heel_iv, ball_iv) = (
-            intervals(FootPointKind::Heel),
-            intervals(FootPointKind::Ball),
-        );
+        let (heel_iv, ball_iv) = (intervals(FootPointKind::Heel), intervals(toe_kind(fc)));
         // Each frame's foot contact (the nearest within the ease) and the
         // anchors of the contacts.
-        let near = nearest_contact(&fc.foot, n, ease);
+        let near = spacetime::nearest_interval(&fc.foot, n, ease);
         let mut anchors: Vec<(DVec3, f64)> = Vec::with_capacity(fc.foot.len());
         for r in &fc.foot {
             let r: Range<usize> = r.start.min(n)..r.end.min(n).max(r.start.min(n));
@@ -674,6 +630,16 @@ pub(crate) fn problem(
         contacts: counts,
         origin,
     })
+}
+
+/// The human foot point the robot's toe follows: the ball (toe joint), or
+/// the tip (the foot's End Site) on a rig without toe joints (DAZ).
+pub(crate) fn toe_kind(fc: &spacetime::FootContacts) -> FootPointKind {
+    if fc.points.iter().any(|p| p.kind == FootPointKind::Ball) {
+        FootPointKind::Ball
+    } else {
+        FootPointKind::Tip
+    }
 }
 
 /// The zero configuration with each knee and elbow bent a little the way

@@ -256,8 +256,12 @@ fn smoothstep(t: f64) -> f64 {
     t * t * (3.0 - 2.0 * t)
 }
 
-/// A hold's weight at frame `f` with `k` frames of easing.
-fn hold_weight(r: &Range<usize>, f: usize, k: usize) -> f64 {
+/// A hold's weight at frame `f` with `k` frames of easing: 1 through the
+/// interval `r`, eased in over the `k` frames before it and out over the
+/// `k` after it by the smooth step `3t² − 2t³`, 0 farther (the rule of
+/// the module docs, step 2; `spacetime-robot` holds its feet by it too).
+#[must_use]
+pub fn hold_weight(r: &Range<usize>, f: usize, k: usize) -> f64 {
     let kk = (k + 1) as f64;
     if r.contains(&f) {
         1.0
@@ -901,12 +905,10 @@ pub(crate) fn mark_spikes(track: &[DVec3], radius: f64, out: &mut [bool]) {
 }
 
 /// Per frame, the index of the interval of `intervals` that is nearest,
-/// if it is at most `reach` frames away (0 inside it).
-pub(crate) fn nearest_interval(
-    intervals: &[Range<usize>],
-    n: usize,
-    reach: usize,
-) -> Vec<Option<usize>> {
+/// if it is at most `reach` frames away (0 inside it); a frame between two
+/// goes to the nearer (the earlier on a tie).
+#[must_use]
+pub fn nearest_interval(intervals: &[Range<usize>], n: usize, reach: usize) -> Vec<Option<usize>> {
     (0..n)
         .map(|f| {
             intervals

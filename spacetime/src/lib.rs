@@ -45,7 +45,7 @@ pub use contacts::{
 };
 pub use error::Error;
 pub use example::{ExampleWalkOptions, example_skeleton, example_walk, example_walk_with};
-pub use feet::{Ground, HoldOptions};
+pub use feet::{Ground, HoldOptions, hold_weight, nearest_interval};
 pub use fit::{
     FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, InitialGuess,
     LevelReport, fit_motion,
