@@ -23,7 +23,7 @@ use glam::{DQuat, DVec3};
 use gltf_json as json;
 use json::validation::{Checked, USize64};
 
-use crate::{Clip, Error, WorldTransform};
+use crate::{Clip, Error};
 
 /// Options of the export.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -348,16 +348,35 @@ pub fn to_gltf_text(clip: &Clip, options: &GltfOptions) -> Result<String, Error>
         .map_err(|_| Error::Internal("the glTF document did not serialise"))
 }
 
-/// World positions of `clip`'s joints at frame `f` in glTF metres (the
-/// reference a test compares a file's own nodes against).
-#[must_use]
-pub fn world_positions(clip: &Clip, f: usize, metres_per_unit: f64) -> Vec<DVec3> {
-    let w: Vec<WorldTransform> = crate::forward_kinematics(
-        &clip.skeleton,
-        clip.motion.pose(f),
-        clip.motion.frame_translations(f),
-    );
-    w.iter()
-        .map(|t| t.position_world * metres_per_unit)
-        .collect()
+/// The two glTF containers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Container {
+    /// Binary glTF, `.glb` ([`to_glb`]).
+    Glb,
+    /// glTF JSON with the buffer embedded, `.gltf` ([`to_gltf_text`]).
+    Gltf,
+}
+
+impl Container {
+    /// The container a file name's extension asks for (`.glb`, `.gltf`,
+    /// any case), if any.
+    #[must_use]
+    pub fn from_path(path: &std::path::Path) -> Option<Container> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "glb" => Some(Container::Glb),
+            "gltf" => Some(Container::Gltf),
+            _ => None,
+        }
+    }
+
+    /// `clip` in this container.
+    ///
+    /// # Errors
+    /// As [`to_gltf`].
+    pub fn encode(self, clip: &Clip, options: &GltfOptions) -> Result<Vec<u8>, Error> {
+        match self {
+            Container::Glb => to_glb(clip, options),
+            Container::Gltf => to_gltf_text(clip, options).map(String::into_bytes),
+        }
+    }
 }

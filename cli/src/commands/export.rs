@@ -2,9 +2,9 @@
 //! --metres-per-unit X]`: the clip as glTF 2.0 for game engines and web
 //! viewers (node hierarchy, rest pose, one animation).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use spacetime::gltf::{GltfOptions, guess_metres_per_unit, to_glb, to_gltf_text};
+use spacetime::gltf::{Container, GltfOptions, guess_metres_per_unit};
 use spacetime::{is_same_file, would_replace, write_file_atomic};
 
 use super::output::read_clip;
@@ -30,19 +30,11 @@ pub(crate) struct Args {
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let out = &args.output;
-    let binary = match out
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-    {
-        Some(e) if e == "glb" => true,
-        Some(e) if e == "gltf" => false,
-        _ => {
-            return Err(format!(
-                "{}: the output must be a .glb or a .gltf file",
-                out.display()
-            ));
-        }
+    let Some(container) = Container::from_path(out) else {
+        return Err(format!(
+            "{}: the output must be a .glb or a .gltf file",
+            out.display()
+        ));
     };
     if is_same_file(&args.input, out) {
         return Err(format!("output {} is the input file", out.display()));
@@ -68,24 +60,16 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let options = GltfOptions {
         metres_per_unit: Some(unit),
     };
-    let bytes = if binary {
-        to_glb(&clip, &options).map_err(|e| e.to_string())?
-    } else {
-        to_gltf_text(&clip, &options)
-            .map_err(|e| e.to_string())?
-            .into_bytes()
-    };
+    let bytes = container
+        .encode(&clip, &options)
+        .map_err(|e| e.to_string())?;
     write_file_atomic(out, &bytes, args.force).map_err(|e| e.to_string())?;
     eprintln!(
         "wrote {} ({} joints, {} frames at {:.4} fps, {unit} m per unit)",
-        shown(out),
+        out.display(),
         clip.skeleton.len(),
         clip.motion.len(),
         clip.motion.fps()
     );
     Ok(())
-}
-
-fn shown(p: &Path) -> String {
-    p.display().to_string()
 }

@@ -23,34 +23,13 @@ pub(crate) fn write_clip(
     }
     // An output named .glb or .gltf is written as glTF (the clip's unit
     // guessed from its height, as `spacetime export` does by default).
-    let gltf = match out
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-    {
-        Some(e) if e == "glb" => Some(true),
-        Some(e) if e == "gltf" => Some(false),
-        _ => None,
+    let written = match spacetime::gltf::Container::from_path(out) {
+        Some(c) => c
+            .encode(clip, &spacetime::gltf::GltfOptions::default())
+            .and_then(|bytes| spacetime::write_file_atomic(out, &bytes, force)),
+        None => write_bvh_file_atomic(out, clip, force),
     };
-    if let Some(binary) = gltf {
-        let options = spacetime::gltf::GltfOptions::default();
-        let bytes = if binary {
-            spacetime::gltf::to_glb(clip, &options).map_err(|e| e.to_string())?
-        } else {
-            spacetime::gltf::to_gltf_text(clip, &options)
-                .map_err(|e| e.to_string())?
-                .into_bytes()
-        };
-        return spacetime::write_file_atomic(out, &bytes, force).map_err(|e| {
-            let s = e.to_string();
-            if spacetime::would_replace(out) && !force {
-                format!("{s} (pass --force to replace it)")
-            } else {
-                s
-            }
-        });
-    }
-    write_bvh_file_atomic(out, clip, force).map_err(|e| {
+    written.map_err(|e| {
         let s = e.to_string();
         if spacetime::would_replace(out) && !force {
             format!("{s} (pass --force to replace it)")

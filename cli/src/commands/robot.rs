@@ -119,14 +119,21 @@ fn check_output(args: &Args, out: &Path) -> Result<Format, String> {
 fn render(
     clip: &spacetime::Clip,
     (model, map): (&RobotModel, &RobotMap),
-    motion: &spacetime_robot::RobotMotion,
+    (motion, report): (
+        &spacetime_robot::RobotMotion,
+        Option<&spacetime_robot::retarget::RetargetReport>,
+    ),
     options: &RetargetOptions,
     path: &Path,
     force: bool,
 ) -> Result<(), String> {
     use spacetime::render::{RenderOptions, Scene, write_render};
-    let placement = spacetime_robot::retarget::placement_in_clip(clip, model, map, options)
-        .map_err(|e| e.to_string())?;
+    // The fit's report knows it; the per-frame baseline computes it.
+    let placement = match report {
+        Some(r) => r.placement_in_clip(),
+        None => spacetime_robot::retarget::placement_in_clip(clip, model, map, options)
+            .map_err(|e| e.to_string())?,
+    };
     let robot = spacetime_robot::output::to_bvh_placed(model, motion, &placement)
         .map_err(|e| e.to_string())?;
     let human = match options.fps {
@@ -187,7 +194,14 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let quality = measure(&clip, &model, &map, &options, &motion).map_err(|e| e.to_string())?;
     write(&model, &motion, out, format, args.force).map_err(|e| e.to_string())?;
     if let Some(path) = &args.render {
-        render(&clip, (&model, &map), &motion, &options, path, args.force)?;
+        render(
+            &clip,
+            (&model, &map),
+            (&motion, report.as_ref()),
+            &options,
+            path,
+            args.force,
+        )?;
         eprintln!("drew {}", path.display());
     }
     eprintln!(
