@@ -16,7 +16,7 @@
 //!   max; feet over held frames only).
 
 use glam::DVec3;
-use spacetime::{Clip, ContactOptions, Foot, FootPointKind, HumanoidMap};
+use spacetime::{Clip, ContactOptions, Foot, FootPointKind};
 
 use crate::map::RobotMap;
 use crate::model::{Frame, RobotModel};
@@ -132,7 +132,7 @@ pub fn measure(
         .collect();
     // Feet.
     let (sk, m) = (&clip.skeleton, &clip.motion);
-    let hmap = HumanoidMap::detect(sk);
+    let hmap = crate::retarget::human_map(sk, options)?;
     let h = spacetime::character_height(sk, Some(m));
     let contacts =
         spacetime::detect_contacts_with_height(sk, m, &hmap, h, &ContactOptions::default())?;

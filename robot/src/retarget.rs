@@ -82,6 +82,9 @@ pub struct RetargetOptions {
     /// The iteration cap of the later levels and the finish, which start
     /// from a motion already near the goals (4).
     pub later_iterations: usize,
+    /// Humanoid-map overrides for the human clip (`--humanoid`), for rigs
+    /// whose joint names detection misses; `None`: detected.
+    pub humanoid: Option<spacetime::HumanoidNames>,
 }
 
 impl Default for RetargetOptions {
@@ -96,6 +99,7 @@ impl Default for RetargetOptions {
             finish_frames: 2.0,
             ik: IkOptions::default(),
             later_iterations: 4,
+            humanoid: None,
         }
     }
 }
@@ -361,6 +365,17 @@ fn limb_length(sk: &spacetime::Skeleton, l: &spacetime::Limb) -> f64 {
     sk.joint(l.middle()).offset.length() + sk.joint(l.lower()).offset.length()
 }
 
+/// The human clip's humanoid map: detected, with the options' overrides.
+pub(crate) fn human_map(
+    sk: &spacetime::Skeleton,
+    options: &RetargetOptions,
+) -> Result<HumanoidMap, Error> {
+    Ok(match &options.humanoid {
+        Some(names) => HumanoidMap::detect_with(sk, names)?,
+        None => HumanoidMap::detect(sk),
+    })
+}
+
 /// Builds the goals of every frame (steps 1–3).
 pub(crate) fn problem(
     clip: &Clip,
@@ -369,7 +384,7 @@ pub(crate) fn problem(
     options: &RetargetOptions,
 ) -> Result<Problem, Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
-    let hmap = HumanoidMap::detect(sk);
+    let hmap = human_map(sk, options)?;
     let legs = [
         limb(&hmap, LimbId::LeftLeg)?,
         limb(&hmap, LimbId::RightLeg)?,

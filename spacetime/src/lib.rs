@@ -54,7 +54,7 @@ pub use fit::{
 pub use fit_global::{GlobalFitOptions, GlobalFitReport, fit_motion_global};
 pub use fk::{WorldTransform, end_site_world, forward_kinematics, forward_kinematics_into};
 pub use height::{Height, HeightSource, character_height, measure_height};
-pub use humanoid::{HumanoidMap, HumanoidNames, Limb, LimbId};
+pub use humanoid::{HumanoidMap, HumanoidNames, Limb, LimbId, PartRule};
 pub use motion::{Clip, Motion};
 pub use quality::{QualityOptions, QualityReport, measure_quality};
 pub use quatmap::{Displacement, Pose};

@@ -634,3 +634,87 @@ fn cli_retarget_keeps_the_bandai_root_still() {
     assert!(kept.channel_travel > 1000.0, "{kept:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The clavicle bone (clavicle joint to shoulder ball joint) in the
+/// chest's frame, per frame.
+fn clavicle_in_chest(c: &Clip, map: &HumanoidMap, arm: LimbId) -> Vec<DVec3> {
+    let chest = map.chest().unwrap();
+    let clav = map.clavicle(arm).unwrap();
+    let upper = map.limb(arm).unwrap().upper();
+    (0..c.motion.len())
+        .map(|f| {
+            let w = fk(c, f);
+            let d = w[upper].position_world - w[clav].position_world;
+            (w[chest].rotation_world.inverse() * d).normalize()
+        })
+        .collect()
+}
+
+/// Retargets between rigs keep the shoulders: the clavicles (`LeftShoulder`,
+/// `lCollar`, `Shoulder_L`, …) are matched through the humanoid map, so
+/// the output's clavicle swings away from its first-frame direction (in
+/// the chest's frame) by the source's angle at every frame, within 1.5°.
+/// With the clavicles unmatched (identity rotations) the output's swing is
+/// zero while the sources' reach 1.2–20°.
+#[test]
+fn clavicles_follow_the_source_across_rigs() {
+    for (src, tgt) in [
+        (
+            "accad_f1_B09_walk_turn_left90.bvh",
+            "bandai2_walk_normal_001.bvh",
+        ),
+        (
+            "bandai2_raise_up_right_hand_normal_001.bvh",
+            "cmu_max_131_01_start_walk_stop.bvh",
+        ),
+        (
+            "accad_f1_A05_pick_up_box.bvh",
+            "cmu_daz_05_20_dance_leaps.bvh",
+        ),
+        ("assimp_boxing_toes.bvh", "cmu_mb_02_01_walk.bvh"),
+    ] {
+        let (Some(s), Some(t)) = (load(src), load(tgt)) else {
+            return;
+        };
+        let target = RetargetTarget::Skeleton(t.skeleton);
+        let (out, rep) = retarget(&s, &target, &RetargetOptions::default()).unwrap();
+        let (map_s, map_t) = (
+            HumanoidMap::detect(&s.skeleton),
+            HumanoidMap::detect(&out.skeleton),
+        );
+        for arm in [LimbId::LeftArm, LimbId::RightArm] {
+            let clav_t = out
+                .skeleton
+                .joint(map_t.clavicle(arm).unwrap())
+                .name
+                .clone();
+            assert!(
+                !rep.unmatched_target.contains(&clav_t),
+                "{src} -> {tgt}: clavicle {clav_t} unmatched"
+            );
+            let ds = clavicle_in_chest(&s, &map_s, arm);
+            let dt = clavicle_in_chest(&out, &map_t, arm);
+            let (mut worst, mut swing) = (0.0_f64, 0.0_f64);
+            for f in 0..ds.len() {
+                let a_s = ds[f].angle_between(ds[0]).to_degrees();
+                let a_t = dt[f].angle_between(dt[0]).to_degrees();
+                swing = swing.max(a_s);
+                worst = worst.max((a_s - a_t).abs());
+            }
+            println!(
+                "{src} -> {tgt} {}: source swing up to {swing:.2}°, output differs by up to {worst:.2}°",
+                arm.name()
+            );
+            assert!(
+                swing > 1.0,
+                "{src} {}: the source clavicle hardly moves ({swing:.2}°): pick another clip",
+                arm.name()
+            );
+            assert!(
+                worst < 1.5,
+                "{src} -> {tgt} {}: the output clavicle's swing differs from the source's by {worst:.2}° (source swing up to {swing:.2}°)",
+                arm.name()
+            );
+        }
+    }
+}

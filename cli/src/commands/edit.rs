@@ -30,6 +30,8 @@ pub(crate) struct Args {
     /// ranges widened by 15°; `spacetime info` lists them).
     #[arg(long)]
     no_limits: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -46,6 +48,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     if args.no_limits {
         spec.limits = None;
+    }
+    if let Some(map) = args.humanoid.map(&clip.skeleton)? {
+        spec.fit = spec.fit.humanoid(map);
     }
     let (out, report) = edit_clip(&clip, &spec).map_err(|e| e.to_string())?;
     write_clip(&args.output, &out, &[args.input.as_path()], args.force)?;

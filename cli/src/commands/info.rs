@@ -18,21 +18,25 @@ pub(crate) struct Args {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// A humanoid-map override file (JSON) for rigs whose joint names match no convention.
-    #[arg(long, value_name = "MAP.json")]
-    humanoid: Option<PathBuf>,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
+    /// Print only the humanoid map, as an override file to edit and pass
+    /// back with --humanoid (on info and every editing command).
+    #[arg(long, conflicts_with = "json")]
+    print_humanoid: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let clip = read_clip(&args.input)?;
     let (sk, motion) = (&clip.skeleton, &clip.motion);
-    let map = match &args.humanoid {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            HumanoidMap::from_json_str(sk, &text).map_err(|e| format!("{}: {e}", p.display()))?
-        }
+    let map = match args.humanoid.map(sk)? {
+        Some(m) => m,
         None => HumanoidMap::detect(sk),
     };
+    if args.print_humanoid {
+        println!("{}", map.names(sk).to_json_string());
+        return Ok(());
+    }
     let height = measure_height(sk, Some(motion));
     let contacts = if map.limb(LimbId::LeftLeg).is_some() && map.limb(LimbId::RightLeg).is_some() {
         Some(
@@ -112,8 +116,13 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                 "spine": map.spine().iter().map(|&i| name(i)).collect::<Vec<_>>(),
                 "neck": map.neck().map(name),
                 "head": map.head().map(name),
+                "left_clavicle": map.clavicle(LimbId::LeftArm).map(name),
+                "right_clavicle": map.clavicle(LimbId::RightArm).map(name),
                 "limbs": limbs,
                 "missing": map.missing(),
+                "rules": map.rules().iter().map(|r| json!({
+                    "part": r.part, "joint": name(r.joint), "rule": r.rule,
+                })).collect::<Vec<_>>(),
             },
             "contacts": contacts_json,
             "joint_limits": {
@@ -152,7 +161,14 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             .collect::<Vec<_>>()
             .join(" > ")
     );
+    println!("neck:      {}", map.neck().map_or("(missing)".into(), name));
     println!("head:      {}", map.head().map_or("(missing)".into(), name));
+    let clavicle = |id: LimbId| map.clavicle(id).map_or("(none)".into(), name);
+    println!(
+        "clavicles: {} (left), {} (right)",
+        clavicle(LimbId::LeftArm),
+        clavicle(LimbId::RightArm)
+    );
     for id in LimbId::ALL {
         match map.limb(id) {
             Some(l) => println!(
@@ -170,6 +186,16 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let missing = map.missing();
     if !missing.is_empty() {
         println!("missing:   {}", missing.join(", "));
+    }
+    println!("rules:     how each part was found");
+    let width = map
+        .rules()
+        .iter()
+        .map(|r| name(r.joint).chars().count())
+        .max()
+        .unwrap_or(0);
+    for r in map.rules() {
+        println!("  {:<20} {:<width$}  {}", r.part, name(r.joint), r.rule);
     }
     match &contacts {
         Some(c) => {

@@ -9,6 +9,7 @@ pub(crate) mod demo;
 pub(crate) mod edit;
 pub(crate) mod example;
 pub(crate) mod export;
+mod humanoid_arg;
 pub(crate) mod info;
 pub(crate) mod morph;
 mod output;

@@ -35,6 +35,8 @@ pub(crate) struct Args {
     /// ranges widened by 15°; `spacetime info` lists them).
     #[arg(long)]
     no_limits: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -55,6 +57,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         ));
     }
     let clip = read_clip(&args.input)?;
+    if let Some(map) = args.humanoid.map(&clip.skeleton)? {
+        options.fit = options.fit.humanoid(map);
+    }
     let (out, report) = morph(&clip, &options).map_err(|e| e.to_string())?;
     write_clip(&args.output, &out, &[&args.input], args.force)?;
     if args.json {

@@ -56,6 +56,12 @@ pub(crate) struct Args {
     /// ranges widened by 15°; `spacetime info` lists them).
     #[arg(long)]
     no_limits: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
+    /// A humanoid-map override file for the --target skeleton (the
+    /// --humanoid format).
+    #[arg(long, value_name = "MAP.json", requires = "target")]
+    target_humanoid: Option<PathBuf>,
 }
 
 /// What every clip of a run shares.
@@ -67,6 +73,8 @@ struct Job {
     target_path: Option<PathBuf>,
     force: bool,
     limits: bool,
+    humanoid: Option<spacetime::HumanoidNames>,
+    target_humanoid: Option<spacetime::HumanoidNames>,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -102,6 +110,12 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         target_path,
         force: args.force,
         limits: !args.no_limits,
+        humanoid: args.humanoid.names()?,
+        target_humanoid: args
+            .target_humanoid
+            .as_deref()
+            .map(super::humanoid_arg::read_names)
+            .transpose()?,
     };
     match (&args.batch, &args.input) {
         (Some(dir), _) => run_batch(
@@ -158,6 +172,12 @@ fn retarget_one(
     }
     if let Some(m) = &job.mapping {
         options = options.mapping(m.clone());
+    }
+    if let Some(n) = &job.humanoid {
+        options = options.humanoid(n.clone());
+    }
+    if let Some(n) = &job.target_humanoid {
+        options = options.target_humanoid(n.clone());
     }
     for (arm, spec) in &job.pins {
         let range =

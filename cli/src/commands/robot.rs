@@ -73,6 +73,8 @@ pub(crate) struct Args {
     /// Replace an existing output file.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
 }
 
 fn load(args: &Args) -> Result<(RobotModel, RobotMap), String> {
@@ -178,6 +180,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         fps: args.fps,
         ground: args.ground,
         levels: args.levels,
+        humanoid: args.humanoid.names()?,
         ..RetargetOptions::default()
     };
     let start = std::time::Instant::now();

@@ -75,6 +75,8 @@ pub(crate) struct Args {
     /// ranges widened by 15°; `spacetime info` lists them).
     #[arg(long)]
     no_limits: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
 }
 
 fn parse_seed(s: &str) -> Result<u64, String> {
@@ -145,6 +147,19 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
     Ok(o)
 }
 
+/// The options with `--humanoid`'s map of `clip`'s skeleton.
+fn with_humanoid(
+    opts: &TerrainEditOptions,
+    arg: &super::humanoid_arg::HumanoidArg,
+    clip: &spacetime::Clip,
+) -> Result<TerrainEditOptions, String> {
+    let mut o = opts.clone();
+    if let Some(map) = arg.map(&clip.skeleton)? {
+        o.fit = o.fit.humanoid(map);
+    }
+    Ok(o)
+}
+
 pub(crate) fn run(args: Args) -> Result<(), String> {
     super::output::one_stdout(&args.output, args.json)?;
     let opts = options(&args)?;
@@ -157,6 +172,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             args.json,
             |input, output| {
                 let clip = read_clip(input)?;
+                let opts = with_humanoid(&opts, &args.humanoid, &clip)?;
                 let (out, report, info) = terrain_edit(&clip, &opts).map_err(|e| e.to_string())?;
                 write_clip(output, &out, &[input], force)?;
                 let json = serde_json::from_str(&report_json(input, output, &report, &info))
@@ -187,6 +203,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         ));
     }
     let clip = read_clip(input)?;
+    let opts = with_humanoid(&opts, &args.humanoid, &clip)?;
     let (out, report, info) =
         terrain_edit(&clip, &opts).map_err(|e| format!("{}: {e}", input.display()))?;
     write_clip(&args.output, &out, &[input.as_path()], args.force)?;

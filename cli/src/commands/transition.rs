@@ -41,6 +41,8 @@ pub(crate) struct Args {
     /// ranges widened by 15°; `spacetime info` lists them).
     #[arg(long)]
     no_limits: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
@@ -61,6 +63,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     }
     let a = read_clip(&args.a)?;
     let b = read_clip(&args.b)?;
+    if let Some(map) = args.humanoid.map(&a.skeleton)? {
+        options.fit = options.fit.humanoid(map);
+    }
     let (out, report, info) = transition(&a, &b, &options)
         .map_err(|e| format!("{} -> {}: {e}", args.a.display(), args.b.display()))?;
     write_clip(&args.output, &out, &[&args.a, &args.b], args.force)?;

@@ -307,11 +307,7 @@ pub fn edit_clip(clip: &Clip, spec: &EditSpec) -> Result<(Clip, FitReport), Erro
     let (sk, m) = (&clip.skeleton, &clip.motion);
     let h = character_height(sk, Some(m));
     let fc = spec.frame_constraints()?;
-    let map = spec
-        .fit
-        .humanoid
-        .clone()
-        .unwrap_or_else(|| HumanoidMap::detect(sk));
+    let map = spec.fit.humanoid_map(sk);
     let limits = limits_for(sk, m, &map, spec.limits.as_ref())?;
     let fc = if spec.hold_feet
         && map.limb(Foot::Left.leg()).is_some()

@@ -391,7 +391,7 @@ pub fn morph(clip: &Clip, options: &MorphOptions) -> Result<(Clip, FitReport), E
             what: "morph needs at least one scale curve".into(),
         });
     }
-    let map = HumanoidMap::detect(sk);
+    let map = options.fit.humanoid_map(sk);
     for id in [LimbId::LeftLeg, LimbId::RightLeg] {
         if map.limb(id).is_none() {
             return Err(Error::missing_part(

@@ -81,8 +81,9 @@ use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
 use crate::humanoid::rest_positions;
 use crate::ik::{BodyPoint, Constraint, HumanoidLimitOptions, limits_for};
 use crate::{
-    Clip, ContactOptions, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton, TravelJoint,
-    character_height, detect_contacts_with_height, foot_points, forward_kinematics_into,
+    Clip, ContactOptions, Error, Foot, HumanoidMap, HumanoidNames, LimbId, Motion, Skeleton,
+    TravelJoint, character_height, detect_contacts_with_height, foot_points,
+    forward_kinematics_into,
 };
 
 /// Per-part scale factors for [`RetargetTarget::Scale`]; 1 leaves a part
@@ -405,6 +406,13 @@ pub struct RetargetOptions {
     /// measured on the motion transferred to the target, so the source's
     /// ranges in the target's joint frames; `None`: no limits.
     pub limits: Option<HumanoidLimitOptions>,
+    /// Humanoid-map overrides for the source clip (`--humanoid`), for rigs
+    /// whose names detection misses. With a [`RetargetTarget::Scale`]
+    /// target (the same joint names) they apply to the target too.
+    pub humanoid: Option<HumanoidNames>,
+    /// Humanoid-map overrides for a [`RetargetTarget::Skeleton`] target
+    /// (`--target-humanoid`).
+    pub target_humanoid: Option<HumanoidNames>,
 }
 
 impl Default for RetargetOptions {
@@ -416,6 +424,8 @@ impl Default for RetargetOptions {
             contacts: ContactOptions::default(),
             holds: HoldOptions::default(),
             limits: Some(HumanoidLimitOptions::default()),
+            humanoid: None,
+            target_humanoid: None,
         }
     }
 }
@@ -450,6 +460,18 @@ impl RetargetOptions {
     #[must_use]
     pub fn limits(mut self, limits: Option<HumanoidLimitOptions>) -> Self {
         self.limits = limits;
+        self
+    }
+    /// Sets the source's humanoid-map overrides.
+    #[must_use]
+    pub fn humanoid(mut self, names: HumanoidNames) -> Self {
+        self.humanoid = Some(names);
+        self
+    }
+    /// Sets the target's humanoid-map overrides.
+    #[must_use]
+    pub fn target_humanoid(mut self, names: HumanoidNames) -> Self {
+        self.target_humanoid = Some(names);
         self
     }
 }
@@ -567,13 +589,14 @@ pub fn retarget(
     // 7. The fit.
     let h_t = character_height(&rigs.sk_t, Some(&motion0));
     let limits = limits_for(&rigs.sk_t, &motion0, &rigs.map_t, options.limits.as_ref())?;
+    let fit_options = options.fit.clone().humanoid(rigs.map_t.clone());
     let (motion, fit) = fit_motion(
         &rigs.sk_t,
         &motion0,
         &constraints,
         &limits,
         h_t,
-        &options.fit,
+        &fit_options,
     )?;
     // 8. The travel back on its joint.
     let motion = travel_t.carry(&rigs.sk_t, &motion)?;
@@ -620,12 +643,22 @@ impl<'a> Rigs<'a> {
         options: &RetargetOptions,
     ) -> Result<Self, Error> {
         let (sk_s, m_s) = (&clip.skeleton, &clip.motion);
-        let map_s = HumanoidMap::detect(sk_s);
-        let sk_t = match target {
-            RetargetTarget::Skeleton(s) => s.clone(),
-            RetargetTarget::Scale(p) => p.apply(sk_s, &map_s)?,
+        let detect = |sk: &Skeleton, names: Option<&HumanoidNames>| match names {
+            Some(n) => HumanoidMap::detect_with(sk, n),
+            None => Ok(HumanoidMap::detect(sk)),
         };
-        let map_t = HumanoidMap::detect(&sk_t);
+        let map_s = detect(sk_s, options.humanoid.as_ref())?;
+        let (sk_t, map_t) = match target {
+            RetargetTarget::Skeleton(s) => {
+                let m = detect(s, options.target_humanoid.as_ref())?;
+                (s.clone(), m)
+            }
+            RetargetTarget::Scale(p) => {
+                let s = p.apply(sk_s, &map_s)?;
+                let m = detect(&s, options.humanoid.as_ref())?;
+                (s, m)
+            }
+        };
         let matches = match_joints(sk_s, &map_s, &sk_t, &map_t, options.mapping.as_ref())?;
         let mut source_of = vec![None; sk_t.len()];
         for &(s, t, _) in &matches {
@@ -1196,6 +1229,11 @@ fn match_joints(
         (map_s.chest(), map_t.chest()),
     ] {
         if let (Some(a), Some(b)) = (a, b) {
+            pairs.push((a, b));
+        }
+    }
+    for arm in [LimbId::LeftArm, LimbId::RightArm] {
+        if let (Some(a), Some(b)) = (map_s.clavicle(arm), map_t.clavicle(arm)) {
             pairs.push((a, b));
         }
     }

@@ -573,7 +573,7 @@ pub fn terrain_edit(
 ) -> Result<(Clip, FitReport, TerrainEditInfo), Error> {
     let (sk, m) = (&clip.skeleton, &clip.motion);
     check_options(m, options)?;
-    let map = HumanoidMap::detect(sk);
+    let map = options.fit.humanoid_map(sk);
     let h = character_height(sk, Some(m));
     let contacts = detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default())?;
     let ground = contacts.ground_toe.min(contacts.ground_heel);

@@ -65,8 +65,8 @@ use serde::Serialize;
 use crate::fit::{FitOptions, FitReport, FrameConstraints, fit_motion};
 use crate::ik::{BodyPoint, Constraint, HumanoidLimitOptions, Rigidity, limits_for};
 use crate::{
-    Clip, ContactOptions, Contacts, Error, Foot, HumanoidMap, LimbId, Motion, Skeleton,
-    TravelJoint, character_height, detect_contacts_with_height, forward_kinematics,
+    Clip, ContactOptions, Contacts, Error, Foot, LimbId, Motion, Skeleton, TravelJoint,
+    character_height, detect_contacts_with_height, forward_kinematics,
 };
 
 /// Options of [`transition`].
@@ -270,7 +270,7 @@ pub fn transition(
     } else {
         b.motion.clone()
     };
-    let map = HumanoidMap::detect(sk);
+    let map = options.fit.humanoid_map(sk);
     let (Some(ll), Some(rl)) = (map.limb(LimbId::LeftLeg), map.limb(LimbId::RightLeg)) else {
         return Err(Error::missing_part(
             "legs",

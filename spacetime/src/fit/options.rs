@@ -175,11 +175,23 @@ impl FitOptions {
         self
     }
 
-    /// Sets the humanoid map the hybrid solver uses.
+    /// Sets the humanoid map the hybrid solver uses, and the
+    /// applications (feet, limbs, head) built on this fit.
     #[must_use]
     pub fn humanoid(mut self, map: HumanoidMap) -> Self {
         self.humanoid = Some(map);
         self
+    }
+
+    /// The humanoid map set with [`FitOptions::humanoid`], else the one
+    /// detected on `skeleton` ([`HumanoidMap::detect`]). The map must
+    /// belong to `skeleton`; the applications use it for the clip they
+    /// edit.
+    #[must_use]
+    pub fn humanoid_map(&self, skeleton: &crate::Skeleton) -> HumanoidMap {
+        self.humanoid
+            .clone()
+            .unwrap_or_else(|| HumanoidMap::detect(skeleton))
     }
     /// Sets the rigidity.
     #[must_use]

@@ -248,30 +248,89 @@ impl Limb {
 /// Serialises (for `spacetime info --json`) as joint indices plus the
 /// `missing` list; [`HumanoidMap::names`] gives the same map as joint
 /// names in the override format.
-#[derive(Clone, Debug, PartialEq, Eq)]
+///
+/// Two maps are equal when they map the same joints to the same parts,
+/// whatever rules found them ([`HumanoidMap::rules`]).
+#[derive(Clone, Debug)]
 pub struct HumanoidMap {
     pub(super) pelvis: usize,
     pub(super) spine: Vec<usize>,
     pub(super) neck: Option<usize>,
     pub(super) head: Option<usize>,
     pub(super) chest: Option<usize>,
+    /// Left, right: the joint between the chest and the shoulder ball joint.
+    pub(super) clavicles: [Option<usize>; 2],
     pub(super) limbs: [Option<Limb>; 4],
+    pub(super) rules: Vec<PartRule>,
 }
+
+/// Which rule found one joint of a [`HumanoidMap`]: the part it plays and
+/// how it was found (a name, the tree structure, or the override file).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct PartRule {
+    /// The part: `pelvis`, `spine.0`, `chest`, `neck`, `head`,
+    /// `left_arm.clavicle`, `left_arm.shoulder`, `left_arm.elbow`,
+    /// `left_arm.wrist`, `left_arm.hand`, `left_leg.hip`, `left_leg.knee`,
+    /// `left_leg.ankle`, `left_leg.toe`, and the same on the right.
+    pub part: String,
+    /// The joint's index.
+    pub joint: usize,
+    /// How it was found, for people: `name 'forearm'`, `structure: the
+    /// parent of the elbow`, `the --humanoid map file`, ….
+    pub rule: String,
+}
+
+impl PartRule {
+    pub(super) fn new(part: impl Into<String>, joint: usize, rule: impl Into<String>) -> Self {
+        Self {
+            part: part.into(),
+            joint,
+            rule: rule.into(),
+        }
+    }
+}
+
+impl PartialEq for HumanoidMap {
+    fn eq(&self, o: &Self) -> bool {
+        (
+            self.pelvis,
+            &self.spine,
+            self.neck,
+            self.head,
+            self.chest,
+            self.clavicles,
+            self.limbs,
+        ) == (
+            o.pelvis,
+            &o.spine,
+            o.neck,
+            o.head,
+            o.chest,
+            o.clavicles,
+            o.limbs,
+        )
+    }
+}
+
+impl Eq for HumanoidMap {}
 
 impl Serialize for HumanoidMap {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = s.serialize_struct("HumanoidMap", 10)?;
+        let mut st = s.serialize_struct("HumanoidMap", 13)?;
         st.serialize_field("pelvis", &self.pelvis)?;
         st.serialize_field("spine", &self.spine)?;
         st.serialize_field("neck", &self.neck)?;
         st.serialize_field("head", &self.head)?;
         st.serialize_field("chest", &self.chest)?;
+        st.serialize_field("left_clavicle", &self.clavicles[0])?;
+        st.serialize_field("right_clavicle", &self.clavicles[1])?;
         st.serialize_field("left_arm", &self.limbs[0])?;
         st.serialize_field("right_arm", &self.limbs[1])?;
         st.serialize_field("left_leg", &self.limbs[2])?;
         st.serialize_field("right_leg", &self.limbs[3])?;
         st.serialize_field("missing", &self.missing())?;
+        st.serialize_field("rules", &self.rules)?;
         st.end()
     }
 }
@@ -291,7 +350,9 @@ impl HumanoidMap {
                 neck: None,
                 head: None,
                 chest: None,
+                clavicles: [None; 2],
                 limbs: [None; 4],
+                rules: Vec::new(),
             })
     }
 
@@ -354,6 +415,12 @@ impl HumanoidMap {
         if o.head.is_some() {
             merged.head.clone_from(&o.head);
         }
+        if o.left_clavicle.is_some() {
+            merged.left_clavicle.clone_from(&o.left_clavicle);
+        }
+        if o.right_clavicle.is_some() {
+            merged.right_clavicle.clone_from(&o.right_clavicle);
+        }
         HumanoidMap::detect_with(skeleton, &merged)
     }
 
@@ -387,6 +454,26 @@ impl HumanoidMap {
     #[must_use]
     pub fn chest(&self) -> Option<usize> {
         self.chest
+    }
+
+    /// The clavicle of `arm` (`LimbId::LeftArm` or `RightArm`): the joint
+    /// between the chest and the shoulder ball joint (`LeftShoulder` in
+    /// the CMU MotionBuilder and Mixamo rigs, `lCollar`, `shoulder.L`), when
+    /// the rig has one. `None` for a leg.
+    #[must_use]
+    pub fn clavicle(&self, arm: LimbId) -> Option<usize> {
+        match arm {
+            LimbId::LeftArm => self.clavicles[0],
+            LimbId::RightArm => self.clavicles[1],
+            _ => None,
+        }
+    }
+
+    /// How each mapped joint was found, pelvis first, then spine, chest,
+    /// neck, head, clavicles and the limbs' joints.
+    #[must_use]
+    pub fn rules(&self) -> &[PartRule] {
+        &self.rules
     }
 
     /// The limb `id`, when found.
@@ -437,6 +524,8 @@ impl HumanoidMap {
             spine: Some(self.spine.iter().map(|&i| n(i)).collect()),
             neck: self.neck.map(n),
             head: self.head.map(n),
+            left_clavicle: self.clavicles[0].map(n),
+            right_clavicle: self.clavicles[1].map(n),
             ..HumanoidNames::default()
         };
         for id in LimbId::ALL {

@@ -7,7 +7,7 @@ mod map;
 mod names;
 
 pub(crate) use map::rest_positions;
-pub use map::{HumanoidMap, Limb, LimbId};
+pub use map::{HumanoidMap, Limb, LimbId, PartRule};
 pub use names::HumanoidNames;
 
 #[cfg(test)]

@@ -21,6 +21,8 @@ use super::LimbId;
 ///   "spine": ["LowerBack", "Spine", "Spine1"],
 ///   "neck": "Neck",
 ///   "head": "Head",
+///   "left_clavicle": "LeftShoulder",
+///   "right_clavicle": "RightShoulder",
 ///   "left_arm": ["LeftArm", "LeftForeArm", "LeftHand", "LeftHandIndex1"],
 ///   "right_arm": ["RightArm", "RightForeArm", "RightHand"],
 ///   "left_leg": ["LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"],
@@ -45,6 +47,12 @@ pub struct HumanoidNames {
     /// The head.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub head: Option<String>,
+    /// The left clavicle (between the chest and the left shoulder).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_clavicle: Option<String>,
+    /// The right clavicle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_clavicle: Option<String>,
     /// Shoulder, elbow, wrist\[, hand\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub left_arm: Option<Vec<String>>,
@@ -198,8 +206,15 @@ pub(super) const KNOWN_BASES: &[&str] = &[
     "buttock",
 ];
 
+/// Prefixes of Blender/Rigify bone layers (`DEF-upper_arm.L`,
+/// `ORG-spine`, `MCH-…`), dropped before the name is read.
+const LAYER_PREFIXES: &[&str] = &["def", "org", "mch"];
+
 pub(super) fn parse_name(name: &str) -> ParsedName {
     let mut t = tokens(name);
+    if t.len() > 1 && LAYER_PREFIXES.contains(&t[0].as_str()) {
+        t.remove(0);
+    }
     let mut side = None;
     if t.len() > 1 {
         if let Some(s) = side_of(&t[0]) {

@@ -300,3 +300,153 @@ fn single_joint_rig_is_valid_but_empty() {
     assert_eq!(m.pelvis(), 0);
     assert_eq!(m.missing().len(), 7);
 }
+
+/// A Blender Rigify deform rig (Blender 2.8+ human metarig names): the
+/// head and neck are `spine.004`–`spine.006`, found by structure.
+fn rigify(prefix: &str) -> Skeleton {
+    let n = |s: &str| format!("{prefix}{s}");
+    let rows: Vec<(String, String, [f64; 3])> = {
+        let mut r = vec![
+            (n("spine"), String::new(), [0.0, 100.0, 0.0]),
+            (n("spine.001"), n("spine"), [0.0, 10.0, 0.0]),
+            (n("spine.002"), n("spine.001"), [0.0, 12.0, 0.0]),
+            (n("spine.003"), n("spine.002"), [0.0, 12.0, 0.0]),
+            (n("spine.004"), n("spine.003"), [0.0, 15.0, 0.0]),
+            (n("spine.005"), n("spine.004"), [0.0, 5.0, 0.0]),
+            (n("spine.006"), n("spine.005"), [0.0, 5.0, 0.0]),
+        ];
+        for (s, x) in [("L", 1.0), ("R", -1.0)] {
+            r.extend([
+                (
+                    n(&format!("shoulder.{s}")),
+                    n("spine.003"),
+                    [2.0 * x, 12.0, 0.0],
+                ),
+                (
+                    n(&format!("upper_arm.{s}")),
+                    n(&format!("shoulder.{s}")),
+                    [15.0 * x, 0.0, 0.0],
+                ),
+                (
+                    n(&format!("forearm.{s}")),
+                    n(&format!("upper_arm.{s}")),
+                    [28.0 * x, 0.0, 0.0],
+                ),
+                (
+                    n(&format!("hand.{s}")),
+                    n(&format!("forearm.{s}")),
+                    [25.0 * x, 0.0, 0.0],
+                ),
+                (
+                    n(&format!("breast.{s}")),
+                    n("spine.003"),
+                    [10.0 * x, 0.0, 8.0],
+                ),
+                (n(&format!("thigh.{s}")), n("spine"), [10.0 * x, 0.0, 0.0]),
+                (
+                    n(&format!("shin.{s}")),
+                    n(&format!("thigh.{s}")),
+                    [0.0, -45.0, 0.0],
+                ),
+                (
+                    n(&format!("foot.{s}")),
+                    n(&format!("shin.{s}")),
+                    [0.0, -45.0, 0.0],
+                ),
+                (
+                    n(&format!("toe.{s}")),
+                    n(&format!("foot.{s}")),
+                    [0.0, -8.0, 14.0],
+                ),
+                (n(&format!("pelvis.{s}")), n("spine"), [8.0 * x, 5.0, 5.0]),
+            ]);
+        }
+        r
+    };
+    // Depth-first order: build() needs parents first; the rows are.
+    let rows: Vec<(&str, &str, [f64; 3])> = rows
+        .iter()
+        .map(|(a, b, o)| (a.as_str(), b.as_str(), *o))
+        .collect();
+    build(&rows)
+}
+
+#[test]
+fn rigify_names_map_every_part() {
+    for prefix in ["", "DEF-"] {
+        let s = rigify(prefix);
+        let m = HumanoidMap::detect(&s);
+        let name = |i: usize| s.joint(i).name.clone();
+        let n = |x: &str| format!("{prefix}{x}");
+        assert!(m.missing().is_empty(), "{prefix}: {:?}", m.missing());
+        assert_eq!(name(m.pelvis()), n("spine"));
+        assert_eq!(
+            m.spine().iter().map(|&i| name(i)).collect::<Vec<_>>(),
+            [n("spine.001"), n("spine.002"), n("spine.003")]
+        );
+        assert_eq!(m.neck().map(name), Some(n("spine.004")));
+        assert_eq!(m.head().map(name), Some(n("spine.006")));
+        assert_eq!(m.chest().map(name), Some(n("spine.003")));
+        assert_eq!(m.clavicle(LimbId::LeftArm).map(name), Some(n("shoulder.L")));
+        assert_eq!(
+            m.clavicle(LimbId::RightArm).map(name),
+            Some(n("shoulder.R"))
+        );
+        assert_eq!(
+            names_of(&s, &m, LimbId::LeftArm),
+            [n("upper_arm.L"), n("forearm.L"), n("hand.L")]
+        );
+        assert_eq!(
+            names_of(&s, &m, LimbId::RightLeg),
+            [n("thigh.R"), n("shin.R"), n("foot.R"), n("toe.R")]
+        );
+        // Every mapped joint has the rule that found it.
+        let rule = |part: &str| {
+            m.rules()
+                .iter()
+                .find(|r| r.part == part)
+                .map(|r| (name(r.joint), r.rule.clone()))
+                .unwrap()
+        };
+        assert_eq!(
+            rule("left_arm.elbow"),
+            (n("forearm.L"), "name 'forearm'".into())
+        );
+        assert!(rule("left_arm.shoulder").1.starts_with("structure"));
+        assert!(rule("head").1.starts_with("structure"));
+        assert_eq!(rule("right_arm.clavicle").0, n("shoulder.R"));
+        let mut joints: Vec<usize> = m.rules().iter().map(|r| r.joint).collect();
+        joints.sort_unstable();
+        for l in LimbId::ALL {
+            for j in m.limb(l).unwrap().joints() {
+                assert!(joints.binary_search(&j).is_ok(), "{} has no rule", name(j));
+            }
+        }
+    }
+}
+
+#[test]
+fn overrides_name_their_rule_and_clavicles() {
+    let s = rigify("");
+    let o = HumanoidNames::from_json_str(
+        r#"{"head": "spine.005", "left_clavicle": "breast.L",
+            "left_arm": ["upper_arm.L", "forearm.L", "hand.L"]}"#,
+    )
+    .unwrap();
+    let m = HumanoidMap::detect_with(&s, &o).unwrap();
+    assert_eq!(s.joint(m.head().unwrap()).name, "spine.005");
+    assert_eq!(
+        s.joint(m.clavicle(LimbId::LeftArm).unwrap()).name,
+        "breast.L"
+    );
+    for part in ["head", "left_arm.clavicle", "left_arm.elbow"] {
+        let r = m.rules().iter().find(|r| r.part == part).unwrap();
+        assert_eq!(r.rule, "the --humanoid map file", "{part}");
+    }
+    let names = m.names(&s);
+    assert_eq!(names.left_clavicle.as_deref(), Some("breast.L"));
+    assert_eq!(names.right_clavicle.as_deref(), Some("shoulder.R"));
+    let bad = HumanoidNames::from_json_str(r#"{"right_clavicle": "nope"}"#).unwrap();
+    let e = HumanoidMap::detect_with(&s, &bad).unwrap_err().to_string();
+    assert!(e.contains("nope"), "{e}");
+}
