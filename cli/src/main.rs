@@ -5,7 +5,7 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 mod commands;
 mod frames;
@@ -17,6 +17,10 @@ mod frames;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Treat warnings (an odd but readable input line, a terrain steeper
+    /// than half the character's height, …) as errors: exit 1, write nothing.
+    #[arg(long, global = true)]
+    strict: bool,
 }
 
 #[derive(Subcommand)]
@@ -53,11 +57,18 @@ enum Command {
     Render(commands::render::Args),
     /// The motion editor in the browser: drag joints, the clip follows.
     Serve(commands::serve::Args),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(commands::shell::CompletionsArgs),
+    /// Print the manual page (roff), or write one per command with --dir.
+    Man(commands::shell::ManArgs),
 }
 
 /// The exit status of a process whose reader went away (128 + SIGPIPE),
 /// as `yes | head` has.
 const BROKEN_PIPE: u8 = 141;
+
+/// The exit status of a usage error (a wrong command line), clap's.
+const USAGE_ERROR: u8 = 2;
 
 fn is_broken_pipe(message: &str) -> bool {
     message.contains("Broken pipe (os error 32)") || message.ends_with("Broken pipe")
@@ -96,6 +107,7 @@ fn main() -> ExitCode {
 
 fn run() -> ExitCode {
     let cli = Cli::parse();
+    commands::set_strict(cli.strict);
     let result = match cli.command {
         Command::Demo(a) => commands::demo::run(a),
         Command::Example(a) => commands::example::run(a),
@@ -113,14 +125,23 @@ fn run() -> ExitCode {
         Command::Export(a) => commands::export::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Serve(a) => commands::serve::run(a),
+        Command::Completions(a) => commands::shell::completions(&a, Cli::command()),
+        Command::Man(a) => commands::shell::man(&a, Cli::command()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         // Writing to a reader that went away (standard output closed).
         Err(e) if is_broken_pipe(&e) => ExitCode::from(BROKEN_PIPE),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
+        Err(e) => match e.strip_prefix(commands::USAGE) {
+            // The command line is wrong: clap's status and hint.
+            Some(msg) => {
+                eprintln!("error: {msg}\n\nFor more information, try '--help'.");
+                ExitCode::from(USAGE_ERROR)
+            }
+            None => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }

@@ -188,7 +188,7 @@ fn example_size_options_are_checked() {
     ] {
         let mut a = vec!["example", "-o", s(&out)];
         a.extend(&args);
-        common::assert_clean_failure(&run(&a), &a.join(" "), &[needle]);
+        common::assert_usage_error(&run(&a), &a.join(" "), &[needle]);
         assert!(!out.exists());
     }
     // Exactly the frames asked for, at any rate.

@@ -23,7 +23,7 @@ pub(crate) struct Args {
     #[arg(long, default_value_t = 5)]
     runs: usize,
     /// Terrain amplitude, fraction of the character height.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     amplitude: f64,
     /// Terrain seed.
     #[arg(long, default_value_t = 1)]
@@ -136,10 +136,10 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         ),
     };
     if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
-        return Err(format!(
+        return Err(super::usage(format!(
             "--amplitude {} must be a non-negative number",
             args.amplitude
-        ));
+        )));
     }
     let mut options = BenchOptions {
         runs: args.runs.max(1),

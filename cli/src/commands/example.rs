@@ -45,35 +45,41 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
 
 fn build(args: &Args) -> Result<Clip, String> {
     if args.joints < BASE_JOINTS {
-        return Err(format!(
+        return Err(super::usage(format!(
             "--joints {}: the figure has {BASE_JOINTS} joints; give at least that",
             args.joints
-        ));
+        )));
     }
     let max_joints = BASE_JOINTS + ExampleWalkOptions::MAX_EXTRA_JOINTS;
     if args.joints > max_joints {
-        return Err(format!("--joints {}: at most {max_joints}", args.joints));
+        return Err(super::usage(format!(
+            "--joints {}: at most {max_joints}",
+            args.joints
+        )));
     }
     if !(args.fps.is_finite() && args.fps > 0.0) {
-        return Err(format!("--fps {} is not a positive number", args.fps));
+        return Err(super::usage(format!(
+            "--fps {} is not a positive number",
+            args.fps
+        )));
     }
     let mut options = ExampleWalkOptions::default()
         .fps(args.fps)
         .extra_joints(args.joints - BASE_JOINTS);
     if let Some(n) = args.frames {
         if n == 0 {
-            return Err("--frames must be at least 1".into());
+            return Err(super::usage("--frames must be at least 1"));
         }
         // A walk of `steps` steps has round(steps · step_time · fps) + 1
         // frames: take enough steps, then cut to exactly `n`.
         let per_step = options.step_time * args.fps;
         let steps = ((n.saturating_sub(1) as f64 / per_step).ceil() as usize).max(1);
         if steps > ExampleWalkOptions::MAX_STEPS {
-            return Err(format!(
+            return Err(super::usage(format!(
                 "--frames {n}: at most {} frames at {} fps",
                 (ExampleWalkOptions::MAX_STEPS as f64 * per_step).round() + 1.0,
                 args.fps
-            ));
+            )));
         }
         options = options.steps(steps);
     }

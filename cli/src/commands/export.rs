@@ -55,7 +55,11 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             &clip.skeleton,
             Some(&clip.motion),
         )),
-        (None, other) => return Err(format!("--unit {other}: expected cm, m, in or auto")),
+        (None, other) => {
+            return Err(super::usage(format!(
+                "--unit {other}: expected cm, m, in or auto"
+            )));
+        }
     };
     let options = GltfOptions {
         metres_per_unit: Some(unit),

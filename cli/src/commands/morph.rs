@@ -43,7 +43,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     super::output::one_stdout(&args.output, args.json)?;
     let mut options = MorphOptions::default();
     for spec in &args.keys {
-        let (part, curve) = parse_scale_keys(spec).map_err(|e| e.to_string())?;
+        let (part, curve) = parse_scale_keys(spec).map_err(super::usage)?;
         options = options.curve(part, curve);
     }
     options.fit = options.fit.levels(args.levels);

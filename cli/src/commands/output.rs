@@ -43,10 +43,10 @@ pub(crate) fn write_clip(
 /// `-` (or `/dev/stdout`), which would interleave the report with the clip.
 pub(crate) fn one_stdout(out: &Path, json: bool) -> Result<(), String> {
     if json && (out == Path::new("-") || out == Path::new("/dev/stdout")) {
-        return Err(format!(
+        return Err(super::usage(format!(
             "-o {} and --json both write to standard output; write the clip to a file, or drop --json (the report goes to standard error)",
             out.display()
-        ));
+        )));
     }
     Ok(())
 }
@@ -70,7 +70,7 @@ pub(crate) fn read_clip(path: &Path) -> Result<Clip, String> {
     }
     .map_err(|e| e.to_string())?;
     for w in &read.warnings {
-        eprintln!("warning: {w}");
+        super::warn(w)?;
     }
     Ok(read.clip)
 }

@@ -61,12 +61,13 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                     out.display()
                 ));
             }
-            let format = Format::from_path(out).map_err(|e| format!("--plot: {e}"))?;
+            let format =
+                Format::from_path(out).map_err(|e| super::usage(format!("--plot: {e}")))?;
             if format == Format::Gif {
-                return Err(format!(
+                return Err(super::usage(format!(
                     "--plot {}: the plot is a still; use a .png or .svg file",
                     out.display()
-                ));
+                )));
             }
             if spacetime::would_replace(out) && !args.force {
                 return Err(format!(

@@ -73,7 +73,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             ));
         }
     }
-    let format = Format::from_path(out).map_err(|e| e.to_string())?;
+    let format = Format::from_path(out).map_err(super::usage)?;
     if !args.force && spacetime::would_replace(out) {
         return Err(format!(
             "{} exists (pass --force to replace it)",
@@ -96,11 +96,15 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         let bytes = match format {
             Format::Png => to_png(&fig).map_err(|e| e.to_string())?,
             Format::Svg => to_svg(&fig).into_bytes(),
-            Format::Gif => return Err("--report draws a still: use a .png or .svg output".into()),
+            Format::Gif => {
+                return Err(super::usage(
+                    "--report draws a still: use a .png or .svg output",
+                ));
+            }
         };
         return write_file_atomic(out, &bytes, args.force).map_err(write_err);
     }
-    let view = View::from_name(&args.view).map_err(|e| format!("--view: {e}"))?;
+    let view = View::from_name(&args.view).map_err(|e| super::usage(format!("--view: {e}")))?;
     let layout = match args.layout.as_str() {
         "auto" => Layout::Auto,
         "overlay" => Layout::Overlay,
@@ -112,7 +116,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         }
     };
     let Some((first, rest)) = args.inputs.split_first() else {
-        return Err("no clip given".into());
+        return Err(super::usage("no clip given"));
     };
     let mut scene = Scene::new(read_clip(first)?);
     for p in rest {

@@ -85,7 +85,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             Some(p.clone()),
         ),
         (None, Some(spec)) => (
-            RetargetTarget::Scale(PartScales::parse(spec).map_err(|e| e.to_string())?),
+            RetargetTarget::Scale(PartScales::parse(spec).map_err(super::usage)?),
             None,
         ),
         (None, None) => return Err("give --target SKELETON.bvh or --scale PART=FACTOR,…".into()),
@@ -141,7 +141,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
             super::quality::print_edit_summary(quality.as_deref(), args.json);
             Ok(())
         }
-        (None, None) => Err("give IN.bvh or --batch DIR".into()),
+        (None, None) => Err(super::usage("give IN.bvh or --batch DIR")),
     }
 }
 
@@ -150,9 +150,9 @@ fn parse_pin(spec: &str) -> Result<(Option<LimbId>, String), String> {
     match spec.split_once(':') {
         Some(("left", r)) => Ok((Some(LimbId::LeftArm), r.to_string())),
         Some(("right", r)) => Ok((Some(LimbId::RightArm), r.to_string())),
-        Some((side, _)) => Err(format!(
+        Some((side, _)) => Err(super::usage(format!(
             "--pin-hands '{spec}': '{side}' is not left or right"
-        )),
+        ))),
         None => Ok((None, spec.to_string())),
     }
 }

@@ -156,7 +156,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         return Ok(());
     }
     let (Some(input), Some(out)) = (&args.input, &args.output) else {
-        return Err("give the clip and -o OUT (or --print-map)".into());
+        return Err(super::usage("give the clip and -o OUT (or --print-map)"));
     };
     let format = check_output(&args, out)?;
     super::output::one_stdout(out, args.json)?;

@@ -32,10 +32,10 @@ pub(crate) struct Args {
     #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = parse_seed)]
     seed: u64,
     /// Random terrain amplitude: control heights within ± this fraction of the character height.
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]
     amplitude: f64,
     /// Random terrain control-point spacing, world units (default: 80 % of the character height).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     spacing: Option<f64>,
     /// A grid of heights instead of the random terrain: CSV (one row per line, rows along +Z) or a binary PGM (P5, 8/16-bit).
     #[arg(long, value_name = "FILE", requires = "cell")]
@@ -114,15 +114,24 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
         }
         None => {
             if !(args.amplitude.is_finite() && args.amplitude >= 0.0) {
-                return Err(format!(
+                return Err(super::usage(format!(
                     "--amplitude {} must be a non-negative number",
                     args.amplitude
-                ));
+                )));
             }
             if let Some(s) = args.spacing
                 && !(s.is_finite() && s > 0.0)
             {
-                return Err(format!("--spacing {s} must be a positive length"));
+                return Err(super::usage(format!(
+                    "--spacing {s} must be a positive length"
+                )));
+            }
+            if args.amplitude > 0.5 {
+                super::warn(format!(
+                    "--amplitude {}: control heights up to ±{:.0} % of the character's height; a terrain that steep is more climbing than walking",
+                    args.amplitude,
+                    100.0 * args.amplitude
+                ))?;
             }
             TerrainSource::Random {
                 amplitude: args.amplitude,
@@ -145,6 +154,25 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
         .levels(args.levels)
         .coarsest_spacing(args.coarsest_spacing);
     Ok(o)
+}
+
+/// Warns (before anything is written) where the planted feet's heights
+/// span more than half the character's height.
+fn check_steepness(input: &Path, info: &TerrainEditInfo) -> Result<(), String> {
+    let (lo, hi) = info
+        .contacts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+            (lo.min(c.lift), hi.max(c.lift))
+        });
+    if hi - lo > 0.5 * info.height {
+        super::warn(format!(
+            "{}: the planted feet's heights span {:.0} % of the character's height; a terrain that steep is more climbing than walking (lower --amplitude)",
+            input.display(),
+            100.0 * (hi - lo) / info.height
+        ))?;
+    }
+    Ok(())
 }
 
 /// The options with `--humanoid`'s map of `clip`'s skeleton.
@@ -174,6 +202,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                 let clip = read_clip(input)?;
                 let opts = with_humanoid(&opts, &args.humanoid, &clip)?;
                 let (out, report, info) = terrain_edit(&clip, &opts).map_err(|e| e.to_string())?;
+                check_steepness(input, &info)?;
                 write_clip(output, &out, &[input], force)?;
                 let json = serde_json::from_str(&report_json(input, output, &report, &info))
                     .map_err(|e| e.to_string())?;
@@ -185,7 +214,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         );
     }
     let Some(input) = &args.input else {
-        return Err("give an input clip or --batch DIR".into());
+        return Err(super::usage("give an input clip or --batch DIR"));
     };
     if let Some(scene) = &args.scene
         && scene.exists()
@@ -206,6 +235,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let opts = with_humanoid(&opts, &args.humanoid, &clip)?;
     let (out, report, info) =
         terrain_edit(&clip, &opts).map_err(|e| format!("{}: {e}", input.display()))?;
+    check_steepness(input, &info)?;
     write_clip(&args.output, &out, &[input.as_path()], args.force)?;
     if let Some(scene) = &args.scene {
         let text = info.scene.to_json_string() + "\n";
@@ -266,12 +296,6 @@ fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditIn
             info.height,
             tilt
         );
-        if hi - lo > 0.5 * info.height {
-            eprintln!(
-                "warning: the planted feet's heights span {:.0} % of the character's height; a terrain that steep is more climbing than walking (lower --amplitude)",
-                100.0 * (hi - lo) / info.height
-            );
-        }
     }
     eprintln!(
         "  {} constraints on {} frames ({} frames under doorways); initial max error {:.4} %",
