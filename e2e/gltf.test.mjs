@@ -5,9 +5,11 @@
 //   node gltf.test.mjs MODEL.glb EXPECT.json
 //
 // EXPECT.json: {"frame_time": s, "frames": n, "checks": [{"frame": f,
-// "joint": name, "position": [x, y, z]}]} in metres. Prints one JSON line:
-// {"animations", "duration", "nodes", "errors": [..]}, and exits 1 when a
-// check fails.
+// "joint": name, "position": [x, y, z]}], "screenshot"?: {"frame": f,
+// "path": PNG}} in metres. Prints one JSON line: {"animations",
+// "duration", "nodes", "skinned": [{"frame", "min", "max"}] (the skinned
+// body's box as three.js skins it, when the file has one), "errors": [..]},
+// and exits 1 when a check fails.
 import { createServer } from 'node:http';
 import { readFileSync } from 'node:fs';
 import { chromium } from 'playwright-core';
@@ -42,7 +44,43 @@ new GLTFLoader().load('/model.glb', (gltf) => {
     const d = Math.hypot(p.x - c.position[0], p.y - c.position[1], p.z - c.position[2]);
     if (!(d < 1e-4)) errors.push(c.joint + ' at frame ' + c.frame + ': ' + p.toArray() + ' vs ' + c.position);
   }
-  window.result = { animations: gltf.animations.length, duration: clip ? clip.duration : -1, nodes, errors };
+  // A skinned body (export --mesh): its box, skinned by three.js, at each
+  // checked frame.
+  const skinned = [];
+  let body = null;
+  scene.traverse((o) => { if (o.isSkinnedMesh) body = o; });
+  if (body) {
+    const frames = [...new Set(expect.checks.map((c) => c.frame))];
+    for (const f of frames) {
+      mixer.setTime(f * expect.frame_time);
+      scene.updateMatrixWorld(true);
+      body.computeBoundingBox();
+      const b = body.boundingBox;
+      skinned.push({ frame: f, min: b.min.toArray(), max: b.max.toArray() });
+    }
+  }
+  if (expect.screenshot) {
+    mixer.setTime(expect.screenshot.frame * expect.frame_time);
+    scene.updateMatrixWorld(true);
+    const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    renderer.setSize(640, 480);
+    document.body.appendChild(renderer.domElement);
+    const view = new THREE.Scene();
+    view.background = new THREE.Color(0xf4f4f4);
+    view.add(scene);
+    view.add(new THREE.HemisphereLight(0xffffff, 0x8899aa, 2.0));
+    const sun = new THREE.DirectionalLight(0xffffff, 1.5);
+    sun.position.set(3, 5, 4);
+    view.add(sun);
+    const box = new THREE.Box3().setFromObject(body || scene);
+    const c = box.getCenter(new THREE.Vector3());
+    const size = box.getSize(new THREE.Vector3()).length();
+    const cam = new THREE.PerspectiveCamera(35, 640 / 480, 0.01, 100);
+    cam.position.set(c.x + size * 1.2, c.y + size * 0.3, c.z + size * 1.2);
+    cam.lookAt(c);
+    renderer.render(view, cam);
+  }
+  window.result = { animations: gltf.animations.length, duration: clip ? clip.duration : -1, nodes, skinned, errors };
 }, undefined, (e) => { window.result = { errors: ['load failed: ' + e] }; });
 </script></body></html>`;
 
@@ -86,6 +124,9 @@ try {
   await tab.waitForFunction(() => window.result !== undefined, null, { timeout: 30000 });
   result = await tab.evaluate(() => window.result);
   result.errors.push(...pageErrors);
+  if (expect.screenshot) {
+    await tab.locator('canvas').screenshot({ path: expect.screenshot.path });
+  }
 } finally {
   await browser.close();
   server.close();

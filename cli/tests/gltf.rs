@@ -52,6 +52,12 @@ fn the_khronos_validator_finds_no_error_and_no_warning() {
             let out = d.join(format!("c{i}.{ext}"));
             assert_ok(&run(&["export", s(clip), s(&out)]), "export");
             files.push(out);
+            let out = d.join(format!("c{i}_mesh.{ext}"));
+            assert_ok(
+                &run(&["export", s(clip), s(&out), "--mesh"]),
+                "export --mesh",
+            );
+            files.push(out);
         }
     }
     // An edit command writes glTF when its output says .glb.
@@ -336,7 +342,7 @@ fn three_js_loads_and_plays_the_export() {
     let walk = d.join("walk.bvh");
     assert_ok(&run(&["example", "-o", s(&walk)]), "example");
     let glb = d.join("walk.glb");
-    assert_ok(&run(&["export", s(&walk), s(&glb)]), "export");
+    assert_ok(&run(&["export", s(&walk), s(&glb), "--mesh"]), "export");
     let clip = spacetime::read_bvh_file(&walk).unwrap().clip;
     let unit = spacetime::gltf::guess_metres_per_unit(spacetime::character_height(
         &clip.skeleton,
@@ -384,4 +390,46 @@ fn three_js_loads_and_plays_the_export() {
         (r["duration"].as_f64().unwrap() - duration).abs() < 1e-4,
         "{r}"
     );
+    // The body (--mesh) as three.js skins it: its box holds every joint
+    // and End Site of the frame, and reaches no farther than the capsules'
+    // radius (3 % of the height) beyond them.
+    let h = spacetime::character_height(&clip.skeleton, Some(&clip.motion)) * unit;
+    let skinned = r["skinned"].as_array().unwrap();
+    assert_eq!(skinned.len(), 3, "{r}");
+    for b in skinned {
+        let f = b["frame"].as_u64().unwrap().to_string();
+        let (mut lo, mut hi) = (
+            glam::DVec3::splat(f64::INFINITY),
+            glam::DVec3::splat(f64::NEG_INFINITY),
+        );
+        for p in want["positions"][&f].as_object().unwrap().values() {
+            let p = glam::DVec3::new(
+                p[0].as_f64().unwrap(),
+                p[1].as_f64().unwrap(),
+                p[2].as_f64().unwrap(),
+            ) * unit;
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        let v = |k: &str| {
+            let a = b[k].as_array().unwrap();
+            glam::DVec3::new(
+                a[0].as_f64().unwrap(),
+                a[1].as_f64().unwrap(),
+                a[2].as_f64().unwrap(),
+            )
+        };
+        let (blo, bhi) = (v("min"), v("max"));
+        let tol = 1e-3 * h;
+        for k in 0..3 {
+            assert!(
+                blo[k] <= lo[k] + tol && bhi[k] >= hi[k] - tol,
+                "frame {f}: the body {blo}..{bhi} does not hold the joints {lo}..{hi}"
+            );
+            assert!(
+                blo[k] >= lo[k] - 0.03 * h - tol && bhi[k] <= hi[k] + 0.03 * h + tol,
+                "frame {f}: the body {blo}..{bhi} reaches beyond the joints {lo}..{hi} by more than the radius"
+            );
+        }
+    }
 }

@@ -18,6 +18,15 @@
 //!   rotations). Values are float32, as glTF animation data is.
 //! - **GLB** is the binary container (JSON chunk + BIN chunk); **.gltf** is
 //!   the JSON with the buffer embedded as a base64 data URI.
+//! - **The body** ([`GltfOptions::mesh`]): a skinned mesh, one capsule per
+//!   bone (joint to child joint, and joint to End Site), each capsule
+//!   bound rigidly (weight 1) to the joint whose rotation moves that bone,
+//!   the joints' inverse bind matrices those of the rest pose. Its radius
+//!   is 3 % of the character's height, at most a quarter of the bone's
+//!   length (fingers stay thin). A segment to a joint that has position
+//!   channels of its own (Bandai's root-to-hips) is not a bone and gets no
+//!   capsule. The mesh node is a root of the scene with no transform, as
+//!   glTF asks of skinned meshes.
 
 use glam::{DQuat, DVec3};
 use gltf_json as json;
@@ -30,6 +39,9 @@ use crate::{Clip, Error};
 pub struct GltfOptions {
     /// Metres per clip unit; `None`: [`guess_metres_per_unit`].
     pub metres_per_unit: Option<f64>,
+    /// Adds a skinned body, a capsule per bone, so that any viewer shows
+    /// a figure and not only empty nodes (see the module docs).
+    pub mesh: bool,
 }
 
 /// The unit a clip is most likely in, from its character height `h`:
@@ -67,45 +79,50 @@ impl Bin {
         per: usize,
         bounds: bool,
     ) -> json::Index<json::Accessor> {
+        self.floats_for(data, kind, per, bounds, None)
+    }
+
+    /// A new 4-byte aligned view of `bytes` for `target`.
+    fn view(
+        &mut self,
+        bytes: &[u8],
+        target: Option<json::buffer::Target>,
+    ) -> json::Index<json::buffer::View> {
         while self.bytes.len() % 4 != 0 {
             self.bytes.push(0);
         }
         let offset = self.bytes.len();
-        for x in data {
-            self.bytes.extend_from_slice(&x.to_le_bytes());
-        }
+        self.bytes.extend_from_slice(bytes);
         let view = json::Index::new(self.views.len() as u32);
         self.views.push(json::buffer::View {
             buffer: json::Index::new(0),
-            byte_length: USize64::from(data.len() * 4),
+            byte_length: USize64::from(bytes.len()),
             byte_offset: Some(USize64::from(offset)),
             byte_stride: None,
             name: None,
-            target: None,
+            target: target.map(Checked::Valid),
             extensions: None,
             extras: Default::default(),
         });
-        let (min, max) = if bounds {
-            let mut lo = vec![f32::INFINITY; per];
-            let mut hi = vec![f32::NEG_INFINITY; per];
-            for row in data.chunks_exact(per) {
-                for (k, &v) in row.iter().enumerate() {
-                    lo[k] = lo[k].min(v);
-                    hi[k] = hi[k].max(v);
-                }
-            }
-            (Some(serde_json::json!(lo)), Some(serde_json::json!(hi)))
-        } else {
-            (None, None)
-        };
+        view
+    }
+
+    /// An accessor of `count` elements of `kind` in `view`.
+    fn accessor(
+        &mut self,
+        view: json::Index<json::buffer::View>,
+        count: usize,
+        component: json::accessor::ComponentType,
+        kind: json::accessor::Type,
+        bounds: Option<(serde_json::Value, serde_json::Value)>,
+    ) -> json::Index<json::Accessor> {
+        let (min, max) = bounds.map_or((None, None), |(a, b)| (Some(a), Some(b)));
         let index = json::Index::new(self.accessors.len() as u32);
         self.accessors.push(json::Accessor {
             buffer_view: Some(view),
             byte_offset: None,
-            count: USize64::from(data.len() / per),
-            component_type: Checked::Valid(json::accessor::GenericComponentType(
-                json::accessor::ComponentType::F32,
-            )),
+            count: USize64::from(count),
+            component_type: Checked::Valid(json::accessor::GenericComponentType(component)),
             extensions: None,
             extras: Default::default(),
             type_: Checked::Valid(kind),
@@ -116,6 +133,268 @@ impl Bin {
             sparse: None,
         });
         index
+    }
+
+    fn floats_for(
+        &mut self,
+        data: &[f32],
+        kind: json::accessor::Type,
+        per: usize,
+        bounds: bool,
+        target: Option<json::buffer::Target>,
+    ) -> json::Index<json::Accessor> {
+        let bytes: Vec<u8> = data.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let view = self.view(&bytes, target);
+        let bounds = bounds.then(|| {
+            let mut lo = vec![f32::INFINITY; per];
+            let mut hi = vec![f32::NEG_INFINITY; per];
+            for row in data.chunks_exact(per) {
+                for (k, &v) in row.iter().enumerate() {
+                    lo[k] = lo[k].min(v);
+                    hi[k] = hi[k].max(v);
+                }
+            }
+            (serde_json::json!(lo), serde_json::json!(hi))
+        });
+        self.accessor(
+            view,
+            data.len() / per,
+            json::accessor::ComponentType::F32,
+            kind,
+            bounds,
+        )
+    }
+}
+
+/// The body's triangles: capsules in the rest pose, metres.
+#[derive(Default)]
+struct Body {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    joints: Vec<u16>,
+    indices: Vec<u32>,
+}
+
+/// Segments around a capsule, and latitude rings per cap.
+const AROUND: usize = 10;
+const CAP_RINGS: usize = 3;
+
+impl Body {
+    /// Appends a capsule from `a` to `b` of radius `r`, bound to `joint`.
+    fn capsule(&mut self, a: DVec3, b: DVec3, r: f64, joint: u16) {
+        let axis = (b - a).normalize();
+        let (u, v) = axis.any_orthonormal_pair();
+        let base = self.positions.len() as u32;
+        let push = |p: DVec3, n: DVec3, body: &mut Body| {
+            body.positions.push(p.as_vec3().to_array());
+            body.normals.push(n.normalize().as_vec3().to_array());
+            body.joints.push(joint);
+        };
+        // Pole at a, rings up the cap at a, rings up the cap at b, pole at b.
+        push(a - axis * r, -axis, self);
+        let half = std::f64::consts::FRAC_PI_2;
+        let mut rings: Vec<(DVec3, f64)> = Vec::new();
+        for i in 1..=CAP_RINGS {
+            rings.push((a, -half + half * i as f64 / CAP_RINGS as f64));
+        }
+        for i in 0..CAP_RINGS {
+            rings.push((b, half * i as f64 / CAP_RINGS as f64));
+        }
+        for &(c, theta) in &rings {
+            for k in 0..AROUND {
+                let phi = std::f64::consts::TAU * k as f64 / AROUND as f64;
+                let radial = u * phi.cos() + v * phi.sin();
+                let n = axis * theta.sin() + radial * theta.cos();
+                push(c + n * r, n, self);
+            }
+        }
+        push(b + axis * r, axis, self);
+        let ring = |i: usize, k: usize| base + 1 + (i * AROUND + k % AROUND) as u32;
+        let top = base + 1 + (rings.len() * AROUND) as u32;
+        let tri = |x: u32, y: u32, z: u32, body: &mut Body| {
+            // Counter-clockwise seen from outside: the face normal points
+            // along the vertices' normals.
+            let p = |i: u32| DVec3::from(body.positions[i as usize].map(f64::from));
+            let n = |i: u32| DVec3::from(body.normals[i as usize].map(f64::from));
+            let face = (p(y) - p(x)).cross(p(z) - p(x));
+            if face.dot(n(x) + n(y) + n(z)) >= 0.0 {
+                body.indices.extend([x, y, z]);
+            } else {
+                body.indices.extend([x, z, y]);
+            }
+        };
+        for k in 0..AROUND {
+            tri(base, ring(0, k), ring(0, k + 1), self);
+            tri(
+                top,
+                ring(rings.len() - 1, k),
+                ring(rings.len() - 1, k + 1),
+                self,
+            );
+        }
+        for i in 0..rings.len() - 1 {
+            for k in 0..AROUND {
+                tri(ring(i, k), ring(i + 1, k), ring(i + 1, k + 1), self);
+                tri(ring(i, k), ring(i + 1, k + 1), ring(i, k + 1), self);
+            }
+        }
+    }
+
+    /// Capsules on every bone of `sk` at the rest world positions `rest`
+    /// (metres), radius 3 % of `height` (metres), at most a quarter of the
+    /// bone.
+    fn of(clip: &Clip, rest: &[DVec3], unit: f64, height: f64) -> Body {
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let mut body = Body::default();
+        // Joints whose own position channels move them off their OFFSET:
+        // the segment from the parent is no rigid bone.
+        let eps_units = 1e-6 * height / unit;
+        let translated: Vec<usize> = sk
+            .translated_joints()
+            .iter()
+            .enumerate()
+            .filter(|&(k, &j)| {
+                (0..m.len())
+                    .any(|f| m.frame_translations(f)[k].distance(sk.joint(j).offset) > eps_units)
+            })
+            .map(|(_, &j)| j)
+            .collect();
+        let r_max = 0.03 * height;
+        let eps = 1e-6 * height;
+        let bone = |a: DVec3, b: DVec3, joint: usize, body: &mut Body| {
+            let len = a.distance(b);
+            if len > eps && joint <= usize::from(u16::MAX) {
+                body.capsule(a, b, r_max.min(0.25 * len), joint as u16);
+            }
+        };
+        for (i, j) in sk.joints().iter().enumerate() {
+            if let Some(p) = j.parent {
+                if !translated.contains(&i) {
+                    bone(rest[p], rest[i], p, &mut body);
+                }
+            }
+            if let Some(e) = j.end_site {
+                bone(rest[i], rest[i] + e * unit, i, &mut body);
+            }
+        }
+        body
+    }
+}
+
+/// Writes `body` into `bin` as one skinned mesh: its mesh, skin and
+/// material, and returns the node that holds them.
+fn add_body(
+    bin: &mut Bin,
+    body: &Body,
+    rest: &[DVec3],
+    meshes: &mut Vec<json::Mesh>,
+    skins: &mut Vec<json::Skin>,
+    materials: &mut Vec<json::Material>,
+) -> json::Node {
+    use json::accessor::{ComponentType, Type};
+    use json::buffer::Target;
+    let vertices = body.positions.len();
+    let flat = |v: &[[f32; 3]]| -> Vec<f32> { v.iter().flatten().copied().collect() };
+    let position = bin.floats_for(
+        &flat(&body.positions),
+        Type::Vec3,
+        3,
+        true,
+        Some(Target::ArrayBuffer),
+    );
+    let normal = bin.floats_for(
+        &flat(&body.normals),
+        Type::Vec3,
+        3,
+        false,
+        Some(Target::ArrayBuffer),
+    );
+    let joints_bytes: Vec<u8> = body
+        .joints
+        .iter()
+        .flat_map(|&j| [j, 0, 0, 0])
+        .flat_map(u16::to_le_bytes)
+        .collect();
+    let view = bin.view(&joints_bytes, Some(Target::ArrayBuffer));
+    let joints = bin.accessor(view, vertices, ComponentType::U16, Type::Vec4, None);
+    let weights_data: Vec<f32> = (0..vertices).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
+    let weights = bin.floats_for(
+        &weights_data,
+        Type::Vec4,
+        4,
+        false,
+        Some(Target::ArrayBuffer),
+    );
+    let index_bytes: Vec<u8> = body.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let view = bin.view(&index_bytes, Some(Target::ElementArrayBuffer));
+    let indices = bin.accessor(
+        view,
+        body.indices.len(),
+        ComponentType::U32,
+        Type::Scalar,
+        None,
+    );
+    // The rest pose has identity rotations: each joint's bind matrix is a
+    // translation to its rest position, the inverse one back (column-major).
+    let ibm: Vec<f32> = rest
+        .iter()
+        .flat_map(|p| {
+            let t = (-*p).as_vec3();
+            [
+                1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, t.x, t.y, t.z, 1.0,
+            ]
+        })
+        .collect();
+    let inverse_bind = bin.floats(&ibm, Type::Mat4, 16, false);
+    let mut attributes = std::collections::BTreeMap::new();
+    for (semantic, accessor) in [
+        (json::mesh::Semantic::Positions, position),
+        (json::mesh::Semantic::Normals, normal),
+        (json::mesh::Semantic::Joints(0), joints),
+        (json::mesh::Semantic::Weights(0), weights),
+    ] {
+        attributes.insert(Checked::Valid(semantic), accessor);
+    }
+    materials.push(json::Material {
+        name: Some("body".into()),
+        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+            base_color_factor: json::material::PbrBaseColorFactor([0.72, 0.74, 0.78, 1.0]),
+            metallic_factor: json::material::StrengthFactor(0.0),
+            roughness_factor: json::material::StrengthFactor(0.8),
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    meshes.push(json::Mesh {
+        extensions: None,
+        extras: Default::default(),
+        name: Some("body".into()),
+        primitives: vec![json::mesh::Primitive {
+            attributes,
+            extensions: None,
+            extras: Default::default(),
+            indices: Some(indices),
+            material: Some(json::Index::new(0)),
+            mode: Checked::Valid(json::mesh::Mode::Triangles),
+            targets: None,
+        }],
+        weights: None,
+    });
+    skins.push(json::Skin {
+        extensions: None,
+        extras: Default::default(),
+        inverse_bind_matrices: Some(inverse_bind),
+        joints: (0..rest.len())
+            .map(|i| json::Index::new(i as u32))
+            .collect(),
+        name: Some("skeleton".into()),
+        skeleton: Some(json::Index::new(0)),
+    });
+    json::Node {
+        mesh: Some(json::Index::new(0)),
+        skin: Some(json::Index::new(0)),
+        translation: None,
+        ..node("body".into(), DVec3::ZERO, Vec::new())
     }
 }
 
@@ -270,6 +549,34 @@ pub fn to_gltf(clip: &Clip, options: &GltfOptions) -> Result<(json::Root, Vec<u8
             );
         }
     }
+    let mut scene_nodes = vec![json::Index::new(0)];
+    let mut meshes = Vec::new();
+    let mut skins = Vec::new();
+    let mut materials = Vec::new();
+    if options.mesh {
+        // Rest world positions, metres (the nodes' default transforms).
+        let mut rest = vec![DVec3::ZERO; n];
+        for (i, j) in sk.joints().iter().enumerate() {
+            rest[i] = match j.parent {
+                Some(p) => rest[p] + j.offset * unit,
+                None => m.pose(0).root_position * unit,
+            };
+        }
+        let height = crate::character_height(sk, Some(m)) * unit;
+        let body = Body::of(clip, &rest, unit, height);
+        if !body.indices.is_empty() {
+            let skin_node = add_body(
+                &mut bin,
+                &body,
+                &rest,
+                &mut meshes,
+                &mut skins,
+                &mut materials,
+            );
+            scene_nodes.push(json::Index::new(nodes.len() as u32));
+            nodes.push(skin_node);
+        }
+    }
     let root = json::Root {
         accessors: bin.accessors,
         animations: vec![json::Animation {
@@ -292,12 +599,15 @@ pub fn to_gltf(clip: &Clip, options: &GltfOptions) -> Result<(json::Root, Vec<u8
         }],
         buffer_views: bin.views,
         nodes,
+        meshes,
+        skins,
+        materials,
         scene: Some(json::Index::new(0)),
         scenes: vec![json::Scene {
             extensions: None,
             extras: Default::default(),
             name: Some("clip".into()),
-            nodes: vec![json::Index::new(0)],
+            nodes: scene_nodes,
         }],
         ..Default::default()
     };

@@ -1,5 +1,5 @@
 //! `spacetime export IN.bvh OUT.glb|OUT.gltf [--unit cm|m|in|auto |
-//! --metres-per-unit X]`: the clip as glTF 2.0 for game engines and web
+//! --metres-per-unit X] [--mesh]`: the clip as glTF 2.0 for game engines and web
 //! viewers (node hierarchy, rest pose, one animation).
 
 use std::path::PathBuf;
@@ -26,15 +26,19 @@ pub(crate) struct Args {
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
+    /// Add a skinned body (a capsule per bone, each bound to the joint
+    /// that moves it), so that any viewer shows a figure, not empty nodes.
+    #[arg(long)]
+    mesh: bool,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
     let out = &args.output;
     let Some(container) = Container::from_path(out) else {
-        return Err(format!(
+        return Err(super::usage(format!(
             "{}: the output must be a .glb or a .gltf file",
             out.display()
-        ));
+        )));
     };
     if is_same_file(&args.input, out) {
         return Err(format!("output {} is the input file", out.display()));
@@ -63,6 +67,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     };
     let options = GltfOptions {
         metres_per_unit: Some(unit),
+        mesh: args.mesh,
     };
     let bytes = container
         .encode(&clip, &options)
