@@ -21,8 +21,13 @@ pub(crate) fn set_strict(on: bool) {
 /// A warning: printed on standard error, or with `--strict` an error
 /// (exit status 1) that names the option.
 pub(crate) fn warn(message: impl std::fmt::Display) -> Result<(), String> {
+    let message = message.to_string();
     if STRICT.load(std::sync::atomic::Ordering::Relaxed) {
         Err(format!("{message} (--strict makes warnings errors)"))
+    } else if message.contains(": warning: ") {
+        // Already located as `file:line:column: warning: …`.
+        eprintln!("{message}");
+        Ok(())
     } else {
         eprintln!("warning: {message}");
         Ok(())
