@@ -28,10 +28,14 @@ impl Drop for Server {
 }
 
 fn serve(args: &[&str]) -> Server {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_spacetime"))
-        .arg("serve")
-        .args(args)
-        .args(["--port", "0"])
+    let mut command = Command::new(env!("CARGO_BIN_EXE_spacetime"));
+    command.arg("serve").args(args).args(["--port", "0"]);
+    serve_with(command)
+}
+
+/// A server started by `command`, which prints the URL first.
+fn serve_with(mut command: Command) -> Server {
+    let mut child = command
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
@@ -49,9 +53,23 @@ fn serve(args: &[&str]) -> Server {
     Server { child, base: url }
 }
 
-/// Status and JSON body of a request (4xx and 5xx included).
+/// Status and JSON body of a request (4xx and 5xx included), sent as the
+/// page sends it: with `X-Spacetime: 1`.
 fn call(s: &Server, method: &str, path: &str, body: Option<Value>) -> (u16, Value) {
-    let req = ureq::request(method, &format!("{}{path}", s.base));
+    call_with(&ureq::agent(), s, method, path, body)
+}
+
+/// [`call`] through `agent` (one per thread keeps one connection each).
+fn call_with(
+    agent: &ureq::Agent,
+    s: &Server,
+    method: &str,
+    path: &str,
+    body: Option<Value>,
+) -> (u16, Value) {
+    let req = agent
+        .request(method, &format!("{}{path}", s.base))
+        .set("X-Spacetime", "1");
     let r = match body {
         Some(b) => req.send_json(b),
         None => req.call(),
@@ -96,7 +114,7 @@ fn joint_names(clip: &Value) -> Vec<&str> {
         .collect()
 }
 
-fn joint_position(s: &Server, session: u64, frame: usize, joint: &str) -> [f64; 3] {
+fn joint_position(s: &Server, session: &str, frame: usize, joint: &str) -> [f64; 3] {
     let j = ok(
         s,
         "GET",
@@ -164,7 +182,7 @@ fn clip_points_are_the_library_forward_kinematics() {
 fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
     let s = serve(&["--example"]);
     let st = ok(&s, "POST", "/api/sessions", None);
-    let id = st["session"].as_u64().unwrap();
+    let id = st["session"].as_str().unwrap().to_owned();
     assert_eq!(st["pins"].as_array().unwrap().len(), 0);
     assert!(!st["can_undo"].as_bool().unwrap());
     let before = floats(&st["points"]);
@@ -174,7 +192,7 @@ fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
     let height = ok(&s, "GET", "/api/clip", None)["height"].as_f64().unwrap();
 
     let frame = 120;
-    let p0 = joint_position(&s, id, frame, "LeftHand");
+    let p0 = joint_position(&s, &id, frame, "LeftHand");
     let target = [p0[0] + 12.0, p0[1] + 8.0, p0[2] - 6.0];
     let st = ok(
         &s,
@@ -186,7 +204,7 @@ fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
     let residual = st["pins"][0]["residual_percent"].as_f64().unwrap();
     assert!(residual < 1e-3, "residual {residual}%");
     // Independently of the server's residual: the joint's position.
-    let p = joint_position(&s, id, frame, "LeftHand");
+    let p = joint_position(&s, &id, frame, "LeftHand");
     assert!(dist(p, target) < 1e-5 * height, "{p:?} vs {target:?}");
     let after = floats(&st["points"]);
     // The edit is local: 4 spacings of 16 frames each side at most.
@@ -240,7 +258,7 @@ fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
         "{r}"
     );
     for f in [frame, frame + 5, frame + 10] {
-        assert!(dist(joint_position(&s, id, f, "LeftHand"), target2) < 1e-5 * height);
+        assert!(dist(joint_position(&s, &id, f, "LeftHand"), target2) < 1e-5 * height);
     }
     // Remove it: the motion is the unedited one again.
     let st = ok(
@@ -269,14 +287,15 @@ fn the_coarsest_spacing_sets_the_range_of_influence() {
         "/api/sessions",
         Some(json!({"coarsest_spacing": 4})),
     )["session"]
-        .as_u64()
-        .unwrap();
+        .as_str()
+        .unwrap()
+        .to_owned();
     let points = ok(&s, "GET", "/api/clip", None)["points_per_frame"]
         .as_u64()
         .unwrap() as usize;
     let before = floats(&ok(&s, "GET", &format!("/api/sessions/{id}"), None)["points"]);
     let frame = 120;
-    let p0 = joint_position(&s, id, frame, "Head");
+    let p0 = joint_position(&s, &id, frame, "Head");
     let st = ok(
         &s,
         "POST",
@@ -312,11 +331,12 @@ fn the_coarsest_spacing_sets_the_range_of_influence() {
 fn sessions_are_independent_and_an_unreachable_pin_returns_its_residual() {
     let s = serve(&["--example"]);
     let a = ok(&s, "POST", "/api/sessions", None)["session"]
-        .as_u64()
-        .unwrap();
+        .as_str()
+        .unwrap()
+        .to_owned();
     let b = ok(&s, "POST", "/api/sessions", None);
     let b_points = floats(&b["points"]);
-    let b = b["session"].as_u64().unwrap();
+    let b = b["session"].as_str().unwrap().to_owned();
     assert_ne!(a, b);
     // Ten heights away: out of reach.
     let st = ok(
@@ -340,12 +360,19 @@ fn sessions_are_independent_and_an_unreachable_pin_returns_its_residual() {
 fn bad_requests_get_4xx_json_errors_and_the_server_keeps_going() {
     let s = serve(&["--example"]);
     let id = ok(&s, "POST", "/api/sessions", None)["session"]
-        .as_u64()
-        .unwrap();
+        .as_str()
+        .unwrap()
+        .to_owned();
     let pins = format!("/api/sessions/{id}/pins");
     let cases: Vec<(&str, String, Option<Value>, u16, &str)> = vec![
         ("GET", "/api/nope".into(), None, 404, "no route"),
-        ("GET", "/api/sessions/999".into(), None, 404, "no session"),
+        (
+            "GET",
+            "/api/sessions/0123456789abcdef0123456789abcdef".into(),
+            None,
+            404,
+            "no session",
+        ),
         (
             "GET",
             "/api/sessions/abc".into(),
@@ -501,9 +528,10 @@ fn export_and_save_give_the_edited_clip_and_nothing_else_is_written() {
     let c = ok(&s, "GET", "/api/clip", None);
     assert!(c["can_save"].as_bool().unwrap());
     let id = ok(&s, "POST", "/api/sessions", None)["session"]
-        .as_u64()
-        .unwrap();
-    let p0 = joint_position(&s, id, 60, "Head");
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let p0 = joint_position(&s, &id, 60, "Head");
     let target = [p0[0] + 5.0, p0[1] - 12.0, p0[2]];
     ok(
         &s,
@@ -580,10 +608,11 @@ fn a_real_clip_is_edited_through_the_api() {
     let c = ok(&s, "GET", "/api/clip", None);
     let height = c["height"].as_f64().unwrap();
     let id = ok(&s, "POST", "/api/sessions", None)["session"]
-        .as_u64()
-        .unwrap();
+        .as_str()
+        .unwrap()
+        .to_owned();
     let frame = 400;
-    let p0 = joint_position(&s, id, frame, "LeftWrist");
+    let p0 = joint_position(&s, &id, frame, "LeftWrist");
     let target = [p0[0], p0[1] + 0.1 * height, p0[2] + 0.05 * height];
     let st = ok(
         &s,
@@ -596,7 +625,7 @@ fn a_real_clip_is_edited_through_the_api() {
         "{}",
         st["pins"]
     );
-    assert!(dist(joint_position(&s, id, frame, "LeftWrist"), target) < 1e-5 * height);
+    assert!(dist(joint_position(&s, &id, frame, "LeftWrist"), target) < 1e-5 * height);
     // Feet planted near the pinned frame stayed where they were.
     let names = joint_names(&c);
     let points = c["points_per_frame"].as_u64().unwrap() as usize;
@@ -612,7 +641,7 @@ fn a_real_clip_is_edited_through_the_api() {
             for f in (a..b).filter(|f| f.abs_diff(frame) <= 40) {
                 let k = 3 * (f * points + j);
                 let o = [original[k], original[k + 1], original[k + 2]];
-                let p = joint_position(&s, id, f, ankle);
+                let p = joint_position(&s, &id, f, ankle);
                 assert!(
                     dist(p, o) < 1e-3 * height,
                     "{ankle} at frame {f}: {p:?} vs {o:?}"
@@ -645,18 +674,19 @@ fn ten_thousand_requests_from_eight_clients_all_succeed_past_stalled_clients() {
         }
         slow.push(t);
     }
-    let sessions: Vec<u64> = (0..8)
+    let sessions: Vec<String> = (0..8)
         .map(|_| {
             ok(&s, "POST", "/api/sessions?points=0", None)["session"]
-                .as_u64()
+                .as_str()
                 .unwrap()
+                .to_owned()
         })
         .collect();
     let base = s.base.clone();
     let failures = std::sync::atomic::AtomicUsize::new(0);
     let done = std::sync::atomic::AtomicUsize::new(0);
     std::thread::scope(|scope| {
-        for (c, &sid) in sessions.iter().enumerate() {
+        for (c, sid) in sessions.iter().enumerate() {
             let (base, failures, done) = (&base, &failures, &done);
             scope.spawn(move || {
                 let agent = ureq::AgentBuilder::new().timeout(Duration::from_secs(60)).build();
@@ -691,7 +721,7 @@ fn ten_thousand_requests_from_eight_clients_all_succeed_past_stalled_clients() {
     assert_eq!(done.into_inner(), 10_000);
     assert_eq!(failures.into_inner(), 0);
     // Every session holds its one pin, moved 24 times in one undo step.
-    for &sid in &sessions {
+    for sid in &sessions {
         let st = ok(&s, "GET", &format!("/api/sessions/{sid}?points=0"), None);
         assert_eq!(st["pins"].as_array().unwrap().len(), 1, "{st}");
         assert_eq!(st["revision"].as_u64().unwrap(), 1, "{st}");
@@ -699,3 +729,4 @@ fn ten_thousand_requests_from_eight_clients_all_succeed_past_stalled_clients() {
     drop(half);
     drop(slow);
 }
+

@@ -207,47 +207,60 @@ fn invalid_edits_leave_the_session_unchanged() {
     assert!(s.remove_pin(7).is_err());
 }
 
+/// A well-formed session id (32 hex digits), as the server makes them.
+const ID: &str = "0123456789abcdef0123456789abcdef";
+
 #[test]
 fn decode_routes_and_refusals() {
     let pin = br#"{"joint": "Head", "frame": 3, "position": [1, 2, 3]}"#;
     assert_eq!(decode("GET", "/api/clip", b"").unwrap(), Request::Clip);
-    match decode("POST", "/api/sessions/7/pins?points=0", pin).unwrap() {
+    match decode("POST", &format!("/api/sessions/{ID}/pins?points=0"), pin).unwrap() {
         Request::AddPin {
             session,
             pin,
             points,
         } => {
-            assert_eq!((session, points), (7, false));
+            assert_eq!((session.as_str(), points), (ID, false));
             assert_eq!(pin.joint, JointRef::Name("Head".into()));
             assert_eq!(pin.position, Some([1.0, 2.0, 3.0]));
         }
         r => panic!("{r:?}"),
     }
-    match decode("PUT", "/api/sessions/7/pins/2?merge=1", pin).unwrap() {
+    match decode("PUT", &format!("/api/sessions/{ID}/pins/2?merge=1"), pin).unwrap() {
         Request::UpdatePin {
             id, merge, points, ..
         } => assert!(id == 2 && merge && points),
         r => panic!("{r:?}"),
     }
-    let cases: [(&str, &str, &[u8], u16); 10] = [
-        ("GET", "/api/clipx", b"", 404),
-        ("GET", "/api/sessions/x", b"", 404),
-        ("GET", "/api/sessions/1/pins/y", b"", 404),
-        ("PATCH", "/api/sessions/1", b"", 405),
-        ("GET", "/api/sessions/1/pins", b"", 405),
-        ("POST", "/api/sessions/1/pins", b"{", 400),
+    let s = |rest: &str| format!("/api/sessions/{ID}{rest}");
+    let cases: Vec<(&str, String, &[u8], u16)> = vec![
+        ("GET", "/api/clipx".into(), b"", 404),
+        ("GET", "/api/sessions/x".into(), b"", 404),
+        // Small sequential numbers are not session ids.
+        ("GET", "/api/sessions/1".into(), b"", 404),
+        ("GET", s("0"), b"", 404),
+        (
+            "GET",
+            format!("/api/sessions/{}", ID.to_uppercase()),
+            b"",
+            404,
+        ),
+        ("GET", s("/pins/y"), b"", 404),
+        ("PATCH", s(""), b"", 405),
+        ("GET", s("/pins"), b"", 405),
+        ("POST", s("/pins"), b"{", 400),
         (
             "POST",
-            "/api/sessions/1/pins",
+            s("/pins"),
             br#"{"joint": "Head", "frame": -1}"#,
             400,
         ),
-        ("GET", "/api/sessions/1?points=2", b"", 400),
-        ("GET", "/api/sessions/1?points=1&points=0", b"", 400),
-        ("POST", "/api/sessions/1/pins", &[b' '; 70_000], 413),
+        ("GET", s("?points=2"), b"", 400),
+        ("GET", s("?points=1&points=0"), b"", 400),
+        ("POST", s("/pins"), &[b' '; 70_000], 413),
     ];
     for (m, t, b, status) in cases {
-        let e = decode(m, t, b).unwrap_err();
+        let e = decode(m, &t, b).unwrap_err();
         assert_eq!(e.status, status, "{m} {t}: {}", e.message);
         assert!(!e.message.is_empty());
     }
@@ -266,7 +279,8 @@ fn the_editor_answers_every_request_with_json() {
     let r = ed.handle("POST", "/api/sessions?points=0", b"");
     assert_eq!(r.status, 201);
     let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
-    let id = v["session"].as_u64().unwrap();
+    let id = v["session"].as_str().unwrap().to_owned();
+    assert_eq!(id.len(), 32, "{id}");
     assert!(v.get("points").is_none());
     for (m, t, b) in [
         (
@@ -312,15 +326,15 @@ fn fuzz_the_request_decoder() {
     let routes = [
         "/api/clip",
         "/api/sessions",
-        "/api/sessions/1",
-        "/api/sessions/1/pins",
-        "/api/sessions/1/pins/2",
-        "/api/sessions/1/options",
-        "/api/sessions/1/undo",
-        "/api/sessions/1/redo",
-        "/api/sessions/1/joints?frame=3",
-        "/api/sessions/1/export.bvh",
-        "/api/sessions/1/save",
+        "/api/sessions/0123456789abcdef0123456789abcdef",
+        "/api/sessions/0123456789abcdef0123456789abcdef/pins",
+        "/api/sessions/0123456789abcdef0123456789abcdef/pins/2",
+        "/api/sessions/0123456789abcdef0123456789abcdef/options",
+        "/api/sessions/0123456789abcdef0123456789abcdef/undo",
+        "/api/sessions/0123456789abcdef0123456789abcdef/redo",
+        "/api/sessions/0123456789abcdef0123456789abcdef/joints?frame=3",
+        "/api/sessions/0123456789abcdef0123456789abcdef/export.bvh",
+        "/api/sessions/0123456789abcdef0123456789abcdef/save",
     ];
     let queries = [
         "",
@@ -463,7 +477,7 @@ fn fuzz_the_editor_answers() {
     let id = {
         let r = ed.handle("POST", "/api/sessions?points=0", b"");
         let v: serde_json::Value = serde_json::from_slice(&r.body).unwrap();
-        v["session"].as_u64().unwrap()
+        v["session"].as_str().unwrap().to_owned()
     };
     let mut rng = Rng(0xED17_0000_0000_0003);
     let frames = ed.clip().frames();
@@ -571,4 +585,175 @@ fn a_drag_leaves_the_feet_planted() {
         .filter_map(|p| p.slide_beyond.as_ref().map(|s| s.percent))
         .fold(f64::NEG_INFINITY, f64::max);
     assert!(slide < 0.3, "{}", r.summary_line());
+}
+
+/// An editor of a short walk with `budget` bytes for its sessions.
+fn budget_editor(budget: u64) -> Editor {
+    let c = example_walk_with(&ExampleWalkOptions::default().steps(2)).unwrap();
+    Editor::new(EditorClip::new("walk.bvh", c).unwrap(), None).with_memory_budget(budget)
+}
+
+fn json(r: &spacetime::editor::Response) -> serde_json::Value {
+    serde_json::from_slice(&r.body).unwrap()
+}
+
+/// A new session's id (201 asserted).
+fn create(ed: &Editor) -> String {
+    let r = ed.handle("POST", "/api/sessions?points=0", b"");
+    assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.body));
+    json(&r)["session"].as_str().unwrap().to_owned()
+}
+
+/// Adds a pin on the head at frame 10 (an unsaved edit).
+fn edit(ed: &Editor, id: &str) {
+    let p = ed
+        .clip()
+        .original(10, ed.clip().joint_index("Head").unwrap());
+    let body = serde_json::json!({"joint": "Head", "frame": 10,
+        "position": [p.position_world.x + 3.0, p.position_world.y, p.position_world.z]});
+    let r = ed.handle(
+        "POST",
+        &format!("/api/sessions/{id}/pins?points=0"),
+        &serde_json::to_vec(&body).unwrap(),
+    );
+    assert_eq!(r.status, 201, "{}", String::from_utf8_lossy(&r.body));
+}
+
+fn status(ed: &Editor, id: &str) -> u16 {
+    ed.handle("GET", &format!("/api/sessions/{id}?points=0"), b"")
+        .status
+}
+
+#[test]
+fn session_ids_are_random_and_long() {
+    let ed = budget_editor(1 << 30);
+    let (a, b) = (create(&ed), create(&ed));
+    assert_ne!(a, b);
+    for id in [&a, &b] {
+        assert_eq!(id.len(), 32, "{id}");
+        assert!(id.bytes().all(|c| c.is_ascii_hexdigit()), "{id}");
+    }
+    // Not sequential: they differ in many of their 128 bits.
+    let differing: u32 = a
+        .bytes()
+        .zip(b.bytes())
+        .map(|(x, y)| {
+            let v = |c: u8| (c as char).to_digit(16).unwrap();
+            (v(x) ^ v(y)).count_ones()
+        })
+        .sum();
+    assert!(differing > 20, "{a} and {b} differ in {differing} bits");
+}
+
+#[test]
+fn the_memory_budget_refuses_sessions_and_never_closes_unsaved_edits() {
+    let probe = budget_editor(1 << 30);
+    let one = probe.clip().session_bytes(&EditorOptions::default(), 0);
+    // Room for two sessions (and a pin's few kilobytes), not three.
+    let ed = budget_editor(2 * one + one / 2);
+    let (a, b) = (create(&ed), create(&ed));
+    edit(&ed, &a);
+    edit(&ed, &b);
+    // Both have unsaved edits: the third is refused, naming the budget
+    // and the estimate, and nothing is closed.
+    let r = ed.handle("POST", "/api/sessions", b"");
+    assert_eq!(r.status, 503);
+    let msg = json(&r)["error"].as_str().unwrap().to_owned();
+    assert!(
+        msg.contains("memory budget") && msg.contains("needs about") && msg.contains("MiB"),
+        "{msg}"
+    );
+    assert_eq!((status(&ed, &a), status(&ed, &b)), (200, 200));
+    // Exporting saves a's edits: now it may be closed, and it is (the
+    // least recently used closable one), b is kept.
+    let r = ed.handle("GET", &format!("/api/sessions/{a}/export.bvh"), b"");
+    assert_eq!(r.status, 200);
+    let c = create(&ed);
+    assert_eq!(status(&ed, &a), 404);
+    assert_eq!(status(&ed, &b), 200);
+    let v = json(&ed.handle("GET", &format!("/api/sessions/{b}?points=0"), b""));
+    assert_eq!(v["pins"].as_array().unwrap().len(), 1, "{v}");
+    // c is unedited: a new session may close it.
+    let d = create(&ed);
+    assert_eq!(status(&ed, &c), 404);
+    assert_eq!(status(&ed, &d), 200);
+    // Options that would make b larger than the room left are refused
+    // and change nothing.
+    edit(&ed, &d);
+    let r = ed.handle(
+        "PUT",
+        &format!("/api/sessions/{b}/options?points=0"),
+        br#"{"levels": 8, "coarsest_spacing": 1}"#,
+    );
+    assert_eq!(r.status, 503, "{}", String::from_utf8_lossy(&r.body));
+    let v = json(&ed.handle("GET", &format!("/api/sessions/{b}?points=0"), b""));
+    assert_eq!(v["options"]["levels"], 4, "{v}");
+    // Closing one makes room again.
+    assert_eq!(
+        ed.handle("DELETE", &format!("/api/sessions/{d}"), b"")
+            .status,
+        200
+    );
+    create(&ed);
+}
+
+#[test]
+fn a_session_larger_than_the_budget_is_refused_up_front() {
+    let probe = budget_editor(1 << 30);
+    let one = probe.clip().session_bytes(&EditorOptions::default(), 0);
+    let ed = budget_editor(one - 1);
+    let r = ed.handle("POST", "/api/sessions", b"");
+    assert_eq!(r.status, 503);
+    let msg = json(&r)["error"].as_str().unwrap().to_owned();
+    assert!(
+        msg.contains("needs about") && msg.contains("more than the") && msg.contains("frames"),
+        "{msg}"
+    );
+    // Invalid options are still the client's mistake, not a full server.
+    let r = ed.handle("POST", "/api/sessions", br#"{"levels": 99}"#);
+    assert_eq!(r.status, 400, "{}", String::from_utf8_lossy(&r.body));
+}
+
+#[test]
+fn the_session_count_limit_closes_only_sessions_without_unsaved_edits() {
+    let ed = budget_editor(u64::MAX);
+    let ids: Vec<String> = (0..spacetime::editor::MAX_SESSIONS)
+        .map(|_| create(&ed))
+        .collect();
+    for id in &ids {
+        edit(&ed, id);
+    }
+    let r = ed.handle("POST", "/api/sessions", b"");
+    assert_eq!(r.status, 503);
+    let msg = json(&r)["error"].as_str().unwrap().to_owned();
+    assert!(msg.contains("unsaved edits"), "{msg}");
+    assert!(ids.iter().all(|id| status(&ed, id) == 200));
+    // An export marks a session's edits saved: it may then be closed.
+    let r = ed.handle("GET", &format!("/api/sessions/{}/export.bvh", ids[5]), b"");
+    assert_eq!(r.status, 200);
+    create(&ed);
+    assert_eq!(status(&ed, &ids[5]), 404);
+    assert_eq!(
+        ids.iter().filter(|id| status(&ed, id) == 200).count(),
+        ids.len() - 1
+    );
+}
+
+#[test]
+fn the_estimate_grows_with_frames_joints_levels_and_pins() {
+    let c = clip();
+    let o = EditorOptions::default();
+    let base = c.session_bytes(&o, 0);
+    assert!(c.session_bytes(&o, 100) > base);
+    let finer = EditorOptions {
+        levels: 8,
+        coarsest_spacing: 1.0,
+        ..o
+    };
+    assert!(c.session_bytes(&finer, 0) > 2 * base - (1 << 20));
+    let longer = example_walk_with(&ExampleWalkOptions::default().steps(8)).unwrap();
+    let longer = EditorClip::new("long.bvh", longer).unwrap();
+    let ratio = (longer.session_bytes(&o, 0) - (1 << 20)) as f64 / (base - (1 << 20)) as f64;
+    let frames = longer.frames() as f64 / c.frames() as f64;
+    assert!((ratio - frames).abs() < 1e-6, "{ratio} vs {frames}");
 }

@@ -69,11 +69,12 @@ fn load_test(
             .build();
         let s: serde_json::Value = agent
             .post(&format!("{base}/api/sessions?points=0"))
+            .set("X-Spacetime", "1")
             .call()
             .map_err(|e| format!("client {c}: {e}"))?
             .into_json()
             .map_err(|e| format!("client {c}: {e}"))?;
-        let sid = s["session"].as_u64().ok_or("no session id")?;
+        let sid = s["session"].as_str().ok_or("no session id")?;
         let (mut lat, mut failures, mut pin) = (Vec::with_capacity(per), 0, None);
         for k in 0..per {
             let t = Instant::now();
@@ -211,7 +212,11 @@ pub(crate) fn run(
                 path: &str,
                 body: Option<serde_json::Value>|
      -> Result<(serde_json::Value, usize), String> {
-        let req = agent.request(method, &format!("{base}{path}"));
+        // As the page does: the header that marks a request as not sent
+        // by a page of another site (docs/editor-api.md, Safety).
+        let req = agent
+            .request(method, &format!("{base}{path}"))
+            .set("X-Spacetime", "1");
         let resp = match body {
             Some(b) => req.send_json(b),
             None => req.call(),
@@ -228,7 +233,7 @@ pub(crate) fn run(
         .as_u64()
         .ok_or("the clip answer has no points_per_frame")? as usize;
     let (s, _) = call("POST", "/api/sessions", None)?;
-    let sid = s["session"].as_u64().ok_or("no session id")?;
+    let sid = s["session"].as_str().ok_or("no session id")?.to_owned();
     let frame = n / 2;
     let (j, _) = call(
         "GET",

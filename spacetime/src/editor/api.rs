@@ -4,9 +4,8 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::Instant;
+use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
+use std::time::{Duration, Instant};
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
@@ -16,9 +15,17 @@ use crate::{Error, write_bvh, write_bvh_file_atomic};
 
 /// The largest request body accepted, bytes.
 pub const MAX_BODY_BYTES: usize = 64 * 1024;
-/// The most sessions kept at once; creating one more drops the one used
-/// least recently.
+/// The most sessions kept at once (see [`Editor`] for which one a new
+/// session may close).
 pub const MAX_SESSIONS: usize = 32;
+/// The default memory budget of all sessions together
+/// ([`Editor::with_memory_budget`]): 2 GiB.
+pub const DEFAULT_MEMORY_BUDGET: u64 = 2 << 30;
+/// A session with unsaved edits that has not been used for this long (a
+/// day) counts as abandoned: a new session may close it for room.
+pub const ABANDONED_AFTER: Duration = Duration::from_secs(24 * 60 * 60);
+/// The length of a session id: 32 hex digits, 128 random bits.
+const SESSION_ID_DIGITS: usize = 32;
 
 /// An answer: status, content type, body and, for downloads, a file name.
 #[derive(Clone, Debug, PartialEq)]
@@ -165,16 +172,16 @@ pub enum Request {
     /// `GET /api/sessions/{id}`: the session's state.
     GetSession {
         /// The session.
-        session: u64,
+        session: String,
         /// Include the edited motion's points.
         points: bool,
     },
     /// `DELETE /api/sessions/{id}`.
-    DeleteSession(u64),
+    DeleteSession(String),
     /// `POST /api/sessions/{id}/pins`.
     AddPin {
         /// The session.
-        session: u64,
+        session: String,
         /// The pin.
         pin: PinBody,
         /// Include the edited motion's points in the answer.
@@ -184,7 +191,7 @@ pub enum Request {
     /// the previous edit of this pin, for the moves of a drag).
     UpdatePin {
         /// The session.
-        session: u64,
+        session: String,
         /// The pin's id.
         id: u64,
         /// What it asks now.
@@ -197,7 +204,7 @@ pub enum Request {
     /// `DELETE /api/sessions/{id}/pins/{pin}`.
     RemovePin {
         /// The session.
-        session: u64,
+        session: String,
         /// The pin's id.
         id: u64,
         /// Include the edited motion's points in the answer.
@@ -206,7 +213,7 @@ pub enum Request {
     /// `PUT /api/sessions/{id}/options`.
     SetOptions {
         /// The session.
-        session: u64,
+        session: String,
         /// The changes.
         options: OptionsBody,
         /// Include the edited motion's points in the answer.
@@ -215,14 +222,14 @@ pub enum Request {
     /// `POST /api/sessions/{id}/undo`.
     Undo {
         /// The session.
-        session: u64,
+        session: String,
         /// Include the edited motion's points in the answer.
         points: bool,
     },
     /// `POST /api/sessions/{id}/redo`.
     Redo {
         /// The session.
-        session: u64,
+        session: String,
         /// Include the edited motion's points in the answer.
         points: bool,
     },
@@ -230,22 +237,23 @@ pub enum Request {
     /// position and orientation at a frame of the edited motion.
     Joints {
         /// The session.
-        session: u64,
+        session: String,
         /// The frame.
         frame: usize,
     },
     /// `GET /api/sessions/{id}/export.bvh`: the edited clip as BVH.
-    Export(u64),
+    Export(String),
     /// `POST /api/sessions/{id}/save`: writes the edited clip to the
     /// server's `--save` path.
-    Save(u64),
+    Save(String),
 }
 
 /// Decodes a request: `method`, `target` (path and query, as in the HTTP
 /// request line) and `body`.
 ///
 /// # Errors
-/// 404 for an unknown path, 405 for a method the path does not take, 413
+/// 404 for an unknown path (a session id that is not 32 hex digits
+/// included), 405 for a method the path does not take, 413
 /// for a body over [`MAX_BODY_BYTES`], 400 for a body or query that is not
 /// what the route takes (the message names the field, line and column).
 pub fn decode(method: &str, target: &str, body: &[u8]) -> Result<Request, ApiError> {
@@ -292,7 +300,7 @@ pub fn decode(method: &str, target: &str, body: &[u8]) -> Result<Request, ApiErr
             _ => not_allowed(),
         },
         ["", "api", "sessions", s] => {
-            let session = parse_id(s, "session")?;
+            let session = parse_session(s)?;
             match method {
                 "GET" => Ok(Request::GetSession { session, points }),
                 "DELETE" => Ok(Request::DeleteSession(session)),
@@ -300,7 +308,7 @@ pub fn decode(method: &str, target: &str, body: &[u8]) -> Result<Request, ApiErr
             }
         }
         ["", "api", "sessions", s, what] => {
-            let session = parse_id(s, "session")?;
+            let session = parse_session(s)?;
             match (*what, method) {
                 ("pins", "POST") => Ok(Request::AddPin {
                     session,
@@ -332,7 +340,7 @@ pub fn decode(method: &str, target: &str, body: &[u8]) -> Result<Request, ApiErr
             }
         }
         ["", "api", "sessions", s, "pins", p] => {
-            let session = parse_id(s, "session")?;
+            let session = parse_session(s)?;
             let id = parse_id(p, "pin")?;
             match method {
                 "PUT" => Ok(Request::UpdatePin {
@@ -352,6 +360,20 @@ pub fn decode(method: &str, target: &str, body: &[u8]) -> Result<Request, ApiErr
         }
         _ => Err(ApiError::new(404, format!("no route {path}"))),
     }
+}
+
+/// A session id as the server makes them: 32 lowercase hex digits.
+fn parse_session(s: &str) -> Result<String, ApiError> {
+    if s.len() == SESSION_ID_DIGITS && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')) {
+        return Ok(s.to_owned());
+    }
+    let shown: String = s.chars().take(40).collect();
+    Err(ApiError::new(
+        404,
+        format!(
+            "'{shown}' is not a session id (the server's ids are {SESSION_ID_DIGITS} hex digits; POST /api/sessions makes one)"
+        ),
+    ))
 }
 
 fn parse_id(s: &str, what: &str) -> Result<u64, ApiError> {
@@ -374,18 +396,156 @@ fn parse_body<T: for<'de> Deserialize<'de>>(body: &[u8]) -> Result<T, ApiError> 
     serde_json::from_slice(body).map_err(|e| ApiError::bad(format!("request body: {e}")))
 }
 
+/// A session and whether it has edits that were neither saved nor
+/// exported.
+struct Entry {
+    session: Session,
+    /// Edits made: changes of pins or options, undos and redos.
+    edits: u64,
+    /// `edits` when the edited clip was last saved or exported.
+    saved: u64,
+}
+
+impl Entry {
+    fn unsaved(&self) -> bool {
+        self.edits != self.saved
+    }
+}
+
 struct Slot {
-    session: Arc<Mutex<Session>>,
+    entry: Arc<Mutex<Entry>>,
     last_used: Instant,
+    /// The bytes charged against the budget: the largest estimate of any
+    /// state the session has had (undo and redo return only to those).
+    bytes: u64,
+}
+
+impl Slot {
+    /// Whether a new session (or another session's growth) may close this
+    /// one: nobody is using it now, and it has no unsaved edits or was
+    /// abandoned ([`ABANDONED_AFTER`]).
+    fn closable(&self, now: Instant) -> bool {
+        if Arc::strong_count(&self.entry) > 1 {
+            return false; // a request holds it
+        }
+        let unsaved = match self.entry.try_lock() {
+            Ok(e) => e.unsaved(),
+            Err(TryLockError::Poisoned(p)) => p.into_inner().unsaved(),
+            Err(TryLockError::WouldBlock) => return false,
+        };
+        !unsaved || now.duration_since(self.last_used) >= ABANDONED_AFTER
+    }
+}
+
+/// The open sessions and those being built.
+#[derive(Default)]
+struct Sessions {
+    slots: BTreeMap<String, Slot>,
+    /// Sessions being built and the bytes reserved for them.
+    building: usize,
+    reserved: u64,
+}
+
+impl Sessions {
+    fn used(&self) -> u64 {
+        self.slots
+            .values()
+            .fold(self.reserved, |sum, s| sum.saturating_add(s.bytes))
+    }
+
+    /// The least recently used closable session other than `keep`.
+    fn closable(&self, keep: Option<&str>, now: Instant) -> Option<String> {
+        self.slots
+            .iter()
+            .filter(|(k, s)| Some(k.as_str()) != keep && s.closable(now))
+            .min_by_key(|(_, s)| s.last_used)
+            .map(|(k, _)| k.clone())
+    }
+}
+
+/// Bytes reserved for a session being built; given back when dropped
+/// unless [`Reservation::complete`] turned them into the session's slot.
+struct Reservation<'a> {
+    editor: &'a Editor,
+    bytes: u64,
+    done: bool,
+}
+
+impl Reservation<'_> {
+    fn complete(mut self, id: String, slot: Slot) {
+        let mut s = lock(&self.editor.sessions);
+        s.building = s.building.saturating_sub(1);
+        s.reserved = s.reserved.saturating_sub(self.bytes);
+        s.slots.insert(id, slot);
+        self.done = true;
+    }
+}
+
+impl Drop for Reservation<'_> {
+    fn drop(&mut self) {
+        if !self.done {
+            let mut s = lock(&self.editor.sessions);
+            s.building = s.building.saturating_sub(1);
+            s.reserved = s.reserved.saturating_sub(self.bytes);
+        }
+    }
+}
+
+/// Bytes for messages: MiB below a GiB, else GiB.
+fn show_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b < f64::from(1u32 << 30) {
+        format!("{:.1} MiB", b / f64::from(1u32 << 20))
+    } else {
+        format!("{:.2} GiB", b / f64::from(1u32 << 30))
+    }
+}
+
+/// A new session id: 128 bits from the operating system's random number
+/// generator, as 32 lowercase hex digits.
+fn new_session_id() -> Result<String, ApiError> {
+    let mut bytes = [0u8; SESSION_ID_DIGITS / 2];
+    getrandom::fill(&mut bytes).map_err(|e| {
+        ApiError::new(
+            500,
+            format!("the operating system's random number generator failed: {e}"),
+        )
+    })?;
+    Ok(bytes.iter().fold(String::new(), |mut s, b| {
+        s.push_str(&format!("{b:02x}"));
+        s
+    }))
+}
+
+/// The frames a pin covers, 0 for an invalid range (refused later).
+fn pin_frames(spec: &PinSpec, frames: usize) -> usize {
+    if spec.first <= spec.last && spec.last < frames {
+        spec.last - spec.first + 1
+    } else {
+        0
+    }
 }
 
 /// The editor behind the HTTP server: one clip, many sessions (one per
 /// browser tab or script), each with its own pins and history.
+///
+/// Session ids are 128 random bits, so one client cannot name another's
+/// session. The sessions share a memory budget
+/// ([`Editor::with_memory_budget`], default [`DEFAULT_MEMORY_BUDGET`]):
+/// each is charged [`EditorClip::session_bytes`] for the largest state it
+/// has had, checked before a session is built and before an edit (pins or
+/// options) makes it larger. A new session, or a session's growth, may
+/// close another session only if nobody is using it at that moment and it
+/// has no unsaved edits (every edit since it was last saved or exported),
+/// or it has not been used for [`ABANDONED_AFTER`]; the least recently
+/// used such session goes first. The same holds for the count limit
+/// [`MAX_SESSIONS`]. When nothing may be closed the request gets 503 with
+/// the budget and the estimate, and nothing changes.
 pub struct Editor {
     clip: Arc<EditorClip>,
-    sessions: Mutex<BTreeMap<u64, Slot>>,
-    next_session: AtomicU64,
+    sessions: Mutex<Sessions>,
     save_path: Option<PathBuf>,
+    memory_budget: u64,
 }
 
 impl std::fmt::Debug for Editor {
@@ -393,6 +553,7 @@ impl std::fmt::Debug for Editor {
         f.debug_struct("Editor")
             .field("clip", &self.clip.name())
             .field("save_path", &self.save_path)
+            .field("memory_budget", &self.memory_budget)
             .finish_non_exhaustive()
     }
 }
@@ -406,15 +567,29 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 impl Editor {
     /// An editor of `clip`; `save_path` is where `POST …/save` writes
     /// (atomically), `None` to refuse saving. The server writes nothing
-    /// else.
+    /// else. The sessions' memory budget is [`DEFAULT_MEMORY_BUDGET`].
     #[must_use]
     pub fn new(clip: EditorClip, save_path: Option<PathBuf>) -> Editor {
         Editor {
             clip: Arc::new(clip),
-            sessions: Mutex::new(BTreeMap::new()),
-            next_session: AtomicU64::new(1),
+            sessions: Mutex::new(Sessions::default()),
             save_path,
+            memory_budget: DEFAULT_MEMORY_BUDGET,
         }
+    }
+
+    /// The editor with `bytes` as the memory budget of all its sessions
+    /// together (estimated by [`EditorClip::session_bytes`]).
+    #[must_use]
+    pub fn with_memory_budget(mut self, bytes: u64) -> Editor {
+        self.memory_budget = bytes;
+        self
+    }
+
+    /// The memory budget of all sessions together, bytes.
+    #[must_use]
+    pub fn memory_budget(&self) -> u64 {
+        self.memory_budget
     }
 
     /// The clip edited.
@@ -433,16 +608,93 @@ impl Editor {
         }
     }
 
-    fn session(&self, id: u64) -> Result<Arc<Mutex<Session>>, ApiError> {
+    fn session(&self, id: &str) -> Result<Arc<Mutex<Entry>>, ApiError> {
         let mut sessions = lock(&self.sessions);
-        let slot = sessions.get_mut(&id).ok_or_else(|| {
+        let slot = sessions.slots.get_mut(id).ok_or_else(|| {
             ApiError::new(
                 404,
                 format!("no session {id} (it may have been closed; create a new one)"),
             )
         })?;
         slot.last_used = Instant::now();
-        Ok(Arc::clone(&slot.session))
+        Ok(Arc::clone(&slot.entry))
+    }
+
+    /// Closes sessions ([`Slot::closable`], never `keep`) until `extra`
+    /// more bytes fit the budget and, with `new_session`, one more
+    /// session fits [`MAX_SESSIONS`]; `what` names what needs the room.
+    fn make_room(
+        &self,
+        sessions: &mut Sessions,
+        extra: u64,
+        new_session: bool,
+        keep: Option<&str>,
+        what: &str,
+    ) -> Result<(), ApiError> {
+        let now = Instant::now();
+        loop {
+            let count_ok = !new_session || sessions.slots.len() + sessions.building < MAX_SESSIONS;
+            let used = sessions.used();
+            let bytes_ok = used.saturating_add(extra) <= self.memory_budget;
+            if count_ok && bytes_ok {
+                return Ok(());
+            }
+            if let Some(k) = sessions.closable(keep, now) {
+                sessions.slots.remove(&k);
+                continue;
+            }
+            return Err(if count_ok {
+                ApiError::new(
+                    503,
+                    format!(
+                        "no memory for {what}: it needs about {} more, and the {} open sessions \
+                         hold about {} of the {} memory budget for sessions, each in use or with \
+                         unsaved edits; save or close one, or try again later",
+                        show_bytes(extra),
+                        sessions.slots.len() + sessions.building,
+                        show_bytes(used),
+                        show_bytes(self.memory_budget)
+                    ),
+                )
+            } else {
+                ApiError::new(
+                    503,
+                    format!(
+                        "{MAX_SESSIONS} sessions are open, the most kept, each in use or with \
+                         unsaved edits; save or close one (DELETE /api/sessions/{{id}}), or try \
+                         again later"
+                    ),
+                )
+            });
+        }
+    }
+
+    /// Raises the charge of session `id` to `need` bytes if that is more,
+    /// closing other sessions for room; 503 when there is none.
+    fn charge(&self, id: &str, need: u64) -> Result<(), ApiError> {
+        if need > self.memory_budget {
+            return Err(ApiError::new(
+                503,
+                format!(
+                    "this edit would make the session need about {}, more than the {} memory \
+                     budget for sessions",
+                    show_bytes(need),
+                    show_bytes(self.memory_budget)
+                ),
+            ));
+        }
+        let mut s = lock(&self.sessions);
+        let Some(current) = s.slots.get(id).map(|slot| slot.bytes) else {
+            return Ok(()); // closed meanwhile: nothing to charge
+        };
+        if need <= current {
+            return Ok(());
+        }
+        self.make_room(&mut s, need - current, false, Some(id), "this edit")?;
+        if let Some(slot) = s.slots.get_mut(id) {
+            slot.bytes = need;
+        }
+        Ok(())
     }
 
     fn answer(&self, request: Request) -> Result<Response, ApiError> {
@@ -450,12 +702,16 @@ impl Editor {
             Request::Clip => Ok(Response::json(200, &self.clip_json())),
             Request::CreateSession { options, points } => self.create_session(&options, points),
             Request::GetSession { session, points } => {
-                let s = self.session(session)?;
-                let mut s = lock(&s);
-                Ok(Response::json(200, &state(session, &mut s, points, None)))
+                let e = self.session(&session)?;
+                let mut e = lock(&e);
+                Ok(Response::json(
+                    200,
+                    &state(&session, &mut e.session, points, None),
+                ))
             }
             Request::DeleteSession(id) => {
                 lock(&self.sessions)
+                    .slots
                     .remove(&id)
                     .ok_or_else(|| ApiError::new(404, format!("no session {id}")))?;
                 Ok(Response::json(200, &serde_json::json!({ "deleted": id })))
@@ -465,13 +721,17 @@ impl Editor {
                 pin,
                 points,
             } => {
-                let s = self.session(session)?;
-                let mut s = lock(&s);
+                let e = self.session(&session)?;
+                let mut e = lock(&e);
                 let spec = self.pin_spec(&pin)?;
-                let id = s.add_pin(spec)?;
+                let frames = e.session.pin_frames() + pin_frames(&spec, self.clip.frames());
+                let options = e.session.options();
+                self.charge(&session, self.clip.session_bytes(&options, frames))?;
+                let id = e.session.add_pin(spec)?;
+                e.edits += 1;
                 Ok(Response::json(
                     201,
-                    &state(session, &mut s, points, Some(id)),
+                    &state(&session, &mut e.session, points, Some(id)),
                 ))
             }
             Request::UpdatePin {
@@ -481,13 +741,26 @@ impl Editor {
                 merge,
                 points,
             } => {
-                let s = self.session(session)?;
-                let mut s = lock(&s);
+                let e = self.session(&session)?;
+                let mut e = lock(&e);
                 let spec = self.pin_spec(&pin)?;
-                s.update_pin_with(id, spec, merge).map_err(not_found_pin)?;
+                let n = self.clip.frames();
+                let old = e
+                    .session
+                    .pins()
+                    .iter()
+                    .find(|p| p.id == id)
+                    .map_or(0, |p| pin_frames(&p.spec, n));
+                let frames = e.session.pin_frames().saturating_sub(old) + pin_frames(&spec, n);
+                let options = e.session.options();
+                self.charge(&session, self.clip.session_bytes(&options, frames))?;
+                e.session
+                    .update_pin_with(id, spec, merge)
+                    .map_err(not_found_pin)?;
+                e.edits += 1;
                 Ok(Response::json(
                     200,
-                    &state(session, &mut s, points, Some(id)),
+                    &state(&session, &mut e.session, points, Some(id)),
                 ))
             }
             Request::RemovePin {
@@ -495,30 +768,46 @@ impl Editor {
                 id,
                 points,
             } => {
-                let s = self.session(session)?;
-                let mut s = lock(&s);
-                s.remove_pin(id).map_err(not_found_pin)?;
-                Ok(Response::json(200, &state(session, &mut s, points, None)))
+                let e = self.session(&session)?;
+                let mut e = lock(&e);
+                e.session.remove_pin(id).map_err(not_found_pin)?;
+                e.edits += 1;
+                Ok(Response::json(
+                    200,
+                    &state(&session, &mut e.session, points, None),
+                ))
             }
             Request::SetOptions {
                 session,
                 options,
                 points,
             } => {
-                let s = self.session(session)?;
-                let mut s = lock(&s);
-                let o = merge_options(s.options(), &options);
-                s.set_options(o)?;
-                Ok(Response::json(200, &state(session, &mut s, points, None)))
+                let e = self.session(&session)?;
+                let mut e = lock(&e);
+                let o = merge_options(e.session.options(), &options);
+                o.validate()?;
+                let frames = e.session.pin_frames();
+                self.charge(&session, self.clip.session_bytes(&o, frames))?;
+                e.session.set_options(o)?;
+                e.edits += 1;
+                Ok(Response::json(
+                    200,
+                    &state(&session, &mut e.session, points, None),
+                ))
             }
-            Request::Undo { session, points } => self.undo_redo(session, points, true),
-            Request::Redo { session, points } => self.undo_redo(session, points, false),
-            Request::Joints { session, frame } => self.joints(session, frame),
+            Request::Undo { session, points } => self.undo_redo(&session, points, true),
+            Request::Redo { session, points } => self.undo_redo(&session, points, false),
+            Request::Joints { session, frame } => self.joints(&session, frame),
             Request::Export(session) => {
-                let s = self.session(session)?;
-                let clip = lock(&s).edited_clip();
+                let e = self.session(&session)?;
+                let (clip, edits) = {
+                    let e = lock(&e);
+                    (e.session.edited_clip(), e.edits)
+                };
                 let mut body = Vec::new();
                 write_bvh(&mut body, &clip)?;
+                let mut e = lock(&e);
+                e.saved = e.saved.max(edits);
                 Ok(Response {
                     status: 200,
                     content_type: "application/octet-stream",
@@ -526,46 +815,81 @@ impl Editor {
                     download_name: Some(self.export_name()),
                 })
             }
-            Request::Save(session) => self.save(session),
+            Request::Save(session) => self.save(&session),
         }
     }
 
-    /// `POST /api/sessions`: a new session (the least recently used one
-    /// closed beyond [`MAX_SESSIONS`]).
+    /// `POST /api/sessions`: a new session, if it fits the budget and the
+    /// count (closing others as the type's doc says).
     fn create_session(&self, options: &OptionsBody, points: bool) -> Result<Response, ApiError> {
         let options = merge_options(EditorOptions::default(), options);
-        let session = Session::new(Arc::clone(&self.clip), options)?;
-        let id = self.next_session.fetch_add(1, Ordering::Relaxed);
-        let session = Arc::new(Mutex::new(session));
-        {
-            let mut sessions = lock(&self.sessions);
-            while sessions.len() >= MAX_SESSIONS {
-                let oldest = sessions
-                    .iter()
-                    .min_by_key(|(_, s)| s.last_used)
-                    .map(|(k, _)| *k);
-                match oldest {
-                    Some(k) => sessions.remove(&k),
-                    None => break,
-                };
-            }
-            sessions.insert(
-                id,
-                Slot {
-                    session: Arc::clone(&session),
-                    last_used: Instant::now(),
-                },
-            );
+        options.validate()?;
+        let need = self.clip.session_bytes(&options, 0);
+        if need > self.memory_budget {
+            return Err(ApiError::new(
+                503,
+                format!(
+                    "a session of this clip ({} frames × {} joints) needs about {}, more than \
+                     the {} memory budget for sessions",
+                    self.clip.frames(),
+                    self.clip.clip().skeleton.len(),
+                    show_bytes(need),
+                    show_bytes(self.memory_budget)
+                ),
+            ));
         }
-        let mut s = lock(&session);
-        Ok(Response::json(201, &state(id, &mut s, points, None)))
+        let (id, reservation) = {
+            let mut s = lock(&self.sessions);
+            self.make_room(&mut s, need, true, None, "a new session")?;
+            let id = loop {
+                let id = new_session_id()?;
+                if !s.slots.contains_key(&id) {
+                    break id;
+                }
+            };
+            s.building += 1;
+            s.reserved = s.reserved.saturating_add(need);
+            (
+                id,
+                Reservation {
+                    editor: self,
+                    bytes: need,
+                    done: false,
+                },
+            )
+        };
+        // Built outside the lock (a long clip takes seconds); its bytes
+        // are reserved meanwhile.
+        let session = Session::new(Arc::clone(&self.clip), options)?;
+        let entry = Arc::new(Mutex::new(Entry {
+            session,
+            edits: 0,
+            saved: 0,
+        }));
+        reservation.complete(
+            id.clone(),
+            Slot {
+                entry: Arc::clone(&entry),
+                last_used: Instant::now(),
+                bytes: need,
+            },
+        );
+        let mut e = lock(&entry);
+        Ok(Response::json(
+            201,
+            &state(&id, &mut e.session, points, None),
+        ))
     }
 
     /// `POST …/undo` (`undo`) or `…/redo`.
-    fn undo_redo(&self, session: u64, points: bool, undo: bool) -> Result<Response, ApiError> {
-        let s = self.session(session)?;
-        let mut s = lock(&s);
-        let done = if undo { s.undo()? } else { s.redo()? };
+    fn undo_redo(&self, session: &str, points: bool, undo: bool) -> Result<Response, ApiError> {
+        let e = self.session(session)?;
+        let mut e = lock(&e);
+        let done = if undo {
+            e.session.undo()?
+        } else {
+            e.session.redo()?
+        };
         if !done {
             return Err(ApiError::new(
                 409,
@@ -576,13 +900,17 @@ impl Editor {
                 },
             ));
         }
-        Ok(Response::json(200, &state(session, &mut s, points, None)))
+        e.edits += 1;
+        Ok(Response::json(
+            200,
+            &state(session, &mut e.session, points, None),
+        ))
     }
 
     /// `GET …/joints?frame=F`: every joint's world transform at frame `F`.
-    fn joints(&self, session: u64, frame: usize) -> Result<Response, ApiError> {
-        let s = self.session(session)?;
-        let mut s = lock(&s);
+    fn joints(&self, session: &str, frame: usize) -> Result<Response, ApiError> {
+        let e = self.session(session)?;
+        let mut e = lock(&e);
         if frame >= self.clip.frames() {
             return Err(ApiError::bad(format!(
                 "frame {frame} is outside the clip's frames 0..={}",
@@ -592,7 +920,7 @@ impl Editor {
         let sk = &self.clip.clip().skeleton;
         let joints: Vec<JointJson> = (0..sk.len())
             .map(|j| {
-                let w = s.world(frame, j);
+                let w = e.session.world(frame, j);
                 JointJson {
                     name: sk.joint(j).name.clone(),
                     position: w.position_world.to_array(),
@@ -607,16 +935,21 @@ impl Editor {
     }
 
     /// `POST …/save`: the edited clip written over `--save PATH`.
-    fn save(&self, session: u64) -> Result<Response, ApiError> {
+    fn save(&self, session: &str) -> Result<Response, ApiError> {
         let Some(path) = &self.save_path else {
             return Err(ApiError::new(
                 403,
                 "the server was started without --save PATH, so it writes nothing",
             ));
         };
-        let s = self.session(session)?;
-        let clip = lock(&s).edited_clip();
+        let e = self.session(session)?;
+        let (clip, edits) = {
+            let e = lock(&e);
+            (e.session.edited_clip(), e.edits)
+        };
         write_bvh_file_atomic(path, &clip, true)?;
+        let mut e = lock(&e);
+        e.saved = e.saved.max(edits);
         Ok(Response::json(
             200,
             &serde_json::json!({ "saved": path.display().to_string() }),
@@ -759,7 +1092,7 @@ struct ContactsJson {
 
 #[derive(Serialize)]
 struct StateJson {
-    session: u64,
+    session: String,
     revision: usize,
     can_undo: bool,
     can_redo: bool,
@@ -818,7 +1151,7 @@ fn finite(x: f64) -> f64 {
     if x.is_finite() { x } else { f64::MAX }
 }
 
-fn state(id: u64, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson {
+fn state(id: &str, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson {
     let o = s.options();
     let sk = &s.clip().clip().skeleton;
     let fit = s.last_fit();
@@ -868,7 +1201,7 @@ fn state(id: u64, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson 
         },
     );
     StateJson {
-        session: id,
+        session: id.to_owned(),
         revision: s.revision(),
         can_undo: s.can_undo(),
         can_redo: s.can_redo(),

@@ -10,15 +10,17 @@
 //! redo history of pins and options.
 //!
 //! [`Editor`] answers the JSON API (documented in `docs/editor-api.md`) for
-//! many sessions at once; [`decode`] turns an HTTP request into a
-//! [`Request`] without touching any state.
+//! many sessions at once, within a memory budget (each session's cost
+//! estimated by [`EditorClip::session_bytes`] before it is built);
+//! [`decode`] turns an HTTP request into a [`Request`] without touching
+//! any state.
 
 mod api;
 mod session;
 
 pub use api::{
-    ApiError, Editor, JointRef, MAX_BODY_BYTES, MAX_SESSIONS, OptionsBody, PinBody, Request,
-    Response, decode,
+    ABANDONED_AFTER, ApiError, DEFAULT_MEMORY_BUDGET, Editor, JointRef, MAX_BODY_BYTES,
+    MAX_SESSIONS, OptionsBody, PinBody, Request, Response, decode,
 };
 pub use session::{
     EditorClip, EditorOptions, FitSummary, MAX_HISTORY, MAX_PINS, Pin, PinResidual, PinSpec,

@@ -201,6 +201,58 @@ impl EditorClip {
         self.clip.skeleton.find(name)
     }
 
+    /// About how many bytes a [`Session`] on this clip holds with
+    /// `options` and pins covering `pin_frames` frames in all (a pin over
+    /// frames 10..=19 covers 10), an upper bound for deciding whether it
+    /// may be built before building it.
+    ///
+    /// The estimate is `1 MiB + F·(J + 4)·b + 1 KiB·pin_frames` for `F`
+    /// frames and `J` joints, where `b` bytes are 100, plus 170 with the
+    /// exact finish, plus per level 95 while its knot spacing
+    /// (`coarsest_spacing / 2^k`) is 2 frames or more, 180 below that (a
+    /// finer level keeps more per frame). It assumes every frame is
+    /// constrained, as planted feet or pins may make it.
+    ///
+    /// Calibrated on the example walk (`spacetime example --frames F
+    /// --joints J`, feet held, so nearly every frame constrained): the
+    /// growth of `spacetime serve`'s resident memory per
+    /// `POST /api/sessions`, the mean of two sessions, against this
+    /// estimate, with the default options (4 levels from 16 frames, exact
+    /// finish) unless given:
+    ///
+    /// | F × J | options | measured | estimate |
+    /// |---|---|---:|---:|
+    /// | 344 × 21 | | 5.3 MB | 6.6 MB |
+    /// | 10,000 × 21 | | 155 MB | 164 MB |
+    /// | 10,000 × 100 | | 655 MB | 677 MB |
+    /// | 3,000 × 300 | | 533 MB | 594 MB |
+    /// | 100,000 × 21 | | 1.52 GB | 1.63 GB |
+    /// | 10,000 × 21 | 1 level, not exact | 46 MB | 50 MB |
+    /// | 10,000 × 21 | 8 levels | 296 MB | 344 MB |
+    /// | 10,000 × 21 | 8 levels from 1 frame | 376 MB | 429 MB |
+    /// | 10,000 × 21 | 4 levels from 4096 frames | 150 MB | 164 MB |
+    ///
+    /// Pins over every frame add about 0.2 KiB per pin and frame for an
+    /// orientation (20 pins on 2,000 frames: 9 MB) and up to 1 KiB with a
+    /// position and an orientation (10,000 frames: 5 to 10 MB per pin).
+    #[must_use]
+    pub fn session_bytes(&self, options: &EditorOptions, pin_frames: usize) -> u64 {
+        let mut per = 100.0 + if options.exact { 170.0 } else { 0.0 };
+        let mut spacing = options.coarsest_spacing;
+        // Valid options have at most 8 levels; the bound keeps an estimate
+        // of invalid ones (refused when the session is built) short.
+        for _ in 0..options.levels.min(64) {
+            per += if spacing >= 2.0 { 95.0 } else { 180.0 };
+            spacing /= 2.0;
+        }
+        let frames = self.frames() as f64;
+        let joints = self.clip.skeleton.len() as f64;
+        let bytes =
+            f64::from(1u32 << 20) + frames * (joints + 4.0) * per + 1024.0 * pin_frames as f64;
+        // Far below 2^64 for any clip that fits in memory; saturates.
+        bytes.ceil() as u64
+    }
+
     /// The feet planted at `frame`, with the leg joints they hold.
     fn planted(&self, frame: usize) -> impl Iterator<Item = Foot> + '_ {
         Foot::BOTH
@@ -338,7 +390,7 @@ impl EditorOptions {
             .ik(FitOptions::default_ik())
     }
 
-    fn validate(&self) -> Result<(), Error> {
+    pub(crate) fn validate(&self) -> Result<(), Error> {
         if !(self.coarsest_spacing.is_finite() && (1.0..=4096.0).contains(&self.coarsest_spacing)) {
             return Err(Error::out_of_range(
                 "coarsest_spacing",
@@ -487,6 +539,21 @@ impl Session {
             skeleton: skeleton.clone(),
             motion,
         }
+    }
+
+    /// The frames covered by the pins, summed over the pins.
+    #[must_use]
+    pub fn pin_frames(&self) -> usize {
+        self.pins
+            .iter()
+            .map(|p| p.spec.last - p.spec.first + 1)
+            .sum()
+    }
+
+    /// [`EditorClip::session_bytes`] for this session as it is now.
+    #[must_use]
+    pub fn estimated_bytes(&self) -> u64 {
+        self.clip.session_bytes(&self.options, self.pin_frames())
     }
 
     /// Whether there is an edit to undo.
