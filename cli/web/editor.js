@@ -38,8 +38,14 @@
   let playClock = 0;
 
   // ---- API ----------------------------------------------------------
+  // Every request carries X-Spacetime: 1, which the server requires of
+  // changes without a JSON body (undo, redo, save, delete, a new session):
+  // a page of another site cannot send it without a CORS preflight, which
+  // the server never grants.
+  const HEADERS = { 'X-Spacetime': '1' };
+
   async function api(method, path, body) {
-    const opts = { method, headers: {} };
+    const opts = { method, headers: { ...HEADERS } };
     if (body !== undefined) {
       opts.headers['Content-Type'] = 'application/json';
       opts.body = JSON.stringify(body);
@@ -691,6 +697,12 @@
     } else if (ev.key === 'ArrowLeft') {
       setFrame(E.frame - 1);
     }
+  });
+  // Closing the tab closes its session, so it holds no memory on the
+  // server (a session with unsaved edits is otherwise kept for a day).
+  window.addEventListener('pagehide', (ev) => {
+    if (ev.persisted || !E.state) return;
+    fetch(`/api/sessions/${E.state.session}`, { method: 'DELETE', headers: HEADERS, keepalive: true }).catch(() => {});
   });
   window.addEventListener('resize', () => {
     draw();

@@ -1,33 +1,57 @@
-//! `spacetime serve CLIP.bvh [--port P] [--open] [--save PATH]`: the
-//! browser motion editor. The HTTP transport only; the editor itself (the
-//! JSON API, sessions, refits) is `spacetime::editor`.
+//! `spacetime serve CLIP.bvh [--port P] [--open] [--save PATH]
+//! [--memory-budget SIZE]`: the browser motion editor. The HTTP transport
+//! only; the editor itself (the JSON API, sessions, refits, the sessions'
+//! memory budget) is `spacetime::editor`.
 //!
 //! HTTP/1.1 with keep-alive, one thread per connection: a slow or
-//! half-open client holds only its own thread, and every read and write
-//! has a timeout, so a stalled connection is dropped after
-//! [`IO_TIMEOUT`]. At most [`MAX_CONNECTIONS`] are served at once; more
-//! get 503. Request heads are parsed by `httparse`; bodies need a
-//! `Content-Length` and may be at most the API's limit (413 otherwise,
-//! before they are read). A panic inside a request gets a 500 and leaves
-//! the server running.
+//! half-open client holds only its own thread. A request head must arrive
+//! within [`HEAD_TIMEOUT`] (an idle kept-alive connection is closed after
+//! it too), a body within [`BODY_TIMEOUT`] after its head, and a write
+//! that makes no progress for [`IO_TIMEOUT`] closes the connection. At
+//! most [`MAX_CONNECTIONS`] are served at once and
+//! [`MAX_CONNECTIONS_PER_CLIENT`] from one peer address; more get 503.
+//! Request heads are parsed by `httparse` and may be at most
+//! [`MAX_HEAD_BYTES`] (431); bodies need a `Content-Length` and may be at
+//! most the API's limit (413 otherwise, before they are read). A panic
+//! inside a request gets a 500 and leaves the server running.
+//!
+//! Requests from other sites: on loopback the `Host` must be the
+//! machine's own (DNS rebinding); a state-changing request (`POST`, `PUT`,
+//! `DELETE`, `PATCH`) is refused (403) when its `Origin` is not the
+//! server's own or its `Sec-Fetch-Site` is `cross-site`, and it must carry
+//! `Content-Type: application/json` or `X-Spacetime: 1`. A page of
+//! another site can send neither without a CORS preflight, which the
+//! server never grants (no `Access-Control-Allow-*` header, `OPTIONS` is
+//! 405), so it cannot change anything even from a browser that sends no
+//! `Origin`.
 
+use std::collections::HashMap;
 use std::io::{Read, Write};
-use std::net::{IpAddr, SocketAddr, TcpListener, TcpStream};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use spacetime::editor::{ApiError, Editor, EditorClip, MAX_BODY_BYTES, Response};
+use spacetime::editor::{ApiError, Editor, EditorClip, EditorOptions, MAX_BODY_BYTES, Response};
 
 use super::output::read_clip;
 
 /// Connections served at once; more get 503.
 const MAX_CONNECTIONS: usize = 256;
-/// A read or write that makes no progress for this long closes its
-/// connection (and a request head must arrive within it).
+/// Connections served at once from one peer address (IPv4-mapped IPv6
+/// addresses count as their IPv4 address); more get 503. A browser opens
+/// at most 6 to one server.
+const MAX_CONNECTIONS_PER_CLIENT: usize = 32;
+/// A request head must arrive within this long of when the server starts
+/// waiting for it: after the connection is accepted, or after the answer
+/// to the previous request on a kept-alive connection.
+const HEAD_TIMEOUT: Duration = Duration::from_secs(5);
+/// A request body must arrive within this long after its head.
+const BODY_TIMEOUT: Duration = Duration::from_secs(10);
+/// A write that makes no progress for this long closes its connection.
 const IO_TIMEOUT: Duration = Duration::from_secs(20);
-/// The largest request head (request line and headers).
+/// The largest request head: request line, headers and the empty line
+/// that ends them, 16 KiB.
 const MAX_HEAD_BYTES: usize = 16 * 1024;
 
 /// The page and its code, embedded so the binary needs nothing else.
@@ -58,6 +82,14 @@ pub(crate) struct Args {
     /// the edited clip, atomically. Without it the server writes nothing.
     #[arg(long)]
     save: Option<PathBuf>,
+    /// The memory all sessions together may use, estimated per session
+    /// from the clip's frames and joints and the session's options and
+    /// pins before it is built or grows: bytes, or with K, M, G (or KiB,
+    /// MiB, GiB; all powers of 1024). Past it a new session or an edit
+    /// gets 503; a session with unsaved edits is not closed for room
+    /// (unless unused for a day).
+    #[arg(long, value_name = "SIZE", default_value = "2GiB", value_parser = parse_size)]
+    memory_budget: u64,
     /// Edit without the default joint limits (knees and elbows one-sided
     /// hinges; hips, shoulders, spine and neck cones: the clip's own
     /// ranges widened by 15°). A session can also turn them off with the
@@ -91,7 +123,9 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     if args.no_limits {
         editor = editor.with_limits(None).map_err(|e| e.to_string())?;
     }
-    let editor = Arc::new(Editor::new(editor, args.save.clone()));
+    let per_session = editor.session_bytes(&EditorOptions::default(), 0);
+    let editor =
+        Arc::new(Editor::new(editor, args.save.clone()).with_memory_budget(args.memory_budget));
     let (addr, server) = start(editor, args.host, args.port)?;
     let url = format!("http://{addr}/");
     // Tests and scripts read the URL from the first line. A closed stdout
@@ -105,6 +139,13 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     if let Some(s) = &args.save {
         let _ = writeln!(out, "  Save writes {}", s.display());
     }
+    let _ = writeln!(
+        out,
+        "  Sessions may use {} (--memory-budget); one on this clip needs about {}, room for {}",
+        show_bytes(args.memory_budget),
+        show_bytes(per_session),
+        args.memory_budget / per_session.max(1)
+    );
     let _ = writeln!(out, "  Ctrl-C stops the server.");
     let _ = out.flush();
     drop(out);
@@ -153,8 +194,62 @@ fn listen(host: IpAddr, port: u16) -> Result<TcpListener, String> {
     Ok(socket.into())
 }
 
+/// The connections being served: in all and per peer address.
+#[derive(Default)]
+struct Connections {
+    total: usize,
+    per_client: HashMap<IpAddr, usize>,
+}
+
+/// One admitted connection, counted out again when dropped.
+struct Ticket {
+    connections: Arc<Mutex<Connections>>,
+    client: IpAddr,
+}
+
+impl Drop for Ticket {
+    fn drop(&mut self) {
+        let mut c = lock(&self.connections);
+        c.total = c.total.saturating_sub(1);
+        if let Some(n) = c.per_client.get_mut(&self.client) {
+            *n = n.saturating_sub(1);
+            if *n == 0 {
+                c.per_client.remove(&self.client);
+            }
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // The counts are updated in one step each, so a panic elsewhere
+    // leaves them consistent.
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Admits a connection from `client`, or says why not.
+fn admit(connections: &Arc<Mutex<Connections>>, client: IpAddr) -> Result<Ticket, String> {
+    let mut c = lock(connections);
+    if c.total >= MAX_CONNECTIONS {
+        return Err(format!(
+            "the server is busy ({MAX_CONNECTIONS} connections); try again"
+        ));
+    }
+    let n = c.per_client.entry(client).or_insert(0);
+    if *n >= MAX_CONNECTIONS_PER_CLIENT {
+        return Err(format!(
+            "too many connections from {client} ({MAX_CONNECTIONS_PER_CLIENT} at once); close some and try again"
+        ));
+    }
+    *n += 1;
+    c.total += 1;
+    Ok(Ticket {
+        connections: Arc::clone(connections),
+        client,
+    })
+}
+
 fn accept_loop(listener: &TcpListener, editor: &Arc<Editor>, loopback: bool, port: u16) {
-    let open = Arc::new(AtomicUsize::new(0));
+    let connections = Arc::new(Mutex::new(Connections::default()));
     for stream in listener.incoming() {
         let Ok(mut stream) = stream else {
             // A connection reset before it was accepted, or no file
@@ -162,32 +257,28 @@ fn accept_loop(listener: &TcpListener, editor: &Arc<Editor>, loopback: bool, por
             continue;
         };
         let _ = stream.set_nodelay(true);
-        let _ = stream.set_read_timeout(Some(IO_TIMEOUT));
+        let _ = stream.set_read_timeout(Some(HEAD_TIMEOUT));
         let _ = stream.set_write_timeout(Some(IO_TIMEOUT));
-        if open.fetch_add(1, Ordering::SeqCst) >= MAX_CONNECTIONS {
-            open.fetch_sub(1, Ordering::SeqCst);
-            let _ = stream.set_write_timeout(Some(Duration::from_secs(1)));
-            let _ = write_response(
-                &mut stream,
-                &error(503, "the server is busy; try again"),
-                false,
-                false,
-            );
-            continue;
-        }
+        let client = stream
+            .peer_addr()
+            .map_or(IpAddr::V4(Ipv4Addr::UNSPECIFIED), |a| a.ip().to_canonical());
+        let ticket = match admit(&connections, client) {
+            Ok(t) => t,
+            Err(message) => {
+                let _ = stream.set_write_timeout(Some(Duration::from_secs(1)));
+                let _ = write_response(&mut stream, &error(503, message), false, false);
+                continue;
+            }
+        };
         let editor = Arc::clone(editor);
-        let guard = Arc::clone(&open);
-        let spawned = std::thread::Builder::new()
+        // If no thread can be made, the closure is dropped with the stream
+        // and the ticket: the connection is closed and counted out.
+        let _ = std::thread::Builder::new()
             .name("connection".into())
             .spawn(move || {
                 serve_connection(stream, &editor, loopback, port);
-                guard.fetch_sub(1, Ordering::SeqCst);
+                drop(ticket);
             });
-        if spawned.is_err() {
-            // No thread for it: the stream was moved into the failed
-            // closure and is closed; count it out again.
-            open.fetch_sub(1, Ordering::SeqCst);
-        }
     }
 }
 
@@ -195,7 +286,15 @@ fn accept_loop(listener: &TcpListener, editor: &Arc<Editor>, loopback: bool, por
 struct Head {
     method: String,
     target: String,
+    /// `Host`, lowercased.
     host: Option<String>,
+    /// `Origin`, lowercased.
+    origin: Option<String>,
+    /// `Sec-Fetch-Site`, lowercased.
+    sec_fetch_site: Option<String>,
+    /// `X-Spacetime: 1` was sent.
+    x_spacetime: bool,
+    /// `Content-Type`, lowercased.
     content_type: Option<String>,
     content_length: Option<usize>,
     chunked: bool,
@@ -215,12 +314,27 @@ fn parse_head(buf: &[u8]) -> Result<Option<(Head, usize)>, Response> {
         }
         Err(e) => return Err(error(400, format!("malformed request: {e}"))),
     };
+    if n > MAX_HEAD_BYTES {
+        return Err(head_too_long());
+    }
     let value = |name: &str| {
         req.headers
             .iter()
             .find(|h| h.name.eq_ignore_ascii_case(name))
             .map(|h| String::from_utf8_lossy(h.value).trim().to_owned())
     };
+    let hosts = req
+        .headers
+        .iter()
+        .filter(|h| h.name.eq_ignore_ascii_case("Host"))
+        .count();
+    let version = req.version.unwrap_or(1);
+    if hosts > 1 {
+        return Err(error(400, "the request has more than one Host header"));
+    }
+    if hosts == 0 && version >= 1 {
+        return Err(error(400, "an HTTP/1.1 request needs a Host header"));
+    }
     let content_length = match value("Content-Length") {
         None => None,
         Some(v) => Some(
@@ -229,59 +343,93 @@ fn parse_head(buf: &[u8]) -> Result<Option<(Head, usize)>, Response> {
         ),
     };
     let connection = value("Connection").map(|v| v.to_ascii_lowercase());
-    let version = req.version.unwrap_or(1);
     let keep_alive = match connection.as_deref() {
         Some(c) if c.contains("close") => false,
         Some(c) if c.contains("keep-alive") => true,
         _ => version >= 1,
     };
+    let lower = |name: &str| value(name).map(|v| v.to_ascii_lowercase());
     Ok(Some((
         Head {
             method: req.method.unwrap_or("").to_ascii_uppercase(),
             target: req.path.unwrap_or("/").to_owned(),
-            host: value("Host").map(|h| h.to_ascii_lowercase()),
-            content_type: value("Content-Type").map(|v| v.to_ascii_lowercase()),
+            host: lower("Host"),
+            origin: lower("Origin"),
+            sec_fetch_site: lower("Sec-Fetch-Site"),
+            x_spacetime: value("X-Spacetime").as_deref() == Some("1"),
+            content_type: lower("Content-Type"),
             content_length,
-            chunked: value("Transfer-Encoding")
-                .is_some_and(|v| v.to_ascii_lowercase().contains("chunked")),
+            chunked: lower("Transfer-Encoding").is_some_and(|v| v.contains("chunked")),
             keep_alive,
         },
         n,
     )))
 }
 
+fn head_too_long() -> Response {
+    error(
+        431,
+        format!("the request head is over {MAX_HEAD_BYTES} bytes"),
+    )
+}
+
+/// Reads what arrives before `deadline` into `buf`; `false` when the
+/// connection ended or failed, or the deadline passed.
+fn read_some(
+    stream: &mut TcpStream,
+    buf: &mut Vec<u8>,
+    chunk: &mut [u8],
+    deadline: Instant,
+) -> bool {
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() || stream.set_read_timeout(Some(left)).is_err() {
+        return false;
+    }
+    match stream.read(chunk) {
+        Ok(0) => false,
+        Ok(n) => {
+            buf.extend_from_slice(&chunk[..n]);
+            true
+        }
+        Err(e) => e.kind() == std::io::ErrorKind::Interrupted,
+    }
+}
+
 /// Serves requests on one connection until the client closes it, asks to
-/// close, stalls past [`IO_TIMEOUT`], or sends something that ends it.
+/// close, is too slow ([`HEAD_TIMEOUT`], [`BODY_TIMEOUT`],
+/// [`IO_TIMEOUT`]), or sends something that ends it.
 fn serve_connection(mut stream: TcpStream, editor: &Editor, loopback: bool, port: u16) {
     let mut buf: Vec<u8> = Vec::with_capacity(4096);
     let mut chunk = [0u8; 8192];
     loop {
         // The head, within the timeout and the size limit.
-        let started = Instant::now();
+        let deadline = Instant::now() + HEAD_TIMEOUT;
         let (head, head_len) = loop {
-            match parse_head(&buf) {
+            let refusal = match parse_head(&buf) {
                 Ok(Some(h)) => break h,
-                Ok(None) => {}
-                Err(r) => {
-                    let _ = write_response(&mut stream, &r, false, false);
-                    return linger(stream);
+                // Nothing in `buf` is past the head yet: all of it counts.
+                Ok(None) if buf.len() > MAX_HEAD_BYTES => head_too_long(),
+                Ok(None) => {
+                    if read_some(&mut stream, &mut buf, &mut chunk, deadline) {
+                        continue;
+                    }
+                    if !buf.is_empty() && Instant::now() >= deadline {
+                        let _ = stream.set_write_timeout(Some(Duration::from_secs(1)));
+                        let r = error(
+                            408,
+                            format!(
+                                "the request head did not arrive within {} s",
+                                HEAD_TIMEOUT.as_secs()
+                            ),
+                        );
+                        let _ = write_response(&mut stream, &r, false, false);
+                    }
+                    return;
                 }
-            }
-            if buf.len() > MAX_HEAD_BYTES {
-                let r = error(
-                    431,
-                    format!("the request head is over {MAX_HEAD_BYTES} bytes"),
-                );
-                let _ = write_response(&mut stream, &r, false, false);
-                return linger(stream);
-            }
-            if started.elapsed() > IO_TIMEOUT {
-                return;
-            }
-            match stream.read(&mut chunk) {
-                Ok(0) | Err(_) => return,
-                Ok(n) => buf.extend_from_slice(&chunk[..n]),
-            }
+                Err(r) => r,
+            };
+            let _ = write_response(&mut stream, &refusal, false, false);
+            return linger(stream);
         };
         let head_only = head.method == "HEAD";
         // The body: Content-Length only, within the limit.
@@ -303,13 +451,10 @@ fn serve_connection(mut stream: TcpStream, editor: &Editor, loopback: bool, port
             return linger(stream);
         }
         let body_len = head.content_length.unwrap_or(0);
+        let deadline = Instant::now() + BODY_TIMEOUT;
         while buf.len() < head_len + body_len {
-            if started.elapsed() > 3 * IO_TIMEOUT {
+            if !read_some(&mut stream, &mut buf, &mut chunk, deadline) {
                 return;
-            }
-            match stream.read(&mut chunk) {
-                Ok(0) | Err(_) => return,
-                Ok(n) => buf.extend_from_slice(&chunk[..n]),
             }
         }
         let body = buf[head_len..head_len + body_len].to_vec();
@@ -353,6 +498,50 @@ fn host_is_local(host: Option<&str>, port: u16) -> bool {
         .any(|h| host == *h || host == format!("{h}:{port}"))
 }
 
+/// Whether a method changes state (the API's POST, PUT and DELETE; PATCH
+/// is none of its methods but is screened the same).
+fn is_state_changing(method: &str) -> bool {
+    matches!(method, "POST" | "PUT" | "DELETE" | "PATCH")
+}
+
+/// Whether a (lowercased) `Content-Type` is exactly JSON's media type,
+/// parameters such as `; charset=utf-8` allowed.
+fn is_json(content_type: Option<&str>) -> bool {
+    content_type.is_some_and(|t| {
+        t.split(';')
+            .next()
+            .is_some_and(|m| m.trim() == "application/json")
+    })
+}
+
+/// The 403 for a state-changing request that a page of another site may
+/// have sent, if it is one.
+fn refuse_cross_site(head: &Head) -> Option<Response> {
+    let method = &head.method;
+    if head.sec_fetch_site.as_deref() == Some("cross-site") {
+        return Some(error(
+            403,
+            format!(
+                "{method} refused: the browser marks it as sent by another site \
+                 (Sec-Fetch-Site: cross-site); the editor takes changes only from its own page"
+            ),
+        ));
+    }
+    let origin = head.origin.as_deref()?;
+    let own = head.host.as_deref().map(|h| format!("http://{h}"));
+    if own.as_deref() == Some(origin) {
+        return None;
+    }
+    Some(error(
+        403,
+        format!(
+            "{method} refused: Origin {origin} is not this server's ({}); the editor takes \
+             changes only from its own page",
+            own.as_deref().unwrap_or("unknown: the request has no Host")
+        ),
+    ))
+}
+
 fn answer_request(
     head: &Head,
     body: &[u8],
@@ -367,19 +556,36 @@ fn answer_request(
         );
     }
     let (method, target) = (head.method.as_str(), head.target.as_str());
-    if !target.starts_with("/api/") {
-        return asset(method, target);
+    let changes = is_state_changing(method);
+    if changes && let Some(r) = refuse_cross_site(head) {
+        return r;
     }
-    if !body.is_empty()
-        && !head
-            .content_type
-            .as_deref()
-            .is_some_and(|t| t.starts_with("application/json"))
-    {
+    let json = is_json(head.content_type.as_deref());
+    if !body.is_empty() && !json {
         return error(
             415,
-            "a request body must be JSON (Content-Type: application/json)",
+            match &head.content_type {
+                Some(t) => format!(
+                    "a request body must be JSON (Content-Type: application/json), not '{t}'"
+                ),
+                None => "a request body must be JSON (Content-Type: application/json); the \
+                         request has no Content-Type"
+                    .to_owned(),
+            },
         );
+    }
+    if changes && !json && !head.x_spacetime {
+        return error(
+            403,
+            format!(
+                "{method} {} needs the header X-Spacetime: 1 (or a JSON body with Content-Type: \
+                 application/json), so that a page of another site cannot send it",
+                target.split('?').next().unwrap_or("")
+            ),
+        );
+    }
+    if !target.starts_with("/api/") {
+        return asset(method, target);
     }
     let method = if method == "HEAD" { "GET" } else { method };
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -396,6 +602,7 @@ fn status_text(status: u16) -> &'static str {
         403 => "Forbidden",
         404 => "Not Found",
         405 => "Method Not Allowed",
+        408 => "Request Timeout",
         409 => "Conflict",
         411 => "Length Required",
         413 => "Content Too Large",
@@ -473,4 +680,43 @@ fn asset(method: &str, target: &str) -> Response {
         body: text.as_bytes().to_vec(),
         download_name: None,
     }
+}
+
+/// Bytes for messages: MiB below a GiB, else GiB.
+fn show_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b < f64::from(1u32 << 30) {
+        format!("{:.1} MiB", b / f64::from(1u32 << 20))
+    } else {
+        format!("{:.2} GiB", b / f64::from(1u32 << 30))
+    }
+}
+
+/// `--memory-budget`: a byte count, or a number with K, M, G, KiB, MiB or
+/// GiB (powers of 1024, any case); positive.
+fn parse_size(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let scale: u64 = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1,
+        "k" | "kib" => 1 << 10,
+        "m" | "mib" => 1 << 20,
+        "g" | "gib" => 1 << 30,
+        u => {
+            return Err(format!(
+                "'{text}': unknown unit '{u}' (use bytes, or K, M, G, KiB, MiB, GiB)"
+            ));
+        }
+    };
+    let n: f64 = number
+        .parse()
+        .map_err(|_| format!("'{text}' is not a size such as 2GiB, 512M or 1000000"))?;
+    let bytes = n * scale as f64;
+    if !(bytes.is_finite() && bytes >= 1.0 && bytes < 2f64.powi(63)) {
+        return Err(format!("'{text}': give a positive size below 8 EiB"));
+    }
+    Ok(bytes as u64)
 }
