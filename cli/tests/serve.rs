@@ -730,3 +730,582 @@ fn ten_thousand_requests_from_eight_clients_all_succeed_past_stalled_clients() {
     drop(slow);
 }
 
+// ---- Hardening (#22): requests from other sites, ids, heads, memory,
+// slow clients --------------------------------------------------------
+
+/// `host:port` of a server.
+fn addr(s: &Server) -> String {
+    s.base.trim_start_matches("http://").to_owned()
+}
+
+/// Sends `req` as it is on a new connection; everything the server
+/// answers until it closes.
+fn raw(s: &Server, req: &str) -> String {
+    let mut t = TcpStream::connect(addr(s)).unwrap();
+    t.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    t.write_all(req.as_bytes()).unwrap();
+    let mut out = Vec::new();
+    let _ = t.read_to_end(&mut out);
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// The status code of a raw answer (0 when there is none).
+fn status_of(answer: &str) -> u16 {
+    answer
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0)
+}
+
+/// A request with `headers` (each ending in CRLF) and `body`, closing the
+/// connection after the answer.
+fn request(s: &Server, method: &str, path: &str, headers: &str, body: &str) -> String {
+    format!(
+        "{method} {path} HTTP/1.1\r\nHost: {}\r\n{headers}Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        addr(s),
+        body.len()
+    )
+}
+
+/// A session's state without its points.
+fn session_state(s: &Server, id: &str) -> Value {
+    ok(s, "GET", &format!("/api/sessions/{id}?points=0"), None)
+}
+
+#[test]
+fn csrf_requests_from_other_sites_get_403_and_change_nothing() {
+    use std::os::unix::fs::MetadataExt;
+    let dir = scratch("csrf");
+    let save = dir.join("edited.bvh");
+    let s = serve(&["--example", "--save", save.to_str().unwrap()]);
+    let id = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    for (frame, dy) in [(60, -12.0), (150, 9.0)] {
+        let p0 = joint_position(&s, &id, frame, "Head");
+        ok(
+            &s,
+            "POST",
+            &format!("/api/sessions/{id}/pins?points=0"),
+            Some(json!({"joint": "Head", "frame": frame, "position": [p0[0], p0[1] + dy, p0[2]]})),
+        );
+        if frame == 60 {
+            ok(&s, "POST", &format!("/api/sessions/{id}/save"), None);
+        }
+    }
+    // The file holds the first edit; the session has two (a Save now
+    // would change the file, an undo the session).
+    let file = |p: &std::path::Path| {
+        let m = std::fs::metadata(p).unwrap();
+        (std::fs::read(p).unwrap(), m.modified().unwrap(), m.ino())
+    };
+    let saved = file(&save);
+    let before = session_state(&s, &id);
+    assert_eq!(before["pins"].as_array().unwrap().len(), 2, "{before}");
+
+    let form = "Content-Type: application/x-www-form-urlencoded\r\n";
+    let evil = "Origin: http://evil.example\r\n";
+    let pin = r#"{"joint": "Head", "frame": 1, "position": [0, 0, 0]}"#;
+    let json_ct = "Content-Type: application/json\r\n";
+    let mut attacks: Vec<(String, &str)> = Vec::new();
+    // What the issue sent: a form POST from another site, no preflight.
+    for what in ["undo", "redo", "save"] {
+        let path = format!("/api/sessions/{id}/{what}");
+        attacks.push((
+            request(&s, "POST", &path, &format!("{evil}{form}"), ""),
+            "Origin",
+        ));
+    }
+    for _ in 0..32 {
+        attacks.push((
+            request(&s, "POST", "/api/sessions", &format!("{evil}{form}"), ""),
+            "Origin",
+        ));
+    }
+    let undo = format!("/api/sessions/{id}/undo");
+    let pins = format!("/api/sessions/{id}/pins");
+    let delete = format!("/api/sessions/{id}");
+    // A foreign Origin is refused even with the header or a JSON body
+    // (a page cannot send those without a preflight, but a proxy might),
+    // and so is a sandboxed page's Origin: null.
+    attacks.push((
+        request(&s, "POST", &undo, &format!("{evil}X-Spacetime: 1\r\n"), ""),
+        "Origin",
+    ));
+    attacks.push((
+        request(&s, "POST", &pins, &format!("{evil}{json_ct}"), pin),
+        "Origin",
+    ));
+    attacks.push((
+        request(
+            &s,
+            "DELETE",
+            &delete,
+            "Origin: null\r\nX-Spacetime: 1\r\n",
+            "",
+        ),
+        "Origin",
+    ));
+    attacks.push((
+        request(
+            &s,
+            "POST",
+            &undo,
+            &format!(
+                "Origin: http://localhost.evil.example:{}\r\n",
+                s.base.rsplit(':').next().unwrap()
+            ),
+            "",
+        ),
+        "Origin",
+    ));
+    // A browser's own verdict: Sec-Fetch-Site: cross-site, Origin or not.
+    attacks.push((
+        request(
+            &s,
+            "POST",
+            &undo,
+            "Sec-Fetch-Site: cross-site\r\nX-Spacetime: 1\r\n",
+            "",
+        ),
+        "cross-site",
+    ));
+    // No Origin (an old browser): a form still cannot add the header.
+    attacks.push((request(&s, "POST", &undo, form, ""), "X-Spacetime"));
+    attacks.push((
+        request(&s, "POST", "/api/sessions", form, ""),
+        "X-Spacetime",
+    ));
+    for (req, needle) in &attacks {
+        let r = raw(&s, req);
+        assert_eq!(status_of(&r), 403, "{req}\n{r}");
+        assert!(r.contains(needle), "'{needle}' missing: {r}");
+    }
+    // Nothing changed: the file (bytes, time, inode: not rewritten), the
+    // session (still there, not evicted, the same state).
+    assert_eq!(file(&save), saved, "the saved file was touched");
+    let after = session_state(&s, &id);
+    assert_eq!(after, before);
+    // The server's own page (same Origin) is served.
+    let own = format!(
+        "Origin: http://{}\r\nSec-Fetch-Site: same-origin\r\nX-Spacetime: 1\r\n",
+        addr(&s)
+    );
+    let r = raw(&s, &request(&s, "POST", &undo, &own, ""));
+    assert_eq!(status_of(&r), 200, "{r}");
+    assert_eq!(session_state(&s, &id)["pins"].as_array().unwrap().len(), 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_body_less_post_without_the_header_is_refused() {
+    let s = serve(&["--example"]);
+    let id = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let p0 = joint_position(&s, &id, 60, "Head");
+    ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins?points=0"),
+        Some(json!({"joint": "Head", "frame": 60, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
+    );
+    let before = session_state(&s, &id);
+    for (method, path) in [
+        ("POST", format!("/api/sessions/{id}/undo")),
+        ("POST", format!("/api/sessions/{id}/save")),
+        ("POST", "/api/sessions".to_owned()),
+        ("DELETE", format!("/api/sessions/{id}/pins/1")),
+        ("DELETE", format!("/api/sessions/{id}")),
+    ] {
+        let r = raw(&s, &request(&s, method, &path, "", ""));
+        assert_eq!(status_of(&r), 403, "{method} {path}: {r}");
+        assert!(r.contains("X-Spacetime: 1"), "{r}");
+    }
+    assert_eq!(session_state(&s, &id), before);
+    // With the header (as the page sends it), or a JSON Content-Type.
+    let r = raw(
+        &s,
+        &request(
+            &s,
+            "POST",
+            &format!("/api/sessions/{id}/undo"),
+            "X-Spacetime: 1\r\n",
+            "",
+        ),
+    );
+    assert_eq!(status_of(&r), 200, "{r}");
+    let r = raw(
+        &s,
+        &request(
+            &s,
+            "POST",
+            &format!("/api/sessions/{id}/redo"),
+            "Content-Type: application/json\r\n",
+            "",
+        ),
+    );
+    assert_eq!(status_of(&r), 200, "{r}");
+    // GETs need nothing.
+    let r = raw(
+        &s,
+        &request(&s, "GET", &format!("/api/sessions/{id}?points=0"), "", ""),
+    );
+    assert_eq!(status_of(&r), 200, "{r}");
+}
+
+#[test]
+fn an_http_1_1_request_without_host_gets_400() {
+    let s = serve(&["--example"]);
+    let r = raw(&s, "GET /api/clip HTTP/1.1\r\nConnection: close\r\n\r\n");
+    assert_eq!(status_of(&r), 400, "{r}");
+    assert!(r.contains("Host"), "{r}");
+    let two = format!(
+        "GET /api/clip HTTP/1.1\r\nHost: {0}\r\nHost: {0}\r\nConnection: close\r\n\r\n",
+        addr(&s)
+    );
+    assert_eq!(status_of(&raw(&s, &two)), 400);
+    // HTTP/1.0 has no Host requirement.
+    let r = raw(&s, "GET /editor.css HTTP/1.0\r\n\r\n");
+    assert_eq!(status_of(&r), 200, "{}", &r[..r.len().min(300)]);
+}
+
+#[test]
+fn session_ids_are_random_and_long() {
+    let s = serve(&["--example"]);
+    let ids: Vec<String> = (0..2)
+        .map(|_| {
+            ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+                .as_str()
+                .unwrap()
+                .to_owned()
+        })
+        .collect();
+    assert_ne!(ids[0], ids[1]);
+    for id in &ids {
+        assert_eq!(id.len(), 32, "{id}: 128 bits as hex");
+        assert!(id.bytes().all(|c| c.is_ascii_hexdigit()), "{id}");
+    }
+    // The small numbers of before name nothing.
+    for guess in ["1", "2", "43"] {
+        let (status, v) = call(&s, "GET", &format!("/api/sessions/{guess}"), None);
+        assert_eq!(status, 404, "{v}");
+    }
+}
+
+#[test]
+fn a_head_of_16_kib_is_taken_and_one_byte_more_is_refused() {
+    let s = serve(&["--example"]);
+    let head = |len: usize| {
+        let start = format!(
+            "GET /editor.css HTTP/1.1\r\nHost: {}\r\nConnection: close\r\nX-Pad: ",
+            addr(&s)
+        );
+        let end = "\r\n\r\n";
+        let pad = "a".repeat(len - start.len() - end.len());
+        let h = format!("{start}{pad}{end}");
+        assert_eq!(h.len(), len);
+        h
+    };
+    let r = raw(&s, &head(16 * 1024));
+    assert_eq!(status_of(&r), 200, "{}", &r[..r.len().min(300)]);
+    let r = raw(&s, &head(16 * 1024 + 1));
+    assert_eq!(status_of(&r), 431, "{r}");
+    assert!(r.contains("16384"), "{r}");
+    // A head that never ends is refused at the limit too.
+    let mut t = TcpStream::connect(addr(&s)).unwrap();
+    t.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let _ = t.write_all(format!("GET / HTTP/1.1\r\nX-Pad: {}", "b".repeat(40_000)).as_bytes());
+    let mut out = Vec::new();
+    let _ = t.read_to_end(&mut out);
+    assert_eq!(status_of(&String::from_utf8_lossy(&out)), 431);
+}
+
+#[test]
+fn application_jsonx_is_refused_and_json_with_parameters_taken() {
+    let s = serve(&["--example"]);
+    let id = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let pins = format!("/api/sessions/{id}/pins?points=0");
+    let p0 = joint_position(&s, &id, 60, "Head");
+    let pin =
+        json!({"joint": "Head", "frame": 60, "position": [p0[0], p0[1] - 4.0, p0[2]]}).to_string();
+    for ct in [
+        "application/jsonx",
+        "application/json-seq",
+        "text/plain",
+        "application/x-www-form-urlencoded",
+    ] {
+        let r = raw(
+            &s,
+            &request(
+                &s,
+                "POST",
+                &pins,
+                &format!("Content-Type: {ct}\r\nX-Spacetime: 1\r\n"),
+                &pin,
+            ),
+        );
+        assert_eq!(status_of(&r), 415, "{ct}: {r}");
+        assert!(r.contains(ct), "{r}");
+    }
+    assert!(
+        session_state(&s, &id)["pins"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+    for ct in ["application/json; charset=utf-8", "Application/JSON"] {
+        let r = raw(
+            &s,
+            &request(&s, "POST", &pins, &format!("Content-Type: {ct}\r\n"), &pin),
+        );
+        assert_eq!(status_of(&r), 201, "{ct}: {r}");
+    }
+}
+
+#[test]
+fn sessions_over_a_small_memory_budget_get_503_and_the_server_keeps_answering() {
+    // A session on the example walk is estimated at about 5 MiB: room for
+    // two in 12 MiB.
+    let s = serve(&["--example", "--memory-budget", "12MiB"]);
+    let ids: Vec<String> = (0..2)
+        .map(|_| {
+            ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+                .as_str()
+                .unwrap()
+                .to_owned()
+        })
+        .collect();
+    for id in &ids {
+        let p0 = joint_position(&s, id, 60, "Head");
+        ok(
+            &s,
+            "POST",
+            &format!("/api/sessions/{id}/pins?points=0"),
+            Some(json!({"joint": "Head", "frame": 60, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
+        );
+    }
+    let refused = std::sync::atomic::AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..4 {
+            scope.spawn(|| {
+                let agent = ureq::agent();
+                for _ in 0..8 {
+                    let (status, v) = call_with(&agent, &s, "POST", "/api/sessions?points=0", None);
+                    assert_eq!(status, 503, "{v}");
+                    let msg = v["error"].as_str().unwrap();
+                    assert!(
+                        msg.contains("12.0 MiB") && msg.contains("needs about"),
+                        "{msg}"
+                    );
+                    refused.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            });
+        }
+    });
+    assert_eq!(refused.into_inner(), 32);
+    // The sessions with their edits are intact, and the server answers.
+    for id in &ids {
+        assert_eq!(session_state(&s, id)["pins"].as_array().unwrap().len(), 1);
+    }
+    ok(&s, "GET", "/api/clip", None);
+    // Closing one makes room for one.
+    ok(&s, "DELETE", &format!("/api/sessions/{}", ids[0]), None);
+    ok(&s, "POST", "/api/sessions?points=0", None);
+    let out = Command::new(env!("CARGO_BIN_EXE_spacetime"))
+        .args(["serve", "--example", "--memory-budget", "2GB"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown unit"));
+}
+
+#[test]
+fn a_hundred_sessions_on_a_100000_frame_clip_under_ulimit_get_503s_and_the_server_keeps_answering()
+{
+    let dir = scratch("big-clip");
+    let clip = dir.join("walk100k.bvh");
+    let out = Command::new(env!("CARGO_BIN_EXE_spacetime"))
+        .args(["example", "--frames", "100000", "-o"])
+        .arg(&clip)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // 8,000,000 KiB of address space; one session on this clip is about
+    // 1.5 GB, so before the budget the sixth POST aborted the process.
+    let mut command = Command::new("sh");
+    command
+        .arg("-c")
+        .arg("ulimit -v 8000000 && exec \"$0\" serve \"$1\" --port 0")
+        .arg(env!("CARGO_BIN_EXE_spacetime"))
+        .arg(&clip);
+    let mut s = serve_with(command);
+    let t0 = std::time::Instant::now();
+    let id = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let p0 = joint_position(&s, &id, 5000, "Head");
+    ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins?points=0"),
+        Some(json!({"joint": "Head", "frame": 5000, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
+    );
+    eprintln!(
+        "one session and a pin on 100,000 frames: {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+    let t1 = std::time::Instant::now();
+    let answers: Vec<(u16, Value)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..10)
+            .map(|_| {
+                scope.spawn(|| {
+                    let agent = ureq::agent();
+                    (0..10)
+                        .map(|_| call_with(&agent, &s, "POST", "/api/sessions?points=0", None))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    eprintln!("100 refused sessions: {:.2} s", t1.elapsed().as_secs_f64());
+    assert_eq!(answers.len(), 100);
+    for (status, v) in &answers {
+        assert_eq!(*status, 503, "{v}");
+        let msg = v["error"].as_str().unwrap();
+        assert!(
+            msg.contains("2.00 GiB") && msg.contains("needs about 1.5"),
+            "{msg}"
+        );
+    }
+    // Still running and answering, the edited session intact.
+    assert!(s.child.try_wait().unwrap().is_none(), "the server stopped");
+    let st = session_state(&s, &id);
+    assert_eq!(st["pins"].as_array().unwrap().len(), 1, "{st}");
+    let r = ureq::get(&format!("{}/editor.css", s.base)).call().unwrap();
+    assert_eq!(r.status(), 200);
+    drop(s);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Opens a connection to `to` from the loopback address `from` (Linux
+/// routes all of 127.0.0.0/8 to loopback), so that the server sees
+/// another client.
+fn connect_from(from: std::net::Ipv4Addr, to: &str) -> TcpStream {
+    use socket2::{Domain, Socket, Type};
+    let to: std::net::SocketAddr = to.parse().unwrap();
+    let socket = Socket::new(Domain::IPV4, Type::STREAM, None).unwrap();
+    socket
+        .bind(&std::net::SocketAddr::from((from, 0)).into())
+        .unwrap();
+    socket.connect(&to.into()).unwrap();
+    socket.into()
+}
+
+#[test]
+fn slowloris_half_open_connections_do_not_starve_other_clients() {
+    let s = serve(&["--example"]);
+    let a = addr(&s);
+    // 256 connections from one client (127.0.0.2), each half a head.
+    let attacker = std::net::Ipv4Addr::new(127, 0, 0, 2);
+    let mut held: Vec<TcpStream> = (0..256)
+        .map(|_| {
+            let mut t = connect_from(attacker, &a);
+            let _ = t.write_all(b"GET /api/clip HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ");
+            t
+        })
+        .collect();
+    // Another client is answered at once (it used to get 503 for 20 s).
+    let t0 = std::time::Instant::now();
+    let agent = ureq::AgentBuilder::new()
+        .timeout(Duration::from_secs(30))
+        .build();
+    for path in ["/api/clip", "/editor.js"] {
+        let r = agent.get(&format!("{}{path}", s.base)).call().unwrap();
+        assert_eq!(r.status(), 200);
+    }
+    let sid = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    session_state(&s, &sid);
+    let answered = t0.elapsed();
+    eprintln!(
+        "answered in {:.3} s with 256 half-open connections from one client",
+        answered.as_secs_f64()
+    );
+    assert!(answered < Duration::from_secs(5), "{answered:?}");
+    // The server dropped the half-open ones: past the per-client limit at
+    // once (503), the rest when the head timeout (5 s) ran out.
+    let t1 = std::time::Instant::now();
+    let mut refused = 0;
+    for t in &mut held {
+        t.set_read_timeout(Some(Duration::from_secs(15))).unwrap();
+        let mut out = Vec::new();
+        let _ = t.read_to_end(&mut out);
+        let answer = String::from_utf8_lossy(&out);
+        if status_of(&answer) == 503 {
+            assert!(
+                answer.contains("too many connections from 127.0.0.2"),
+                "{answer}"
+            );
+            refused += 1;
+        }
+    }
+    let closed = t1.elapsed();
+    eprintln!(
+        "{refused} refused at once; all 256 closed within {:.1} s",
+        closed.as_secs_f64()
+    );
+    assert!(refused >= 256 - 32, "only {refused} refused");
+    assert!(closed < Duration::from_secs(10), "{closed:?}");
+    drop(held);
+    // The same attack from the address the normal client uses holds only
+    // its own slots, and only until the head timeout: the client is
+    // answered within a few seconds, retrying on 503.
+    let _held: Vec<TcpStream> = (0..64)
+        .map(|_| {
+            let mut t = TcpStream::connect(&a).unwrap();
+            let _ = t.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ");
+            t
+        })
+        .collect();
+    let t2 = std::time::Instant::now();
+    let answered = loop {
+        match ureq::AgentBuilder::new()
+            .build()
+            .get(&format!("{}/editor.css", s.base))
+            .call()
+        {
+            Ok(r) => {
+                assert_eq!(r.status(), 200);
+                break t2.elapsed();
+            }
+            Err(ureq::Error::Status(503, _)) | Err(ureq::Error::Transport(_)) => {
+                assert!(t2.elapsed() < Duration::from_secs(10), "still refused");
+                std::thread::sleep(Duration::from_millis(200));
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    eprintln!(
+        "same address: answered after {:.1} s",
+        answered.as_secs_f64()
+    );
+    assert!(answered < Duration::from_secs(8), "{answered:?}");
+}
