@@ -1309,3 +1309,65 @@ fn slowloris_half_open_connections_do_not_starve_other_clients() {
     );
     assert!(answered < Duration::from_secs(8), "{answered:?}");
 }
+
+/// `serve --humanoid MAP.json` (#20): a rig whose joint names match no
+/// convention (every joint renamed) has no feet to hold without the map
+/// file, and with it the same contacts as the original rig.
+#[test]
+fn the_humanoid_map_file_gives_a_renamed_rig_its_feet() {
+    let d = scratch("serve-humanoid");
+    let orig = d.join("walk.bvh");
+    let bin = env!("CARGO_BIN_EXE_spacetime");
+    let o = Command::new(bin)
+        .args(["example", "-o", orig.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = std::fs::read_to_string(&orig).unwrap();
+    let mut names = std::collections::BTreeMap::new();
+    let mut renamed = String::new();
+    for line in text.lines() {
+        let t = line.trim_start();
+        match ["ROOT ", "JOINT "].into_iter().find(|k| t.starts_with(k)) {
+            Some(k) => {
+                let new = format!("j{}", names.len());
+                names.insert(t[k.len()..].trim().to_string(), new.clone());
+                renamed.push_str(&format!("{k}{new}\n"));
+            }
+            None => renamed.push_str(&format!("{line}\n")),
+        }
+    }
+    let anon = d.join("anon.bvh");
+    std::fs::write(&anon, renamed).unwrap();
+    let o = Command::new(bin)
+        .args(["info", orig.to_str().unwrap(), "--print-humanoid"])
+        .output()
+        .unwrap();
+    let mut map = String::from_utf8(o.stdout).unwrap();
+    for (old, new) in &names {
+        map = map.replace(&format!("\"{old}\""), &format!("\"{new}\""));
+    }
+    let map_path = d.join("map.json");
+    std::fs::write(&map_path, map).unwrap();
+    let contacts = |args: &[&str]| {
+        let s = serve(args);
+        let clip = ok(&s, "GET", "/api/clip", None);
+        clip["contacts"].clone()
+    };
+    let want = contacts(&[orig.to_str().unwrap()]);
+    assert!(
+        !want["left"].as_array().unwrap().is_empty(),
+        "the example has contacts: {want}"
+    );
+    let without = contacts(&[anon.to_str().unwrap()]);
+    assert!(
+        without["left"].as_array().is_none_or(Vec::is_empty),
+        "a renamed rig found feet: {without}"
+    );
+    let with = contacts(&[
+        anon.to_str().unwrap(),
+        "--humanoid",
+        map_path.to_str().unwrap(),
+    ]);
+    assert_eq!(with, want);
+}

@@ -68,6 +68,8 @@ pub(crate) struct Args {
     /// Edit the built-in example walk instead of a file.
     #[arg(long, conflicts_with = "clip")]
     example: bool,
+    #[command(flatten)]
+    humanoid: super::humanoid_arg::HumanoidArg,
     /// The address to listen on. Only loopback by default: another
     /// address exposes the editor (and --save) to the network.
     #[arg(long, default_value = "127.0.0.1")]
@@ -119,7 +121,8 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     }
     let frames = clip.motion.len();
     let joints = clip.skeleton.len();
-    let mut editor = EditorClip::new(&name, clip).map_err(|e| e.to_string())?;
+    let map = args.humanoid.map(&clip.skeleton)?;
+    let mut editor = EditorClip::with_map(&name, clip, map).map_err(|e| e.to_string())?;
     if args.no_limits {
         editor = editor.with_limits(None).map_err(|e| e.to_string())?;
     }

@@ -52,6 +52,15 @@ impl EditorClip {
     /// An argument error ([`Error::is_argument`]) for a clip without frames or of zero
     /// height.
     pub fn new(name: &str, clip: Clip) -> Result<Self, Error> {
+        Self::with_map(name, clip, None)
+    }
+
+    /// [`EditorClip::new`] with the humanoid map `map` (the `--humanoid`
+    /// override of a rig detection gets wrong) instead of the detected one.
+    ///
+    /// # Errors
+    /// As [`EditorClip::new`].
+    pub fn with_map(name: &str, clip: Clip, map: Option<HumanoidMap>) -> Result<Self, Error> {
         if clip.motion.is_empty() {
             return Err(Error::Empty {
                 what: format!("{name}: the clip has no frames"),
@@ -65,7 +74,7 @@ impl EditorClip {
                 "a positive number (not every joint at one point)",
             ));
         }
-        let map = HumanoidMap::detect(&clip.skeleton);
+        let map = map.unwrap_or_else(|| HumanoidMap::detect(&clip.skeleton));
         let contacts = detect_contacts_with_height(
             &clip.skeleton,
             &clip.motion,
