@@ -69,7 +69,7 @@ try {
     { timeout: 30000 },
   );
   const pin = await page.evaluate(() => window.editor.state.pins[0]);
-  if (pin.joint !== 'LeftHand' || pin.frames[0] !== frame || pin.frames[1] !== frame) {
+  if (pin.joint !== 'LeftHand' || pin.frames[0] !== frame || pin.frames[1] !== frame + 1) {
     fail(`unexpected pin ${JSON.stringify(pin)}`);
   }
   // Through the API, not the page: where is the hand now?

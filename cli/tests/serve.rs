@@ -246,12 +246,26 @@ fn a_pin_moves_the_joint_to_its_target_locally_and_undo_redo_restore() {
         "PUT",
         &format!("/api/sessions/{id}/pins/{pin}"),
         Some(
-            json!({"joint": "LeftHand", "frames": [frame, frame + 10], "position": target2,
+            json!({"joint": "LeftHand", "frames": [frame, frame + 11], "position": target2,
                     "orientation": [0.0, 0.0, 0.0, 1.0]}),
         ),
     );
     let r = &st["pins"][0];
-    assert_eq!(r["frames"], json!([frame, frame + 10]));
+    // Ranges are end-exclusive, as in constraint files; the old inclusive
+    // form is reported (and accepted) as `frames_inclusive`.
+    assert_eq!(r["frames"], json!([frame, frame + 11]));
+    assert_eq!(r["frames_inclusive"], json!([frame, frame + 10]));
+    let st_alias = ok(
+        &s,
+        "PUT",
+        &format!("/api/sessions/{id}/pins/{pin}"),
+        Some(
+            json!({"joint": "LeftHand", "frames_inclusive": [frame, frame + 10], "position": target2,
+                    "orientation": [0.0, 0.0, 0.0, 1.0]}),
+        ),
+    );
+    assert_eq!(st_alias["pins"][0]["frames"], r["frames"]);
+    assert_eq!(floats(&st_alias["points"]), floats(&st["points"]));
     assert!(r["residual_percent"].as_f64().unwrap() < 1e-3, "{r}");
     assert!(
         r["orientation_error_degrees"].as_f64().unwrap() < 1e-2,

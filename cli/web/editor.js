@@ -261,7 +261,7 @@
     const scr = drawFigure(B, points || E.clip.original, f, '#1f4e9a', 2.5, true);
     // Pins at this frame: their targets, and a line to the joint if apart.
     for (const pin of E.state ? E.state.pins : []) {
-      if (f < pin.frames[0] || f > pin.frames[1]) continue;
+      if (f < pin.frames[0] || f >= pin.frames[1]) continue;
       const j = pin.joint_index;
       const sel = selectedPin === pin.id;
       if (pin.position) {
@@ -316,7 +316,7 @@
     tctx.fillText('pins', 6, 12);
     tctx.fillText('left foot', 6, 30);
     tctx.fillText('right foot', 6, 48);
-    const pins = E.state ? E.state.pins.map((p) => [p.frames[0], p.frames[1] + 1]) : [];
+    const pins = E.state ? E.state.pins.map((p) => [p.frames[0], p.frames[1]]) : [];
     row(4, pins, '#e07000');
     row(22, E.clip.contacts.left, 'rgba(31,78,154,0.55)');
     row(40, E.clip.contacts.right, 'rgba(40,140,70,0.55)');
@@ -409,11 +409,13 @@
     const frames = document.createElement('div');
     frames.className = 'row';
     const first = numberInput(pin.frames[0]);
-    const last = numberInput(pin.frames[1]);
+    // The panel shows the first and the last frame; the API's ranges
+    // are end-exclusive.
+    const last = numberInput(pin.frames[1] - 1);
     const setFrames = () => {
       const a = Number(first.value);
       const b = Number(last.value);
-      edit('PUT', `/pins/${pin.id}`, pinBody(pin, { frames: [a, b] })).catch(() => renderPanel());
+      edit('PUT', `/pins/${pin.id}`, pinBody(pin, { frames: [a, b + 1] })).catch(() => renderPanel());
     };
     first.addEventListener('change', setFrames);
     last.addEventListener('change', setFrames);
@@ -548,12 +550,12 @@
       // A pin of this joint over this frame is moved (its range kept);
       // otherwise the drag adds a pin at this frame.
       const existing = E.state.pins.find(
-        (p) => p.joint_index === j && p.frames[0] <= E.frame && E.frame <= p.frames[1] && p.position,
+        (p) => p.joint_index === j && p.frames[0] <= E.frame && E.frame < p.frames[1] && p.position,
       );
       const p0 = pointAt(points || E.clip.original, E.frame, j);
       drag = {
         joint: j,
-        frames: existing ? existing.frames.slice() : [E.frame, E.frame],
+        frames: existing ? existing.frames.slice() : [E.frame, E.frame + 1],
         pinId: existing ? existing.id : null,
         orientation: existing ? existing.orientation : null,
         plane: p0,

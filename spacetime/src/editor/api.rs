@@ -125,9 +125,14 @@ pub struct PinBody {
     /// A single frame (or use `frames`).
     #[serde(default)]
     pub frame: Option<usize>,
-    /// An inclusive frame range `[first, last]`.
+    /// A frame range `[start, end]`, end exclusive (`start..end`), as in
+    /// constraint files and on the command line.
     #[serde(default)]
     pub frames: Option<[usize; 2]>,
+    /// The same range in the API's old form, `[first, last]` inclusive
+    /// (an alias of `frames: [first, last + 1]`).
+    #[serde(default)]
+    pub frames_inclusive: Option<[usize; 2]>,
     /// The world position `[x, y, z]` to hold, if any.
     #[serde(default)]
     pub position: Option<[f64; 3]>,
@@ -990,12 +995,19 @@ impl Editor {
                 .joint_index(n)
                 .ok_or_else(|| ApiError::bad(format!("no joint named '{n}' in the skeleton")))?,
         };
-        let (first, last) = match (pin.frame, pin.frames) {
-            (Some(f), None) => (f, f),
-            (None, Some([a, b])) => (a, b),
+        let (first, last) = match (pin.frame, pin.frames, pin.frames_inclusive) {
+            (Some(f), None, None) => (f, f),
+            (None, Some([a, b]), None) if b > a => (a, b - 1),
+            (None, Some([a, b]), None) => {
+                return Err(ApiError::bad(format!(
+                    "frames [{a}, {b}] is an empty range: the end is exclusive ([start, end], start < end; [{a}, {}] is frame {a} alone)",
+                    a + 1
+                )));
+            }
+            (None, None, Some([a, b])) => (a, b),
             _ => {
                 return Err(ApiError::bad(
-                    "a pin needs exactly one of \"frame\" or \"frames\"",
+                    "a pin needs exactly one of \"frame\", \"frames\" ([start, end], end exclusive) or \"frames_inclusive\" ([first, last])",
                 ));
             }
         };
@@ -1119,7 +1131,10 @@ struct PinJson {
     id: u64,
     joint: String,
     joint_index: usize,
+    /// `[start, end]`, end exclusive.
     frames: [usize; 2],
+    /// `[first, last]`: the same range in the old, inclusive form.
+    frames_inclusive: [usize; 2],
     position: Option<[f64; 3]>,
     orientation: Option<[f64; 4]>,
     residual_percent: f64,
@@ -1165,7 +1180,8 @@ fn state(id: &str, s: &mut Session, points: bool, pin: Option<u64>) -> StateJson
                 id: p.id,
                 joint: sk.joint(p.spec.joint).name.clone(),
                 joint_index: p.spec.joint,
-                frames: [p.spec.first, p.spec.last],
+                frames: [p.spec.first, p.spec.last + 1],
+                frames_inclusive: [p.spec.first, p.spec.last],
                 position: p.spec.position.map(|v| v.to_array()),
                 orientation: p.spec.orientation.map(|q| q.to_array()),
                 residual_percent: r.map_or(0.0, |r| finite(r.position_percent)),
