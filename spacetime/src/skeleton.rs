@@ -104,13 +104,24 @@ impl Joint {
     }
 }
 
+/// The longest joint name accepted, in bytes. Real rigs name joints in a
+/// few dozen characters (`mixamorig:LeftHandThumb1`); a longer name is a
+/// corrupt file (a CR-only file reads as one line, and its first joint's
+/// name as the rest of the file).
+pub const MAX_JOINT_NAME_BYTES: usize = 256;
+
 /// An articulated figure: a tree of joints stored flat in depth-first
 /// order (every parent before its children, the root at index 0), the
 /// layout of a BVH `HIERARCHY` section.
 ///
 /// Validated on construction, so code that walks it never re-checks: at
-/// least one joint; `parent[i] < i`; unique, non-empty names; finite
-/// offsets; no channel listed twice in a joint.
+/// least one joint; `parent[i] < i`; unique, non-empty names of at most
+/// [`MAX_JOINT_NAME_BYTES`] bytes without control characters (a tab is
+/// allowed); finite offsets; no channel listed twice in a joint.
+///
+/// Each joint's depth and its place in a depth-first walk are computed
+/// once, so [`Skeleton::depth`] and [`Skeleton::is_ancestor_or_self`] take
+/// constant time however deep the tree is.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Skeleton {
     joints: Vec<Joint>,
@@ -118,8 +129,27 @@ pub struct Skeleton {
     /// Each joint's parent index, `usize::MAX` for the root (a plain slice
     /// for comparisons).
     parents: Vec<usize>,
+    /// Each joint's depth: 0 for the root, its parent's plus one.
+    depths: Vec<usize>,
+    /// The joints in depth-first order, children in index order (the
+    /// identity for a skeleton read from BVH).
+    dfs_order: Vec<usize>,
+    /// Each joint's position in `dfs_order`.
+    dfs_index: Vec<usize>,
+    /// The number of joints in each joint's subtree, itself included: its
+    /// subtree is `dfs_order[dfs_index[i]..dfs_index[i] + subtree_len[i]]`.
+    subtree_len: Vec<usize>,
     /// Non-root joints with position channels, in joint order.
     translated: Vec<usize>,
+    /// The joint indices sorted by name, for [`Skeleton::find`].
+    by_name: Vec<usize>,
+}
+
+/// Whether `c` is a control character that has no place in a joint name
+/// (C0 except the tab, DEL, C1): printed, it could move a terminal's
+/// cursor or start an escape sequence.
+pub(crate) fn is_control(c: char) -> bool {
+    c != '\t' && c.is_control()
 }
 
 impl Skeleton {
@@ -140,6 +170,24 @@ impl Skeleton {
         for (i, j) in joints.iter().enumerate() {
             if j.name.trim().is_empty() {
                 return Err(bad(&j.name, format!("joint {i} has an empty name")));
+            }
+            if j.name.len() > MAX_JOINT_NAME_BYTES {
+                return Err(bad(
+                    &j.name,
+                    format!(
+                        "the name of joint {i} is {} bytes long; names are at most {MAX_JOINT_NAME_BYTES}",
+                        j.name.len()
+                    ),
+                ));
+            }
+            if let Some(c) = j.name.chars().find(|&c| is_control(c)) {
+                return Err(bad(
+                    &j.name,
+                    format!(
+                        "the name of joint {i} holds the control character {}",
+                        c.escape_unicode()
+                    ),
+                ));
             }
             if !names.insert(j.name.as_str()) {
                 return Err(bad(&j.name, "the name is used by two joints".into()));
@@ -178,11 +226,43 @@ impl Skeleton {
             .iter()
             .map(|j| j.parent.unwrap_or(usize::MAX))
             .collect();
+        // Parents come before their children: depths in one forward pass,
+        // subtree sizes in one backward pass.
+        let n = joints.len();
+        let mut depths = vec![0; n];
+        let mut subtree_len = vec![1; n];
+        for (i, j) in joints.iter().enumerate().skip(1) {
+            if let Some(p) = j.parent {
+                depths[i] = depths[p] + 1;
+            }
+        }
+        for i in (1..n).rev() {
+            if let Some(p) = joints[i].parent {
+                subtree_len[p] += subtree_len[i];
+            }
+        }
+        let mut dfs_order = Vec::with_capacity(n);
+        let mut stack = vec![0];
+        while let Some(i) = stack.pop() {
+            dfs_order.push(i);
+            stack.extend(children[i].iter().rev());
+        }
+        let mut dfs_index = vec![0; n];
+        for (k, &i) in dfs_order.iter().enumerate() {
+            dfs_index[i] = k;
+        }
+        let mut by_name: Vec<usize> = (0..joints.len()).collect();
+        by_name.sort_unstable_by(|&a, &b| joints[a].name.cmp(&joints[b].name));
         Ok(Self {
             joints,
             children,
             parents,
+            depths,
+            dfs_order,
+            dfs_index,
+            subtree_len,
             translated,
+            by_name,
         })
     }
 
@@ -231,10 +311,14 @@ impl Skeleton {
         &self.children[i]
     }
 
-    /// The index of the joint named `name` (exact match).
+    /// The index of the joint named `name` (exact match; a binary search,
+    /// so matching two rigs joint by joint stays O(n log n)).
     #[must_use]
     pub fn find(&self, name: &str) -> Option<usize> {
-        self.joints.iter().position(|j| j.name == name)
+        self.by_name
+            .binary_search_by(|&i| self.joints[i].name.as_str().cmp(name))
+            .ok()
+            .map(|k| self.by_name[k])
     }
 
     /// The non-root joints that have position channels (their per-frame
@@ -266,18 +350,39 @@ impl Skeleton {
         (pose, translations)
     }
 
-    /// Whether `a` is `b` or one of its ancestors.
+    /// Whether `a` is `b` or one of its ancestors. Constant time: `b` is
+    /// in `a`'s subtree, a contiguous run of the depth-first order.
+    ///
+    /// # Panics
+    /// If `a` or `b` is not below `self.len()`.
     #[must_use]
-    pub fn is_ancestor_or_self(&self, a: usize, mut b: usize) -> bool {
-        loop {
-            if a == b {
-                return true;
-            }
-            match self.joints[b].parent {
-                Some(p) => b = p,
-                None => return false,
-            }
-        }
+    pub fn is_ancestor_or_self(&self, a: usize, b: usize) -> bool {
+        let (ka, kb) = (self.dfs_index[a], self.dfs_index[b]);
+        ka <= kb && kb < ka + self.subtree_len[a]
+    }
+
+    /// The joints in depth-first order, children in index order: the
+    /// order a BVH file lists them (the identity for a skeleton read from
+    /// one).
+    #[must_use]
+    pub fn depth_first_order(&self) -> &[usize] {
+        &self.dfs_order
+    }
+
+    /// The depth of joint `i`: 0 for the root, its parent's plus one
+    /// (precomputed, constant time).
+    ///
+    /// # Panics
+    /// If `i >= self.len()`.
+    #[must_use]
+    pub fn depth(&self, i: usize) -> usize {
+        self.depths[i]
+    }
+
+    /// The depth of the deepest joint (0 for a lone root).
+    #[must_use]
+    pub fn max_depth(&self) -> usize {
+        self.depths.iter().copied().max().unwrap_or(0)
     }
 
     /// A copy with every offset (and End Site) multiplied by `s`.

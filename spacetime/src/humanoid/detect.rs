@@ -70,13 +70,10 @@ impl<'a> Detector<'a> {
         self.rest[a].distance(self.rest[b])
     }
 
-    pub(super) fn depth(&self, mut i: usize) -> usize {
-        let mut d = 0;
-        while let Some(p) = self.skeleton.parent(i) {
-            d += 1;
-            i = p;
-        }
-        d
+    /// The joint's depth (precomputed by the skeleton: sorting by it
+    /// costs no walk to the root per comparison).
+    pub(super) fn depth(&self, i: usize) -> usize {
+        self.skeleton.depth(i)
     }
 
     /// Descendants of `i` (exclusive) in breadth-first order, up to
