@@ -119,7 +119,9 @@ fn run() -> ExitCode {
         // Writing to a reader that went away (standard output closed).
         Err(e) if is_broken_pipe(&e) => ExitCode::from(BROKEN_PIPE),
         Err(e) => {
-            eprintln!("error: {e}");
+            // Whatever built the message, no control character of a file
+            // or argument it quotes reaches the terminal.
+            eprintln!("error: {}", spacetime::message::escape_controls(&e));
             ExitCode::FAILURE
         }
     }

@@ -485,8 +485,8 @@ pub fn detect_contacts_with_height(
         return Err(Error::missing_part(
             "legs",
             format!(
-                "contact detection needs both legs; the humanoid map misses {:?}",
-                map.missing()
+                "contact detection needs both legs; the humanoid map misses {}",
+                map.missing_in_words()
             ),
         ));
     };

@@ -2,13 +2,18 @@
 
 use std::path::PathBuf;
 
+use crate::message::{escape_controls, shown};
+
 /// Everything that can go wrong with malformed input. Not reaching an IK
 /// goal is not an error: solvers report residuals instead.
+///
+/// Displayed, an error never prints a control character: those of the
+/// text it quotes (a joint name, a token, a file name) are escaped
+/// (`\x1b`), see [`crate::message`].
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
     /// A skeleton that breaks an invariant of [`crate::Skeleton`].
-    #[error("invalid skeleton at joint '{joint}': {what}")]
     InvalidSkeleton {
         /// The joint's name (empty when the skeleton has none).
         joint: String,
@@ -16,7 +21,6 @@ pub enum Error {
         what: String,
     },
     /// A motion that does not fit its skeleton or holds bad values.
-    #[error("invalid motion at frame {frame}: {what}")]
     InvalidMotion {
         /// The frame index.
         frame: usize,
@@ -24,7 +28,6 @@ pub enum Error {
         what: String,
     },
     /// A malformed BVH (or other text) file.
-    #[error("{file}:{line}:{column}: {what}")]
     Parse {
         /// The file name as given (or `<input>` for in-memory text).
         file: String,
@@ -37,7 +40,6 @@ pub enum Error {
     },
     /// A number outside the range it must lie in: an option, a size, a
     /// scale, a weight.
-    #[error("invalid argument: {what} is {value}, expected {expected}")]
     OutOfRange {
         /// What the number is (`"character height"`, `"constraint ease"`).
         what: String,
@@ -48,7 +50,6 @@ pub enum Error {
         expected: String,
     },
     /// A frame outside the clip.
-    #[error("invalid argument: {what}: frame {frame} is outside the clip's frames 0..{frames}")]
     FrameOutOfRange {
         /// What names the frame (`"a constraint"`, `"render"`).
         what: String,
@@ -58,9 +59,6 @@ pub enum Error {
         frames: usize,
     },
     /// A frame range that is empty or reaches outside the clip.
-    #[error(
-        "invalid argument: {what}: frames {start}..{end} are empty or outside the clip's frames 0..{frames}"
-    )]
     FrameRangeOutOfRange {
         /// What names the range (`"frame range"`, `"hand pin of the left arm"`).
         what: String,
@@ -73,7 +71,6 @@ pub enum Error {
     },
     /// A joint that the skeleton does not have, or that cannot play the
     /// role asked of it.
-    #[error("invalid argument: {what}")]
     Joint {
         /// The joint, by name (or index, for a joint given by index).
         joint: String,
@@ -82,7 +79,6 @@ pub enum Error {
     },
     /// A rig without a part that the operation needs (two legs, a head,
     /// an arm).
-    #[error("invalid argument: {what}")]
     MissingPart {
         /// The part (`"legs"`, `"head"`, `"left arm"`).
         part: String,
@@ -91,7 +87,6 @@ pub enum Error {
     },
     /// Inputs that do not fit together: two clips' skeletons, a source and
     /// a target rig, an original and its edit.
-    #[error("invalid argument: {what}")]
     Incompatible {
         /// The first mismatch found.
         what: String,
@@ -99,7 +94,6 @@ pub enum Error {
     /// A malformed value in a file the user gave (a constraint file, a
     /// scene or report JSON) that parsed as JSON: the file and, inside
     /// `what`, the place (a field, a constraint's index and joint).
-    #[error("invalid argument: {file}: {what}")]
     InFile {
         /// The file name as given.
         file: String,
@@ -108,7 +102,6 @@ pub enum Error {
     },
     /// A malformed text argument: scale keys, a part list, a doorway, a
     /// view name, a joint mapping.
-    #[error("invalid argument: {what}")]
     Syntax {
         /// The text as given.
         text: String,
@@ -116,33 +109,28 @@ pub enum Error {
         what: String,
     },
     /// Something asked for that does not exist (an editor pin).
-    #[error("invalid argument: {what}")]
     NotFound {
         /// What was asked for.
         what: String,
     },
     /// An image or animation that could not be encoded or decoded.
-    #[error("image: {what}")]
     Image {
         /// The encoder's or decoder's message.
         what: String,
     },
     /// An input that must not be empty and is: a clip without frames, a
     /// frame list, a curve without keys, a report without levels.
-    #[error("invalid argument: {what}")]
     Empty {
         /// What is empty, in words.
         what: String,
     },
     /// A value that must be finite and is not (NaN or infinite), or a
     /// degenerate one (a zero axis, a zero quaternion).
-    #[error("invalid argument: {what}")]
     NotFinite {
         /// What value, and where.
         what: String,
     },
     /// An image, plot or grid size outside what can be made.
-    #[error("invalid argument: {what} {width}×{height} {expected}")]
     SizeOutOfRange {
         /// What the size is of (`"plot size"`, `"terrain grid"`).
         what: String,
@@ -155,14 +143,11 @@ pub enum Error {
     },
     /// A broken invariant of the library itself (a bug, please report
     /// it), never caused by input.
-    #[error("internal error (a bug; please report it): {0}")]
     Internal(&'static str),
     /// A displacement spline could not be fitted (bad knot spacing or
     /// level count).
-    #[error("spline fit: {0}")]
     Spline(#[from] bspline_ml::Error),
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -170,6 +155,67 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+}
+
+impl std::fmt::Display for Error {
+    /// The message, with every control character of the text it quotes
+    /// escaped ([`crate::message::escape_controls`]) and the joint name of
+    /// [`Error::InvalidSkeleton`] cut as [`crate::message::shown`] cuts.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let text = match self {
+            Error::InvalidSkeleton { joint, what } => {
+                format!("invalid skeleton at joint '{}': {what}", shown(joint))
+            }
+            Error::InvalidMotion { frame, what } => {
+                format!("invalid motion at frame {frame}: {what}")
+            }
+            Error::Parse {
+                file,
+                line,
+                column,
+                what,
+            } => format!("{file}:{line}:{column}: {what}"),
+            Error::OutOfRange {
+                what,
+                value,
+                expected,
+            } => format!("invalid argument: {what} is {value}, expected {expected}"),
+            Error::FrameOutOfRange {
+                what,
+                frame,
+                frames,
+            } => format!(
+                "invalid argument: {what}: frame {frame} is outside the clip's frames 0..{frames}"
+            ),
+            Error::FrameRangeOutOfRange {
+                what,
+                start,
+                end,
+                frames,
+            } => format!(
+                "invalid argument: {what}: frames {start}..{end} are empty or outside the clip's frames 0..{frames}"
+            ),
+            Error::Joint { what, .. }
+            | Error::MissingPart { what, .. }
+            | Error::Incompatible { what }
+            | Error::Syntax { what, .. }
+            | Error::NotFound { what }
+            | Error::Empty { what }
+            | Error::NotFinite { what } => format!("invalid argument: {what}"),
+            Error::InFile { file, what } => format!("invalid argument: {file}: {what}"),
+            Error::Image { what } => format!("image: {what}"),
+            Error::SizeOutOfRange {
+                what,
+                width,
+                height,
+                expected,
+            } => format!("invalid argument: {what} {width}×{height} {expected}"),
+            Error::Internal(what) => format!("internal error (a bug; please report it): {what}"),
+            Error::Spline(e) => format!("spline fit: {e}"),
+            Error::Io { path, source } => format!("{}: {source}", path.display()),
+        };
+        f.write_str(&escape_controls(&text))
+    }
 }
 
 impl Error {

@@ -29,6 +29,22 @@ pub enum HeightSource {
     Unit,
 }
 
+impl HeightSource {
+    /// Where the height came from, in words (for reports): `"the rest
+    /// pose"`, `"the first frame"`, `"the bone lengths"`, `"the largest
+    /// extent"`, `"one unit (no lengths)"`.
+    #[must_use]
+    pub fn in_words(self) -> &'static str {
+        match self {
+            HeightSource::RestPose => "the rest pose",
+            HeightSource::FirstFrame => "the first frame",
+            HeightSource::BoneLengths => "the bone lengths",
+            HeightSource::LargestExtent => "the largest extent",
+            HeightSource::Unit => "one unit (no lengths)",
+        }
+    }
+}
+
 /// A measured character height, in the clip's length units, with where it
 /// came from.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

@@ -21,6 +21,7 @@ pub mod gltf;
 mod height;
 mod humanoid;
 pub mod ik;
+pub mod message;
 mod motion;
 pub mod quality;
 #[cfg(feature = "render")]

@@ -111,8 +111,8 @@ impl GridOptions {
         {
             return Err(Error::NotFinite {
                 what: format!(
-                    "grid scale {} / offset {} / origin {:?} must be finite",
-                    self.scale, self.offset, self.origin
+                    "grid scale {} / offset {} / origin ({}, {}) must be finite",
+                    self.scale, self.offset, self.origin.0, self.origin.1
                 ),
             });
         }

@@ -142,7 +142,11 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         motion.frame_time(),
         motion.duration()
     );
-    println!("height:    {:.4} units ({:?})", height.value, height.source);
+    println!(
+        "height:    {:.4} units (from {})",
+        height.value,
+        height.source.in_words()
+    );
     println!("pelvis:    {}", name(map.pelvis()));
     println!(
         "spine:     {}",

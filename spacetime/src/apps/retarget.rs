@@ -215,8 +215,8 @@ impl PartScales {
                 Err(Error::missing_part(
                     what,
                     format!(
-                        "scale part '{what}': the skeleton has no {what} (humanoid map misses {:?})",
-                        map.missing()
+                        "scale part '{what}': the skeleton has no {what} (humanoid map misses {})",
+                        map.missing_in_words()
                     ),
                 ))
             } else {
@@ -647,10 +647,10 @@ impl<'a> Rigs<'a> {
                 return Err(Error::MissingPart {
                     part: format!("{} leg", foot.name()),
                     what: format!(
-                        "incompatible skeletons: the {} leg is missing (source misses {:?}, target misses {:?})",
+                        "incompatible skeletons: the {} leg is missing (source misses {}, target misses {})",
                         foot.name(),
-                        map_s.missing(),
-                        map_t.missing()
+                        map_s.missing_in_words(),
+                        map_t.missing_in_words()
                     ),
                 });
             };

@@ -82,11 +82,13 @@ pub struct Warning {
 }
 
 impl std::fmt::Display for Warning {
+    /// The warning with its control characters escaped, as
+    /// [`crate::Error`]'s.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
+        let text = format!(
             "{}:{}:{}: warning: {}",
             self.file, self.line, self.column, self.what
-        )
+        );
+        f.write_str(&crate::message::escape_controls(&text))
     }
 }

@@ -418,6 +418,18 @@ impl HumanoidMap {
         m
     }
 
+    /// [`HumanoidMap::missing`] in words for messages: `"left leg, head"`,
+    /// or `"nothing"`.
+    #[must_use]
+    pub fn missing_in_words(&self) -> String {
+        let m = self.missing();
+        if m.is_empty() {
+            "nothing".into()
+        } else {
+            m.join(", ")
+        }
+    }
+
     /// Whether the head and all four limbs were found (the parts editing
     /// needs; a missing neck joint or an empty spine do not count).
     #[must_use]

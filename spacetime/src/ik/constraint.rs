@@ -108,6 +108,56 @@ pub enum ConstraintKind {
     },
 }
 
+impl ConstraintKind {
+    /// The constraint in words for messages: its kind, the joint by index
+    /// (the constraint does not know the skeleton's names) and its target,
+    /// e.g. `the position constraint on joint 9 (target 1e13, 0, 0)`.
+    #[must_use]
+    pub fn describe(&self) -> String {
+        let v = |v: DVec3| format!("{}, {}, {}", v.x, v.y, v.z);
+        let on = |p: &BodyPoint| {
+            if p.offset_local == DVec3::ZERO {
+                format!("joint {}", p.joint)
+            } else {
+                format!("the point ({}) of joint {}", v(p.offset_local), p.joint)
+            }
+        };
+        match self {
+            ConstraintKind::Position {
+                point,
+                target_world,
+            } => format!(
+                "the position constraint on {} (target {})",
+                on(point),
+                v(*target_world)
+            ),
+            ConstraintKind::Orientation {
+                joint,
+                target_world,
+            } => format!(
+                "the orientation constraint on joint {joint} (target quaternion x, y, z, w = {}, {}, {}, {})",
+                target_world.x, target_world.y, target_world.z, target_world.w
+            ),
+            ConstraintKind::AbovePlane {
+                point,
+                normal,
+                distance,
+            } => format!(
+                "the above-plane constraint on {} (normal {}, distance {distance})",
+                on(point),
+                v(*normal)
+            ),
+            ConstraintKind::AboveSurface { point, .. } => {
+                format!("the above-surface constraint on {}", on(point))
+            }
+            ConstraintKind::BelowHeight { point, max_height } => format!(
+                "the below-height constraint on {} (height {max_height})",
+                on(point)
+            ),
+        }
+    }
+}
+
 /// `q / |q|` for a finite non-zero `q`, also when `|q|²` overflows (the
 /// components are scaled down first; plain normalisation gives zero).
 pub(crate) fn normalize_quat(q: DQuat) -> DQuat {
@@ -196,7 +246,7 @@ impl Constraint {
         };
         if !ok {
             return Err(Error::NotFinite {
-                what: format!("constraint {kind:?} has a non-finite or degenerate target"),
+                what: format!("{} has a non-finite or degenerate target", kind.describe()),
             });
         }
         let kind = match kind {
@@ -245,7 +295,10 @@ impl Constraint {
         };
         if !in_range {
             return Err(Error::NotFinite {
-                what: format!("constraint {kind:?} has a coordinate beyond ±{MAX_COORDINATE:e}"),
+                what: format!(
+                    "{} has a coordinate beyond ±{MAX_COORDINATE:e}",
+                    kind.describe()
+                ),
             });
         }
         Ok(Self {
