@@ -37,8 +37,9 @@ pub use bench::{
     retarget_with_hands, terrain_walk, terrain_walk_problem, transition_scenario,
 };
 pub use bvh::{
-    BvhRead, Warning, is_same_file, read_bvh, read_bvh_file, read_bvh_str, write_bvh,
-    write_bvh_file_atomic,
+    BvhRead, MAX_BVH_DEPTH, MAX_BVH_FRAME_VALUES, MAX_BVH_JOINTS, MAX_BVH_LINE_BYTES,
+    MAX_BVH_VALUE, MIN_BVH_FRAME_TIME, Warning, is_same_file, read_bvh, read_bvh_file,
+    read_bvh_str, write_bvh, write_bvh_file_atomic,
 };
 pub use contacts::{
     ContactOptions, Contacts, Foot, FootContacts, FootPointKind, PointContacts, ToePoint,
@@ -59,6 +60,6 @@ pub use humanoid::{HumanoidMap, HumanoidNames, Limb, LimbId};
 pub use motion::{Clip, Motion};
 pub use quality::{QualityOptions, QualityReport, measure_quality};
 pub use quatmap::{Displacement, Pose};
-pub use skeleton::{Channel, Joint, Skeleton};
+pub use skeleton::{Channel, Joint, MAX_JOINT_NAME_BYTES, Skeleton};
 pub use terrain::{Terrain, TerrainOptions};
 pub use travel::{TravelJoint, travel_links};

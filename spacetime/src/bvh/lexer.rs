@@ -8,7 +8,9 @@
 use std::io::BufRead;
 use std::path::PathBuf;
 
+use super::limits::{MAX_BVH_LINE_BYTES, MAX_BVH_VALUE};
 use crate::Error;
+use crate::message::shown_bytes;
 
 /// A token of the current line: its byte range in the line buffer and its
 /// position in the file.
@@ -91,25 +93,69 @@ impl<R: BufRead> Lexer<R> {
 
     /// Reads the next line into the buffer (without its `\n` and a trailing
     /// `\r`) and puts the cursor at its start. `Ok(false)` at end of input.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] at the line's first byte past
+    /// [`MAX_BVH_LINE_BYTES`] when the line is longer (nothing more of it is
+    /// read); [`Error::Io`] when reading fails.
     pub(super) fn next_line(&mut self) -> Result<bool, Error> {
         self.buf.clear();
         self.pos = 0;
         if self.eof {
             return Ok(false);
         }
-        let n = self
-            .reader
-            .read_until(b'\n', &mut self.buf)
-            .map_err(|source| Error::Io {
-                path: PathBuf::from(&self.file),
-                source,
-            })?;
-        if n == 0 {
+        // `read_until` with a cap: a line of gigabytes must not be held.
+        let mut newline = false;
+        let mut too_long = false;
+        loop {
+            let available = match self.reader.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(source) => {
+                    return Err(Error::Io {
+                        path: PathBuf::from(&self.file),
+                        source,
+                    });
+                }
+            };
+            if available.is_empty() {
+                break;
+            }
+            let (take, found) = match available.iter().position(|&b| b == b'\n') {
+                Some(i) => (i + 1, true),
+                None => (available.len(), false),
+            };
+            // The line's own bytes, without its `\n`.
+            if self.buf.len() + take - usize::from(found) > MAX_BVH_LINE_BYTES {
+                too_long = true;
+                break;
+            }
+            self.buf.extend_from_slice(&available[..take]);
+            self.reader.consume(take);
+            if found {
+                newline = true;
+                break;
+            }
+        }
+        if too_long {
+            self.buf.clear();
+            self.eof = true;
+            return Err(self.error_at(
+                self.line + 1,
+                MAX_BVH_LINE_BYTES + 1,
+                format!(
+                    "line {} is longer than {MAX_BVH_LINE_BYTES} bytes, the longest line read \
+                     (a BVH line holds one keyword or one frame)",
+                    self.line + 1
+                ),
+            ));
+        }
+        if self.buf.is_empty() {
             self.eof = true;
             return Ok(false);
         }
         self.line += 1;
-        self.last_newline = self.buf.last() == Some(&b'\n');
+        self.last_newline = newline;
         self.last_len = self.buf.len() - usize::from(self.last_newline);
         if self.last_newline {
             self.buf.pop();
@@ -186,15 +232,10 @@ impl<R: BufRead> Lexer<R> {
         &self.buf[tok.start..tok.end]
     }
 
-    /// The token's text for messages (lossy UTF-8, at most 40 bytes).
+    /// The token's text for messages: [`shown_bytes`] (control bytes
+    /// escaped, at most [`crate::message::SHOWN_CHARS`] characters).
     pub(super) fn show(&self, tok: Token) -> String {
-        let t = self.text(tok);
-        let cut = &t[..t.len().min(40)];
-        let mut s = String::from_utf8_lossy(cut).into_owned();
-        if t.len() > 40 {
-            s.push('…');
-        }
-        s
+        shown_bytes(self.text(tok))
     }
 
     /// The rest of the current line from the cursor, trimmed, as a token
@@ -237,7 +278,7 @@ impl<R: BufRead> Lexer<R> {
         tok.start == tok.end
     }
 
-    /// Parses a token as a finite number within `±MAX_ABS`.
+    /// Parses a token as a finite number within `±MAX_BVH_VALUE`.
     pub(super) fn number(&self, tok: Token, what: &str) -> Result<f64, Error> {
         let text = self.text(tok);
         let v = parse_simple_decimal(text)
@@ -257,11 +298,11 @@ impl<R: BufRead> Lexer<R> {
                 ),
             ));
         }
-        if v.abs() > MAX_ABS {
+        if v.abs() > MAX_BVH_VALUE {
             return Err(self.error(
                 tok,
                 format!(
-                    "value '{}' ({what}) is out of range: |value| must be at most {MAX_ABS:e}",
+                    "value '{}' ({what}) is out of range: |value| must be at most {MAX_BVH_VALUE:e}",
                     self.show(tok)
                 ),
             ));
@@ -269,12 +310,6 @@ impl<R: BufRead> Lexer<R> {
         Ok(v)
     }
 }
-
-/// The largest magnitude a BVH number may have. Larger values are
-/// certainly corrupt (no capture is 10¹² units wide, and angles that large
-/// have lost every fractional degree), and bounding them keeps forward
-/// kinematics finite.
-pub(super) const MAX_ABS: f64 = 1e12;
 
 /// Exact powers of ten, all representable in `f64`.
 const POW10: [f64; 16] = [

@@ -60,9 +60,15 @@
 
 mod euler;
 mod lexer;
+mod limits;
 mod read;
 mod write;
 
+pub use limits::{
+    MAX_BVH_DEPTH, MAX_BVH_FRAME_VALUES, MAX_BVH_JOINTS, MAX_BVH_LINE_BYTES, MAX_BVH_VALUE,
+    MIN_BVH_FRAME_TIME,
+};
+pub(crate) use limits::{is_frame_time, too_many_values, values_per_frame};
 pub use read::{BvhRead, read_bvh, read_bvh_file, read_bvh_str};
 pub use write::{is_same_file, write_bvh, write_bvh_file_atomic};
 

@@ -11,6 +11,12 @@ use quatmap::Pose;
 use super::Warning;
 use super::euler::axis_quat;
 use super::lexer::{Lexer, Token};
+use super::limits::{
+    MAX_BVH_DEPTH, MAX_BVH_FRAME_VALUES, MAX_BVH_JOINTS, MIN_BVH_FRAME_TIME, too_many_values,
+    values_per_frame,
+};
+use crate::message::shown;
+use crate::skeleton::{MAX_JOINT_NAME_BYTES, is_control};
 use crate::{Channel, Clip, Error, Joint, Motion, Skeleton};
 
 /// A parsed BVH file: the clip and the warnings about input that was
@@ -23,11 +29,6 @@ pub struct BvhRead {
     /// Problems that did not stop the read, in file order.
     pub warnings: Vec<Warning>,
 }
-
-/// The shortest frame time accepted, seconds: shorter ones are corrupt,
-/// and below about 5.6e-309 s the frame rate `1 / frame_time` is not even
-/// finite.
-const MIN_FRAME_TIME: f64 = 1e-12;
 
 /// At most this many frames are reserved up front, whatever `Frames:`
 /// declares (a corrupt count must not allocate gigabytes).
@@ -57,7 +58,14 @@ const MAX_RESERVED_FRAMES: usize = 1 << 16;
 /// malformed input: an unknown keyword, a joint without a name, a
 /// non-numeric, NaN, infinite or out-of-range value, a frame line with the
 /// wrong number of values, fewer data lines than `Frames:` declares (a
-/// truncated file), a frame time that is not positive or below 1e-12 s.
+/// truncated file), a frame time that is not positive or below 1e-12 s,
+/// a joint name with a control character or longer than
+/// [`MAX_JOINT_NAME_BYTES`] bytes; and at the caps: a line longer than
+/// [`MAX_BVH_LINE_BYTES`](crate::MAX_BVH_LINE_BYTES) bytes (refused
+/// before it is held), joints nested deeper than [`MAX_BVH_DEPTH`], more
+/// than [`MAX_BVH_JOINTS`] joints, frames × values beyond
+/// [`MAX_BVH_FRAME_VALUES`](crate::MAX_BVH_FRAME_VALUES) (refused at the
+/// `Frames:` line, before any frame is read).
 /// [`Error::Io`] (naming `file_name`) when reading fails.
 pub fn read_bvh<R: BufRead>(reader: R, file_name: &str) -> Result<BvhRead, Error> {
     Reader {
@@ -166,14 +174,48 @@ impl<R: BufRead> Reader<R> {
                 return Err(missing(&self.lex));
             }
         }
-        let name = std::str::from_utf8(self.lex.text(tok))
-            .map_err(|_| self.lex.error(tok, "the joint name is not valid UTF-8"))?;
+        let name = std::str::from_utf8(self.lex.text(tok)).map_err(|_| {
+            self.lex.error(
+                tok,
+                format!("the joint name '{}' is not valid UTF-8", self.lex.show(tok)),
+            )
+        })?;
         if name.ends_with('{') {
             // `JOINT x{ {` would name the joint `x{`, which a writer puts
             // back as `JOINT x{`: a joint `x` and its brace.
             return Err(self.lex.error(
                 tok,
-                format!("the joint name '{name}' ends with '{{', which reads as the joint's opening brace"),
+                format!(
+                    "the joint name '{}' ends with '{{', which reads as the joint's opening brace",
+                    shown(name)
+                ),
+            ));
+        }
+        if let Some((at, c)) = name.char_indices().find(|&(_, c)| is_control(c)) {
+            let hint = if c == '\r' {
+                " (a file whose lines end in CR alone? end them in LF or CRLF)"
+            } else {
+                ""
+            };
+            return Err(self.lex.error_at(
+                tok.line,
+                tok.column + at,
+                format!(
+                    "the joint name '{}' holds the control character {}{hint}",
+                    shown(name),
+                    c.escape_unicode()
+                ),
+            ));
+        }
+        if name.len() > MAX_JOINT_NAME_BYTES {
+            return Err(self.lex.error(
+                tok,
+                format!(
+                    "the joint name '{}' is {} bytes long; names are at most \
+                     {MAX_JOINT_NAME_BYTES} bytes",
+                    shown(name),
+                    name.len()
+                ),
             ));
         }
         Ok((name.to_owned(), brace))
@@ -245,7 +287,7 @@ impl<R: BufRead> Reader<R> {
         self.expect_keyword("HIERARCHY", "at the start of the file")?;
         let root_kw = self.expect_keyword("ROOT", "after HIERARCHY")?;
         let (name, brace) = self.joint_name(root_kw, "ROOT")?;
-        self.open_brace(brace, &name)?;
+        self.open_brace(brace, &shown(&name))?;
 
         let mut joints: Vec<Joint> = Vec::new();
         let mut names: HashSet<String> = HashSet::new();
@@ -264,18 +306,19 @@ impl<R: BufRead> Reader<R> {
         while let Some(&(j, kw, has_offset, has_channels)) = stack.last() {
             let t = self.lex.expect_token(&format!(
                 "OFFSET, CHANNELS, JOINT, End Site or '}}' in joint '{}'",
-                joints[j].name
+                shown(&joints[j].name)
             ))?;
             let text = self.lex.text(t);
             if is(text, "OFFSET") {
                 if has_offset {
-                    return Err(self
-                        .lex
-                        .error(t, format!("a second OFFSET in joint '{}'", joints[j].name)));
+                    return Err(self.lex.error(
+                        t,
+                        format!("a second OFFSET in joint '{}'", shown(&joints[j].name)),
+                    ));
                 }
-                let what = format!("the OFFSET of '{}'", joints[j].name);
+                let what = format!("the OFFSET of '{}'", shown(&joints[j].name));
                 joints[j].offset = self.vec3(&what)?;
-                self.rest_rotation_after_offset(&joints[j].name);
+                self.rest_rotation_after_offset(&shown(&joints[j].name));
                 if let Some(top) = stack.last_mut() {
                     top.2 = true;
                 }
@@ -283,21 +326,46 @@ impl<R: BufRead> Reader<R> {
                 if has_channels {
                     return Err(self.lex.error(
                         t,
-                        format!("a second CHANNELS line in joint '{}'", joints[j].name),
+                        format!(
+                            "a second CHANNELS line in joint '{}'",
+                            shown(&joints[j].name)
+                        ),
                     ));
                 }
-                joints[j].channels = self.channels(&joints[j].name)?;
+                joints[j].channels = self.channels(&shown(&joints[j].name))?;
                 if let Some(top) = stack.last_mut() {
                     top.3 = true;
                 }
             } else if is(text, "JOINT") {
+                if stack.len() >= MAX_BVH_DEPTH {
+                    return Err(self.lex.error(
+                        t,
+                        format!(
+                            "joints nest deeper than {MAX_BVH_DEPTH} levels here (in joint \
+                             '{}', opened at line {}); a hierarchy is at most {MAX_BVH_DEPTH} \
+                             deep",
+                            shown(&joints[j].name),
+                            kw.line
+                        ),
+                    ));
+                }
+                if joints.len() >= MAX_BVH_JOINTS {
+                    return Err(self.lex.error(
+                        t,
+                        format!(
+                            "more than {MAX_BVH_JOINTS} joints; a hierarchy has at most \
+                             {MAX_BVH_JOINTS}"
+                        ),
+                    ));
+                }
                 let (name, brace) = self.joint_name(t, "JOINT")?;
                 if !names.insert(name.clone()) {
-                    return Err(self
-                        .lex
-                        .error(t, format!("the joint name '{name}' is used twice")));
+                    return Err(self.lex.error(
+                        t,
+                        format!("the joint name '{}' is used twice", shown(&name)),
+                    ));
                 }
-                self.open_brace(brace, &name)?;
+                self.open_brace(brace, &shown(&name))?;
                 joints.push(Joint {
                     name,
                     parent: Some(j),
@@ -314,7 +382,8 @@ impl<R: BufRead> Reader<R> {
                         t,
                         format!(
                             "joint '{}' (opened at line {}) closes without an OFFSET",
-                            joints[j].name, kw.line
+                            shown(&joints[j].name),
+                            kw.line
                         ),
                     ));
                 }
@@ -323,7 +392,8 @@ impl<R: BufRead> Reader<R> {
                         t,
                         format!(
                             "joint '{}' (opened at line {}) closes without a CHANNELS line",
-                            joints[j].name, kw.line
+                            shown(&joints[j].name),
+                            kw.line
                         ),
                     ));
                 }
@@ -334,7 +404,7 @@ impl<R: BufRead> Reader<R> {
                     format!(
                         "unknown keyword '{}' in joint '{}': expected OFFSET, CHANNELS, JOINT, End Site or '}}'",
                         self.lex.show(t),
-                        joints[j].name
+                        shown(&joints[j].name)
                     ),
                 ));
             }
@@ -399,11 +469,12 @@ impl<R: BufRead> Reader<R> {
             self.expect_keyword("Site", "after 'End'")?;
         }
         if joint.end_site.is_some() {
-            return Err(self
-                .lex
-                .error(kw, format!("a second End Site in joint '{}'", joint.name)));
+            return Err(self.lex.error(
+                kw,
+                format!("a second End Site in joint '{}'", shown(&joint.name)),
+            ));
         }
-        let context = format!("the End Site of '{}'", joint.name);
+        let context = format!("the End Site of '{}'", shown(&joint.name));
         let t = self.lex.expect_token(&format!("'{{' to open {context}"))?;
         if self.lex.text(t) != b"{" {
             return Err(self.lex.error(
@@ -430,7 +501,7 @@ impl<R: BufRead> Reader<R> {
     }
 
     /// `Frames: N` and `Frame Time: t` after MOTION.
-    fn motion_header(&mut self) -> Result<(usize, f64), Error> {
+    fn motion_header(&mut self, skeleton: &Skeleton) -> Result<(usize, f64), Error> {
         self.expect_keyword("MOTION", "after the hierarchy")?;
         let t = self.lex.expect_token("'Frames:'")?;
         let text = self.lex.text(t);
@@ -476,6 +547,15 @@ impl<R: BufRead> Reader<R> {
                 .lex
                 .error(count_tok, "'Frames: 0': a clip needs at least one frame"));
         }
+        if let Some(why) = too_many_values(frames as f64, values_per_frame(skeleton)) {
+            return Err(self.lex.error(
+                count_tok,
+                format!(
+                    "'Frames: {frames}': {why}; a clip holds at most {MAX_BVH_FRAME_VALUES} \
+                     (50 million)"
+                ),
+            ));
+        }
         self.expect_keyword("Frame", "(of 'Frame Time:')")?;
         let t = self.lex.expect_token("'Time:'")?;
         let text = self.lex.text(t);
@@ -500,11 +580,11 @@ impl<R: BufRead> Reader<R> {
                 format!("the frame time must be a positive number of seconds, found {frame_time}"),
             ));
         }
-        if frame_time < MIN_FRAME_TIME {
+        if frame_time < MIN_BVH_FRAME_TIME {
             return Err(self.lex.error(
                 time_tok,
                 format!(
-                    "the frame time {frame_time:e} s is below {MIN_FRAME_TIME:e} s \
+                    "the frame time {frame_time:e} s is below {MIN_BVH_FRAME_TIME:e} s \
                      (more than 10¹² frames per second)"
                 ),
             ));
@@ -524,7 +604,7 @@ impl<R: BufRead> Reader<R> {
     /// The MOTION section: header, then `frames` data lines of
     /// `skeleton.channel_count()` values each.
     fn motion(&mut self, skeleton: &Skeleton) -> Result<Motion, Error> {
-        let (frames, frame_time) = self.motion_header()?;
+        let (frames, frame_time) = self.motion_header(skeleton)?;
         let plans: Vec<JointPlan> = skeleton
             .joints()
             .iter()
