@@ -8,7 +8,12 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use super::euler::EulerTrack;
+use super::limits::{
+    MAX_BVH_DEPTH, MAX_BVH_FRAME_VALUES, MAX_BVH_JOINTS, MAX_BVH_LINE_BYTES, MAX_BVH_VALUE,
+    MIN_BVH_FRAME_TIME, is_frame_time, too_many_values, values_per_frame,
+};
 use crate::atomic::io_error;
+use crate::message::shown;
 use crate::{Clip, Error, Skeleton, end_site_world, forward_kinematics};
 
 /// Decimal places of angles, in degrees. An angle error of `0.5e-6°`
@@ -46,12 +51,17 @@ fn rest_size(skeleton: &Skeleton) -> f64 {
     (hi - lo).max_element()
 }
 
-/// Writes `clip` as BVH text to `w`.
+/// Writes `clip` as BVH text to `w`, streaming: the text goes out line by
+/// line (through a buffer), never held whole in memory.
 ///
-/// The hierarchy is written as the skeleton holds it (tab indentation, `\n`
-/// line endings, OFFSETs in the shortest text that reads back to the same
-/// `f64`). Each frame line holds every joint's channels in that joint's own
-/// order:
+/// The hierarchy is written as the skeleton holds it, in depth-first order
+/// (the skeleton's own order for a clip read from BVH; children in index
+/// order), with a tab per level of
+/// nesting, at most 16 tabs however deep the joint: readers
+/// split lines on whitespace, so indentation carries no meaning, and a
+/// line's cost stays constant; `\n` line endings; OFFSETs in the shortest
+/// text that reads back to the same `f64`). Each frame line holds every
+/// joint's channels in that joint's own order:
 ///
 /// * position channels: the root's `root_position`, or a translated
 ///   joint's per-frame translation (components without a channel are not
@@ -69,44 +79,183 @@ fn rest_size(skeleton: &Skeleton) -> f64 {
 /// that reading the file back reproduces every joint's world position to
 /// well within 1e-6 of the figure's size.
 ///
+/// Every file written reads back with [`crate::read_bvh`]: a clip the
+/// reader would refuse is refused before anything is written.
+///
 /// # Errors
 /// [`Error::Io`] (path `<output>`) when `w` fails;
-/// [`Error::InvalidSkeleton`] for a skeleton without a single channel
-/// (its frame lines would be empty, and no reader can count them).
+/// [`Error::InvalidSkeleton`] naming the joint for a skeleton without a
+/// single channel (its frame lines would be empty, and no reader can count
+/// them), one deeper than [`crate::MAX_BVH_DEPTH`] or with more than
+/// [`crate::MAX_BVH_JOINTS`] joints, a joint name that would read back
+/// otherwise (leading or trailing whitespace, a final `{`), or an OFFSET
+/// beyond ±[`crate::MAX_BVH_VALUE`]; [`Error::InvalidMotion`] naming the
+/// frame and joint for a position beyond ±`MAX_BVH_VALUE`, a frame time
+/// outside [`crate::MIN_BVH_FRAME_TIME`]`..=MAX_BVH_VALUE` seconds, or
+/// more frames × values than [`crate::MAX_BVH_FRAME_VALUES`].
 pub fn write_bvh<W: Write>(w: W, clip: &Clip) -> Result<(), Error> {
     check_writable(clip)?;
-    write_impl(w, clip).map_err(|e| io_error(Path::new("<output>"), e))
+    let mut w = io::BufWriter::with_capacity(1 << 16, w);
+    write_impl(&mut w, clip)
+        .and_then(|()| w.flush())
+        .map_err(|e| io_error(Path::new("<output>"), e))
 }
 
-/// A BVH file needs at least one channel: the frames are counted by their
-/// lines of values.
+/// The most tabs before a line: deeper joints are indented as deep as
+/// this, so a line's indentation costs at most this many bytes (a tab per
+/// level would make the file quadratic in the nesting depth).
+const MAX_INDENT: usize = 16;
+
+/// The widest value of a frame line with its separator: a sign, 13 digits
+/// (10¹²), a point, 12 decimals and a space.
+const MAX_VALUE_CHARS: usize = 28;
+
+/// Refuses a clip whose file [`crate::read_bvh`] would refuse, naming the
+/// joint or frame and the value, before anything is written.
 fn check_writable(clip: &Clip) -> Result<(), Error> {
     let sk = &clip.skeleton;
+    let motion = &clip.motion;
+    let bad_joint = |i: usize, what: String| Error::InvalidSkeleton {
+        joint: sk.joint(i).name.clone(),
+        what,
+    };
     if sk.channel_count() == 0 {
-        return Err(Error::InvalidSkeleton {
-            joint: sk.joint(0).name.clone(),
-            what: "no joint has a channel, so the BVH frame lines would be empty and \
-                   unreadable; give the root its position and rotation channels"
+        return Err(bad_joint(
+            0,
+            "no joint has a channel, so the BVH frame lines would be empty and \
+             unreadable; give the root its position and rotation channels"
                 .into(),
+        ));
+    }
+    if sk.len() > MAX_BVH_JOINTS {
+        return Err(bad_joint(
+            0,
+            format!(
+                "the skeleton has {} joints; a BVH file holds at most {MAX_BVH_JOINTS}",
+                sk.len()
+            ),
+        ));
+    }
+    if let Some(deep) = (0..sk.len()).find(|&i| sk.depth(i) >= MAX_BVH_DEPTH) {
+        return Err(bad_joint(
+            deep,
+            format!(
+                "the joint is nested {} levels deep; a BVH file holds at most {MAX_BVH_DEPTH}",
+                sk.depth(deep) + 1
+            ),
+        ));
+    }
+    if sk.channel_count() * MAX_VALUE_CHARS > MAX_BVH_LINE_BYTES {
+        return Err(bad_joint(
+            0,
+            format!(
+                "{} channels make frame lines longer than the {MAX_BVH_LINE_BYTES} bytes a \
+                 BVH line holds",
+                sk.channel_count()
+            ),
+        ));
+    }
+    for (i, j) in sk.joints().iter().enumerate() {
+        let name = &j.name;
+        if name.trim_ascii() != name || name.ends_with('{') {
+            return Err(bad_joint(
+                i,
+                "the name starts or ends with whitespace or ends with '{', so the file \
+                 would read it back as another name"
+                    .into(),
+            ));
+        }
+        for (what, v) in
+            std::iter::once(("OFFSET", j.offset)).chain(j.end_site.map(|e| ("End Site OFFSET", e)))
+        {
+            if let Some(k) = (0..3).find(|&k| v[k].abs() > MAX_BVH_VALUE) {
+                return Err(bad_joint(
+                    i,
+                    format!(
+                        "its {what} {} is {}; a BVH file holds values within ±{MAX_BVH_VALUE:e}",
+                        ["x", "y", "z"][k],
+                        v[k]
+                    ),
+                ));
+            }
+        }
+    }
+    if !is_frame_time(motion.frame_time()) {
+        return Err(Error::InvalidMotion {
+            frame: 0,
+            what: format!(
+                "the frame time {} s is outside the {MIN_BVH_FRAME_TIME:e} to \
+                 {MAX_BVH_VALUE:e} s a BVH file holds",
+                motion.frame_time()
+            ),
         });
+    }
+    if let Some(why) = too_many_values(motion.len() as f64, values_per_frame(sk)) {
+        return Err(Error::InvalidMotion {
+            frame: 0,
+            what: format!("{why}; a BVH file holds at most {MAX_BVH_FRAME_VALUES} (50 million)"),
+        });
+    }
+    // Positions: the components with a channel (the others are the OFFSET,
+    // checked above).
+    let translated = sk.translated_joints();
+    let position_axes = |i: usize| -> Vec<usize> {
+        sk.joint(i)
+            .channels
+            .iter()
+            .filter(|c| !c.is_rotation())
+            .map(|c| c.axis())
+            .collect()
+    };
+    let root_axes = position_axes(0);
+    let joint_axes: Vec<Vec<usize>> = translated.iter().map(|&i| position_axes(i)).collect();
+    for f in 0..motion.len() {
+        let root = motion.pose(f).root_position;
+        let moved = motion.frame_translations(f);
+        let places = std::iter::once((0, root, &root_axes)).chain(
+            translated
+                .iter()
+                .zip(moved)
+                .zip(&joint_axes)
+                .map(|((&i, &t), a)| (i, t, a)),
+        );
+        for (i, p, axes) in places {
+            if let Some(&k) = axes.iter().find(|&&k| p[k].abs() > MAX_BVH_VALUE) {
+                return Err(Error::InvalidMotion {
+                    frame: f,
+                    what: format!(
+                        "joint '{}' has its {} position at {}; a BVH file holds values \
+                         within ±{MAX_BVH_VALUE:e}",
+                        shown(&sk.joint(i).name),
+                        ["x", "y", "z"][k],
+                        p[k]
+                    ),
+                });
+            }
+        }
     }
     Ok(())
 }
 
-fn write_impl<W: Write>(mut w: W, clip: &Clip) -> io::Result<()> {
+/// Tabs to indent with, sliced to the depth (at most [`MAX_INDENT`]).
+const TABS: &str = "\t\t\t\t\t\t\t\t\t\t\t\t\t\t\t\t\t\t";
+
+fn indent(depth: usize) -> &'static str {
+    &TABS[..depth.min(MAX_INDENT)]
+}
+
+fn write_impl(w: &mut dyn Write, clip: &Clip) -> io::Result<()> {
     let skeleton = &clip.skeleton;
     let motion = &clip.motion;
-    let mut text = String::with_capacity(1 << 14);
-    text.push_str("HIERARCHY\n");
-    write_hierarchy(skeleton, &mut text);
+    w.write_all(b"HIERARCHY\n")?;
+    write_hierarchy(skeleton, w)?;
     // `{}` on f64 is the shortest text that parses back to the same value.
-    let _ = write!(
-        text,
+    write!(
+        w,
         "MOTION\nFrames: {}\nFrame Time: {}\n",
         motion.len(),
         motion.frame_time()
-    );
-    w.write_all(text.as_bytes())?;
+    )?;
 
     let pos_dec = position_decimals(skeleton);
     let mut tracks: Vec<EulerTrack> = skeleton
@@ -114,21 +263,24 @@ fn write_impl<W: Write>(mut w: W, clip: &Clip) -> io::Result<()> {
         .iter()
         .map(|j| EulerTrack::new(j.rotation_channels().map(|c| c.axis()).collect()))
         .collect();
-    let translated = skeleton.translated_joints();
+    // Each translated joint's slot in a frame's translations.
+    let mut slot = vec![usize::MAX; skeleton.len()];
+    for (k, &i) in skeleton.translated_joints().iter().enumerate() {
+        slot[i] = k;
+    }
+    let order = skeleton.depth_first_order();
     let mut angles = [0.0; 3];
+    let mut text = String::with_capacity(skeleton.channel_count() * 12 + 1);
     for f in 0..motion.len() {
         text.clear();
         let pose = motion.pose(f);
         let frame_translations = motion.frame_translations(f);
-        let mut next_translated = 0;
-        for (i, joint) in skeleton.joints().iter().enumerate() {
+        for &i in order {
+            let joint = skeleton.joint(i);
             let position = if i == 0 {
                 Some(pose.root_position)
-            } else if translated.get(next_translated) == Some(&i) {
-                next_translated += 1;
-                Some(frame_translations[next_translated - 1])
             } else {
-                None
+                frame_translations.get(slot[i]).copied()
             };
             tracks[i].angles(pose.rotations[i], &mut angles);
             let mut r = 0;
@@ -137,7 +289,20 @@ fn write_impl<W: Write>(mut w: W, clip: &Clip) -> io::Result<()> {
                     text.push(' ');
                 }
                 if c.is_rotation() {
-                    push_fixed(&mut text, angles[r].to_degrees(), ANGLE_DECIMALS);
+                    let degrees = angles[r].to_degrees();
+                    // Unwrapped angles move less than a turn a frame, so
+                    // they stay far inside the reader's bound (10¹² degrees
+                    // is 2.8e9 turns); refuse rather than write an
+                    // unreadable file should one not.
+                    if degrees.is_nan() || degrees.abs() > MAX_BVH_VALUE {
+                        return Err(io::Error::other(format!(
+                            "frame {f}: joint '{}' turns {degrees} degrees about {}, beyond \
+                             the ±{MAX_BVH_VALUE:e} a BVH file holds",
+                            shown(&joint.name),
+                            c.name()
+                        )));
+                    }
+                    push_fixed(&mut text, degrees, ANGLE_DECIMALS);
                     r += 1;
                 } else {
                     let p = position.unwrap_or(joint.offset);
@@ -205,54 +370,56 @@ fn push_fixed(text: &mut String, x: f64, decimals: usize) {
     }
 }
 
-fn write_hierarchy(skeleton: &Skeleton, text: &mut String) {
-    // Depth-first order: close joints until the parent of the next one is
-    // on top of the stack.
+/// The `HIERARCHY` section, line by line, the joints in depth-first order.
+fn write_hierarchy(skeleton: &Skeleton, w: &mut dyn Write) -> io::Result<()> {
+    // Close joints until the parent of the next one is on top of the
+    // stack.
     let mut open: Vec<usize> = Vec::new();
-    for (i, joint) in skeleton.joints().iter().enumerate() {
+    for &i in skeleton.depth_first_order() {
+        let joint = skeleton.joint(i);
         while let Some(&top) = open.last() {
             if Some(top) == joint.parent {
                 break;
             }
-            close(skeleton, top, open.len() - 1, text);
+            close(skeleton, top, open.len() - 1, w)?;
             open.pop();
         }
         let depth = open.len();
-        let indent = "\t".repeat(depth);
+        let (outer, inner) = (indent(depth), indent(depth + 1));
         let keyword = if i == 0 { "ROOT" } else { "JOINT" };
         let o = joint.offset;
-        let _ = write!(
-            text,
-            "{indent}{keyword} {}\n{indent}{{\n{indent}\tOFFSET {} {} {}\n{indent}\tCHANNELS {}",
+        write!(
+            w,
+            "{outer}{keyword} {}\n{outer}{{\n{inner}OFFSET {} {} {}\n{inner}CHANNELS {}",
             joint.name,
             o.x,
             o.y,
             o.z,
             joint.channels.len()
-        );
+        )?;
         for c in &joint.channels {
-            text.push(' ');
-            text.push_str(c.name());
+            write!(w, " {}", c.name())?;
         }
-        text.push('\n');
+        w.write_all(b"\n")?;
         open.push(i);
     }
     while let Some(top) = open.pop() {
-        close(skeleton, top, open.len(), text);
+        close(skeleton, top, open.len(), w)?;
     }
+    Ok(())
 }
 
 /// Writes joint `i`'s End Site (if any) and its closing brace.
-fn close(skeleton: &Skeleton, i: usize, depth: usize, text: &mut String) {
-    let indent = "\t".repeat(depth);
+fn close(skeleton: &Skeleton, i: usize, depth: usize, w: &mut dyn Write) -> io::Result<()> {
+    let (outer, inner, innermost) = (indent(depth), indent(depth + 1), indent(depth + 2));
     if let Some(e) = skeleton.joint(i).end_site {
-        let _ = write!(
-            text,
-            "{indent}\tEnd Site\n{indent}\t{{\n{indent}\t\tOFFSET {} {} {}\n{indent}\t}}\n",
+        write!(
+            w,
+            "{inner}End Site\n{inner}{{\n{innermost}OFFSET {} {} {}\n{inner}}}\n",
             e.x, e.y, e.z
-        );
+        )?;
     }
-    let _ = writeln!(text, "{indent}}}");
+    writeln!(w, "{outer}}}")
 }
 
 /// Writes `clip` to `path` without ever leaving a half-written file there:
@@ -356,6 +523,170 @@ mod tests {
         let back = crate::read_bvh_str(std::str::from_utf8(&out).unwrap()).unwrap();
         assert_eq!(back.clip.motion.len(), 3);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A chain of `n` joints (the root with six channels, the others with
+    /// one), `frames` frames of the identity pose with the root at `root`.
+    fn chain(n: usize, frames: usize, frame_time: f64, root: DVec3) -> Clip {
+        use crate::Channel::*;
+        let joints = (0..n)
+            .map(|i| Joint {
+                name: format!("j{i}"),
+                parent: i.checked_sub(1),
+                offset: DVec3::new(0.0, 1.0, 0.0),
+                channels: if i == 0 {
+                    vec![
+                        Xposition, Yposition, Zposition, Zrotation, Xrotation, Yrotation,
+                    ]
+                } else {
+                    vec![Zrotation]
+                },
+                end_site: (i + 1 == n).then_some(DVec3::Y),
+            })
+            .collect();
+        let sk = Skeleton::new(joints).unwrap();
+        let mut pose = Pose::identity(n);
+        pose.root_position = root;
+        let motion = Motion::new(&sk, frame_time, vec![pose; frames], vec![]).unwrap();
+        Clip {
+            skeleton: sk,
+            motion,
+        }
+    }
+
+    fn written(clip: &Clip) -> Result<String, crate::Error> {
+        let mut out = Vec::new();
+        super::write_bvh(&mut out, clip)?;
+        Ok(String::from_utf8(out).unwrap())
+    }
+
+    /// The extremes the reader accepts are written and read back as they
+    /// were: the root at ±10¹², frame times of 10⁻¹² and 10¹² s, and a
+    /// chain nested as deep as the reader reads.
+    #[test]
+    fn largest_accepted_values_round_trip() {
+        let max = crate::MAX_BVH_VALUE;
+        for (root, dt) in [
+            (DVec3::new(max, -max, max), 1e-12),
+            (DVec3::new(-max, max, -max), 1e12),
+        ] {
+            let clip = chain(3, 2, dt, root);
+            let text = written(&clip).unwrap();
+            let back = crate::read_bvh_str(&text).unwrap().clip;
+            assert_eq!(back.motion.frame_time(), dt);
+            assert_eq!(back.motion.pose(1).root_position, root);
+        }
+        let deep = chain(crate::MAX_BVH_DEPTH, 2, 1.0 / 30.0, DVec3::ZERO);
+        let text = written(&deep).unwrap();
+        // A tab per level up to 16: linear in the depth, not quadratic
+        // (one tab per level would be 250 MB).
+        let hierarchy = &text[..text.find("MOTION").unwrap()];
+        let longest = hierarchy.lines().map(str::len).max().unwrap();
+        assert!(longest < 100, "a hierarchy line of {longest} bytes");
+        assert!(
+            hierarchy.len() < 200 * crate::MAX_BVH_DEPTH,
+            "{} bytes",
+            hierarchy.len()
+        );
+        let back = crate::read_bvh_str(&text).unwrap().clip;
+        assert_eq!(back.skeleton, deep.skeleton);
+        assert_eq!(
+            back.skeleton.depth(crate::MAX_BVH_DEPTH - 1),
+            crate::MAX_BVH_DEPTH - 1
+        );
+    }
+
+    /// What the reader would refuse is refused before a byte is written,
+    /// with an error naming the joint or frame and the value (#22: an edit
+    /// put the root at 1005175918229.78; `--fps 1e-13` wrote a frame time
+    /// of 10¹³ s).
+    #[test]
+    fn the_writer_refuses_what_the_reader_would_refuse() {
+        let max = crate::MAX_BVH_VALUE;
+        let refused = |clip: &Clip, needles: &[&str]| {
+            let mut out = Vec::new();
+            let e = super::write_bvh(&mut out, clip).unwrap_err().to_string();
+            for n in needles {
+                assert!(e.contains(n), "'{e}' lacks '{n}'");
+            }
+            assert!(out.is_empty(), "{} bytes written", out.len());
+        };
+        let mut far = chain(3, 5, 0.1, DVec3::ZERO);
+        let mut poses = far.motion.poses().to_vec();
+        poses[3].root_position.y = 1005175918229.78;
+        far.motion = Motion::new(&far.skeleton, 0.1, poses, vec![]).unwrap();
+        refused(&far, &["frame 3", "'j0'", "y position", "1005175918229.78"]);
+        refused(
+            &chain(3, 2, 1e13, DVec3::ZERO),
+            &["frame time", "10000000000000"],
+        );
+        refused(&chain(3, 2, 1e-13, DVec3::ZERO), &["frame time", "1e-12"]);
+        refused(
+            &chain(crate::MAX_BVH_DEPTH + 1, 1, 0.1, DVec3::ZERO),
+            &["'j10000'", "10001 levels deep"],
+        );
+        let mut bad = chain(3, 1, 0.1, DVec3::ZERO);
+        let mut joints = bad.skeleton.joints().to_vec();
+        joints[1].offset.z = 2.0 * max;
+        let sk = Skeleton::new(joints.clone()).unwrap();
+        bad.skeleton = sk;
+        refused(&bad, &["'j1'", "OFFSET z is 2000000000000"]);
+        joints[1].offset.z = 0.0;
+        joints[2].name = "j2 ".into();
+        bad.skeleton = Skeleton::new(joints.clone()).unwrap();
+        refused(&bad, &["'j2 '", "whitespace"]);
+        joints[2].name = "j2{".into();
+        bad.skeleton = Skeleton::new(joints).unwrap();
+        refused(&bad, &["'j2{'", "'{'"]);
+    }
+
+    /// A skeleton built out of depth-first order (allowed: parents before
+    /// children) is written in depth-first order, its frame values in the
+    /// same order, so the file reads back to the same world positions.
+    #[test]
+    fn a_skeleton_out_of_depth_first_order_is_written_in_it() {
+        use crate::Channel::*;
+        let joint = |name: &str, parent, x: f64| Joint {
+            name: name.into(),
+            parent,
+            offset: DVec3::new(x, 1.0, 0.0),
+            channels: vec![Zrotation, Xrotation, Yrotation],
+            end_site: None,
+        };
+        let sk = Skeleton::new(vec![
+            joint("root", None, 0.0),
+            joint("a", Some(0), 1.0),
+            joint("side", Some(0), -1.0),
+            joint("b", Some(1), 0.5),
+        ])
+        .unwrap();
+        assert_eq!(sk.depth_first_order(), &[0, 1, 3, 2]);
+        assert!(sk.is_ancestor_or_self(1, 3) && !sk.is_ancestor_or_self(2, 3));
+        let mut pose = Pose::identity(4);
+        // A root without position channels stands at its OFFSET.
+        pose.root_position = DVec3::Y;
+        for (i, q) in pose.rotations.iter_mut().enumerate() {
+            *q = glam::DQuat::from_rotation_z(0.2 * i as f64 + 0.1);
+        }
+        let clip = Clip {
+            motion: Motion::new(&sk, 0.1, vec![pose], vec![]).unwrap(),
+            skeleton: sk,
+        };
+        let back = crate::read_bvh_str(&written(&clip).unwrap()).unwrap().clip;
+        let names: Vec<&str> = back
+            .skeleton
+            .joints()
+            .iter()
+            .map(|j| j.name.as_str())
+            .collect();
+        assert_eq!(names, ["root", "a", "b", "side"]);
+        let w0 = crate::forward_kinematics(&clip.skeleton, clip.motion.pose(0), &[]);
+        let w1 = crate::forward_kinematics(&back.skeleton, back.motion.pose(0), &[]);
+        for (i, j) in clip.skeleton.joints().iter().enumerate() {
+            let k = back.skeleton.find(&j.name).unwrap();
+            let d = w0[i].position_world.distance(w1[k].position_world);
+            assert!(d < 1e-6, "{}: {d}", j.name);
+        }
     }
 
     #[test]
