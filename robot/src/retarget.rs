@@ -681,10 +681,9 @@ pub(crate) fn resampled(
     fps: Option<f64>,
 ) -> Result<std::borrow::Cow<'_, Clip>, Error> {
     Ok(match fps {
-        Some(fps) if (fps - clip.motion.fps()).abs() > 1e-9 => std::borrow::Cow::Owned(Clip {
-            skeleton: clip.skeleton.clone(),
-            motion: clip.motion.resample(fps)?,
-        }),
+        Some(fps) if (fps - clip.motion.fps()).abs() > 1e-9 => {
+            std::borrow::Cow::Owned(clip.resample(fps)?)
+        }
         _ => std::borrow::Cow::Borrowed(clip),
     })
 }

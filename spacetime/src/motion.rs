@@ -3,6 +3,10 @@
 use glam::DVec3;
 use quatmap::{Pose, make_hemisphere_continuous};
 
+use crate::bvh::{
+    MAX_BVH_FRAME_VALUES, MAX_BVH_VALUE, MIN_BVH_FRAME_TIME, is_frame_time, too_many_values,
+    values_per_frame,
+};
 use crate::{Error, Skeleton};
 
 /// A motion of a [`Skeleton`]: one [`Pose`] per frame, frames
@@ -289,22 +293,15 @@ impl Motion {
     /// duration (the last frame is the last source frame or earlier).
     ///
     /// # Errors
-    /// An argument error ([`Error::is_argument`]) when `fps` is not a positive finite
-    /// number or the result would exceed 10⁸ frames.
+    /// An argument error ([`Error::is_argument`]) when `fps` is not a
+    /// positive finite number, when its frame time `1 / fps` is outside what
+    /// a BVH file holds ([`crate::MIN_BVH_FRAME_TIME`] to
+    /// [`crate::MAX_BVH_VALUE`] seconds), or when the result would hold
+    /// more than [`crate::MAX_BVH_FRAME_VALUES`] joint rotations (frames ×
+    /// joints; [`Clip::resample`] also counts the channels). Checked before
+    /// anything is allocated.
     pub fn resample(&self, fps: f64) -> Result<Motion, Error> {
-        if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::out_of_range("fps", fps, "a positive number"));
-        }
-        let new_dt = 1.0 / fps;
-        let frames = (self.duration() / new_dt + 1e-9).floor() + 1.0;
-        if frames > 1e8 {
-            return Err(Error::out_of_range(
-                format!("the frame count of resampling to {fps} fps"),
-                frames,
-                "at most 1e8",
-            ));
-        }
-        let frames = frames as usize;
+        let (new_dt, frames) = self.resampled_frames(fps, self.poses[0].len())?;
         let scale = new_dt / self.frame_time;
         let mut poses = Vec::with_capacity(frames);
         let mut translations = Vec::with_capacity(frames * self.translations_per_frame);
@@ -324,6 +321,41 @@ impl Motion {
     }
 }
 
+impl Motion {
+    /// The frame time and frame count of resampling to `fps` with
+    /// `per_frame` values a frame, checked against what a BVH file holds.
+    fn resampled_frames(&self, fps: f64, per_frame: usize) -> Result<(f64, usize), Error> {
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::out_of_range("fps", fps, "a positive number"));
+        }
+        let new_dt = 1.0 / fps;
+        if !is_frame_time(new_dt) {
+            return Err(Error::out_of_range(
+                "fps",
+                fps,
+                format!(
+                    "a rate whose frame time 1/fps is within the {MIN_BVH_FRAME_TIME:e} to \
+                     {MAX_BVH_VALUE:e} s a BVH file holds (about 1e-12 to 1e12 frames per \
+                     second)"
+                ),
+            ));
+        }
+        let frames = (self.duration() / new_dt + 1e-9).floor() + 1.0;
+        if let Some(why) = too_many_values(frames, per_frame) {
+            return Err(Error::out_of_range(
+                "fps",
+                fps,
+                format!(
+                    "a rate that keeps the clip within the {MAX_BVH_FRAME_VALUES} values \
+                     (50 million) a BVH file holds: {fps} fps gives {why}"
+                ),
+            ));
+        }
+        // Below MAX_BVH_FRAME_VALUES, so the cast is exact.
+        Ok((new_dt, frames as usize))
+    }
+}
+
 /// A skeleton with a motion of it: what a BVH file holds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Clip {
@@ -331,6 +363,24 @@ pub struct Clip {
     pub skeleton: Skeleton,
     /// Its motion.
     pub motion: Motion,
+}
+
+impl Clip {
+    /// The clip with its motion resampled to `fps` frames per second
+    /// ([`Motion::resample`]), refused before anything is allocated when
+    /// frames × the larger of the channel and joint counts would exceed
+    /// [`crate::MAX_BVH_FRAME_VALUES`] (what a BVH file holds).
+    ///
+    /// # Errors
+    /// As [`Motion::resample`], counting the channels too.
+    pub fn resample(&self, fps: f64) -> Result<Clip, Error> {
+        self.motion
+            .resampled_frames(fps, values_per_frame(&self.skeleton))?;
+        Ok(Clip {
+            skeleton: self.skeleton.clone(),
+            motion: self.motion.resample(fps)?,
+        })
+    }
 }
 
 /// Checks frame `f`'s pose at the rotations of `joints`: a finite root

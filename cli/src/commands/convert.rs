@@ -2,8 +2,6 @@
 
 use std::path::PathBuf;
 
-use spacetime::Clip;
-
 use super::output::{read_clip, write_clip};
 use crate::frames::parse_frame_range;
 
@@ -14,7 +12,7 @@ pub(crate) struct Args {
     input: PathBuf,
     /// The output clip (never the input; an existing file only with --force).
     output: PathBuf,
-    /// Resample to this many frames per second.
+    /// Resample to this many frames per second (frame time 1e-12 to 1e12 s; at most 50 million values: frames × the larger of the channel and joint counts).
     #[arg(long)]
     fps: Option<f64>,
     /// Keep frames A..B (B exclusive, negatives from the end); applied before --fps.
@@ -26,19 +24,17 @@ pub(crate) struct Args {
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
-    let clip = read_clip(&args.input)?;
-    let mut motion = clip.motion;
+    let mut out = read_clip(&args.input)?;
     if let Some(spec) = &args.frames {
-        let range = parse_frame_range(spec, motion.len()).map_err(|e| format!("--frames: {e}"))?;
-        motion = motion.slice(range).map_err(|e| e.to_string())?;
+        let range =
+            parse_frame_range(spec, out.motion.len()).map_err(|e| format!("--frames: {e}"))?;
+        out.motion = out.motion.slice(range).map_err(|e| e.to_string())?;
     }
     if let Some(fps) = args.fps {
-        motion = motion.resample(fps).map_err(|e| format!("--fps: {e}"))?;
+        // Refused before anything is allocated or written when the clip
+        // would be too large for a BVH file.
+        out = out.resample(fps).map_err(|e| format!("--fps: {e}"))?;
     }
-    let out = Clip {
-        skeleton: clip.skeleton,
-        motion,
-    };
     write_clip(&args.output, &out, &[&args.input], args.force)?;
     eprintln!(
         "wrote {} ({} frames at {:.4} fps)",

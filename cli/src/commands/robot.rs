@@ -137,10 +137,7 @@ fn render(
     let robot = spacetime_robot::output::to_bvh_placed(model, motion, &placement)
         .map_err(|e| e.to_string())?;
     let human = match options.fps {
-        Some(fps) => spacetime::Clip {
-            skeleton: clip.skeleton.clone(),
-            motion: clip.motion.resample(fps).map_err(|e| e.to_string())?,
-        },
+        Some(fps) => clip.resample(fps).map_err(|e| e.to_string())?,
         None => clip.clone(),
     };
     let scene = Scene::new(human).with_edited(robot);
