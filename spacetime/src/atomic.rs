@@ -30,23 +30,30 @@ use crate::Error;
 ///   atomicity to keep there;
 /// * a **symbolic link** to a file is kept (with `overwrite`): the file it
 ///   points to is replaced (the temporary file goes beside that file);
+///   a **dangling link** is kept too, and its target created the same way
+///   (with or without `overwrite`: nothing is replaced), followed through
+///   further links;
 /// * a **block device** is refused.
 ///
 /// [`would_replace`] tells a caller beforehand whether a write without
 /// `overwrite` would be refused.
 ///
-/// After a successful write, temporary files of the same output left
-/// behind by writers that were killed (their process no longer exists)
-/// are removed (see *Stale temporary files*).
+/// On any failure, a panic of `write` included, the temporary file is
+/// removed. Temporary files of the same output left behind by writers
+/// that were killed (their process no longer exists) are removed when a
+/// write begins and again after it succeeds (see *Stale temporary files*).
 ///
 /// # Stale temporary files
 ///
 /// A writer killed between creating its temporary file and renaming it
-/// leaves `.<name>.<pid>.<n>.tmp` beside the output. The next successful
-/// write of the same output removes every such file whose `<pid>` is not
-/// a running process and which was last modified no later than that
-/// write began (so a slow writer of the same output that is still going
-/// keeps its file). Liveness is read from `/proc`, so this happens only
+/// leaves `.<name>.<pid>.<n>.tmp` beside the output. The next write of the
+/// same output removes, before it creates its own temporary file, every
+/// such file (exactly that pattern: the output's name, decimal `<pid>`
+/// and `<n>`) whose `<pid>` is not a running process and which was last
+/// modified no later than that moment; after a successful write it
+/// removes those modified no later than the write began (a writer killed
+/// meanwhile). A writer that is still going, this process's own included,
+/// keeps its file. Liveness is read from `/proc`, so this happens only
 /// on systems that have it (Linux); elsewhere stale files stay and are
 /// harmless (hidden, never read). A writer in another PID namespace
 /// (another container sharing the folder) looks dead from here; if it
@@ -107,19 +114,35 @@ pub fn write_atomic(
             }
         }
     }
-    if !overwrite && link.is_some() {
+    let is_link = link.as_ref().is_some_and(|l| l.file_type().is_symlink());
+    // A link whose target does not exist: the write creates the target
+    // (replacing nothing, so without `overwrite` too) and keeps the link.
+    let dangling = is_link && target_meta.is_none();
+    if !overwrite && link.is_some() && !dangling {
         return Err(exists());
     }
     // A link to an existing file: replace the file, keep the link.
     let resolved;
-    let target = match (&link, &target_meta) {
-        (Some(l), Some(_)) if l.file_type().is_symlink() => {
-            resolved = fs::canonicalize(path).map_err(|e| io_error(path, e))?;
-            resolved.as_path()
-        }
-        _ => path,
+    let target = if is_link {
+        resolved = if dangling {
+            dangling_target(path).map_err(|e| io_error(path, e))?
+        } else {
+            fs::canonicalize(path).map_err(|e| io_error(path, e))?
+        };
+        resolved.as_path()
+    } else {
+        path
     };
+    // Temporary files of this output left by killed writers go first, so
+    // they never pile up, whether or not this write succeeds.
+    remove_stale_temps(target, SystemTime::now());
     let (tmp, file) = create_temp_beside(target).map_err(|e| io_error(path, e))?;
+    // Removes the temporary file on every way out but success: an error,
+    // and a panic of `write` (unwinding drops the guard).
+    let mut guard = TempGuard {
+        path: &tmp,
+        armed: true,
+    };
     let started = file.metadata().and_then(|m| m.modified()).ok();
     let result = (|| -> io::Result<()> {
         let mut w = BufWriter::with_capacity(1 << 16, file);
@@ -144,13 +167,14 @@ pub fn write_atomic(
     })();
     match result {
         Ok(()) => {
+            guard.armed = false;
             if let Some(started) = started {
                 remove_stale_temps(target, started);
             }
             Ok(())
         }
         Err(e) => {
-            let _ = fs::remove_file(&tmp);
+            drop(guard);
             if e.kind() == io::ErrorKind::AlreadyExists {
                 Err(exists())
             } else {
@@ -158,6 +182,40 @@ pub fn write_atomic(
             }
         }
     }
+}
+
+/// A temporary file that is removed when dropped while armed.
+struct TempGuard<'a> {
+    path: &'a Path,
+    armed: bool,
+}
+
+impl Drop for TempGuard<'_> {
+    fn drop(&mut self) {
+        if self.armed {
+            let _ = fs::remove_file(self.path);
+        }
+    }
+}
+
+/// The file a dangling symbolic link leads to: its target, followed
+/// through further links (a relative target is relative to the link's
+/// folder), up to 40 links as the kernel does.
+fn dangling_target(link: &Path) -> io::Result<PathBuf> {
+    let mut at = link.to_owned();
+    for _ in 0..40 {
+        let to = fs::read_link(&at)?;
+        let next = if to.is_absolute() {
+            to
+        } else {
+            folder_of(&at).join(to)
+        };
+        match fs::symlink_metadata(&next) {
+            Ok(m) if m.file_type().is_symlink() => at = next,
+            _ => return Ok(next),
+        }
+    }
+    Err(io::Error::other("too many levels of symbolic links"))
 }
 
 /// [`write_atomic`] of a byte buffer.
@@ -208,10 +266,10 @@ fn special_kind(_meta: &fs::Metadata) -> Special {
 }
 
 /// Whether writing `path` without the overwrite option would be refused
-/// because something is there to replace: a file, a link (even a dangling
-/// one) or a folder. `-` and `/dev/stdout` (standard output),
-/// `/dev/stderr`, character devices, FIFOs and sockets are written to, not
-/// replaced: `false`.
+/// because something is there to replace: a file, a link to one, or a
+/// folder. `-` and `/dev/stdout` (standard output), `/dev/stderr`,
+/// character devices, FIFOs and sockets are written to, not replaced, and
+/// a dangling link's target is created: `false`.
 #[must_use]
 pub fn would_replace(path: impl AsRef<Path>) -> bool {
     let path = path.as_ref();
@@ -226,10 +284,11 @@ pub fn would_replace(path: impl AsRef<Path>) -> bool {
     }
     match fs::symlink_metadata(path) {
         Err(_) => false,
-        Ok(_) => !matches!(
-            fs::metadata(path).map(|m| special_kind(&m)),
-            Ok(Special::Stream)
-        ),
+        Ok(link) => match fs::metadata(path) {
+            Ok(m) => !matches!(special_kind(&m), Special::Stream),
+            // A dangling link: its target is created.
+            Err(_) => !link.file_type().is_symlink(),
+        },
     }
 }
 
@@ -402,7 +461,7 @@ mod tests {
     }
 
     #[test]
-    fn a_successful_write_removes_temporary_files_of_dead_writers_only() {
+    fn a_write_removes_temporary_files_of_dead_writers_only() {
         if process_alive(std::process::id()) != Some(true) {
             eprintln!("SKIPPED: no /proc here; stale temporary files are kept (documented)");
             return;
@@ -428,13 +487,15 @@ mod tests {
         for n in stale.iter().chain(&keep) {
             fs::write(d.join(n), b"partial").unwrap();
         }
-        // A failed write cleans nothing.
+        // A write cleans up when it begins, so a failed one does too.
         assert!(write_atomic(&out, true, |_| Err(io::Error::other("no"))).is_err());
+        let mut expected: Vec<String> = keep.to_vec();
+        expected.sort();
+        assert_eq!(names(&d), expected);
         for n in &stale {
-            assert!(d.join(n).exists(), "{n} removed by a failed write");
+            fs::write(d.join(n), b"partial").unwrap();
         }
         write_file_atomic(&out, b"done", false).unwrap();
-        let mut expected: Vec<String> = keep.to_vec();
         expected.push("walk.bvh".into());
         expected.sort();
         assert_eq!(names(&d), expected);
@@ -480,6 +541,81 @@ mod tests {
         );
         assert_eq!(fs::read(&real).unwrap(), b"new");
         assert_eq!(names(&d), vec!["link.txt", "real.txt"]);
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    /// A dangling link as output (#22): the write creates the file the link
+    /// points to (relative to the link's folder, through a chain of links),
+    /// with or without `overwrite` (nothing is replaced), and the link
+    /// stays a link. A link to a missing folder is an error naming the
+    /// output, with no file left.
+    #[cfg(unix)]
+    #[test]
+    fn a_dangling_link_output_creates_its_target_and_stays_a_link() {
+        use std::os::unix::fs::symlink;
+        let d = scratch("dangling");
+        fs::create_dir_all(d.join("real")).unwrap();
+        let link = d.join("out.bvh");
+        symlink("real/target.bvh", &link).unwrap();
+        assert!(!would_replace(&link));
+        write_file_atomic(&link, b"first", false).unwrap();
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(fs::read_link(&link).unwrap(), Path::new("real/target.bvh"));
+        assert_eq!(fs::read(d.join("real/target.bvh")).unwrap(), b"first");
+        // Now the link leads to a file: replaced only with `overwrite`.
+        assert!(would_replace(&link));
+        assert!(write_file_atomic(&link, b"second", false).is_err());
+        write_file_atomic(&link, b"second", true).unwrap();
+        assert_eq!(fs::read(d.join("real/target.bvh")).unwrap(), b"second");
+        // A chain: link2 -> link3 -> real/chained.bvh (missing).
+        symlink("link3", d.join("link2")).unwrap();
+        symlink(d.join("real/chained.bvh"), d.join("link3")).unwrap();
+        write_file_atomic(d.join("link2"), b"chained", true).unwrap();
+        assert_eq!(fs::read(d.join("real/chained.bvh")).unwrap(), b"chained");
+        for l in ["link2", "link3"] {
+            assert!(
+                fs::symlink_metadata(d.join(l))
+                    .unwrap()
+                    .file_type()
+                    .is_symlink()
+            );
+        }
+        // Into a folder that does not exist.
+        symlink("missing/x.bvh", d.join("nowhere.bvh")).unwrap();
+        let e = write_file_atomic(d.join("nowhere.bvh"), b"x", true).unwrap_err();
+        assert!(e.to_string().contains("nowhere.bvh"), "{e}");
+        // A cycle.
+        symlink("cycle_b", d.join("cycle_a")).unwrap();
+        symlink("cycle_a", d.join("cycle_b")).unwrap();
+        let e = write_file_atomic(d.join("cycle_a"), b"x", true).unwrap_err();
+        assert!(e.to_string().contains("cycle_a"), "{e}");
+        assert!(
+            !names(&d).iter().any(|n| n.ends_with(".tmp")),
+            "{:?}",
+            names(&d)
+        );
+        assert!(!names(&d.join("real")).iter().any(|n| n.ends_with(".tmp")));
+        let _ = fs::remove_dir_all(&d);
+    }
+
+    /// A writer that panics (unwinding) leaves no temporary file.
+    #[test]
+    fn a_panicking_writer_leaves_no_temporary_file() {
+        let d = scratch("panic");
+        let out = d.join("out.bvh");
+        let r = std::panic::catch_unwind(|| {
+            let _ = write_atomic(&out, false, |w| {
+                w.write_all(b"partial")?;
+                panic!("the writer panicked");
+            });
+        });
+        assert!(r.is_err());
+        assert!(names(&d).is_empty(), "{:?}", names(&d));
         let _ = fs::remove_dir_all(&d);
     }
 
