@@ -18,7 +18,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use spacetime::editor::{ApiError, Editor, EditorClip, MAX_BODY_BYTES, Response};
+use spacetime::editor::{
+    ApiError, Editor, EditorClip, EditorOptions, MAX_BODY_BYTES, Response, Session,
+};
 
 use super::output::read_clip;
 
@@ -92,6 +94,15 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         editor = editor.with_limits(None).map_err(|e| e.to_string())?;
     }
     let editor = Arc::new(Editor::new(editor, args.save.clone()));
+    // A clip that loads must make sessions: the page's first request is a
+    // session with the default options, so make one now and refuse the
+    // clip with its message rather than answer every page with 400.
+    if let Err(e) = Session::new(Arc::clone(editor.clip()), EditorOptions::default()) {
+        return Err(format!(
+            "{name}: the editor cannot make a session of this clip: {}",
+            e.message()
+        ));
+    }
     let (addr, server) = start(editor, args.host, args.port)?;
     let url = format!("http://{addr}/");
     // Tests and scripts read the URL from the first line. A closed stdout
