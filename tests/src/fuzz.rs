@@ -669,7 +669,9 @@ fn random_angle(rng: &mut Rng) -> f64 {
 }
 
 /// Joint names: odd but legal (spaces, punctuation, braces inside,
-/// keywords, non-ASCII). Not ending in `{`: the reader rejects those.
+/// keywords, non-ASCII, a tab or a no-break space inside). Not ending in
+/// `{` and without control characters but the tab: the reader rejects
+/// those (#22: a control character would reach the terminal in messages).
 const NAMES: &[&str] = &[
     "Hips",
     "Spine",
@@ -689,7 +691,7 @@ const NAMES: &[&str] = &[
     "tab\there",
     "mixamorig:Hips",
     "名前",
-    "v\u{b}t",
+    "v\u{a0}t",
     "x{ y",
 ];
 

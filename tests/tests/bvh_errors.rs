@@ -2,6 +2,8 @@
 //! expected; quirky but valid input is accepted.
 #![allow(clippy::unwrap_used)] // tests may unwrap: a failure is the report
 
+use std::io::Read as _;
+
 use spacetime::{Error, read_bvh_str};
 
 /// A valid two-joint file; tests break one thing in it.
@@ -237,4 +239,162 @@ fn structural_errors() {
     assert_error(&text, 12, 3, "expected 'OFFSET' in the End Site of 'Chest'");
     let text = GOOD.replace("\tJOINT Chest\n\t{", "\tJOINT Chest\n\t(");
     assert_error(&text, 7, 2, "expected '{' to open joint 'Chest'");
+}
+
+// ---------------------------------------------------------------------------
+// The caps (#22): each a clear error with line and column, reached without
+// spending minutes or gigabytes.
+// ---------------------------------------------------------------------------
+
+/// A chain of `n` joints, the root with six channels, the others with
+/// none, written without indentation (as the issue's 2.8 MB file).
+fn deep_chain(n: usize) -> String {
+    let mut t = String::from(
+        "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
+    );
+    for i in 1..n {
+        t.push_str(&format!("JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n"));
+    }
+    t.push_str("End Site\n{\nOFFSET 0 1 0\n}\n");
+    t.push_str(&"}\n".repeat(n));
+    t.push_str("MOTION\nFrames: 2\nFrame Time: 0.0333333\n0 0 0 0 0 0\n0 0 0 10 20 30\n");
+    t
+}
+
+/// The issue's file nested 100,000 deep kept `info` busy past 60 s (the
+/// humanoid detector walked to the root on every comparison of a sort).
+/// It must answer within 2 s: here the reader refuses it at the 10,001st
+/// level, and a chain at the cap reads, has its depths and humanoid map
+/// (none) and world positions. The bound is 10 s, generous for a loaded
+/// machine; the measured times are printed.
+#[test]
+fn deep_nesting_100000_answers_in_under_2_s() {
+    let text = deep_chain(100_000);
+    let t0 = std::time::Instant::now();
+    let (line, column, what) = parse_error(&text);
+    let refused = t0.elapsed();
+    // Line 5 + 4 per joint: joint j10000 opens at line 5 + 4·9,999 + 1.
+    assert_eq!((line, column), (40_002, 1), "{what}");
+    assert!(what.contains("deeper than 10000"), "{what}");
+    let text = deep_chain(spacetime::MAX_BVH_DEPTH);
+    let t0 = std::time::Instant::now();
+    let clip = read_bvh_str(&text).unwrap().clip;
+    let sk = &clip.skeleton;
+    assert_eq!(sk.max_depth(), spacetime::MAX_BVH_DEPTH - 1);
+    let map = spacetime::HumanoidMap::detect(sk);
+    let height = spacetime::character_height(sk, Some(&clip.motion));
+    let world = spacetime::forward_kinematics(sk, clip.motion.pose(1), &[]);
+    let mut out = Vec::new();
+    spacetime::write_bvh(&mut out, &clip).unwrap();
+    let accepted = t0.elapsed();
+    assert!(map.missing().len() > 3 && height > 0.0 && world.len() == sk.len());
+    // (The issue's writer made 250 MB of this; a tab per level up to 16.)
+    assert!(out.len() < 4 * text.len(), "{} bytes written", out.len());
+    eprintln!(
+        "100,000 deep refused in {:.3} s; 10,000 deep read, mapped, measured and written in {:.3} s ({} bytes)",
+        refused.as_secs_f64(),
+        accepted.as_secs_f64(),
+        out.len()
+    );
+    assert!(refused.as_secs_f64() < 10.0 && accepted.as_secs_f64() < 10.0);
+}
+
+/// An endless line (the issue's 6 GB single line aborted the reader): the
+/// reader stops one byte past the cap, at line 1, with the cap in the
+/// message, having held at most the cap.
+#[test]
+fn a_line_longer_than_the_cap_is_refused_before_it_is_held() {
+    struct Endless;
+    impl std::io::Read for Endless {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            buf.fill(b'7');
+            Ok(buf.len())
+        }
+    }
+    let text =
+        std::io::BufReader::new(std::io::Cursor::new(b"HIERARCHY ROOT ".to_vec()).chain(Endless));
+    match spacetime::read_bvh(text, "endless.bvh") {
+        Err(Error::Parse {
+            line, column, what, ..
+        }) => {
+            assert_eq!((line, column), (1, spacetime::MAX_BVH_LINE_BYTES + 1));
+            assert!(what.contains("longer than 33554432 bytes"), "{what}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // A long line under the cap is fine (a frame of many channels).
+    let wide = GOOD.replace(
+        "Frame Time: 0.0333333",
+        &format!("Frame Time: 0.0333333{}", " ".repeat(1 << 20)),
+    );
+    assert!(read_bvh_str(&wide).is_ok());
+}
+
+/// More joints than the cap, side by side (no depth to stop them).
+#[test]
+fn more_joints_than_the_cap_are_refused_at_the_first_one_too_many() {
+    let n = spacetime::MAX_BVH_JOINTS;
+    let mut t = String::from("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 1 Zrotation\n");
+    for i in 1..=n {
+        t.push_str(&format!("JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n}}\n"));
+    }
+    t.push_str("}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0\n");
+    let (line, column, what) = parse_error(&t);
+    assert_eq!((line, column), (6 + 5 * (n - 1), 1), "{what}");
+    assert!(what.contains("more than 100000 joints"), "{what}");
+}
+
+/// `Frames:` × values beyond the cap is refused at the count, before a
+/// frame is read or reserved; at the cap it is only a count.
+#[test]
+fn too_many_frames_times_values_are_refused_at_the_frames_line() {
+    // GOOD has 9 channels and 2 joints: 9 values a frame.
+    let too_many = spacetime::MAX_BVH_FRAME_VALUES / 9 + 1;
+    let text = GOOD.replace("Frames: 2", &format!("Frames: {too_many}"));
+    assert_error(&text, 17, 9, "5555556 frames × 9 values a frame");
+    let (_, _, what) = parse_error(&text);
+    assert!(what.contains("at most 50000000"), "{what}");
+    // One under the cap: the count is accepted and the file is truncated.
+    let text = GOOD.replace("Frames: 2", &format!("Frames: {}", too_many - 1));
+    assert_error(&text, 21, 1, "ends after 2 of the 5555555 frames");
+    let text = GOOD.replace("Frames: 2", "Frames: 99999999999999999999");
+    assert_error(&text, 17, 9, "frame count");
+}
+
+/// Control bytes from the file never reach the terminal: an ESC sequence
+/// in a joint name or a token is escaped (`\x1b`), a CR-only file (its
+/// first joint's name the rest of the file) gives a short message naming
+/// the CR, and long tokens are cut to 60 characters.
+#[test]
+fn control_bytes_in_messages_are_escaped_and_long_tokens_cut() {
+    let text = GOOD.replace("JOINT Chest", "JOINT Ch\u{1b}[2Jest");
+    let (l, c, what) = parse_error(&text);
+    assert_eq!((l, c), (6, 10), "{what}");
+    assert!(
+        what.contains("'Ch\\x1b[2Jest'") && what.contains("control character"),
+        "{what}"
+    );
+    let text = GOOD.replace("\t\tCHANNELS 3", "\t\tCHANNELS\u{1b}]0;pwned\u{7} 3");
+    let e = read_bvh_str(&text).unwrap_err().to_string();
+    assert!(!e.contains('\u{1b}') && !e.contains('\u{7}'), "{e:?}");
+    assert!(e.contains("\\x1b]0;pwned\\x07"), "{e}");
+    let cr_only = GOOD.replace('\n', "\r");
+    let e = read_bvh_str(&cr_only).unwrap_err().to_string();
+    assert!(e.len() < 300, "{} bytes: {e}", e.len());
+    assert!(e.contains("\\x0d") && e.contains("CR alone"), "{e}");
+    assert!(!e.contains('\r'), "{e:?}");
+    let long = "x".repeat(10_000);
+    let text = GOOD.replace("\t\tCHANNELS 3", &format!("\t\t{long} 3"));
+    let (_, _, what) = parse_error(&text);
+    assert!(what.contains(&format!("'{}…'", "x".repeat(60))), "{what}");
+    assert!(what.len() < 200, "{what}");
+    // Every Error displays without a control character, whatever it holds.
+    let e = Error::Parse {
+        file: "a\u{1b}b.bvh".into(),
+        line: 1,
+        column: 1,
+        what: "bell \u{7}, csi \u{9b}".into(),
+    }
+    .to_string();
+    assert_eq!(e, "a\\x1bb.bvh:1:1: bell \\x07, csi \\u{9b}");
 }
