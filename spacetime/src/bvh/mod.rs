@@ -48,15 +48,21 @@
 //! the declared frames are ignored with a [`Warning`], and so are three
 //! more numbers on an OFFSET line (some tools write the joint's rest
 //! rotation there, and their readers take the first three). Values must be
-//! finite and at most 10¹² in magnitude, and the frame time at least
-//! 10⁻¹² s.
+//! finite and at most 10¹² in magnitude ([`MAX_BVH_VALUE`]), and the frame
+//! time at least 10⁻¹² s ([`MIN_BVH_FRAME_TIME`]). The caps of `limits.rs`
+//! stop a corrupt or hostile file early, each with its line and column: a
+//! line of at most [`MAX_BVH_LINE_BYTES`] (never held beyond that),
+//! nesting at most [`MAX_BVH_DEPTH`] deep, at most [`MAX_BVH_JOINTS`]
+//! joints, at most [`MAX_BVH_FRAME_VALUES`] values (checked at `Frames:`).
 //!
 //! # Writing
 //!
 //! [`write_bvh`] writes a clip back with every joint's angles in its own
 //! channel order, as continuous curves (unwrapped across ±180°, robust at
-//! gimbal lock). [`write_bvh_file_atomic`] writes through a temporary file
-//! and a rename, so an output file is never half-written.
+//! gimbal lock), streaming, with at most 16 tabs of indentation. It
+//! refuses, before writing anything, a clip whose file the reader would
+//! refuse. [`write_bvh_file_atomic`] writes through a temporary file and a
+//! rename, so an output file is never half-written.
 
 mod euler;
 mod lexer;
