@@ -56,12 +56,11 @@ fn rest_size(skeleton: &Skeleton) -> f64 {
 ///
 /// The hierarchy is written as the skeleton holds it, in depth-first order
 /// (the skeleton's own order for a clip read from BVH; children in index
-/// order), with a tab per level of
-/// nesting, at most 16 tabs however deep the joint: readers
-/// split lines on whitespace, so indentation carries no meaning, and a
-/// line's cost stays constant; `\n` line endings; OFFSETs in the shortest
-/// text that reads back to the same `f64`). Each frame line holds every
-/// joint's channels in that joint's own order:
+/// order), with a tab per level of nesting, at most 16 tabs however deep
+/// the joint (readers split lines on whitespace, so indentation carries no
+/// meaning, and a line's cost stays constant), `\n` line endings, and
+/// OFFSETs in the shortest text that reads back to the same `f64`. Each
+/// frame line holds every joint's channels in that joint's own order:
 ///
 /// * position channels: the root's `root_position`, or a translated
 ///   joint's per-frame translation (components without a channel are not
