@@ -133,13 +133,20 @@ fn run() -> ExitCode {
         // Writing to a reader that went away (standard output closed).
         Err(e) if is_broken_pipe(&e) => ExitCode::from(BROKEN_PIPE),
         Err(e) => match e.strip_prefix(commands::USAGE) {
-            // The command line is wrong: clap's status and hint.
+            // The command line is wrong: clap's status and hint. Whatever
+            // built the message, no control character of a file or
+            // argument it quotes reaches the terminal.
             Some(msg) => {
-                eprintln!("error: {msg}\n\nFor more information, try '--help'.");
+                eprintln!(
+                    "error: {}
+
+For more information, try '--help'.",
+                    spacetime::message::escape_controls(msg)
+                );
                 ExitCode::from(USAGE_ERROR)
             }
             None => {
-                eprintln!("error: {e}");
+                eprintln!("error: {}", spacetime::message::escape_controls(&e));
                 ExitCode::FAILURE
             }
         },

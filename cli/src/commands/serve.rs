@@ -32,7 +32,9 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use spacetime::editor::{ApiError, Editor, EditorClip, EditorOptions, MAX_BODY_BYTES, Response};
+use spacetime::editor::{
+    ApiError, Editor, EditorClip, EditorOptions, MAX_BODY_BYTES, Response, Session,
+};
 
 use super::output::read_clip;
 
@@ -129,6 +131,18 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let per_session = editor.session_bytes(&EditorOptions::default(), 0);
     let editor =
         Arc::new(Editor::new(editor, args.save.clone()).with_memory_budget(args.memory_budget));
+    // A clip that loads must make sessions: the page's first request is a
+    // session with the default options, so make one now and refuse the
+    // clip with its message rather than answer every page with 400 (when
+    // one fits in the memory budget; else every session gets 503 anyway).
+    if per_session <= args.memory_budget
+        && let Err(e) = Session::new(Arc::clone(editor.clip()), EditorOptions::default())
+    {
+        return Err(format!(
+            "{name}: the editor cannot make a session of this clip: {}",
+            e.message()
+        ));
+    }
     let (addr, server) = start(editor, args.host, args.port)?;
     let url = format!("http://{addr}/");
     // Tests and scripts read the URL from the first line. A closed stdout

@@ -48,21 +48,33 @@
 //! the declared frames are ignored with a [`Warning`], and so are three
 //! more numbers on an OFFSET line (some tools write the joint's rest
 //! rotation there, and their readers take the first three). Values must be
-//! finite and at most 10¹² in magnitude, and the frame time at least
-//! 10⁻¹² s.
+//! finite and at most 10¹² in magnitude ([`MAX_BVH_VALUE`]), and the frame
+//! time at least 10⁻¹² s ([`MIN_BVH_FRAME_TIME`]). The caps of `limits.rs`
+//! stop a corrupt or hostile file early, each with its line and column: a
+//! line of at most [`MAX_BVH_LINE_BYTES`] (never held beyond that),
+//! nesting at most [`MAX_BVH_DEPTH`] deep, at most [`MAX_BVH_JOINTS`]
+//! joints, at most [`MAX_BVH_FRAME_VALUES`] values (checked at `Frames:`).
 //!
 //! # Writing
 //!
 //! [`write_bvh`] writes a clip back with every joint's angles in its own
 //! channel order, as continuous curves (unwrapped across ±180°, robust at
-//! gimbal lock). [`write_bvh_file_atomic`] writes through a temporary file
-//! and a rename, so an output file is never half-written.
+//! gimbal lock), streaming, with at most 16 tabs of indentation. It
+//! refuses, before writing anything, a clip whose file the reader would
+//! refuse. [`write_bvh_file_atomic`] writes through a temporary file and a
+//! rename, so an output file is never half-written.
 
 mod euler;
 mod lexer;
+mod limits;
 mod read;
 mod write;
 
+pub use limits::{
+    MAX_BVH_DEPTH, MAX_BVH_FRAME_VALUES, MAX_BVH_JOINTS, MAX_BVH_LINE_BYTES, MAX_BVH_VALUE,
+    MIN_BVH_FRAME_TIME,
+};
+pub(crate) use limits::{is_frame_time, too_many_values, values_per_frame};
 pub use read::{BvhRead, read_bvh, read_bvh_file, read_bvh_str};
 pub use write::{is_same_file, write_bvh, write_bvh_file_atomic};
 
@@ -82,11 +94,13 @@ pub struct Warning {
 }
 
 impl std::fmt::Display for Warning {
+    /// The warning with its control characters escaped, as
+    /// [`crate::Error`]'s.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
+        let text = format!(
             "{}:{}:{}: warning: {}",
             self.file, self.line, self.column, self.what
-        )
+        );
+        f.write_str(&crate::message::escape_controls(&text))
     }
 }

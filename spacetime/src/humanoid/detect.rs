@@ -32,9 +32,6 @@ pub(super) struct Detector<'a> {
     pub(super) rest: Vec<DVec3>,
     pub(super) names: Vec<ParsedName>,
     pub(super) eps: f64,
-    /// Each joint's depth below the root, computed once (joints come
-    /// parents first), so sorting by depth is `O(n log n)` on any nesting.
-    depths: Vec<usize>,
 }
 
 /// How a limb was found: from its named middle joint or its named lower
@@ -54,18 +51,11 @@ impl<'a> Detector<'a> {
             .iter()
             .map(|j| parse_name(&j.name))
             .collect();
-        let mut depths = vec![0; skeleton.len()];
-        for (i, j) in skeleton.joints().iter().enumerate() {
-            if let Some(p) = j.parent {
-                depths[i] = depths[p] + 1;
-            }
-        }
         Self {
             skeleton,
             rest,
             names,
             eps,
-            depths,
         }
     }
 
@@ -89,8 +79,10 @@ impl<'a> Detector<'a> {
         self.rest[a].distance(self.rest[b])
     }
 
+    /// The joint's depth (precomputed by the skeleton: sorting by it
+    /// costs no walk to the root per comparison).
     pub(super) fn depth(&self, i: usize) -> usize {
-        self.depths[i]
+        self.skeleton.depth(i)
     }
 
     /// Descendants of `i` (exclusive) in breadth-first order, up to
