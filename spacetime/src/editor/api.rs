@@ -11,7 +11,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::session::{EditorClip, EditorOptions, PinSpec, Session};
-use crate::{Error, write_bvh, write_bvh_file_atomic};
+use crate::{Clip, Error, write_bvh, write_bvh_file_atomic};
 
 /// The largest request body accepted, bytes.
 pub const MAX_BODY_BYTES: usize = 64 * 1024;
@@ -611,6 +611,18 @@ impl Editor {
             Ok(r) => r,
             Err(e) => Response::error(&e),
         }
+    }
+
+    /// The edited clip of session `id` (the session's motion now) and its
+    /// revision, for views the API does not draw itself (the command
+    /// line's robot view).
+    ///
+    /// # Errors
+    /// 404 when there is no such session.
+    pub fn edited_clip(&self, id: &str) -> Result<(Clip, usize), ApiError> {
+        let e = self.session(id)?;
+        let e = lock(&e);
+        Ok((e.session.edited_clip(), e.session.revision()))
     }
 
     fn session(&self, id: &str) -> Result<Arc<Mutex<Entry>>, ApiError> {
