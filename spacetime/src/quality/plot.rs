@@ -4,9 +4,8 @@
 
 use crate::Error;
 use crate::quality::QualityReport;
-use crate::render::font::text_width;
 use crate::render::plot::{AXIS, GRID, Pen, check_plot_size, grid_row, legend_entry};
-use crate::render::{EDIT_COLORS, Figure, Rgba, Role, Shape};
+use crate::render::{Anchor, EDIT_COLORS, Figure, Rgba, Role, Shape};
 
 /// The original's series: darker than the renderer's ghost so that a thin
 /// dashed line still shows.
@@ -135,13 +134,12 @@ pub fn render_quality_plot(
     }
     let xlabel = "frame";
     fig.shapes.push(Shape::Text {
-        at: px(
-            left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
-            h - t,
-        ),
+        at: px(left + 0.5 * pw, h - t),
         text: xlabel.into(),
         size: text,
         color: AXIS,
+        anchor: Anchor::Middle,
+        role: Role::Label,
     });
     Ok(fig)
 }
@@ -191,13 +189,12 @@ impl Layout {
             });
             let label = fmt_tick(f, self.frame_step);
             fig.shapes.push(Shape::Text {
-                at: px(
-                    x - f64::from(text_width(&label, text)) / 2.0,
-                    y0 + ph + 1.8 * t,
-                ),
+                at: px(x, y0 + ph + 1.8 * t),
                 text: label,
                 size: text,
                 color: AXIS,
+                anchor: Anchor::Middle,
+                role: Role::Label,
             });
             f += self.frame_step;
         }
@@ -260,6 +257,8 @@ impl Layout {
             text: title.to_owned(),
             size: text,
             color: AXIS,
+            anchor: Anchor::Start,
+            role: Role::Label,
         });
         let mut legend_y = y0 + 1.5 * t;
         for (name, values, color, dashed) in series {

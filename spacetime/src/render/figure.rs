@@ -47,8 +47,12 @@ pub enum Role {
     Axis,
     /// A plotted data series.
     Series,
-    /// Text.
+    /// Text: plot labels and titles.
     Label,
+    /// A frame number under a pose.
+    FrameNumber,
+    /// The legend: its swatches and their names.
+    Legend,
 }
 
 impl Role {
@@ -65,6 +69,8 @@ impl Role {
             Role::Axis => "axis",
             Role::Series => "series",
             Role::Label => "label",
+            Role::FrameNumber => "frame-number",
+            Role::Legend => "legend",
         }
     }
 }
@@ -111,18 +117,59 @@ pub enum Shape {
         /// What it stands for.
         role: Role,
     },
-    /// A line of text (ASCII; the raster backend draws it with a small
-    /// built-in bitmap font).
+    /// A line of text in DejaVu Sans (the raster backend fills the glyph
+    /// outlines of an embedded copy; SVG writes a `<text>` element naming
+    /// the family).
     Text {
-        /// Anchor `(x, y)`: the left end of the baseline, pixels.
+        /// The anchor point on the baseline `(x, y)`, pixels: the start,
+        /// middle or end of the text as `anchor` says.
         at: (f32, f32),
         /// The text.
         text: String,
-        /// Glyph height, pixels.
+        /// Cap height (the height of a capital letter), pixels.
         size: f32,
         /// Colour.
         color: Rgba,
+        /// Which point of the text `at` is.
+        anchor: Anchor,
+        /// What it stands for: [`Role::Label`], [`Role::FrameNumber`] or
+        /// [`Role::Legend`].
+        role: Role,
     },
+}
+
+/// Where a [`Shape::Text`] sits relative to its anchor point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Anchor {
+    /// The anchor is the start of the baseline (left-aligned text).
+    #[default]
+    Start,
+    /// The anchor is the middle of the baseline (centred text).
+    Middle,
+    /// The anchor is the end of the baseline (right-aligned text).
+    End,
+}
+
+impl Anchor {
+    /// The SVG `text-anchor` value.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Anchor::Start => "start",
+            Anchor::Middle => "middle",
+            Anchor::End => "end",
+        }
+    }
+
+    /// The fraction of the text's width left of the anchor: 0, ½ or 1.
+    #[must_use]
+    pub fn fraction(self) -> f32 {
+        match self {
+            Anchor::Start => 0.0,
+            Anchor::Middle => 0.5,
+            Anchor::End => 1.0,
+        }
+    }
 }
 
 /// A picture: a background and shapes drawn in order.
@@ -153,14 +200,31 @@ impl Figure {
     /// The number of shapes of `role`.
     #[must_use]
     pub fn count(&self, role: Role) -> usize {
+        self.shapes.iter().filter(|s| s.role() == role).count()
+    }
+
+    /// The strings of the text shapes of `role`, in drawing order.
+    #[must_use]
+    pub fn texts(&self, role: Role) -> Vec<&str> {
         self.shapes
             .iter()
-            .filter(|s| match s {
-                Shape::Line { role: r, .. }
-                | Shape::Polyline { role: r, .. }
-                | Shape::Dot { role: r, .. } => *r == role,
-                Shape::Text { .. } => role == Role::Label,
+            .filter_map(|s| match s {
+                Shape::Text { text, role: r, .. } if *r == role => Some(text.as_str()),
+                _ => None,
             })
-            .count()
+            .collect()
+    }
+}
+
+impl Shape {
+    /// What the shape stands for.
+    #[must_use]
+    pub fn role(&self) -> Role {
+        match self {
+            Shape::Line { role, .. }
+            | Shape::Polyline { role, .. }
+            | Shape::Dot { role, .. }
+            | Shape::Text { role, .. } => *role,
+        }
     }
 }

@@ -12,7 +12,9 @@
 //! profile, doorways, planted feet (contacts detected on each edited
 //! clip) and targets. The backends draw a figure: [`to_png`]
 //! (`tiny-skia`), [`to_svg`] (hand-written SVG, roles as `class`es) and
-//! [`to_gif`] (the `gif` crate, a fixed palette). [`write_render`] picks
+//! [`to_gif`] (the `gif` crate, a fixed palette). Text is DejaVu Sans:
+//! the raster backend fills the glyph outlines (read by `ab_glyph`) of an
+//! embedded subset, SVG writes `<text>` naming the family. [`write_render`] picks
 //! the backend from the file extension and writes atomically.
 //!
 //! Views are in world units with Y up; image coordinates are pixels with
@@ -40,7 +42,7 @@ mod svg;
 
 pub use camera::View;
 pub use draw::{CONTACT, EDIT_COLORS, GHOST, SOLO, TARGET, render_animation, render_still};
-pub use figure::{Figure, Rgba, Role, Shape};
+pub use figure::{Anchor, Figure, Rgba, Role, Shape};
 pub use gif::{GifInfo, read_gif_info, to_gif};
 pub use options::{Format, FrameSelection, Layout, MAX_SIDE, RenderOptions};
 pub use output::{write_file_atomic, write_render};

@@ -6,7 +6,7 @@ use serde_json::Value;
 use crate::Error;
 use crate::render::draw::EDIT_COLORS;
 use crate::render::font::text_width;
-use crate::render::{Figure, Rgba, Role, Shape};
+use crate::render::{Anchor, Figure, Rgba, Role, Shape};
 
 /// One fit's levels: `(frames_per_knot, max %, mean %)` per level.
 #[derive(Clone, Debug, PartialEq)]
@@ -144,13 +144,12 @@ pub(crate) fn grid_row(
         role: Role::Axis,
     });
     fig.shapes.push(Shape::Text {
-        at: px(
-            left - f64::from(text_width(&label, pen.text)) - t,
-            y + t / 2.0,
-        ),
+        at: px(left - t, y + t / 2.0),
         text: label,
         size: pen.text,
         color: AXIS,
+        anchor: Anchor::End,
+        role: Role::Label,
     });
 }
 
@@ -179,6 +178,8 @@ pub(crate) fn legend_entry(
         text: name,
         size: pen.text,
         color: AXIS,
+        anchor: Anchor::Start,
+        role: Role::Label,
     });
 }
 
@@ -320,13 +321,12 @@ impl LogPlot {
             if let Some(fpk) = series.iter().find_map(|s| s.levels.get(i).map(|l| l.0)) {
                 let label = fmt_value(fpk);
                 fig.shapes.push(Shape::Text {
-                    at: px(
-                        x - f64::from(text_width(&label, text)) / 2.0,
-                        top + ph + 2.0 * f64::from(text),
-                    ),
+                    at: px(x, top + ph + 2.0 * f64::from(text)),
                     text: label,
                     size: text,
                     color: AXIS,
+                    anchor: Anchor::Middle,
+                    role: Role::Label,
                 });
             }
         }
@@ -339,19 +339,20 @@ impl LogPlot {
         });
         let xlabel = "frames per knot (level)";
         fig.shapes.push(Shape::Text {
-            at: px(
-                left + 0.5 * pw - f64::from(text_width(xlabel, text)) / 2.0,
-                h - f64::from(text),
-            ),
+            at: px(left + 0.5 * pw, h - f64::from(text)),
             text: xlabel.into(),
             size: text,
             color: AXIS,
+            anchor: Anchor::Middle,
+            role: Role::Label,
         });
         fig.shapes.push(Shape::Text {
             at: px(f64::from(text), top - f64::from(text)),
             text: "error % of height (log)".into(),
             size: text,
             color: AXIS,
+            anchor: Anchor::Start,
+            role: Role::Label,
         });
     }
 
@@ -413,5 +414,49 @@ impl LogPlot {
                 legend_y += f64::from(text) * 1.6;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::rasterize_image;
+
+    #[test]
+    fn the_plot_writes_its_labels_in_the_real_font() {
+        let series = vec![ErrorSeries {
+            name: String::new(),
+            levels: vec![(16.0, 4.0, 1.0), (8.0, 1.0, 0.2), (4.0, 0.3, 0.05)],
+        }];
+        let fig = render_error_plot(&series, 640, 360).unwrap_or_else(|e| panic!("{e}"));
+        let labels = fig.texts(Role::Label);
+        assert!(labels.contains(&"frames per knot (level)"), "{labels:?}");
+        let mut bare = fig.clone();
+        bare.shapes.retain(|s| !matches!(s, Shape::Text { .. }));
+        let (with, without) = match (rasterize_image(&fig), rasterize_image(&bare)) {
+            (Ok(a), Ok(b)) => (a, b),
+            _ => panic!("rasterize"),
+        };
+        // The text's pixels: where the two pictures differ. Glyph
+        // outlines filled with anti-aliasing give many partly covered
+        // (grey) pixels besides the solid ones, which a bitmap font of
+        // square cells drawn without anti-aliasing has none of.
+        let (mut ink, mut partial) = (0, 0);
+        for (a, b) in with.rgba.chunks_exact(4).zip(without.rgba.chunks_exact(4)) {
+            if a != b {
+                ink += 1;
+                if a[0] > AXIS.r + 20 && a[0] < 235 {
+                    partial += 1;
+                }
+            }
+        }
+        assert!(ink > 1500, "{ink} text pixels");
+        assert!(
+            partial > ink / 4,
+            "{partial} of {ink} text pixels anti-aliased"
+        );
+        // The x-axis title is about as wide as DejaVu Sans sets it.
+        let w = crate::render::font::text_width("frames per knot (level)", 9.0);
+        assert!((100.0..180.0).contains(&w), "{w}");
     }
 }

@@ -1,11 +1,11 @@
 //! Figures to pixels (tiny-skia) and PNG bytes; PNG decoding for checks.
 
 use tiny_skia::{
-    FillRule, LineCap, LineJoin, Paint, PathBuilder, Pixmap, Rect, Stroke, StrokeDash, Transform,
+    FillRule, LineCap, LineJoin, Paint, PathBuilder, Pixmap, Stroke, StrokeDash, Transform,
 };
 
 use crate::Error;
-use crate::render::font;
+use crate::render::font::{self, Segment};
 use crate::render::{Figure, Rgba, Shape};
 
 /// A decoded image: straight-alpha RGBA, row-major.
@@ -74,6 +74,25 @@ fn stroke(width: f32, dash: Option<f32>) -> Stroke {
         dash: dash.and_then(|d| StrokeDash::new(vec![d, d], 0.0)),
         ..Stroke::default()
     }
+}
+
+/// The glyph outlines of `text` (baseline start at `at`, cap height
+/// `size`) as one path, or `None` for blank text.
+fn text_path(text: &str, at: (f32, f32), size: f32) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    for seg in font::outline(text, at, size) {
+        match seg {
+            Segment::Move(p) => {
+                pb.close();
+                pb.move_to(p.0, p.1);
+            }
+            Segment::Line(p) => pb.line_to(p.0, p.1),
+            Segment::Quad(c, p) => pb.quad_to(c.0, c.1, p.0, p.1),
+            Segment::Cubic(c, d, p) => pb.cubic_to(c.0, c.1, d.0, d.1, p.0, p.1),
+        }
+    }
+    pb.close();
+    pb.finish()
 }
 
 fn finite(p: (f32, f32)) -> bool {
@@ -145,13 +164,15 @@ pub(crate) fn rasterize(figure: &Figure) -> Result<Pixmap, Error> {
                 text,
                 size,
                 color,
+                anchor,
+                ..
             } => {
-                let mut p = paint(*color);
-                p.anti_alias = false;
-                for (x, y, side) in font::cells(text, at.0.round(), at.1.round(), *size) {
-                    if let Some(r) = Rect::from_xywh(x, y, side, side) {
-                        pm.fill_rect(r, &p, id, None);
-                    }
+                if !(finite(*at) && size.is_finite() && *size > 0.0) {
+                    continue;
+                }
+                let x = at.0 - anchor.fraction() * font::text_width(text, *size);
+                if let Some(path) = text_path(text, (x, at.1), *size) {
+                    pm.fill_path(&path, &paint(*color), FillRule::Winding, id, None);
                 }
             }
         }

@@ -2,6 +2,7 @@
 
 use std::fmt::Write;
 
+use crate::render::font;
 use crate::render::{Figure, Shape};
 
 fn esc(s: &str) -> String {
@@ -17,8 +18,9 @@ fn ok(v: f32) -> bool {
 
 /// `figure` as a standalone SVG document (`<svg …>` first, no XML
 /// prologue). Bones are `<line class="bone" …/>`, joints and contact
-/// marks `<circle>`, ground and plot series `<polyline>`, labels
-/// `<text>`. Shapes with non-finite coordinates are left out.
+/// marks `<circle>`, ground and plot series `<polyline>`, labels,
+/// frame numbers and the legend's names `<text>` (DejaVu Sans by name,
+/// the font the PNG backend embeds). Shapes with non-finite coordinates are left out.
 #[must_use]
 pub fn to_svg(figure: &Figure) -> String {
     let mut s = String::new();
@@ -103,16 +105,21 @@ pub fn to_svg(figure: &Figure) -> String {
                 text,
                 size,
                 color,
+                anchor,
+                role,
             } => {
-                if !(ok(at.0) && ok(at.1)) {
+                if !(ok(at.0) && ok(at.1) && ok(*size)) {
                     continue;
                 }
                 let _ = writeln!(
                     s,
-                    r#"<text class="label" x="{:.2}" y="{:.2}" font-family="sans-serif" font-size="{:.1}" fill="{}">{}</text>"#,
+                    r#"<text class="{}" x="{:.2}" y="{:.2}" font-family="{}" font-size="{:.2}" text-anchor="{}" fill="{}">{}</text>"#,
+                    role.name(),
                     at.0,
                     at.1,
-                    size * 1.4,
+                    font::FAMILY,
+                    size / font::CAP_HEIGHT,
+                    anchor.name(),
                     color.to_hex(),
                     esc(text)
                 );
