@@ -77,7 +77,13 @@ fn non_background(img: &spacetime::render::Image) -> usize {
 fn real_walk_and_edit_render_to_png_svg_gif() {
     let Some(clip) = walk() else { return };
     let h = character_height(&clip.skeleton, Some(&clip.motion));
-    let edited = shifted(&clip, DVec3::new(0.3 * h, 0.0, 0.0));
+    // Shifted across the side view (along its screen right), so the
+    // edit stands beside its ghost.
+    let right =
+        spacetime::render::scene_camera(&Scene::new(clip.clone()), &RenderOptions::default())
+            .unwrap()
+            .right();
+    let edited = shifted(&clip, 0.3 * h * right);
     let scene = Scene::new(clip.clone()).with_edited(edited);
     let dir = scratch("formats");
     let frames = vec![10, 80, 150, 220, 290];
@@ -456,4 +462,275 @@ fn render_leaves_out_the_still_root_link() {
         ys.iter().copied().fold(f32::MIN, f32::max) - ys.iter().copied().fold(f32::MAX, f32::min);
     println!("front view of the last frame: the figure spans {span:.1} of 240 px");
     assert!(span > 0.6 * 240.0, "the figure spans {span} px of 240");
+}
+
+/// The clip turned by `angle` radians about the world Y axis through the
+/// origin (its root position and orientation rotated at every frame).
+fn turned(clip: &Clip, angle: f64) -> Clip {
+    let r = glam::DQuat::from_rotation_y(angle);
+    let poses = clip
+        .motion
+        .poses()
+        .iter()
+        .map(|p| {
+            let mut p = p.clone();
+            p.root_position = r * p.root_position;
+            p.rotations[0] = (r * p.rotations[0]).normalize();
+            p
+        })
+        .collect();
+    Clip {
+        skeleton: clip.skeleton.clone(),
+        motion: clip.motion.with_poses(&clip.skeleton, poses).unwrap(),
+    }
+}
+
+/// The extent of `xs`.
+fn extent(xs: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    hi - lo
+}
+
+/// Whichever way the walk goes (its own direction, turned to walk along
+/// world Z, or at an odd angle), the side view looks across it: the
+/// root's path spans the picture's width as far as it walks, and the
+/// front view looks along it.
+#[test]
+fn the_side_view_looks_across_the_walk_whichever_way_it_goes() {
+    let Some(clip) = walk() else { return };
+    for deg in [0.0f64, 90.0, 37.0, 180.0, -120.0] {
+        let c = turned(&clip, deg.to_radians());
+        let path: Vec<DVec3> = c.motion.poses().iter().map(|p| p.root_position).collect();
+        let first = path[0].with_y(0.0);
+        // How far the walk gets from its start, horizontally.
+        let reach = path
+            .iter()
+            .map(|p| p.with_y(0.0).distance(first))
+            .fold(0.0, f64::max);
+        let scene = Scene::new(c.clone());
+        let heading = spacetime::render::travel_heading(&c);
+        assert_eq!(
+            heading.source,
+            spacetime::render::HeadingSource::Travel,
+            "{deg}°"
+        );
+        let across = |view: View| {
+            let cam = spacetime::render::scene_camera(&scene, &RenderOptions::default().view(view))
+                .unwrap();
+            extent(path.iter().filter_map(|&p| cam.project(p)).map(|uv| uv.x))
+        };
+        let (side, front) = (across(View::Side), across(View::Front));
+        println!(
+            "turned {deg:>6.1}°: reach {reach:.1}, side view spans {side:.1}, front view {front:.1}"
+        );
+        assert!(
+            side >= 0.95 * reach,
+            "{deg}°: the side view spans {side:.1} of the walk's {reach:.1}"
+        );
+        assert!(
+            front <= 0.3 * reach,
+            "{deg}°: the front view spans {front:.1} of {reach:.1}"
+        );
+        // The picture agrees: the overlay's poses go left to right.
+        let fig = spacetime::render::render_still(
+            &scene,
+            &RenderOptions::default()
+                .layout(Layout::Overlay)
+                .frames(FrameSelection::List(vec![10, 150, 290])),
+        )
+        .unwrap();
+        let xs: Vec<f32> = fig
+            .shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape::Text {
+                    at,
+                    role: Role::FrameNumber,
+                    ..
+                } => Some(at.0),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(xs.len(), 3, "{deg}°: {:?}", fig.texts(Role::FrameNumber));
+        assert!(
+            xs.windows(2).all(|w| w[1] > w[0] + 100.0),
+            "{deg}°: frame numbers at x = {xs:?}"
+        );
+    }
+}
+
+/// A figure that stays in place is seen from where it faces: its
+/// shoulders are side by side in the front view and one behind the other
+/// in the side view.
+#[test]
+fn a_figure_in_place_is_seen_by_its_facing() {
+    let Some(path) = tests::mocap_clip("bandai2_raise_up_right_hand_normal_001.bvh") else {
+        return;
+    };
+    let clip = read_bvh_file(&path).unwrap().clip;
+    for deg in [0.0f64, 65.0] {
+        let c = turned(&clip, deg.to_radians());
+        let heading = spacetime::render::travel_heading(&c);
+        assert_eq!(
+            heading.source,
+            spacetime::render::HeadingSource::Facing,
+            "{deg}°: {heading:?}"
+        );
+        let map = spacetime::HumanoidMap::detect(&c.skeleton);
+        let (l, r) = (
+            map.limb(spacetime::LimbId::LeftArm).unwrap().upper(),
+            map.limb(spacetime::LimbId::RightArm).unwrap().upper(),
+        );
+        let w = spacetime::forward_kinematics(
+            &c.skeleton,
+            c.motion.pose(0),
+            c.motion.frame_translations(0),
+        );
+        let scene = Scene::new(c.clone());
+        let apart = |view: View| {
+            let cam = spacetime::render::scene_camera(&scene, &RenderOptions::default().view(view))
+                .unwrap();
+            let (a, b) = (
+                cam.project(w[l].position_world).unwrap(),
+                cam.project(w[r].position_world).unwrap(),
+            );
+            (a.x - b.x).abs()
+        };
+        let shoulders = w[l].position_world.distance(w[r].position_world);
+        let (front, side) = (apart(View::Front), apart(View::Side));
+        println!(
+            "turned {deg}°: shoulders {shoulders:.1} apart, {front:.1} across the front view, {side:.1} across the side view"
+        );
+        assert!(front > 0.8 * shoulders, "{deg}°: front {front:.1}");
+        assert!(side < 0.3 * shoulders, "{deg}°: side {side:.1}");
+    }
+}
+
+/// The rows from `from` down holding a pixel near `c` (within 40 per
+/// channel): the span from the first to the last, pixels.
+fn rows_spanned(img: &spacetime::render::Image, c: spacetime::render::Rgba, from: u32) -> u32 {
+    let near = |p: spacetime::render::Rgba| {
+        p.r.abs_diff(c.r) < 40 && p.g.abs_diff(c.g) < 40 && p.b.abs_diff(c.b) < 40
+    };
+    let rows: Vec<u32> = (from..img.height)
+        .filter(|&y| (0..img.width).any(|x| near(img.pixel(x, y))))
+        .collect();
+    match (rows.first(), rows.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0,
+    }
+}
+
+/// In a strip (960 × 540, the default size) the figure stands at least
+/// 70 % of the picture's height on real clips of every kind, with a
+/// number under each pose, the legend above the figures, and the
+/// numbers the only drawing under the poses.
+#[test]
+fn strips_fill_the_height_and_number_the_poses_on_real_clips() {
+    let names = [
+        "cmu_mb_02_01_walk.bvh",
+        "bandai2_walk_normal_001.bvh",
+        "accad_f1_B09_walk_turn_left90.bvh",
+        "cmu_mb_05_20_dance_leaps.bvh",
+        "bandai2_raise_up_right_hand_normal_001.bvh",
+        "assimp_boxing_toes.bvh",
+    ];
+    for name in names {
+        let Some(path) = tests::mocap_clip(name) else {
+            return;
+        };
+        let clip = read_bvh_file(&path).unwrap().clip;
+        let scene = Scene::new(clip).with_original_name(name.trim_end_matches(".bvh"));
+        for view in [View::Side, View::Front] {
+            let fig = spacetime::render::render_still(
+                &scene,
+                &RenderOptions::default().view(view).layout(Layout::Strip),
+            )
+            .unwrap();
+            let img = decode_png(&to_png(&fig).unwrap()).unwrap();
+            // Below the legend, whose first swatch has the figure's colour.
+            let legend_bottom = fig
+                .shapes
+                .iter()
+                .filter_map(|s| match s {
+                    Shape::Text {
+                        at,
+                        role: Role::Legend,
+                        ..
+                    } => Some(at.1),
+                    _ => None,
+                })
+                .fold(0.0f32, f32::max);
+            let from = legend_bottom.ceil() as u32 + 2;
+            let tall = f64::from(rows_spanned(&img, spacetime::render::SOLO, from)) / 540.0;
+            let numbers = fig.texts(Role::FrameNumber);
+            println!(
+                "{name} {view:?}: {} panels, figure {:.0} % of the height",
+                numbers.len(),
+                100.0 * tall
+            );
+            assert!(tall >= 0.7, "{name} {view:?}: figure {:.0} %", 100.0 * tall);
+            assert!(numbers.len() >= 2, "{name} {view:?}: {numbers:?}");
+            assert!(numbers[0].starts_with("frame "), "{numbers:?}");
+            let legend = fig.texts(Role::Legend);
+            assert_eq!(legend.first(), Some(&name.trim_end_matches(".bvh")));
+            // Everything but text lies between the legend and the
+            // numbers; the numbers' ink is below it.
+            let (mut top, mut bottom) = (f32::MAX, f32::MIN);
+            for s in &fig.shapes {
+                if let Shape::Line { a, b, role, .. } = s {
+                    if *role == Role::Bone {
+                        top = top.min(a.1.min(b.1));
+                        bottom = bottom.max(a.1.max(b.1));
+                    }
+                }
+            }
+            for s in &fig.shapes {
+                match s {
+                    Shape::Text {
+                        at,
+                        role: Role::FrameNumber,
+                        ..
+                    } => assert!(at.1 > bottom, "{name}: number at {at:?}, bones to {bottom}"),
+                    Shape::Text {
+                        at,
+                        role: Role::Legend,
+                        ..
+                    } => assert!(at.1 < top, "{name}: legend at {at:?}, bones from {top}"),
+                    _ => {}
+                }
+            }
+        }
+    }
+}
+
+/// The error plot's labels are drawn from the font's outlines: the text
+/// covers many pixels, a good part of them partly (anti-aliased edges).
+#[test]
+fn the_error_plot_labels_have_real_glyphs() {
+    let json = r#"{"levels": [
+        {"frames_per_knot": 16, "max_error_percent": 4.0, "mean_error_percent": 1.0},
+        {"frames_per_knot": 8, "max_error_percent": 1.0, "mean_error_percent": 0.2}]}"#;
+    let series = error_series_from_json(json, "fit.json").unwrap();
+    let fig = render_error_plot(&series, 640, 360).unwrap();
+    let mut bare = fig.clone();
+    bare.shapes.retain(|s| !matches!(s, Shape::Text { .. }));
+    let a = decode_png(&to_png(&fig).unwrap()).unwrap();
+    let b = decode_png(&to_png(&bare).unwrap()).unwrap();
+    let differ: Vec<&[u8]> = a
+        .rgba
+        .chunks_exact(4)
+        .zip(b.rgba.chunks_exact(4))
+        .filter(|(p, q)| p != q)
+        .map(|(p, _)| p)
+        .collect();
+    let partial = differ.iter().filter(|p| p[0] > 80 && p[0] < 235).count();
+    println!(
+        "plot text: {} pixels, {partial} partly covered",
+        differ.len()
+    );
+    assert!(differ.len() > 1000, "{} text pixels", differ.len());
+    assert!(partial * 4 > differ.len(), "{partial} anti-aliased");
 }

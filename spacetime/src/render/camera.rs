@@ -4,19 +4,27 @@ use glam::{DVec2, DVec3};
 
 use crate::Error;
 
-/// The direction a figure is looked at from.
+/// The direction a figure is looked at from. Every view is set from the
+/// clip's **heading** ([`crate::render::travel_heading`]): the principal
+/// direction of the root's horizontal path, or, when the root hardly
+/// travels, the way the figure faces. So the side view of a walk shows
+/// its profile whichever world axis it walks along.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum View {
-    /// Orthographic, looking along −Z: world X to the right, Y up.
+    /// Orthographic, looking horizontally across the heading: the heading
+    /// to the right (a walk goes left to right), Y up. The profile of the
+    /// figure.
     #[default]
     Side,
-    /// Orthographic, looking along −X from the +X side: world Z to the
-    /// left, Y up (the profile of a walk along Z).
+    /// Orthographic, looking along the heading against it, from ahead of
+    /// the figure: it faces the camera, Y up.
     Front,
-    /// Orthographic from above, looking down −Y: X to the right, −Z up.
+    /// Orthographic from above, looking down −Y: the heading to the
+    /// right.
     Top,
-    /// A perspective camera placed in front of and to the right of the
-    /// figure's path, a little above it, looking at the middle of it.
+    /// A perspective camera placed ahead of and to the right of the
+    /// figure's path (by its heading), a little above it, looking at the
+    /// middle of it.
     Perspective,
 }
 
@@ -46,23 +54,31 @@ impl View {
     }
 }
 
-/// A camera: an orthonormal basis and, for perspective, an eye point.
+/// A camera: an orthonormal basis and, for perspective, an eye point; the
+/// one [`crate::render::render_still`] and
+/// [`crate::render::render_animation`] draw with
+/// ([`crate::render::scene_camera`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Camera {
-    /// Screen right, world.
-    pub(crate) right: DVec3,
-    /// Screen up, world.
-    pub(crate) up: DVec3,
-    /// The looking direction, world.
-    pub(crate) forward: DVec3,
-    /// The eye (perspective only).
+pub struct Camera {
+    right: DVec3,
+    up: DVec3,
+    forward: DVec3,
     eye: Option<DVec3>,
 }
 
 impl Camera {
     /// The camera of `view` for a scene whose drawn points have bounding
-    /// box `lo..hi` and whose root travels along `travel` (world, XZ).
-    pub(crate) fn new(view: View, lo: DVec3, hi: DVec3, travel: DVec3) -> Camera {
+    /// box `lo..hi` (world) and whose heading is `heading` (world, unit,
+    /// horizontal).
+    pub(crate) fn new(view: View, lo: DVec3, hi: DVec3, heading: DVec3) -> Camera {
+        let ahead = {
+            let t = heading.with_y(0.0);
+            if t.length() > 1e-12 {
+                t.normalize()
+            } else {
+                DVec3::X
+            }
+        };
         let ortho = |right: DVec3, up: DVec3, forward: DVec3| Camera {
             right,
             up,
@@ -70,18 +86,12 @@ impl Camera {
             eye: None,
         };
         match view {
-            View::Side => ortho(DVec3::X, DVec3::Y, DVec3::NEG_Z),
-            View::Front => ortho(DVec3::NEG_Z, DVec3::Y, DVec3::NEG_X),
-            View::Top => ortho(DVec3::X, DVec3::NEG_Z, DVec3::NEG_Y),
+            View::Side => ortho(ahead, DVec3::Y, DVec3::Y.cross(ahead)),
+            View::Front => ortho((-ahead).cross(DVec3::Y), DVec3::Y, -ahead),
+            View::Top => ortho(ahead, DVec3::Y.cross(ahead), DVec3::NEG_Y),
             View::Perspective => {
                 let center = 0.5 * (lo + hi);
                 let radius = (0.5 * (hi - lo).length()).max(1e-9);
-                let t = DVec3::new(travel.x, 0.0, travel.z);
-                let ahead = if t.length() > 1e-9 * radius {
-                    t.normalize()
-                } else {
-                    DVec3::Z
-                };
                 // The figure's right when facing `ahead` with Y up.
                 let right_of_path = ahead.cross(DVec3::Y);
                 let dir = (ahead + right_of_path + 0.5 * DVec3::Y).normalize();
@@ -99,9 +109,35 @@ impl Camera {
         }
     }
 
-    /// The view coordinates `(u, v)` of `p` (u right, v up), or `None`
-    /// behind a perspective camera.
-    pub(crate) fn project(&self, p: DVec3) -> Option<DVec2> {
+    /// Screen right, world, unit length.
+    #[must_use]
+    pub fn right(&self) -> DVec3 {
+        self.right
+    }
+
+    /// Screen up, world, unit length.
+    #[must_use]
+    pub fn up(&self) -> DVec3 {
+        self.up
+    }
+
+    /// The looking direction (into the screen), world, unit length.
+    #[must_use]
+    pub fn forward(&self) -> DVec3 {
+        self.forward
+    }
+
+    /// The eye, world; `None` for an orthographic view.
+    #[must_use]
+    pub fn eye(&self) -> Option<DVec3> {
+        self.eye
+    }
+
+    /// The view coordinates `(u, v)` of `p` (world; u right, v up; world
+    /// units for an orthographic view, the tangent of the angle off the
+    /// axis for perspective), or `None` behind a perspective camera.
+    #[must_use]
+    pub fn project(&self, p: DVec3) -> Option<DVec2> {
         match self.eye {
             None => Some(DVec2::new(p.dot(self.right), p.dot(self.up))),
             Some(eye) => {
@@ -118,13 +154,30 @@ mod tests {
     use super::*;
 
     #[test]
-    fn side_view_is_x_right_y_up() {
-        let c = Camera::new(View::Side, DVec3::ZERO, DVec3::ONE, DVec3::ZERO);
+    fn views_follow_the_heading() {
+        // Heading +X: the classic side view, X right, Y up.
+        let c = Camera::new(View::Side, DVec3::ZERO, DVec3::ONE, DVec3::X);
         let p = c.project(DVec3::new(2.0, 3.0, 5.0)).unwrap_or_default();
         assert_eq!((p.x, p.y), (2.0, 3.0));
-        let f = Camera::new(View::Front, DVec3::ZERO, DVec3::ONE, DVec3::ZERO);
+        assert_eq!(c.forward(), DVec3::NEG_Z);
+        // Heading +Z: the side view puts Z to the right, the front view
+        // looks back along −Z at the figure's front, its left (+X) on
+        // the screen's right.
+        let c = Camera::new(View::Side, DVec3::ZERO, DVec3::ONE, DVec3::Z);
+        let p = c.project(DVec3::new(2.0, 3.0, 5.0)).unwrap_or_default();
+        assert_eq!((p.x, p.y), (5.0, 3.0));
+        let f = Camera::new(View::Front, DVec3::ZERO, DVec3::ONE, DVec3::Z);
+        assert_eq!(f.forward(), DVec3::NEG_Z);
         let p = f.project(DVec3::new(2.0, 3.0, 5.0)).unwrap_or_default();
-        assert_eq!((p.x, p.y), (-5.0, 3.0));
+        assert_eq!((p.x, p.y), (2.0, 3.0));
+        // Top: the heading to the right, looking down; every basis is
+        // right-handed (right × up = −forward).
+        let t = Camera::new(View::Top, DVec3::ZERO, DVec3::ONE, DVec3::Z);
+        assert_eq!(t.right(), DVec3::Z);
+        for cam in [c, f, t] {
+            let e = cam.right().cross(cam.up()) + cam.forward();
+            assert!(e.length() < 1e-12, "{cam:?}");
+        }
     }
 
     #[test]

@@ -10,16 +10,22 @@
 //! the walk, [`crate::travel_links`]), joints as small dots, the original ghosted in light grey under
 //! the edits (each in its own colour), the ground line or terrain
 //! profile, doorways, planted feet (contacts detected on each edited
-//! clip) and targets. The backends draw a figure: [`to_png`]
-//! (`tiny-skia`), [`to_svg`] (hand-written SVG, roles as `class`es) and
-//! [`to_gif`] (the `gif` crate, a fixed palette). Text is DejaVu Sans:
-//! the raster backend fills the glyph outlines (read by `ab_glyph`) of an
-//! embedded subset, SVG writes `<text>` naming the family. [`write_render`] picks
-//! the backend from the file extension and writes atomically.
+//! clip) and targets, each pose's frame number under it and a legend
+//! naming the colours ([`RenderOptions::labels`]). The backends draw a
+//! figure: [`to_png`] (`tiny-skia`; text in an embedded DejaVu Sans whose
+//! glyph outlines `ab_glyph` reads), [`to_svg`] (hand-written SVG, roles
+//! as `class`es, text as `<text>`) and [`to_gif`] (the `gif` crate, a
+//! fixed palette). [`write_render`] picks the backend from the file
+//! extension and writes atomically.
 //!
-//! Views are in world units with Y up; image coordinates are pixels with
-//! y down. One uniform scale fits the drawn frames into the image, so
-//! proportions are kept.
+//! Every [`View`] is set from the original clip's heading
+//! ([`travel_heading`]): the principal direction of the root's horizontal
+//! path, or where the figure faces when it stays in place; the side view
+//! looks across it, the front view along it ([`scene_camera`] is the
+//! camera used). Views are in world units with Y up; image coordinates are
+//! pixels with y down. One uniform scale, taken from the poses' extents in
+//! the view, fits the drawn frames into the image, so proportions are
+//! kept.
 //!
 //! ```
 //! use spacetime::render::{RenderOptions, Scene, render_still, to_svg};
@@ -33,6 +39,8 @@ mod draw;
 mod figure;
 pub(crate) mod font;
 mod gif;
+mod heading;
+mod legend;
 mod options;
 mod output;
 pub(crate) mod plot;
@@ -40,10 +48,13 @@ mod raster;
 mod scene;
 mod svg;
 
-pub use camera::View;
-pub use draw::{CONTACT, EDIT_COLORS, GHOST, SOLO, TARGET, render_animation, render_still};
+pub use camera::{Camera, View};
+pub use draw::{
+    CONTACT, EDIT_COLORS, GHOST, SOLO, TARGET, render_animation, render_still, scene_camera,
+};
 pub use figure::{Anchor, Figure, Rgba, Role, Shape};
 pub use gif::{GifInfo, read_gif_info, to_gif};
+pub use heading::{Heading, HeadingSource, travel_heading};
 pub use options::{Format, FrameSelection, Layout, MAX_SIDE, RenderOptions};
 pub use output::{write_file_atomic, write_render};
 pub use plot::{ErrorSeries, error_series_from_json, render_error_plot};

@@ -8,8 +8,10 @@ use crate::render::View;
 /// Which frames are drawn.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub enum FrameSelection {
-    /// A still: 8 frames spread evenly over the clip. An animation: every
-    /// frame, subsampled to at most 30 frames per second.
+    /// A still: up to 8 frames spread evenly over the clip (a strip: as
+    /// many as fit side by side with the figure at the full height of
+    /// the picture, see [`Layout::Strip`]). An animation: every frame,
+    /// subsampled to at most 30 frames per second.
     #[default]
     Auto,
     /// These frames, in this order.
@@ -22,14 +24,19 @@ pub enum FrameSelection {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Layout {
     /// [`Layout::Overlay`] when the figure travels across the view by at
-    /// least half its height between the first and last frame drawn,
-    /// else [`Layout::Strip`].
+    /// least half its height between the first and last of 8 frames
+    /// spread over the clip and the overlay still draws it at least half
+    /// the picture's height; else [`Layout::Strip`].
     #[default]
     Auto,
     /// All frames in one picture at their world positions (spaced out
-    /// along the walk).
+    /// along the walk), the scale fitting all of them and the setting.
     Overlay,
-    /// Side by side, one panel per frame, each centred on the figure.
+    /// Side by side, one panel per frame, each as wide as its pose and
+    /// centred on it, all at one scale and on one ground line; the scale
+    /// makes the figure as tall as the picture allows (less the legend
+    /// and frame-number bands and small margins), unless more frames were
+    /// asked for than fit across at that size: then they shrink to fit.
     Strip,
 }
 
@@ -73,7 +80,7 @@ impl Format {
 /// [`crate::render::render_animation`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderOptions {
-    /// The view. Default [`View::Side`].
+    /// The view (set from the clip's heading). Default [`View::Side`].
     pub view: View,
     /// Image width, pixels. Default 960.
     pub width: u32,
@@ -85,6 +92,11 @@ pub struct RenderOptions {
     pub layout: Layout,
     /// Whether planted feet are marked. Default true.
     pub contacts: bool,
+    /// Whether the frame numbers (under each pose of a still, in a corner
+    /// of an animation's frames) and the legend (top right: each clip's
+    /// colour and name, the marks and the setting drawn) are drawn.
+    /// Default true; pictures under 160 × 100 pixels have neither.
+    pub labels: bool,
 }
 
 impl Default for RenderOptions {
@@ -96,6 +108,7 @@ impl Default for RenderOptions {
             frames: FrameSelection::Auto,
             layout: Layout::Auto,
             contacts: true,
+            labels: true,
         }
     }
 }
@@ -140,6 +153,13 @@ impl RenderOptions {
         self
     }
 
+    /// Sets [`RenderOptions::labels`].
+    #[must_use]
+    pub fn labels(mut self, on: bool) -> Self {
+        self.labels = on;
+        self
+    }
+
     /// Checks the size.
     pub(crate) fn validate(&self) -> Result<(), Error> {
         if !(16..=MAX_SIDE).contains(&self.width) || !(16..=MAX_SIDE).contains(&self.height) {
@@ -176,18 +196,7 @@ impl RenderOptions {
                 };
                 Ok(((0..len).step_by(step).collect(), step))
             }
-            FrameSelection::Auto => {
-                let n = len.min(8);
-                let frames = if n == 1 {
-                    vec![0]
-                } else {
-                    (0..n)
-                        .map(|i| (i * (len - 1) + (n - 1) / 2) / (n - 1))
-                        .collect()
-                };
-                let step = if n > 1 { (len - 1) / (n - 1) } else { 1 };
-                Ok((frames, step.max(1)))
-            }
+            FrameSelection::Auto => Ok(spread_frames(len, 8)),
             FrameSelection::Every(n) => {
                 if *n == 0 {
                     return Err(Error::out_of_range("--every", 0.0, "at least 1"));
@@ -211,6 +220,19 @@ impl RenderOptions {
             }
         }
     }
+}
+
+/// `min(n, len)` frames spread evenly over `len` frames (`len` ≥ 1),
+/// the first and last included, and the step between them.
+pub(crate) fn spread_frames(len: usize, n: usize) -> (Vec<usize>, usize) {
+    let n = n.clamp(1, len.max(1));
+    if n == 1 {
+        return (vec![0], 1);
+    }
+    let frames = (0..n)
+        .map(|i| (i * (len - 1) + (n - 1) / 2) / (n - 1))
+        .collect();
+    (frames, ((len - 1) / (n - 1)).max(1))
 }
 
 #[cfg(test)]

@@ -37,11 +37,16 @@ pub struct Target {
 /// The first clip is the original: when edited clips follow it, it is
 /// drawn ghosted (light grey, thinner) under them, each edited clip in
 /// its own colour. Foot contacts are detected on each edited clip (on the
-/// original when it is alone) and planted feet are marked.
+/// original when it is alone) and planted feet are marked. The legend
+/// names the clips: "original" and "edited" (numbered when there are
+/// several) unless named ([`Scene::with_original_name`],
+/// [`Scene::with_edited_named`]); a lone unnamed clip is not listed.
 #[derive(Clone, Debug)]
 pub struct Scene {
     pub(crate) original: Clip,
     pub(crate) edited: Vec<Clip>,
+    pub(crate) original_name: Option<String>,
+    pub(crate) edited_names: Vec<Option<String>>,
     pub(crate) terrain: Option<Terrain>,
     pub(crate) doorways: Vec<Doorway>,
     pub(crate) targets: Vec<Target>,
@@ -54,6 +59,8 @@ impl Scene {
         Self {
             original,
             edited: Vec::new(),
+            original_name: None,
+            edited_names: Vec::new(),
             terrain: None,
             doorways: Vec::new(),
             targets: Vec::new(),
@@ -64,7 +71,47 @@ impl Scene {
     #[must_use]
     pub fn with_edited(mut self, clip: Clip) -> Self {
         self.edited.push(clip);
+        self.edited_names.push(None);
         self
+    }
+
+    /// Adds an edited version of the original, named `name` in the
+    /// legend.
+    #[must_use]
+    pub fn with_edited_named(mut self, clip: Clip, name: impl Into<String>) -> Self {
+        self.edited.push(clip);
+        self.edited_names.push(Some(name.into()));
+        self
+    }
+
+    /// Names the original clip in the legend.
+    #[must_use]
+    pub fn with_original_name(mut self, name: impl Into<String>) -> Self {
+        self.original_name = Some(name.into());
+        self
+    }
+
+    /// The legend's names: the original's (`None` for a lone unnamed
+    /// clip, which is not listed), then each edited clip's.
+    #[must_use]
+    pub fn legend_names(&self) -> (Option<String>, Vec<String>) {
+        let original = match (&self.original_name, self.edited.is_empty()) {
+            (Some(n), _) => Some(n.clone()),
+            (None, true) => None,
+            (None, false) => Some("original".to_owned()),
+        };
+        let several = self.edited.len() > 1;
+        let edited = self
+            .edited_names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| match n {
+                Some(n) => n.clone(),
+                None if several => format!("edited {}", i + 1),
+                None => "edited".to_owned(),
+            })
+            .collect();
+        (original, edited)
     }
 
     /// Sets the terrain (instead of the flat ground found from the clip).
