@@ -222,8 +222,20 @@ fn bad_input_names_file_and_line_and_writes_nothing() {
 #[test]
 fn demo_writes_its_clips_and_pictures_and_refuses_to_overwrite() {
     let d = scratch("demo");
-    let o = run(&["demo", "-o", s(&d)]);
+    let o = run(&["demo", "-o", s(&d), "--gif"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
+    // The steps are numbered 1, 2, 3, … once each.
+    let steps: Vec<usize> = text(&o.stdout)
+        .lines()
+        .filter_map(|l| l.split_once(". ")?.0.parse().ok())
+        .collect();
+    assert_eq!(
+        steps,
+        (1..=steps.len()).collect::<Vec<_>>(),
+        "{}",
+        text(&o.stdout)
+    );
+    assert_eq!(steps.len(), 7, "{}", text(&o.stdout));
     for name in ["walk.bvh", "retargeted.bvh", "terrain.bvh"] {
         let clip = spacetime::read_bvh_file(d.join(name)).unwrap().clip;
         assert!(clip.motion.len() > 100, "{name}");

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use spacetime::apps::retarget::{PartScales, RetargetOptions, RetargetTarget, retarget};
 use spacetime::apps::terrain::{Doorway, TerrainEditOptions, terrain_edit};
 use spacetime::render::{
-    RenderOptions, Scene, View, error_series_from_json, render_error_plot, to_png,
+    Layout, RenderOptions, Scene, View, error_series_from_json, render_error_plot, to_png,
     write_file_atomic, write_render,
 };
 use spacetime::{Clip, character_height, example_walk};
@@ -84,33 +84,40 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     print_fit(&report);
 
     let scene = Scene::new(long.clone())
-        .with_edited(over)
+        .with_original_name("retargeted")
+        .with_edited_named(over, "over terrain, under the doorway")
         .with_setting_json(&scene_json, "scene.json")
         .map_err(|e| e.to_string())?;
+    let mut step = 4;
     for (name, view) in [
-        ("demo.png", View::Front),
+        ("demo.png", View::Side),
         ("demo_perspective.png", View::Perspective),
     ] {
         let path = dir.join(name);
         write_render(
             &path,
             &scene,
-            &RenderOptions::default().view(view).size(1200, 500),
+            &RenderOptions::default()
+                .view(view)
+                .layout(Layout::Overlay)
+                .size(1200, 440),
             args.force,
         )
         .map_err(|e| e.to_string())?;
-        println!("4. rendered {}", path.display());
+        println!("{step}. rendered {}", path.display());
+        step += 1;
     }
     if args.gif {
         let path = dir.join("demo.gif");
         write_render(
             &path,
             &scene,
-            &RenderOptions::default().view(View::Front).size(640, 360),
+            &RenderOptions::default().view(View::Side).size(640, 360),
             args.force,
         )
         .map_err(|e| e.to_string())?;
-        println!("   animation {}", path.display());
+        println!("{step}. animation {}", path.display());
+        step += 1;
     }
     let report_json = serde_json::to_string(&report).map_err(|e| e.to_string())?;
     let series = error_series_from_json(&report_json, "terrain fit").map_err(|e| e.to_string())?;
@@ -122,7 +129,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         args.force,
     )
     .map_err(|e| e.to_string())?;
-    println!("5. per-level error plot {}", path.display());
+    println!("{step}. per-level error plot {}", path.display());
     Ok(())
 }
 

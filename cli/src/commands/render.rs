@@ -22,7 +22,7 @@ pub(crate) struct Args {
     /// The output: .png or .svg (a filmstrip of frames), .gif (an animation).
     #[arg(short, long, value_name = "OUT")]
     output: PathBuf,
-    /// The view: side (X right, Y up), front (Z horizontal), top, persp.
+    /// The view, set from the clip's heading (the principal direction of the root's path; where the figure faces if it stays in place): side (across it, the profile), front (along it, facing the figure), top, persp.
     #[arg(long, default_value = "side")]
     view: String,
     /// Frames: comma-separated indices (negative from the end) and A..B ranges (B exclusive).
@@ -49,6 +49,9 @@ pub(crate) struct Args {
     /// Do not mark planted feet.
     #[arg(long)]
     no_contacts: bool,
+    /// Draw neither frame numbers nor the legend.
+    #[arg(long)]
+    no_labels: bool,
     /// Replace an existing output.
     #[arg(long)]
     force: bool,
@@ -114,9 +117,16 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let Some((first, rest)) = args.inputs.split_first() else {
         return Err("no clip given".into());
     };
-    let mut scene = Scene::new(read_clip(first)?);
+    // The legend names each clip by its file name.
+    let stem = |p: &Path| {
+        p.file_stem().map_or_else(
+            || p.display().to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        )
+    };
+    let mut scene = Scene::new(read_clip(first)?).with_original_name(stem(first));
     for p in rest {
-        scene = scene.with_edited(read_clip(p)?);
+        scene = scene.with_edited_named(read_clip(p)?, stem(p));
     }
     if let Some(path) = &args.scene {
         let json = read_text(path, "scene")?;
@@ -136,7 +146,8 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         .size(args.width, args.height)
         .frames(frames)
         .layout(layout)
-        .contacts(!args.no_contacts);
+        .contacts(!args.no_contacts)
+        .labels(!args.no_labels);
     write_render(out, &scene, &options, args.force).map_err(write_err)
 }
 

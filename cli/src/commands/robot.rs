@@ -143,7 +143,9 @@ fn render(
         },
         None => clip.clone(),
     };
-    let scene = Scene::new(human).with_edited(robot);
+    let scene = Scene::new(human)
+        .with_original_name("human")
+        .with_edited_named(robot, format!("robot ({})", model.name()));
     write_render(path, &scene, &RenderOptions::default(), force).map_err(|e| e.to_string())
 }
 
