@@ -18,7 +18,9 @@ function fail(msg) {
 }
 
 async function startServer() {
-  const child = spawn(bin, ['serve', '--example', '--port', '0'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  // With SPACETIME_ROBOT (a URDF) the page can show the robot too.
+  const robotArgs = process.env.SPACETIME_ROBOT ? ['--robot', process.env.SPACETIME_ROBOT] : [];
+  const child = spawn(bin, ['serve', '--example', '--port', '0', ...robotArgs], { stdio: ['ignore', 'pipe', 'inherit'] });
   const rl = createInterface({ input: child.stdout });
   const line = await new Promise((resolve, reject) => {
     rl.once('line', resolve);
@@ -99,13 +101,30 @@ try {
   const other = await page2.evaluate(() => ({ session: window.editor.state.session, pins: window.editor.state.pins.length }));
   if (other.session === session || other.pins !== 0) fail(`second tab: ${JSON.stringify(other)}`);
 
+  // The robot box (serve --robot): checked, the page fetches the robot
+  // of the edited motion and draws it; the view changes.
+  let robotNote = 'no robot';
+  if (process.env.SPACETIME_ROBOT) {
+    if (await page.locator('#robot-row').isHidden()) fail('the robot box is hidden with --robot');
+    const plain = await view.screenshot();
+    await page.check('#robot');
+    await page.waitForFunction(
+      () => window.editor.robot && window.editor.robot.revision === window.editor.state.revision,
+      null,
+      { timeout: 30000 },
+    );
+    const withRobot = await view.screenshot();
+    if (plain.equals(withRobot)) fail('the view did not change with the robot shown');
+    robotNote = `the robot (${await page.evaluate(() => window.editor.robot.model)}) drawn`;
+  }
+
   // Undo from the page: the pin goes, in the page and on the server.
   await page.click('#undo');
   await page.waitForFunction(() => !window.editor.busy && window.editor.state.pins.length === 0, null, { timeout: 30000 });
   const st = await (await fetch(`${server.url}/api/sessions/${session}?points=0`)).json();
   if (st.pins.length !== 0) fail('the server still has the pin after Undo');
   if (errors.length) fail(`page errors: ${errors.join('; ')}`);
-  console.log(`e2e ok: hand ${d.toExponential(2)} from its target (moved ${moved.toFixed(1)}), view changed, the worst-frame link went to frame ${worst}, a second tab had its own session, undo removed the pin`);
+  console.log(`e2e ok: hand ${d.toExponential(2)} from its target (moved ${moved.toFixed(1)}), view changed, the worst-frame link went to frame ${worst}, a second tab had its own session, undo removed the pin, ${robotNote}`);
 } finally {
   await browser.close();
   server.child.kill();

@@ -39,7 +39,12 @@ fn dragging_a_joint_in_the_browser_pins_it() {
     {
         return missing("playwright-core is not installed (npm ci --prefix e2e)");
     }
-    let out = Command::new("node")
+    let mut node = Command::new("node");
+    // The robot view too, when the shared robot is there.
+    if let Some(urdf) = tests::g1_urdf() {
+        node.env("SPACETIME_ROBOT", urdf);
+    }
+    let out = node
         .arg("editor.test.mjs")
         .current_dir(&e2e)
         .env("SPACETIME_BIN", env!("CARGO_BIN_EXE_spacetime"))

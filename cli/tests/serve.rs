@@ -1385,3 +1385,113 @@ fn the_humanoid_map_file_gives_a_renamed_rig_its_feet() {
     ]);
     assert_eq!(with, want);
 }
+
+/// `serve --robot ROBOT.urdf` (#19): the editor's robot view. The robot
+/// of a session is the edited motion retargeted onto it, placed in the
+/// clip's world: its pelvis follows the human's, and a pin that drags the
+/// human's hand drags the robot's hand too (a new revision, a new answer).
+#[test]
+fn the_robot_view_follows_the_edit() {
+    let Some(urdf) = tests::g1_urdf() else {
+        return;
+    };
+    // Without --robot the routes say how to turn it on.
+    let plain = serve(&["--example"]);
+    let (status, e) = call(&plain, "GET", "/api/robot", None);
+    assert_eq!(status, 404, "{e}");
+    assert!(e["error"].as_str().unwrap().contains("--robot"), "{e}");
+    drop(plain);
+    let s = serve(&["--example", "--robot", urdf.to_str().unwrap()]);
+    let info = ok(&s, "GET", "/api/robot", None);
+    assert_eq!(info["model"], "g1_29dof_rev_1_0", "{info}");
+    let clip = ok(&s, "GET", "/api/clip", None);
+    let frames = clip["frames"].as_u64().unwrap() as usize;
+    let height = clip["height"].as_f64().unwrap();
+    let st = ok(&s, "POST", "/api/sessions", None);
+    let id = st["session"].as_str().unwrap().to_owned();
+    let r0 = ok(&s, "GET", &format!("/api/sessions/{id}/robot"), None);
+    assert_eq!(
+        r0["frames"].as_u64().unwrap() as usize,
+        frames,
+        "{}",
+        r0["frames"]
+    );
+    let per = r0["points_per_frame"].as_u64().unwrap() as usize;
+    let names: Vec<&str> = r0["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    let pts0 = floats(&r0["points"]);
+    assert_eq!(pts0.len(), frames * per * 3);
+    let at = |p: &[f64], f: usize, i: usize| {
+        [
+            p[3 * (f * per + i)],
+            p[3 * (f * per + i) + 1],
+            p[3 * (f * per + i) + 2],
+        ]
+    };
+    // The robot's pelvis stays within a tenth of the height of the
+    // human's hips (the robot is drawn at the human's size).
+    let hips = joint_names(&clip)
+        .iter()
+        .position(|n| *n == "Hips")
+        .unwrap();
+    let pelvis = names.iter().position(|n| *n == "pelvis").unwrap();
+    let human = floats(&clip["original"]);
+    let hp = clip["points_per_frame"].as_u64().unwrap() as usize;
+    for f in (0..frames).step_by(20) {
+        let h = [
+            human[3 * (f * hp + hips)],
+            human[3 * (f * hp + hips) + 1],
+            human[3 * (f * hp + hips) + 2],
+        ];
+        let d = dist(at(&pts0, f, pelvis), h);
+        assert!(
+            d < 0.1 * height,
+            "frame {f}: robot pelvis {d} from the hips ({height} tall)"
+        );
+    }
+    // Drag the human's left hand 20 % of the height up at frame 120.
+    let frame = 120;
+    let hand0 = joint_position(&s, &id, frame, "LeftHand");
+    let target = [hand0[0], hand0[1] + 0.2 * height, hand0[2]];
+    let st = ok(
+        &s,
+        "POST",
+        &format!("/api/sessions/{id}/pins"),
+        Some(json!({"joint": "LeftHand", "frame": frame, "position": target})),
+    );
+    let r1 = ok(&s, "GET", &format!("/api/sessions/{id}/robot"), None);
+    assert_eq!(r1["revision"], st["revision"]);
+    assert_ne!(r1["revision"], r0["revision"]);
+    let pts1 = floats(&r1["points"]);
+    let wrist = names
+        .iter()
+        .position(|n| n.contains("left") && (n.contains("wrist") || n.contains("hand")))
+        .unwrap();
+    let rise = at(&pts1, frame, wrist)[1] - at(&pts0, frame, wrist)[1];
+    // The robot's arms are shorter than the human's (the hand goals are
+    // scaled by the arm ratio): its wrist rises by a part of the hand's.
+    assert!(
+        rise > 0.05 * height,
+        "the robot's {} rose {rise} for a hand raised {}",
+        names[wrist],
+        0.2 * height
+    );
+    // Far from the pin the robot is where it was.
+    let far = dist(at(&pts1, 0, pelvis), at(&pts0, 0, pelvis));
+    assert!(
+        far < 1e-3 * height,
+        "the robot's pelvis moved {far} at frame 0"
+    );
+    // An unknown session is a 404 with a message.
+    let (status, e) = call(
+        &s,
+        "GET",
+        "/api/sessions/00000000000000000000000000000000/robot",
+        None,
+    );
+    assert_eq!(status, 404, "{e}");
+}

@@ -119,6 +119,31 @@
     renderPanel();
     draw();
     drawTimeline();
+    refreshRobot();
+  }
+
+  // The robot (serve --robot): the edited motion retargeted onto it by
+  // the server, fetched again when the session's revision changes.
+  function refreshRobot() {
+    if (!E.robotModel || !$('robot').checked || !E.state) return;
+    const rev = E.state.revision;
+    if (E.robot && E.robot.revision === rev) return;
+    if (E.robotPending === rev) return;
+    E.robotPending = rev;
+    api('GET', `/api/sessions/${E.state.session}/robot`)
+      .then((r) => {
+        E.robotPending = null;
+        if (E.state && r.revision === E.state.revision) {
+          E.robot = r;
+          draw();
+        } else {
+          refreshRobot();
+        }
+      })
+      .catch((e) => {
+        E.robotPending = null;
+        showError(e);
+      });
   }
 
   // ---- camera -------------------------------------------------------
@@ -155,8 +180,8 @@
     return add(B.eye, mul(dir, t));
   }
 
-  function pointAt(flat, frame, i) {
-    const n = E.clip.points_per_frame;
+  function pointAt(flat, frame, i, perFrame) {
+    const n = perFrame || E.clip.points_per_frame;
     const k = 3 * (frame * n + i);
     return [flat[k], flat[k + 1], flat[k + 2]];
   }
@@ -197,11 +222,11 @@
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
   }
 
-  function drawFigure(B, flat, frame, color, width, dots) {
-    const c = E.clip;
+  function drawFigure(B, flat, frame, color, width, dots, figure) {
+    const c = figure || E.clip;
     const n = c.points_per_frame;
     const scr = new Array(n);
-    for (let i = 0; i < n; i++) scr[i] = project(B, pointAt(flat, frame, i));
+    for (let i = 0; i < n; i++) scr[i] = project(B, pointAt(flat, frame, i, n));
     ctx.strokeStyle = color;
     ctx.lineWidth = width;
     ctx.lineCap = 'round';
@@ -258,6 +283,9 @@
     drawGrid(B);
     const f = E.frame;
     drawFigure(B, E.clip.original, f, 'rgba(120,120,120,0.35)', 3, false);
+    if (E.robot && $('robot').checked && f < E.robot.frames) {
+      drawFigure(B, E.robot.points, f, 'rgba(214,90,20,0.85)', 3, false, E.robot);
+    }
     const scr = drawFigure(B, points || E.clip.original, f, '#1f4e9a', 2.5, true);
     // Pins at this frame: their targets, and a line to the joint if apart.
     for (const pin of E.state ? E.state.pins : []) {
@@ -718,6 +746,18 @@
       $('clip-name').textContent = `${E.clip.name} · ${E.clip.frames} frames · ${E.clip.joints.length} joints`;
       $('save').hidden = !E.clip.can_save;
       frameTo();
+      try {
+        const r = await api('GET', '/api/robot');
+        E.robotModel = r.model;
+        $('robot-name').textContent = `(${r.model})`;
+        $('robot-row').hidden = false;
+        $('robot').addEventListener('change', () => {
+          refreshRobot();
+          draw();
+        });
+      } catch (e) {
+        // No --robot: the box stays hidden.
+      }
       const s = await serial(() => api('POST', '/api/sessions'));
       applyState(s);
       E.ready = true;

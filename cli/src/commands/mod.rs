@@ -53,6 +53,7 @@ pub(crate) mod render;
 pub(crate) mod retarget;
 pub(crate) mod robot;
 pub(crate) mod serve;
+mod serve_robot;
 pub(crate) mod shell;
 pub(crate) mod terrain;
 pub(crate) mod transition;

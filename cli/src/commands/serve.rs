@@ -100,9 +100,32 @@ pub(crate) struct Args {
     /// option `limits`.
     #[arg(long)]
     no_limits: bool,
+    /// Show this robot (URDF) beside the edited motion: the page's
+    /// "robot" box draws the edit retargeted onto it (as `spacetime robot`
+    /// does), refreshed after every edit.
+    #[arg(long, value_name = "ROBOT.urdf")]
+    robot: Option<PathBuf>,
+    /// The robot's body map (JSON, as `spacetime robot --print-map`
+    /// writes it); found from the URDF when not given.
+    #[arg(long, value_name = "MAP.json", requires = "robot")]
+    robot_map: Option<PathBuf>,
 }
 
 pub(crate) fn run(args: Args) -> Result<(), String> {
+    if let Some(urdf) = &args.robot {
+        let model = spacetime_robot::RobotModel::from_urdf_file(urdf).map_err(|e| e.to_string())?;
+        let map = match &args.robot_map {
+            Some(p) => {
+                let text =
+                    std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+                spacetime_robot::RobotMap::from_json(&text, &model)
+                    .map_err(|e| format!("{}: {e}", p.display()))?
+            }
+            None => spacetime_robot::RobotMap::detect(&model)
+                .map_err(|e| format!("{}: {e}", urdf.display()))?,
+        };
+        super::serve_robot::enable(model, map);
+    }
     let (name, clip) = match &args.clip {
         Some(path) => (
             path.file_name().map_or_else(
@@ -237,7 +260,7 @@ impl Drop for Ticket {
     }
 }
 
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+pub(super) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     // The counts are updated in one step each, so a panic elsewhere
     // leaves them consistent.
     m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
@@ -606,7 +629,8 @@ fn answer_request(
     }
     let method = if method == "HEAD" { "GET" } else { method };
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        editor.handle(method, target, body)
+        super::serve_robot::answer(editor, method, target)
+            .unwrap_or_else(|| editor.handle(method, target, body))
     }))
     .unwrap_or_else(|_| error(500, format!("internal error answering {method} {target}")))
 }
