@@ -74,8 +74,9 @@ pub struct RetargetOptions {
     /// How much lower the hips go than the scaled human's, as a share of
     /// the robot's leg length (0.03): slack for the legs to reach.
     pub crouch: f64,
-    /// Knot spacing of the legs' finish, frames (2).
-    pub finish_frames: f64,
+    /// Knot spacing of the legs' finish, seconds (1/15: two frames at
+    /// 30 fps, eight at 120).
+    pub finish_seconds: f64,
     /// The per-frame solver (its iteration cap applies to the first
     /// level and the per-frame baseline).
     pub ik: IkOptions,
@@ -96,7 +97,7 @@ impl Default for RetargetOptions {
             coarsest_seconds: 0.5,
             ease_seconds: 0.1,
             crouch: 0.03,
-            finish_frames: 2.0,
+            finish_seconds: 1.0 / 15.0,
             ik: IkOptions::default(),
             later_iterations: 4,
             humanoid: None,
@@ -150,6 +151,14 @@ impl RetargetOptions {
             self.ease_seconds,
             self.ease_seconds.is_finite() && (0.0..=10.0).contains(&self.ease_seconds),
             "in [0, 10]",
+        )?;
+        check(
+            "finish knot spacing (s)",
+            self.finish_seconds,
+            self.finish_seconds.is_finite()
+                && self.finish_seconds > 0.0
+                && self.finish_seconds <= 60.0,
+            "in (0, 60]",
         )
     }
 }
@@ -964,8 +973,13 @@ pub fn retarget(
         }
         spacing = (spacing / 2.0).max(1.0);
     }
-    fit.finish(model, map, &problem, &mut motion, options.finish_frames)?;
-    levels.push((options.finish_frames, held_error(model, &problem, &motion)));
+    // The finish's knots are a time (two frames at 30 fps): at 120 fps two
+    // frames brought back the human ankle's frame-to-frame noise, whose
+    // speed the velocity pass then cut, lagging a swing foot into the
+    // ground.
+    let finish_spacing = (options.finish_seconds * problem.fps).max(1.0);
+    fit.finish(model, map, &problem, &mut motion, finish_spacing)?;
+    levels.push((finish_spacing, held_error(model, &problem, &motion)));
     let velocity_limited = apply_limits(model, &mut motion, problem.fps);
     let report = RetargetReport {
         leg_scale: problem.leg_scale,

@@ -370,7 +370,7 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
 /// Two 120 fps CMU clips are held to looser bounds than the aims, and
 /// docs/robot.md says why: the stylised start-walk-stop of subject 131
 /// (feet that slide and spin while planted) and `cmu_mb_02_01_walk`, where
-/// a flat foot still slides 2.4 cm and a swing toe dips 4.5 cm.
+/// a flat foot still slides 2.4 cm and a toe at toe-off dips 2.2 cm.
 fn exception(clip: &str) -> bool {
     clip.starts_with("cmu_max_131_01") || clip.starts_with("cmu_mb_02_01")
 }
@@ -388,7 +388,7 @@ fn planted_feet_stay_on_the_ground_and_still() {
             m.clip
         );
         let (slide_max, below_max) = if exception(&m.clip) {
-            (3.0, 5.0)
+            (3.0, 3.5)
         } else {
             (1.0, 2.0)
         };
@@ -431,7 +431,7 @@ fn the_fit_is_smoother_than_per_frame_ik_on_every_walk() {
             m.clip,
             fit / pf
         );
-        let bound = if exception(&m.clip) { 0.9 } else { 0.65 };
+        let bound = if exception(&m.clip) { 0.7 } else { 0.65 };
         assert!(
             fit < bound * pf,
             "{}: p99 {fit:.0} vs per-frame {pf:.0}",
@@ -803,6 +803,70 @@ fn every_other_clip_keeps_the_robot_in_its_limits_and_on_its_feet() {
         assert!(
             slide < slide_max && below < 6.0 && float < 1.0,
             "{clip}: {slide:.2} / {below:.2} / {float:.2} cm"
+        );
+    }
+}
+
+/// The legs' finish has its knots at a time, not a frame count: the same
+/// walk at 120 fps (resampled by `--fps 120`) goes no deeper into the
+/// ground than at its own 30 fps plus 1 cm, and is no more jittery in
+/// joint acceleration than 2.5 times (accelerations of the same motion
+/// sampled finer are larger by themselves). With two-frame knots at
+/// 120 fps a swing toe went 4.3–5.0 cm under (B09, B15), the human
+/// ankle's frame-to-frame noise being cut by the velocity pass.
+#[test]
+fn a_120_fps_walk_is_fitted_like_its_30_fps_self() {
+    let (Some(urdf), Some(b)) = (tests::g1_urdf(), bin()) else {
+        return;
+    };
+    let u = Urdf::read(&urdf);
+    let dir = out_dir("fps");
+    for name in [
+        "accad_f1_B09_walk_turn_left90.bvh",
+        "accad_f1_B15_walk_turn_around180.bvh",
+    ] {
+        let Some(path) = tests::mocap_clip(name) else {
+            return;
+        };
+        let source = read_bvh_file(&path).unwrap().clip;
+        let mut depth = Vec::new();
+        let mut jitter = Vec::new();
+        for fps in [30.0, 120.0] {
+            let csv = dir.join(format!("{name}.{fps}.csv"));
+            let s = Command::new(&b)
+                .arg("robot")
+                .arg(&path)
+                .arg("--urdf")
+                .arg(&urdf)
+                .args(["--fps", &fps.to_string(), "--force", "-o"])
+                .arg(&csv)
+                .output()
+                .unwrap();
+            assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+            let m = Measured {
+                clip: name.into(),
+                csv: csv.clone(),
+                per_frame: csv.clone(),
+                source: source.resample(fps).unwrap(),
+            };
+            depth.push(feet(&m, &u, &csv).1);
+            jitter.push(jitter_p99(&csv, fps));
+        }
+        eprintln!(
+            "{name}: below ground {:.2} cm at 30 fps, {:.2} cm at 120; jitter p99 {:.0} / {:.0} rad/s²",
+            depth[0], depth[1], jitter[0], jitter[1]
+        );
+        assert!(
+            depth[1] < depth[0] + 1.0,
+            "{name}: {:.2} cm below the ground at 120 fps against {:.2} at 30",
+            depth[1],
+            depth[0]
+        );
+        assert!(
+            jitter[1] < 2.5 * jitter[0],
+            "{name}: jitter p99 {:.0} at 120 fps against {:.0} at 30",
+            jitter[1],
+            jitter[0]
         );
     }
 }
