@@ -269,18 +269,7 @@ fn a_dangling_link_output_creates_its_target() {
 #[test]
 fn deep_nesting_100000_answers_in_under_2_s() {
     let d = scratch("limits-deep");
-    let chain = |n: usize| {
-        let mut t = String::from(
-            "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
-        );
-        for i in 1..n {
-            t.push_str(&format!("JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n"));
-        }
-        t.push_str("End Site\n{\nOFFSET 0 1 0\n}\n");
-        t.push_str(&"}\n".repeat(n));
-        t.push_str("MOTION\nFrames: 2\nFrame Time: 0.0333333\n0 0 0 0 0 0\n0 0 0 10 20 30\n");
-        t
-    };
+    let chain = tests::deep_chain_bvh;
     let deep = d.join("deep.bvh");
     std::fs::write(&deep, chain(100_000)).unwrap();
     let at_cap = d.join("cap.bvh");

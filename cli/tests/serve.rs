@@ -132,6 +132,25 @@ fn joint_position(s: &Server, session: &str, frame: usize, joint: &str) -> [f64;
     [p[0], p[1], p[2]]
 }
 
+/// A new session (its state without points), and its id.
+fn new_session(s: &Server) -> String {
+    ok(s, "POST", "/api/sessions?points=0", None)["session"]
+        .as_str()
+        .unwrap()
+        .to_owned()
+}
+
+/// Pins the head of session `id` 5 units along +x at `frame` (an edit).
+fn pin_head(s: &Server, id: &str, frame: usize) {
+    let p0 = joint_position(s, id, frame, "Head");
+    ok(
+        s,
+        "POST",
+        &format!("/api/sessions/{id}/pins?points=0"),
+        Some(json!({"joint": "Head", "frame": frame, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
+    );
+}
+
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -916,17 +935,8 @@ fn csrf_requests_from_other_sites_get_403_and_change_nothing() {
 #[test]
 fn a_body_less_post_without_the_header_is_refused() {
     let s = serve(&["--example"]);
-    let id = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
-        .as_str()
-        .unwrap()
-        .to_owned();
-    let p0 = joint_position(&s, &id, 60, "Head");
-    ok(
-        &s,
-        "POST",
-        &format!("/api/sessions/{id}/pins?points=0"),
-        Some(json!({"joint": "Head", "frame": 60, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
-    );
+    let id = new_session(&s);
+    pin_head(&s, &id, 60);
     let before = session_state(&s, &id);
     for (method, path) in [
         ("POST", format!("/api/sessions/{id}/undo")),
@@ -1088,22 +1098,9 @@ fn sessions_over_a_small_memory_budget_get_503_and_the_server_keeps_answering() 
     // A session on the example walk is estimated at about 5 MiB: room for
     // two in 12 MiB.
     let s = serve(&["--example", "--memory-budget", "12MiB"]);
-    let ids: Vec<String> = (0..2)
-        .map(|_| {
-            ok(&s, "POST", "/api/sessions?points=0", None)["session"]
-                .as_str()
-                .unwrap()
-                .to_owned()
-        })
-        .collect();
+    let ids: Vec<String> = (0..2).map(|_| new_session(&s)).collect();
     for id in &ids {
-        let p0 = joint_position(&s, id, 60, "Head");
-        ok(
-            &s,
-            "POST",
-            &format!("/api/sessions/{id}/pins?points=0"),
-            Some(json!({"joint": "Head", "frame": 60, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
-        );
+        pin_head(&s, id, 60);
     }
     let refused = std::sync::atomic::AtomicUsize::new(0);
     std::thread::scope(|scope| {
@@ -1165,17 +1162,8 @@ fn a_hundred_sessions_on_a_100000_frame_clip_under_ulimit_get_503s_and_the_serve
         .arg(&clip);
     let mut s = serve_with(command);
     let t0 = std::time::Instant::now();
-    let id = ok(&s, "POST", "/api/sessions?points=0", None)["session"]
-        .as_str()
-        .unwrap()
-        .to_owned();
-    let p0 = joint_position(&s, &id, 5000, "Head");
-    ok(
-        &s,
-        "POST",
-        &format!("/api/sessions/{id}/pins?points=0"),
-        Some(json!({"joint": "Head", "frame": 5000, "position": [p0[0] + 5.0, p0[1], p0[2]]})),
-    );
+    let id = new_session(&s);
+    pin_head(&s, &id, 5000);
     eprintln!(
         "one session and a pin on 100,000 frames: {:.1} s",
         t0.elapsed().as_secs_f64()

@@ -465,3 +465,19 @@ pub fn travel_kept(
             .clone(),
     }
 }
+
+/// A chain of `n` joints, the root with six channels, the others with
+/// none, written without indentation (as the 2.8 MB file).
+#[must_use]
+pub fn deep_chain_bvh(n: usize) -> String {
+    let mut t = String::from(
+        "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
+    );
+    for i in 1..n {
+        t.push_str(&format!("JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n"));
+    }
+    t.push_str("End Site\n{\nOFFSET 0 1 0\n}\n");
+    t.push_str(&"}\n".repeat(n));
+    t.push_str("MOTION\nFrames: 2\nFrame Time: 0.0333333\n0 0 0 0 0 0\n0 0 0 10 20 30\n");
+    t
+}

@@ -246,21 +246,6 @@ fn structural_errors() {
 // spending minutes or gigabytes.
 // ---------------------------------------------------------------------------
 
-/// A chain of `n` joints, the root with six channels, the others with
-/// none, written without indentation (as the 2.8 MB file).
-fn deep_chain(n: usize) -> String {
-    let mut t = String::from(
-        "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n",
-    );
-    for i in 1..n {
-        t.push_str(&format!("JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n"));
-    }
-    t.push_str("End Site\n{\nOFFSET 0 1 0\n}\n");
-    t.push_str(&"}\n".repeat(n));
-    t.push_str("MOTION\nFrames: 2\nFrame Time: 0.0333333\n0 0 0 0 0 0\n0 0 0 10 20 30\n");
-    t
-}
-
 /// The file nested 100,000 deep kept `info` busy past 60 s (the
 /// humanoid detector walked to the root on every comparison of a sort).
 /// It must answer within 2 s: here the reader refuses it at the 10,001st
@@ -269,14 +254,14 @@ fn deep_chain(n: usize) -> String {
 /// machine; the measured times are printed.
 #[test]
 fn deep_nesting_100000_answers_in_under_2_s() {
-    let text = deep_chain(100_000);
+    let text = tests::deep_chain_bvh(100_000);
     let t0 = std::time::Instant::now();
     let (line, column, what) = parse_error(&text);
     let refused = t0.elapsed();
     // Line 5 + 4 per joint: joint j10000 opens at line 5 + 4·9,999 + 1.
     assert_eq!((line, column), (40_002, 1), "{what}");
     assert!(what.contains("deeper than 10000"), "{what}");
-    let text = deep_chain(spacetime::MAX_BVH_DEPTH);
+    let text = tests::deep_chain_bvh(spacetime::MAX_BVH_DEPTH);
     let t0 = std::time::Instant::now();
     let clip = read_bvh_str(&text).unwrap().clip;
     let sk = &clip.skeleton;

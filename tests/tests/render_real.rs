@@ -652,16 +652,9 @@ fn strips_fill_the_height_and_number_the_poses_on_real_clips() {
             let img = decode_png(&to_png(&fig).unwrap()).unwrap();
             // Below the legend, whose first swatch has the figure's colour.
             let legend_bottom = fig
-                .shapes
+                .text_anchors(Role::Legend)
                 .iter()
-                .filter_map(|s| match s {
-                    Shape::Text {
-                        at,
-                        role: Role::Legend,
-                        ..
-                    } => Some(at.1),
-                    _ => None,
-                })
+                .map(|a| a.1)
                 .fold(0.0f32, f32::max);
             let from = legend_bottom.ceil() as u32 + 2;
             let tall = f64::from(rows_spanned(&img, spacetime::render::SOLO, from)) / 540.0;

@@ -182,8 +182,8 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
     let _ = writeln!(
         out,
         "  Sessions may use {} (--memory-budget); one on this clip needs about {}, room for {}",
-        show_bytes(args.memory_budget),
-        show_bytes(per_session),
+        spacetime::editor::show_bytes(args.memory_budget),
+        spacetime::editor::show_bytes(per_session),
         args.memory_budget / per_session.max(1)
     );
     let _ = writeln!(out, "  Ctrl-C stops the server.");
@@ -720,16 +720,6 @@ fn asset(method: &str, target: &str) -> Response {
         content_type,
         body: text.as_bytes().to_vec(),
         download_name: None,
-    }
-}
-
-/// Bytes for messages: MiB below a GiB, else GiB.
-fn show_bytes(bytes: u64) -> String {
-    let b = bytes as f64;
-    if b < f64::from(1u32 << 30) {
-        format!("{:.1} MiB", b / f64::from(1u32 << 20))
-    } else {
-        format!("{:.2} GiB", b / f64::from(1u32 << 30))
     }
 }
 

@@ -51,29 +51,21 @@ pub(crate) fn s(p: &Path) -> &str {
 /// command line, as clap's own errors), no panic, and an `error:` line
 /// that contains every one of `needles`.
 pub(crate) fn assert_usage_error(o: &Output, what: &str, needles: &[&str]) {
-    let err = text(&o.stderr);
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "{what}: exit status {:?}, stderr:\n{err}",
-        o.status
-    );
-    assert!(!err.contains("panicked"), "{what} panicked:\n{err}");
-    assert!(
-        err.lines()
-            .any(|l| l.starts_with("error:") && needles.iter().all(|n| l.contains(n))),
-        "{what}: no error line naming {needles:?}:\n{err}"
-    );
+    assert_failure(o, 2, what, needles);
 }
 
 /// Asserts the command failed the way a user error should: exit code 1
 /// (not a panic's 101, not a signal), no panic message, and an `error:`
 /// line that contains every one of `needles`.
 pub(crate) fn assert_clean_failure(o: &Output, what: &str, needles: &[&str]) {
+    assert_failure(o, 1, what, needles);
+}
+
+fn assert_failure(o: &Output, code: i32, what: &str, needles: &[&str]) {
     let err = text(&o.stderr);
     assert_eq!(
         o.status.code(),
-        Some(1),
+        Some(code),
         "{what}: exit status {:?}, stderr:\n{err}",
         o.status
     );

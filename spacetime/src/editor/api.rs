@@ -496,8 +496,10 @@ impl Drop for Reservation<'_> {
     }
 }
 
-/// Bytes for messages: MiB below a GiB, else GiB.
-fn show_bytes(bytes: u64) -> String {
+/// Bytes for messages: MiB below a GiB, else GiB (`512.0 MiB`,
+/// `2.00 GiB`).
+#[must_use]
+pub fn show_bytes(bytes: u64) -> String {
     let b = bytes as f64;
     if b < f64::from(1u32 << 30) {
         format!("{:.1} MiB", b / f64::from(1u32 << 20))

@@ -20,7 +20,7 @@ mod session;
 
 pub use api::{
     ABANDONED_AFTER, ApiError, DEFAULT_MEMORY_BUDGET, Editor, JointRef, MAX_BODY_BYTES,
-    MAX_SESSIONS, OptionsBody, PinBody, Request, Response, decode,
+    MAX_SESSIONS, OptionsBody, PinBody, Request, Response, decode, show_bytes,
 };
 pub use session::{
     EditorClip, EditorOptions, FitSummary, MAX_HISTORY, MAX_PINS, Pin, PinResidual, PinSpec,

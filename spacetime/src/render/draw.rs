@@ -1235,16 +1235,9 @@ mod tests {
             );
             // The legend sits above every bone.
             let legend_bottom = fig
-                .shapes
+                .text_anchors(Role::Legend)
                 .iter()
-                .filter_map(|s| match s {
-                    Shape::Text {
-                        at,
-                        role: Role::Legend,
-                        ..
-                    } => Some(at.1),
-                    _ => None,
-                })
+                .map(|a| a.1)
                 .fold(f32::MIN, f32::max);
             let top = fig
                 .shapes

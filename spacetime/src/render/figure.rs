@@ -214,6 +214,19 @@ impl Figure {
             })
             .collect()
     }
+
+    /// The anchor points `(x, y)` of the texts with `role`, in drawing
+    /// order.
+    #[must_use]
+    pub fn text_anchors(&self, role: Role) -> Vec<(f32, f32)> {
+        self.shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape::Text { at, role: r, .. } if *r == role => Some(*at),
+                _ => None,
+            })
+            .collect()
+    }
 }
 
 impl Shape {
