@@ -32,6 +32,14 @@ use crate::warn::warn_all;
 /// A new clip and its report, as the applications return them.
 type Edited<'py> = (Clip, Bound<'py, PyAny>);
 
+/// `f`'s result and its wall time, seconds (the report's `seconds`: the
+/// library call alone, without the bindings' conversions).
+fn timed<T>(f: impl FnOnce() -> Result<T, Failure>) -> Result<(T, f64), Failure> {
+    let start = std::time::Instant::now();
+    let r = f()?;
+    Ok((r, start.elapsed().as_secs_f64()))
+}
+
 /// `levels` as the command line's `--levels` accepts it: 1 to 30.
 fn check_levels(levels: usize) -> PyResult<()> {
     if (1..=30).contains(&levels) {
@@ -89,8 +97,9 @@ fn spec_of(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<String> {
 /// Returns ``(clip, report)``: the report holds ``height``,
 /// ``source_height``, ``leg_ratio``, ``contacts``, ``pinned_frames``,
 /// ``constraints``, ``initial_max_error_percent``, ``levels``,
-/// ``matched``, ``unmatched_target`` (as ``--json``) and ``fit``. The GIL
-/// is released during the fit.
+/// ``matched``, ``unmatched_target`` (as ``--json``), ``fit`` and
+/// ``seconds`` (the library call's wall time). The GIL is released during
+/// the fit.
 #[pyfunction]
 #[pyo3(signature = (clip, *, scale=None, target=None, mapping=None, pin_hands=None, levels=4, limits=true, humanoid=None, target_humanoid=None))]
 #[allow(clippy::too_many_arguments)]
@@ -195,8 +204,8 @@ pub(crate) fn retarget<'py>(
         options = options.pin_hand(arm, range);
     }
     let source = &clip.inner;
-    let (out, r) = detached(py, || {
-        retarget_clip(source, &target, &options).map_err(Failure::from)
+    let ((out, r), seconds) = detached(py, || {
+        timed(|| retarget_clip(source, &target, &options).map_err(Failure::from))
     })?;
     let value = json!({
         "height": r.target_height,
@@ -210,6 +219,7 @@ pub(crate) fn retarget<'py>(
         "matched": r.matched,
         "unmatched_target": r.unmatched_target,
         "fit": r.fit,
+        "seconds": seconds,
     });
     Ok((Clip::new(out), to_python(py, &value)?))
 }
@@ -293,7 +303,8 @@ fn doorway_of(obj: &Bound<'_, PyAny>) -> PyResult<Result<Doorway, Failure>> {
 ///
 /// Returns ``(clip, report)``: ``height``, ``ground``, ``contacts`` (per
 /// contact its ``foot``, ``frames``, ``lift`` and ``tilt_degrees``),
-/// ``doorway_frames`` and ``fit``, as ``--json``. A terrain steeper than
+/// ``doorway_frames`` and ``fit``, as ``--json``, and ``seconds`` (the
+/// library call's wall time). A terrain steeper than
 /// half the character's height is a :class:`SpacetimeWarning`. The GIL is
 /// released during the fit.
 #[pyfunction]
@@ -391,7 +402,9 @@ pub(crate) fn terrain<'py>(
         options.fit = options.fit.humanoid(map);
     }
     let input = &clip.inner;
-    let (out, r, info) = detached(py, || terrain_edit(input, &options).map_err(Failure::from))?;
+    let ((out, r, info), seconds) = detached(py, || {
+        timed(|| terrain_edit(input, &options).map_err(Failure::from))
+    })?;
     warnings.extend(steepness(&info));
     warn_all(py, &warnings)?;
     let mut value = json!({
@@ -405,6 +418,7 @@ pub(crate) fn terrain<'py>(
         })).collect::<Vec<_>>(),
         "doorway_frames": info.doorway_frames,
         "fit": r,
+        "seconds": seconds,
     });
     if scene && let Some(obj) = value.as_object_mut() {
         let s = serde_json::to_value(&info.scene).map_err(|e| {
@@ -481,8 +495,8 @@ fn key_specs(keys: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
 /// list of those); frames are the clip's. ``levels``, ``limits`` and
 /// ``humanoid`` as in :func:`retarget`.
 ///
-/// Returns ``(clip, report)`` with the fit report under ``fit``; the
-/// clip's scaled joints have position channels (a BVH skeleton is fixed).
+/// Returns ``(clip, report)`` with the fit report under ``fit`` and the
+/// library call's wall time under ``seconds``; the clip's scaled joints have position channels (a BVH skeleton is fixed).
 /// The GIL is released during the fit.
 #[pyfunction]
 #[pyo3(signature = (clip, keys, *, levels=4, limits=true, humanoid=None))]
@@ -508,8 +522,11 @@ pub(crate) fn morph<'py>(
         options.fit = options.fit.humanoid(map);
     }
     let input = &clip.inner;
-    let (out, r) = detached(py, || morph_clip(input, &options).map_err(Failure::from))?;
-    Ok((Clip::new(out), to_python(py, &json!({ "fit": r }))?))
+    let ((out, r), seconds) = detached(py, || {
+        timed(|| morph_clip(input, &options).map_err(Failure::from))
+    })?;
+    let value = json!({ "fit": r, "seconds": seconds });
+    Ok((Clip::new(out), to_python(py, &value)?))
 }
 
 /// A transition from clip ``a`` into clip ``b`` (paper Sec. 6, Figure
@@ -523,8 +540,8 @@ pub(crate) fn morph<'py>(
 /// ``limits`` and ``humanoid`` (of A's rig) as in :func:`retarget`.
 ///
 /// Returns ``(clip, report)``: ``transition`` (the window, keys, heading,
-/// translation and held contacts chosen) and ``fit``. The GIL is released
-/// during the fit.
+/// translation and held contacts chosen), ``fit`` and ``seconds``. The GIL
+/// is released during the fit.
 #[pyfunction]
 #[pyo3(signature = (a, b, *, at=None, window=None, b_start=None, levels=4, limits=true, humanoid=None))]
 #[allow(clippy::too_many_arguments)]
@@ -552,10 +569,10 @@ pub(crate) fn transition<'py>(
         options.fit = options.fit.humanoid(map);
     }
     let (ca, cb) = (&a.inner, &b.inner);
-    let (out, r, info) = detached(py, || {
-        transition_clips(ca, cb, &options).map_err(Failure::from)
+    let ((out, r, info), seconds) = detached(py, || {
+        timed(|| transition_clips(ca, cb, &options).map_err(Failure::from))
     })?;
-    let value = json!({ "transition": info, "fit": r });
+    let value = json!({ "transition": info, "fit": r, "seconds": seconds });
     Ok((Clip::new(out), to_python(py, &value)?))
 }
 
@@ -573,7 +590,8 @@ pub(crate) fn transition<'py>(
 /// ``limits`` and ``humanoid`` as in :func:`retarget`.
 ///
 /// Returns ``(clip, report)`` with the fit report (``--json``'s) under
-/// ``fit``. The GIL is released during the fit.
+/// ``fit`` and the library call's wall time under ``seconds``. The GIL is
+/// released during the fit.
 #[pyfunction]
 #[pyo3(signature = (clip, constraints, *, levels=None, coarsest_spacing=None, feet=None, limits=true, humanoid=None))]
 #[allow(clippy::too_many_arguments)]
@@ -652,7 +670,9 @@ pub(crate) fn edit<'py>(
     if let Some(map) = raise(py, optional_map(humanoid, &input.skeleton)?)? {
         spec.fit = spec.fit.humanoid(map);
     }
-    let (out, r) = detached(py, || edit_clip(input, &spec).map_err(Failure::from))?;
-    let value = json!({ "fit": r });
+    let ((out, r), seconds) = detached(py, || {
+        timed(|| edit_clip(input, &spec).map_err(Failure::from))
+    })?;
+    let value = json!({ "fit": r, "seconds": seconds });
     Ok((Clip::new(out), to_python(py, &value)?))
 }
