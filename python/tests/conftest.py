@@ -110,3 +110,16 @@ def walk(cli: Cli, tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("walk") / "walk.bvh"
     cli.run("example", "-o", path)
     return path
+
+
+def pytest_report_header(config):
+    """Which package is under test, and against what."""
+    import spacetime
+
+    given = os.environ.get("SPACETIME_CLI")
+    cli = Path(given) if given else ROOT / "target" / "release" / "spacetime"
+    return [
+        f"spacetime {spacetime.__version__} from {Path(spacetime.__file__).parent}",
+        f"command line: {cli}{'' if cli.is_file() else ' (missing)'}",
+        f"mocap clips: {mocap_dir()}{'' if mocap_dir().is_dir() else ' (missing)'}",
+    ]
