@@ -141,8 +141,11 @@ pub(crate) fn range_of(
     } else {
         obj.extract().map_err(|_| {
             format!(
-                "expected \"A..B\", a (start, end) pair or a range, got {}",
-                type_name(obj)
+                "expected \"A..B\", a (start, end) pair of frame numbers or a range, got {}",
+                obj.repr().map_or_else(
+                    |_| type_name(obj),
+                    |r| spacetime::message::shown(&r.to_string())
+                )
             )
         })?
     };
