@@ -8,7 +8,6 @@ use std::process::ExitCode;
 use clap::{CommandFactory, Parser, Subcommand};
 
 mod commands;
-mod frames;
 
 /// Hierarchical motion editing of motion-capture (BVH) clips, after Lee &
 /// Shin, SIGGRAPH 99.

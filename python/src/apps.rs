@@ -207,20 +207,11 @@ pub(crate) fn retarget<'py>(
     let ((out, r), seconds) = detached(py, || {
         timed(|| retarget_clip(source, &target, &options).map_err(Failure::from))
     })?;
-    let value = json!({
-        "height": r.target_height,
-        "source_height": r.source_height,
-        "leg_ratio": r.leg_ratio,
-        "contacts": r.contacts,
-        "pinned_frames": r.pinned_frames,
-        "constraints": r.fit.constraints,
-        "initial_max_error_percent": r.fit.initial_max_error_percent,
-        "levels": r.fit.levels,
-        "matched": r.matched,
-        "unmatched_target": r.unmatched_target,
-        "fit": r.fit,
-        "seconds": seconds,
-    });
+    let mut value = r.to_json();
+    if let Some(o) = value.as_object_mut() {
+        o.insert("fit".into(), json!(r.fit));
+        o.insert("seconds".into(), json!(seconds));
+    }
     Ok((Clip::new(out), to_python(py, &value)?))
 }
 
@@ -407,19 +398,11 @@ pub(crate) fn terrain<'py>(
     })?;
     warnings.extend(steepness(&info));
     warn_all(py, &warnings)?;
-    let mut value = json!({
-        "height": info.height,
-        "ground": info.ground,
-        "contacts": info.contacts.iter().map(|c| json!({
-            "foot": c.foot.name(),
-            "frames": [c.frames.start, c.frames.end],
-            "lift": c.lift,
-            "tilt_degrees": c.tilt_degrees,
-        })).collect::<Vec<_>>(),
-        "doorway_frames": info.doorway_frames,
-        "fit": r,
-        "seconds": seconds,
-    });
+    let mut value = info.to_json();
+    if let Some(o) = value.as_object_mut() {
+        o.insert("fit".into(), json!(r));
+        o.insert("seconds".into(), json!(seconds));
+    }
     if scene && let Some(obj) = value.as_object_mut() {
         let s = serde_json::to_value(&info.scene).map_err(|e| {
             pyo3::exceptions::PyRuntimeError::new_err(format!(
@@ -434,16 +417,9 @@ pub(crate) fn terrain<'py>(
 /// The command's warning where the planted feet's heights span more than
 /// half the character's height.
 fn steepness(info: &TerrainEditInfo) -> Option<String> {
-    let (lo, hi) = info
-        .contacts
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
-            (lo.min(c.lift), hi.max(c.lift))
-        });
-    (hi - lo > 0.5 * info.height).then(|| {
+    info.steepness_percent().map(|span| {
         format!(
-            "the planted feet's heights span {:.0} % of the character's height; a terrain that steep is more climbing than walking (lower amplitude)",
-            100.0 * (hi - lo) / info.height
+            "the planted feet's heights span {span:.0} % of the character's height; a terrain that steep is more climbing than walking (lower amplitude)"
         )
     })
 }

@@ -6,9 +6,8 @@ use std::path::PathBuf;
 use numpy::{PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyString};
-use serde_json::json;
 use spacetime::{
-    ContactOptions, ExampleWalkOptions, Foot, HumanoidMap, LimbId, detect_contacts_with_height,
+    ContactOptions, ExampleWalkOptions, HumanoidMap, LimbId, detect_contacts_with_height,
     end_site_world, forward_kinematics_into, measure_height,
 };
 
@@ -48,33 +47,6 @@ impl Clip {
             inner: read.clip,
             warnings: read.warnings.iter().map(ToString::to_string).collect(),
         }
-    }
-
-    /// The output columns of `positions`: per joint its own name, then
-    /// (with `end_sites`) each End Site after its joint as `<joint>_end`,
-    /// or `<joint>_end~k` with the smallest `k ≥ 2` no joint or End Site
-    /// has, as `spacetime positions` names them. `(name, joint, is the End
-    /// Site)`.
-    fn columns(&self, end_sites: bool) -> Vec<(String, usize, bool)> {
-        let sk = &self.inner.skeleton;
-        let mut used: std::collections::HashSet<String> =
-            sk.joints().iter().map(|j| j.name.clone()).collect();
-        let mut columns = Vec::new();
-        for (i, j) in sk.joints().iter().enumerate() {
-            columns.push((j.name.clone(), i, false));
-            if j.end_site.is_some() && end_sites {
-                let base = format!("{}_end", j.name);
-                let mut name = base.clone();
-                let mut k = 2;
-                while used.contains(&name) {
-                    name = format!("{base}~{k}");
-                    k += 1;
-                }
-                used.insert(name.clone());
-                columns.push((name, i, true));
-            }
-        }
-        columns
     }
 }
 
@@ -350,7 +322,7 @@ impl Clip {
         end_sites: bool,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let frames = frames_of(frames, self.inner.motion.len())?;
-        let columns = self.columns(end_sites);
+        let columns = self.inner.skeleton.point_names(end_sites);
         let (sk, motion) = (&self.inner.skeleton, &self.inner.motion);
         let n = frames.len();
         let c = columns.len();
@@ -384,7 +356,12 @@ impl Clip {
     /// ``spacetime positions`` names them.
     #[pyo3(signature = (*, end_sites=false))]
     fn position_names(&self, end_sites: bool) -> Vec<String> {
-        self.columns(end_sites).into_iter().map(|c| c.0).collect()
+        self.inner
+            .skeleton
+            .point_names(end_sites)
+            .into_iter()
+            .map(|c| c.0)
+            .collect()
     }
 
     /// The joints' rotations as unit quaternions ``(x, y, z, w)``, a
@@ -484,36 +461,7 @@ impl Clip {
                 height.value,
                 &ContactOptions::default(),
             )?;
-            let name = |i: usize| sk.joint(i).name.clone();
-            let intervals = |v: &[std::ops::Range<usize>]| {
-                v.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>()
-            };
-            let foot = |f: Foot| {
-                let fc = c.foot(f);
-                let points: Vec<serde_json::Value> = fc
-                    .points
-                    .iter()
-                    .map(|p| {
-                        json!({
-                            "kind": p.kind.name(),
-                            "joint": name(p.point.joint),
-                            "offset": p.point.offset_local.to_array(),
-                            "ground": p.ground,
-                            "clearance": p.ground - c.floor,
-                            "intervals": intervals(&p.intervals),
-                        })
-                    })
-                    .collect();
-                json!({
-                    "foot": intervals(&fc.foot),
-                    "heel": intervals(&fc.heel),
-                    "toe": intervals(&fc.toe_intervals),
-                    "points": points,
-                })
-            };
-            Ok(json!({"left": foot(Foot::Left), "right": foot(Foot::Right),
-                      "ground_heel": c.ground_heel, "ground_toe": c.ground_toe,
-                      "floor": c.floor}))
+            Ok(c.to_json(sk))
         })?;
         to_python(py, &value)
     }
@@ -602,9 +550,11 @@ impl Clip {
     fn slice(&self, py: Python<'_>, start: i64, end: Option<i64>) -> PyResult<Clip> {
         let len = self.inner.motion.len();
         let bad = |m: String| pyo3::exceptions::PyValueError::new_err(format!("slice: {m}"));
-        let a = crate::frames::index(start, len, true).map_err(bad)?;
+        let a = spacetime::frames::frame_index(start, len, true).map_err(|e| bad(e.to_string()))?;
         let b = match end {
-            Some(e) => crate::frames::index(e, len, false).map_err(bad)?,
+            Some(e) => {
+                spacetime::frames::frame_index(e, len, false).map_err(|e| bad(e.to_string()))?
+            }
             None => len,
         };
         if a >= b {

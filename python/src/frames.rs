@@ -5,80 +5,9 @@
 use pyo3::prelude::*;
 use pyo3::types::{PyRange, PyString};
 
+use spacetime::frames::{frame_index, parse_frame_list, parse_frame_range};
+
 use crate::convert::type_name;
-
-/// Parses a comma-separated list of frame indices and `A..B` ranges
-/// against a clip of `len` frames, as `spacetime positions --frames`.
-pub(crate) fn parse_frame_list(spec: &str, len: usize) -> Result<Vec<usize>, String> {
-    let mut out = Vec::new();
-    for part in spec.split(',') {
-        let part = part.trim();
-        if part.is_empty() {
-            return Err(format!("empty item in frame list '{spec}'"));
-        }
-        if let Some((start, end)) = bounds(part, len)? {
-            if start > end {
-                return Err(format!("range '{part}' is reversed ({start} > {end})"));
-            }
-            out.extend(start..end);
-        } else {
-            out.push(index_str(part, len, true)?);
-        }
-    }
-    Ok(out)
-}
-
-/// Parses one `A..B` range (B exclusive), as `--pin-hands`.
-pub(crate) fn parse_frame_range(spec: &str, len: usize) -> Result<std::ops::Range<usize>, String> {
-    let Some((start, end)) = bounds(spec, len)? else {
-        return Err(format!("frame range '{spec}' is not of the form A..B"));
-    };
-    if start >= end {
-        return Err(format!("frame range '{spec}' is empty ({start}..{end})"));
-    }
-    Ok(start..end)
-}
-
-/// The bounds of an `A..B` item (either side may be empty), or `None` when
-/// `spec` is not a range.
-fn bounds(spec: &str, len: usize) -> Result<Option<(usize, usize)>, String> {
-    let Some((a, b)) = spec.split_once("..") else {
-        return Ok(None);
-    };
-    let start = if a.trim().is_empty() {
-        0
-    } else {
-        index_str(a, len, true)?
-    };
-    let end = if b.trim().is_empty() {
-        len
-    } else {
-        index_str(b, len, false)?
-    };
-    Ok(Some((start, end)))
-}
-
-fn index_str(s: &str, len: usize, must_be_frame: bool) -> Result<usize, String> {
-    let s = s.trim();
-    let v: i64 = s
-        .parse()
-        .map_err(|_| format!("'{s}' is not a frame number"))?;
-    index(v, len, must_be_frame)
-}
-
-/// One index, negative from the end; `must_be_frame` excludes `len`
-/// itself (allowed as a range's exclusive end).
-pub(crate) fn index(v: i64, len: usize, must_be_frame: bool) -> Result<usize, String> {
-    let len_i = i64::try_from(len).map_err(|_| "clip too long".to_string())?;
-    let abs = if v < 0 { len_i.saturating_add(v) } else { v };
-    let limit = if must_be_frame { len_i - 1 } else { len_i };
-    if abs < 0 || abs > limit {
-        return Err(format!(
-            "frame {v} is outside the clip's {len} frames (0..{len}, or -{len}..-1)"
-        ));
-    }
-    usize::try_from(abs).map_err(|_| format!("bad frame {v}"))
-}
 
 /// A frame selection given to a method: `None` (every frame), the command
 /// line's text (`"0,10,-1,20..40"`), a `range` or a sequence of `int`s
@@ -89,7 +18,7 @@ pub(crate) fn frames_of(obj: Option<&Bound<'_, PyAny>>, len: usize) -> PyResult<
         return Ok((0..len).collect());
     };
     if let Ok(s) = obj.cast::<PyString>() {
-        return parse_frame_list(&s.to_cow()?, len).map_err(bad);
+        return parse_frame_list(&s.to_cow()?, len).map_err(|e| bad(e.to_string()));
     }
     if obj.is_instance_of::<PyRange>() {
         // A range is its ints (Python's own stepping and bounds).
@@ -99,7 +28,7 @@ pub(crate) fn frames_of(obj: Option<&Bound<'_, PyAny>>, len: usize) -> PyResult<
             .collect::<PyResult<_>>()?;
         return items
             .into_iter()
-            .map(|v| index(v, len, true).map_err(bad))
+            .map(|v| frame_index(v, len, true).map_err(|e| bad(e.to_string())))
             .collect();
     }
     let items: Vec<i64> = obj.extract().map_err(|_| {
@@ -110,7 +39,7 @@ pub(crate) fn frames_of(obj: Option<&Bound<'_, PyAny>>, len: usize) -> PyResult<
     })?;
     items
         .into_iter()
-        .map(|v| index(v, len, true).map_err(bad))
+        .map(|v| frame_index(v, len, true).map_err(|e| bad(e.to_string())))
         .collect()
 }
 
@@ -122,7 +51,7 @@ pub(crate) fn range_of(
 ) -> Result<std::ops::Range<usize>, String> {
     if let Ok(s) = obj.cast::<PyString>() {
         let s = s.to_cow().map_err(|e| e.to_string())?;
-        return parse_frame_range(&s, len);
+        return parse_frame_range(&s, len).map_err(|e| e.to_string());
     }
     let (a, b): (i64, i64) = if let Ok(r) = obj.cast::<PyRange>() {
         let step: i64 = r
@@ -149,8 +78,8 @@ pub(crate) fn range_of(
             )
         })?
     };
-    let start = index(a, len, true)?;
-    let end = index(b, len, false)?;
+    let start = frame_index(a, len, true).map_err(|e| e.to_string())?;
+    let end = frame_index(b, len, false).map_err(|e| e.to_string())?;
     if start >= end {
         return Err(format!("frame range {a}..{b} is empty ({start}..{end})"));
     }

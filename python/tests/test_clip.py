@@ -70,7 +70,7 @@ def test_selected_frames_as_the_cli(cli, walk):
         want = np.array([[expected[str(f)][n] for n in names] for f in frames])
         assert np.abs(got - want).max() <= 1e-12
     assert np.array_equal(clip.positions(range(5, 9)), clip.positions()[5:9])
-    with pytest.raises(ValueError, match="frames: frame 265 is outside the clip's 265 frames"):
+    with pytest.raises(ValueError, match="frames: invalid argument: frame 265 is outside the clip's 265 frames"):
         clip.positions([265])
 
 

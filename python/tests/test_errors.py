@@ -118,7 +118,7 @@ def test_python_side_argument_errors():
         spacetime.terrain(clip, seed=2**70)
     with pytest.raises(ValueError, match="pin_hands: 'up' is not left or right"):
         spacetime.retarget(clip, scale={"legs": 1.1}, pin_hands=["up:0..10"])
-    with pytest.raises(ValueError, match="pin_hands: frame range '10..10' is empty"):
+    with pytest.raises(ValueError, match="pin_hands: invalid argument: frame range '10..10' is empty"):
         spacetime.retarget(clip, scale={"legs": 1.1}, pin_hands=["10..10"])
     with pytest.raises(TypeError, match="read_bvh: expected a path, BVH text or bytes"):
         spacetime.read_bvh(3)

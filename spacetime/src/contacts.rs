@@ -344,6 +344,44 @@ pub struct Contacts {
 }
 
 impl Contacts {
+    /// The contacts as `spacetime info --json` (and the Python package's
+    /// `contacts()`) show them, joints named from `skeleton`: per foot
+    /// `foot`, `heel` and `toe` intervals `[start, end)` and `points`
+    /// (`kind`, `joint`, `offset`, `ground`, `clearance` above the floor,
+    /// `intervals`), then `ground_heel`, `ground_toe` and `floor`.
+    #[must_use]
+    pub fn to_json(&self, skeleton: &crate::Skeleton) -> serde_json::Value {
+        use serde_json::json;
+        let name = |i: usize| skeleton.joint(i).name.clone();
+        let intervals = |v: &[Range<usize>]| v.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>();
+        let foot = |f: Foot| {
+            let fc = self.foot(f);
+            let points: Vec<serde_json::Value> = fc
+                .points
+                .iter()
+                .map(|p| {
+                    json!({
+                        "kind": p.kind.name(),
+                        "joint": name(p.point.joint),
+                        "offset": p.point.offset_local.to_array(),
+                        "ground": p.ground,
+                        "clearance": p.ground - self.floor,
+                        "intervals": intervals(&p.intervals),
+                    })
+                })
+                .collect();
+            json!({
+                "foot": intervals(&fc.foot),
+                "heel": intervals(&fc.heel),
+                "toe": intervals(&fc.toe_intervals),
+                "points": points,
+            })
+        };
+        json!({"left": foot(Foot::Left), "right": foot(Foot::Right),
+               "ground_heel": self.ground_heel, "ground_toe": self.ground_toe,
+               "floor": self.floor})
+    }
+
     /// The contacts of `foot`.
     #[must_use]
     pub fn foot(&self, foot: Foot) -> &FootContacts {

@@ -6,8 +6,9 @@
 //! - One **node per joint**, named as in the BVH, children as in the
 //!   hierarchy; the rest pose is each joint's OFFSET as the node's
 //!   translation (rotation identity, as BVH's rest pose). An End Site is a
-//!   child node `<joint>_end` at its offset (as `spacetime positions` names
-//!   it), so a viewer shows the tips.
+//!   child node `<joint>_end` at its offset (`<joint>_end~2` where a
+//!   joint has that name: [`Skeleton::point_names`](crate::Skeleton::point_names),
+//!   as `spacetime positions` names it), so a viewer shows the tips.
 //! - **Units and axes.** glTF is metres with +Y up, as BVH usually is up;
 //!   lengths are multiplied by [`GltfOptions::metres_per_unit`]
 //!   ([`guess_metres_per_unit`] from the character height when not given).
@@ -443,10 +444,11 @@ pub fn to_gltf(clip: &Clip, options: &GltfOptions) -> Result<(json::Root, Vec<u8
     }
     let mut nodes: Vec<json::Node> = Vec::with_capacity(2 * n);
     let mut ends: Vec<json::Node> = Vec::new();
-    for (i, j) in sk.joints().iter().enumerate() {
-        if let Some(e) = j.end_site {
+    // End Sites named as `spacetime positions` names them (unique).
+    for (name, i, _) in sk.point_names(true).into_iter().filter(|p| p.2) {
+        if let Some(e) = sk.joint(i).end_site {
             children[i].push(json::Index::new((n + ends.len()) as u32));
-            ends.push(node(format!("{}_end", j.name), e * unit, Vec::new()));
+            ends.push(node(name, e * unit, Vec::new()));
         }
     }
     for (i, j) in sk.joints().iter().enumerate() {

@@ -16,6 +16,7 @@ mod fit;
 #[cfg(feature = "bench")]
 mod fit_global;
 mod fk;
+pub mod frames;
 #[cfg(feature = "gltf")]
 pub mod gltf;
 mod height;

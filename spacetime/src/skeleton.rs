@@ -328,6 +328,34 @@ impl Skeleton {
         &self.translated
     }
 
+    /// Unique names of the skeleton's points, as `spacetime positions`
+    /// (and the Python package's `positions`) name their columns: each
+    /// joint by its own name, and (with `end_sites`) each End Site right
+    /// after its joint as `<joint>_end`, or `<joint>_end~k` with the
+    /// smallest `k ≥ 2` that no joint or End Site has (a rig may have a
+    /// joint of that name). `(name, joint index, is the End Site)`.
+    #[must_use]
+    pub fn point_names(&self, end_sites: bool) -> Vec<(String, usize, bool)> {
+        let mut used: std::collections::HashSet<String> =
+            self.joints.iter().map(|j| j.name.clone()).collect();
+        let mut names = Vec::new();
+        for (i, j) in self.joints.iter().enumerate() {
+            names.push((j.name.clone(), i, false));
+            if j.end_site.is_some() && end_sites {
+                let base = format!("{}_end", j.name);
+                let mut name = base.clone();
+                let mut k = 2;
+                while used.contains(&name) {
+                    name = format!("{base}~{k}");
+                    k += 1;
+                }
+                used.insert(name.clone());
+                names.push((name, i, true));
+            }
+        }
+        names
+    }
+
     /// The total number of channels of one frame line.
     #[must_use]
     pub fn channel_count(&self) -> usize {
@@ -409,5 +437,42 @@ impl Skeleton {
         }
         self.joints[i].offset = offset;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod point_name_tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn point_names_are_unique() {
+        let joint = |name: &str, parent: Option<usize>| Joint {
+            name: name.into(),
+            parent,
+            offset: DVec3::Y,
+            channels: vec![Channel::Zrotation],
+            end_site: Some(DVec3::Y),
+        };
+        let sk = Skeleton::new(vec![
+            joint("Head", None),
+            joint("Head_end", Some(0)),
+            joint("Head_end~2", Some(1)),
+        ])
+        .unwrap();
+        let names: Vec<String> = sk.point_names(true).into_iter().map(|c| c.0).collect();
+        assert_eq!(
+            names,
+            [
+                "Head",
+                "Head_end~3",
+                "Head_end",
+                "Head_end_end",
+                "Head_end~2",
+                "Head_end~2_end"
+            ]
+        );
+        let joints_only: Vec<String> = sk.point_names(false).into_iter().map(|c| c.0).collect();
+        assert_eq!(joints_only, ["Head", "Head_end", "Head_end~2"]);
     }
 }

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::output::{read_clip, write_clip};
-use crate::frames::parse_frame_range;
+use spacetime::frames::parse_frame_range;
 
 /// Arguments of `spacetime convert`.
 #[derive(clap::Args)]

@@ -66,36 +66,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
                 (id.name().to_string(), v)
             })
             .collect();
-        let contacts_json = contacts.as_ref().map(|c| {
-            let foot = |f: Foot| {
-                let fc = c.foot(f);
-                // The foot model: heel, ball, tip, each with its own
-                // contacts, its joint (and End Site offset) and ground.
-                let points: Vec<serde_json::Value> = fc
-                    .points
-                    .iter()
-                    .map(|p| {
-                        json!({
-                            "kind": p.kind.name(),
-                            "joint": name(p.point.joint),
-                            "offset": p.point.offset_local.to_array(),
-                            "ground": p.ground,
-                            "clearance": p.ground - c.floor,
-                            "intervals": p.intervals.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
-                        })
-                    })
-                    .collect();
-                json!({
-                    "foot": fc.foot.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
-                    "heel": fc.heel.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
-                    "toe": fc.toe_intervals.iter().map(|r| [r.start, r.end]).collect::<Vec<_>>(),
-                    "points": points,
-                })
-            };
-            json!({"left": foot(Foot::Left), "right": foot(Foot::Right),
-                   "ground_heel": c.ground_heel, "ground_toe": c.ground_toe,
-                   "floor": c.floor})
-        });
+        let contacts_json = contacts.as_ref().map(|c| c.to_json(sk));
         let out = json!({
             "file": shown(&args.input),
             "joints": sk.joints().iter().map(|j| json!({

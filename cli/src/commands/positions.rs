@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use spacetime::{end_site_world, forward_kinematics_into};
 
 use super::output::read_clip;
-use crate::frames::parse_frame_list;
+use spacetime::frames::parse_frame_list;
 
 /// Arguments of `spacetime positions`.
 #[derive(clap::Args)]
@@ -28,32 +28,6 @@ pub(crate) struct Args {
     no_end_sites: bool,
 }
 
-/// The output's columns: a unique name per joint and End Site, joints
-/// first by their own names, then each End Site after its joint as
-/// `<joint>_end`, or `<joint>_end~k` with the smallest `k ≥ 2` that no
-/// joint or End Site has (a rig may have a joint of that name).
-/// `(name, joint index, is the End Site)`.
-fn columns(sk: &spacetime::Skeleton, end_sites: bool) -> Vec<(String, usize, bool)> {
-    let mut used: std::collections::HashSet<String> =
-        sk.joints().iter().map(|j| j.name.clone()).collect();
-    let mut columns = Vec::new();
-    for (i, j) in sk.joints().iter().enumerate() {
-        columns.push((j.name.clone(), i, false));
-        if j.end_site.is_some() && end_sites {
-            let base = format!("{}_end", j.name);
-            let mut name = base.clone();
-            let mut k = 2;
-            while used.contains(&name) {
-                name = format!("{base}~{k}");
-                k += 1;
-            }
-            used.insert(name.clone());
-            columns.push((name, i, true));
-        }
-    }
-    columns
-}
-
 /// `field` as a CSV field (RFC 4180): in double quotes, its quotes
 /// doubled, when it holds a comma, a quote, CR or LF; else as it is.
 fn csv_field(field: &str) -> std::borrow::Cow<'_, str> {
@@ -71,7 +45,7 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
         Some(spec) => parse_frame_list(spec, motion.len()).map_err(|e| format!("--frames: {e}"))?,
         None => (0..motion.len()).collect(),
     };
-    let columns = columns(sk, !args.no_end_sites);
+    let columns = sk.point_names(!args.no_end_sites);
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
     let mut world = Vec::new();
@@ -121,37 +95,10 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
 
 #[cfg(test)]
 mod tests {
-    use super::{columns, csv_field};
-    use glam::DVec3;
-    use spacetime::{Channel, Joint, Skeleton};
+    use super::csv_field;
 
     #[test]
-    fn column_names_are_unique_and_csv_fields_quoted() {
-        let joint = |name: &str, parent: Option<usize>| Joint {
-            name: name.into(),
-            parent,
-            offset: DVec3::Y,
-            channels: vec![Channel::Zrotation],
-            end_site: Some(DVec3::Y),
-        };
-        let sk = Skeleton::new(vec![
-            joint("Head", None),
-            joint("Head_end", Some(0)),
-            joint("Head_end~2", Some(1)),
-        ])
-        .unwrap_or_else(|e| panic!("{e}"));
-        let names: Vec<String> = columns(&sk, true).into_iter().map(|c| c.0).collect();
-        assert_eq!(
-            names,
-            [
-                "Head",
-                "Head_end~3",
-                "Head_end",
-                "Head_end_end",
-                "Head_end~2",
-                "Head_end~2_end"
-            ]
-        );
+    fn csv_fields_are_quoted() {
         assert_eq!(csv_field("plain.x"), "plain.x");
         assert_eq!(csv_field("a,b.x"), "\"a,b.x\"");
         assert_eq!(csv_field("say \"hi\".x"), "\"say \"\"hi\"\".x\"");

@@ -10,7 +10,7 @@ use spacetime::render::{
 };
 
 use super::output::read_clip;
-use crate::frames::parse_frame_list;
+use spacetime::frames::parse_frame_list;
 
 /// Arguments of `spacetime render`.
 #[derive(clap::Args)]

@@ -12,7 +12,7 @@ use spacetime::apps::retarget::{
 
 use super::batch::{Done, run_batch};
 use super::output::{eprint_levels, read_clip, write_clip};
-use crate::frames::parse_frame_range;
+use spacetime::frames::parse_frame_range;
 
 /// Arguments of `spacetime retarget`.
 #[derive(clap::Args)]
@@ -202,20 +202,12 @@ fn retarget_one(
 }
 
 fn report_json(input: &Path, output: &Path, r: &RetargetReport) -> serde_json::Value {
-    json!({
-        "input": input.display().to_string(),
-        "output": output.display().to_string(),
-        "levels": r.fit.levels,
-        "height": r.target_height,
-        "source_height": r.source_height,
-        "leg_ratio": r.leg_ratio,
-        "contacts": r.contacts,
-        "pinned_frames": r.pinned_frames,
-        "constraints": r.fit.constraints,
-        "initial_max_error_percent": r.fit.initial_max_error_percent,
-        "matched": r.matched,
-        "unmatched_target": r.unmatched_target,
-    })
+    let mut v = r.to_json();
+    if let Some(o) = v.as_object_mut() {
+        o.insert("input".into(), json!(input.display().to_string()));
+        o.insert("output".into(), json!(output.display().to_string()));
+    }
+    v
 }
 
 fn print_report(input: &Path, output: &Path, r: &RetargetReport) {

@@ -159,17 +159,10 @@ fn options(args: &Args) -> Result<TerrainEditOptions, String> {
 /// Warns (before anything is written) where the planted feet's heights
 /// span more than half the character's height.
 fn check_steepness(input: &Path, info: &TerrainEditInfo) -> Result<(), String> {
-    let (lo, hi) = info
-        .contacts
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
-            (lo.min(c.lift), hi.max(c.lift))
-        });
-    if hi - lo > 0.5 * info.height {
+    if let Some(span) = info.steepness_percent() {
         super::warn(format!(
-            "{}: the planted feet's heights span {:.0} % of the character's height; a terrain that steep is more climbing than walking (lower --amplitude)",
+            "{}: the planted feet's heights span {span:.0} % of the character's height; a terrain that steep is more climbing than walking (lower --amplitude)",
             input.display(),
-            100.0 * (hi - lo) / info.height
         ))?;
     }
     Ok(())
@@ -253,21 +246,15 @@ pub(crate) fn run(args: Args) -> Result<(), String> {
 }
 
 fn report_json(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditInfo) -> String {
-    json!({
+    let mut v = json!({
         "input": input.display().to_string(),
         "output": output.display().to_string(),
-        "height": info.height,
-        "ground": info.ground,
-        "contacts": info.contacts.iter().map(|c| json!({
-            "foot": c.foot.name(),
-            "frames": [c.frames.start, c.frames.end],
-            "lift": c.lift,
-            "tilt_degrees": c.tilt_degrees,
-        })).collect::<Vec<_>>(),
-        "doorway_frames": info.doorway_frames,
-        "fit": r,
-    })
-    .to_string()
+    });
+    if let (Some(o), serde_json::Value::Object(edit)) = (v.as_object_mut(), info.to_json()) {
+        o.extend(edit);
+        o.insert("fit".into(), json!(r));
+    }
+    v.to_string()
 }
 
 fn print_report(input: &Path, output: &Path, r: &FitReport, info: &TerrainEditInfo) {

@@ -522,6 +522,29 @@ pub struct RetargetReport {
     pub fit: FitReport,
 }
 
+impl RetargetReport {
+    /// The summary `spacetime retarget --json` (and the Python package's
+    /// report) carries: `height` (the target's), `source_height`,
+    /// `leg_ratio`, `contacts`, `pinned_frames`, the fit's `constraints`,
+    /// `initial_max_error_percent` and `levels`, `matched` and
+    /// `unmatched_target`.
+    #[must_use]
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "levels": self.fit.levels,
+            "height": self.target_height,
+            "source_height": self.source_height,
+            "leg_ratio": self.leg_ratio,
+            "contacts": self.contacts,
+            "pinned_frames": self.pinned_frames,
+            "constraints": self.fit.constraints,
+            "initial_max_error_percent": self.fit.initial_max_error_percent,
+            "matched": self.matched,
+            "unmatched_target": self.unmatched_target,
+        })
+    }
+}
+
 /// Retargets `clip` onto `target`; see the module docs for the method.
 ///
 /// Returns the clip of the target skeleton (the source's frame time; the

@@ -315,6 +315,42 @@ pub struct TerrainEditInfo {
     pub constraints: usize,
 }
 
+impl TerrainEditInfo {
+    /// The edit's part of `spacetime terrain --json` (and of the Python
+    /// package's report): `height`, `ground`, `contacts` (per contact
+    /// `foot`, `frames` `[start, end)`, `lift`, `tilt_degrees`) and
+    /// `doorway_frames`.
+    #[must_use]
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "height": self.height,
+            "ground": self.ground,
+            "contacts": self.contacts.iter().map(|c| serde_json::json!({
+                "foot": c.foot.name(),
+                "frames": [c.frames.start, c.frames.end],
+                "lift": c.lift,
+                "tilt_degrees": c.tilt_degrees,
+            })).collect::<Vec<_>>(),
+            "doorway_frames": self.doorway_frames,
+        })
+    }
+
+    /// How much of the character's height the planted feet's heights
+    /// span, when more than half: a terrain that steep is more climbing
+    /// than walking, which the command line and the Python package warn
+    /// of. `None` for a walk.
+    #[must_use]
+    pub fn steepness_percent(&self) -> Option<f64> {
+        let (lo, hi) = self
+            .contacts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                (lo.min(c.lift), hi.max(c.lift))
+            });
+        (hi - lo > 0.5 * self.height).then(|| 100.0 * (hi - lo) / self.height)
+    }
+}
+
 /// The terrain and doorways of an edit, serialisable for renderers as
 /// `{"terrain": {"x0", "z0", "spacing", "nx", "nz", "heights"},
 /// "doorways": [{"x0", "z0", "x1", "z1", "height"}, …]}`.
