@@ -11,7 +11,7 @@
 //!   "joints", "parents", "points_per_frame", "points", "milliseconds"}`,
 //!   `points` as the editor's own (`frames × points_per_frame × 3`, the
 //!   link origins then their End Sites). The answer is kept per session
-//!   until its revision changes.
+//!   until its revision changes, for the [`CACHED`] sessions asked last.
 
 use std::collections::HashMap;
 use std::sync::{Mutex, OnceLock};
@@ -20,12 +20,20 @@ use serde_json::json;
 use spacetime::editor::{ApiError, Editor, Response};
 use spacetime_robot::{RetargetOptions, RobotMap, RobotModel};
 
-/// The robot and the last answer of each session.
+/// How many sessions' answers are kept (the least recently asked one
+/// goes first), so closed sessions leave nothing behind for long.
+const CACHED: usize = 8;
+
+/// The robot and the last answers: per session its revision, the body and
+/// when it was last asked for.
 pub(crate) struct RobotView {
     model: RobotModel,
     map: RobotMap,
-    cache: Mutex<HashMap<String, (usize, Vec<u8>)>>,
+    cache: Mutex<HashMap<String, Cached>>,
 }
+
+/// A session's revision, the answer's body and when it was last asked for.
+type Cached = (usize, Vec<u8>, std::time::Instant);
 
 static VIEW: OnceLock<RobotView> = OnceLock::new();
 
@@ -83,9 +91,10 @@ fn session_answer(view: &RobotView, editor: &Editor, id: &str) -> Response {
         Ok(c) => c,
         Err(e) => return Response::error(&e),
     };
-    if let Some((rev, body)) = super::serve::lock(&view.cache).get(id)
+    if let Some((rev, body, used)) = super::serve::lock(&view.cache).get_mut(id)
         && *rev == revision
     {
+        *used = std::time::Instant::now();
         return Response {
             status: 200,
             content_type: "application/json",
@@ -146,7 +155,22 @@ fn session_answer(view: &RobotView, editor: &Editor, id: &str) -> Response {
         "milliseconds": start.elapsed().as_secs_f64() * 1e3,
     });
     let body = value.to_string().into_bytes();
-    super::serve::lock(&view.cache).insert(id.to_owned(), (revision, body.clone()));
+    let mut cache = super::serve::lock(&view.cache);
+    cache.insert(
+        id.to_owned(),
+        (revision, body.clone(), std::time::Instant::now()),
+    );
+    while cache.len() > CACHED {
+        let Some(oldest) = cache
+            .iter()
+            .min_by_key(|(_, (_, _, used))| *used)
+            .map(|(k, _)| k.clone())
+        else {
+            break;
+        };
+        cache.remove(&oldest);
+    }
+    drop(cache);
     Response {
         status: 200,
         content_type: "application/json",
