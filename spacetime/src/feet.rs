@@ -26,26 +26,45 @@
 //! 3. **Follow.** Where a contact's points are not held (none stays still:
 //!    the capture slides or spins the whole foot) the foot follows its free
 //!    trajectory: every point gets its free place as a target, with the
-//!    weight the holds leave, `(1 − max s)` times the contact's own eased
-//!    weight.
-//! 4. **Ankle goal.** At each frame with a held point the ankle's world
-//!    position `x` and rotation `R = R_f·exp(φ)` minimise
+//!    weight the holds leave, `(1 − p·max s)` times the contact's own
+//!    eased weight, where `p = 1/(1 + (d/ρ)²)` falls as even the stillest
+//!    held point's free place moves away from its anchor (`d` the least
+//!    such horizontal distance, `ρ` 1.5 times the still radius): a foot
+//!    the capture slides farther than that while planted eases over to
+//!    following the slide instead of being pinned through it and
+//!    catching up in the few frames after the contact.
+//! 4. **Ankle goal.** At each frame with a held point the goal is the
+//!    free foot `(x_f, R_f)` moved horizontally and turned about the
+//!    vertical, `R = Rot_ψ·R_f`, so that its held points come nearest
+//!    their anchors in the horizontal:
 //!
-//!    `Σ_held λ_P |x + R·u_P − a_P|² + ε|x − x_f|² + Σ_axes |R·e − R_f·e|²
-//!     + λ_g Σ_all min(0, y_P − g_P)²`
+//!    `min_{ψ, t} Σ_held λ_P w_P |h(Rot_ψ·p_P + t) − h(a_P)|² +
+//!     Σ_axes |h(Rot_ψ R_f e) − h(R_f e)|²`
 //!
-//!    (`e` the ankle frame's axes scaled by the foot's size, `u_P` the
-//!    point in the ankle's frame at that frame, `a_P` its
-//!    anchor, `(x_f, R_f)` the free ankle pose, `g_P` the point's ground,
-//!    the tip's weight `s` times one less the ball's, since the tip sits
-//!    on the bending toe and only holds the foot once the ball lifts,
-//!    `λ_P = r/(1 − r + 10⁻³)` with `r = s_P / max s`, `ε = 10⁻⁶` and
-//!    `λ_g = 10³`),
-//!    by a few Gauss–Newton steps. One held point fixes its place and
-//!    leaves the foot its free rotation about it (heel strike, a pivot on
-//!    the ball, toe-off on the tip); two or three fix the foot flat; the
-//!    weights change smoothly, so the goal does too as points are picked
-//!    up and let go. No point of the goal's foot is below its ground.
+//!    (`h(·)` the horizontal part, `p_P = x_f + R_f·u_P` the point's free
+//!    place, `u_P` the point in the ankle's frame at that frame, `a_P` its
+//!    anchor, `e` the ankle frame's axes scaled by the foot's size; the
+//!    tip's weight `s` times one less the ball's, since the tip sits on
+//!    the bending toe and only holds the foot once the ball lifts;
+//!    `λ_P = r/(1 − r + 10⁻³)` with `r = s_P / max s`; the *stillness*
+//!    `w_P = 1/(1 + (d_P/w)²)`, `d_P` how far the free point has moved
+//!    horizontally since its anchor's frame and `w` 3 % of the still
+//!    radius), in closed form (a 2-D weighted Procrustes problem). The
+//!    height is the free one, lifted until no point of the foot is below
+//!    its ground (the anchors' own heights do not pull the foot: a point
+//!    the capture sets down a little high or low stays so, and the
+//!    ground alone lifts a foot). So the foot keeps the capture's own pitch and roll —
+//!    heel strike, heel-off and toe-off roll the foot as captured, and the
+//!    heel rises about a planted ball as it did — while its planted
+//!    points keep their places on the ground; the stillness lets the
+//!    point that moves in the capture (the heel at heel-off) give way to
+//!    the one that stays, smoothly, and a foot the capture slides as a
+//!    whole give way to the follow targets of step 3 (on the shared
+//!    clips this rule took the worst slide beyond the capture's from 5.7
+//!    to 3.6 % of the height, the worst pop from 1.6 to 1.1 % and the
+//!    worst depth from 2.0 / 2.9 % (in contact / between) to 0.6 / 0.7 %,
+//!    against holding the foot at 3-D anchors; docs/feet.md); all weights change smoothly, so
+//!    the goal does too as points are picked up and let go.
 //! 5. **Easing into the fit.** The goal is a position and an orientation
 //!    constraint on the ankle (so closed-form limbs still apply), marked
 //!    as a contact, with ease `max s` ([`crate::ik::Constraint::with_ease`]):
@@ -62,7 +81,6 @@ use std::ops::Range;
 use std::sync::Arc;
 
 use glam::{DQuat, DVec3};
-use nalgebra::{Matrix6, Vector6};
 
 use crate::contacts::{FootContacts, FootPointKind};
 use crate::fit::FrameConstraints;
@@ -82,15 +100,17 @@ pub struct HoldOptions {
     pub ground_margin: f64,
     /// Add those ground inequalities at all (on).
     pub keep_above: bool,
-    /// A planted ball or tip is held over the frames of its contact where
-    /// the edit's free trajectory keeps it within this fraction of the
+    /// A planted point is held over the frames of its contact where the
+    /// edit's free trajectory keeps it within this fraction of the
     /// character height of its place at the contact's stillest frame
-    /// (0.015), or where no lower point of the foot (the heel; the heel or
-    /// ball for the tip) is planted: a point that turns about a planted
-    /// one as part of the captured motion (the foot pivoting on its heel,
-    /// the toe on the ball) is let go there and follows the foot the
-    /// other points hold. The heel, and a foot the capture slides as a
-    /// whole, stay held.
+    /// (0.015), or where no other point of the foot is planted and still
+    /// then: a point that turns about another one as part of the captured
+    /// motion (the heel rising about the ball, the ball and tip about a
+    /// planted heel, the tip about the ball) is let go there and follows
+    /// the foot the still points hold; a foot the capture slides as a
+    /// whole stays held until the capture has slid it about 1.5 times
+    /// this far, then eases over to following the capture (the module's
+    /// rule, steps 3 and 4).
     pub still_radius: f64,
     /// Hold planted points at anchors (on). Off, every foot follows its
     /// free trajectory through its contacts (eased in and out the same
@@ -246,6 +266,8 @@ struct Hold {
     kind: usize,
     interval: Range<usize>,
     anchor: DVec3,
+    /// The free point's place at the anchor's frame.
+    free_at: DVec3,
     /// The foot contact (index into [`FootContacts::foot`]) it belongs to.
     contact: Option<usize>,
 }
@@ -363,6 +385,15 @@ impl Goals<'_, '_> {
         Some(x + r * u)
     }
 
+    /// Whether point `kind`'s free place at frame `f` is within the still
+    /// radius of `place`, horizontally.
+    fn within(&self, f: usize, kind: usize, place: DVec3) -> bool {
+        self.point_free(f, kind).is_some_and(|p| {
+            let d = p - place;
+            d.x.hypot(d.z) <= self.foot.still_radius
+        })
+    }
+
     /// The foot contact that holds the interval `r`.
     fn contact_of(&self, r: &Range<usize>) -> Option<usize> {
         self.foot
@@ -378,10 +409,17 @@ impl Goals<'_, '_> {
             (self.foot, self.local, self.ground, self.ease, &self.near);
         // Per kind the strongest hold at f.
         let mut held: [Option<(f64, DVec3)>; 3] = [None; 3];
+        // Per kind how far its free point has moved horizontally since its
+        // anchor's frame.
+        let mut moved = [0.0; 3];
         for h in holds.iter().filter(|h| h.contact == near[f]) {
             let s = hold_weight(&h.interval, f, ease);
             if s > 0.0 && held[h.kind].is_none_or(|(t, _)| s > t) {
                 held[h.kind] = Some((s, h.anchor));
+                moved[h.kind] = self.point_free(f, h.kind).map_or(0.0, |p| {
+                    let d = p - h.free_at;
+                    d.x.hypot(d.z)
+                });
             }
         }
         // The tip is on the toe, which bends: while the ball is held the
@@ -396,7 +434,24 @@ impl Goals<'_, '_> {
         // between one's release and the next's hold) the foot follows its
         // free trajectory, weighted by what the holds leave.
         let in_contact = near[f].map_or(0.0, |c| hold_weight(&foot.contacts.foot[c], f, ease));
-        let follow = in_contact * (1.0 - held_max);
+        // ... and where the held points' free places have all moved far
+        // from their anchors (the capture slides the planted foot), the
+        // foot eases over to following the capture, so it is not pinned
+        // through the slide only to catch up when the contact ends.
+        let moved_least = held
+            .iter()
+            .zip(local[f])
+            .zip(moved)
+            .filter(|((h, u), _)| h.is_some() && u.is_some())
+            .map(|(_, d)| d)
+            .fold(f64::INFINITY, f64::min);
+        let rho = FOLLOW_WIDTH * foot.still_radius;
+        let pinned = if moved_least.is_finite() && rho > 0.0 {
+            1.0 / (1.0 + (moved_least / rho).powi(2))
+        } else {
+            1.0
+        };
+        let follow = in_contact * (1.0 - held_max * pinned);
         let smax = held_max.max(follow);
         if smax <= 0.0 {
             return None;
@@ -408,9 +463,20 @@ impl Goals<'_, '_> {
         };
         let mut targets = [(DVec3::ZERO, DVec3::ZERO, 0.0); 6];
         let mut nt = 0;
-        for (h, u) in held.iter().zip(local[f]) {
+        // A held point whose free place has moved since its anchor's frame
+        // (the heel rising about the ball at heel-off, a foot the capture
+        // slides) weighs less, so the stiller point carries the foot and
+        // the other is let go smoothly, and a foot the capture slides as a
+        // whole eases over to following it.
+        let width = STILLNESS_WIDTH * foot.still_radius;
+        for ((h, u), d) in held.iter().zip(local[f]).zip(moved) {
             if let (Some((s, a)), Some(u)) = (*h, u) {
-                targets[nt] = (u, a, lambda(s));
+                let still = if width > 0.0 {
+                    1.0 / (1.0 + (d / width).powi(2))
+                } else {
+                    1.0
+                };
+                targets[nt] = (u, a, lambda(s) * still);
                 nt += 1;
             }
         }
@@ -432,7 +498,7 @@ impl Goals<'_, '_> {
         // (the ground term would move the frames the input has below its
         // percentile ground).
         let (position, orientation) = if foot.anchor {
-            solve_ankle(x_f, r_f, &targets[..nt], &all[..na], ground)
+            place_foot(x_f, r_f, &targets[..nt], &all[..na], ground)
         } else {
             procrustes(x_f, r_f, &targets[..nt], &all[..na])
         };
@@ -446,12 +512,23 @@ impl Goals<'_, '_> {
 
     /// Per foot point and contact interval, the frames it is held (around
     /// its stillest frame, while the free point stays near its stillest
-    /// place or nothing it could turn about is planted) and that frame:
+    /// place or no other point of the foot is planted and still) and that
+    /// frame:
     /// `(kind, frames, stillest)`.
     fn hold_intervals(&self) -> Vec<(usize, Range<usize>, usize)> {
         let (foot, n) = (self.foot, self.local.len());
         let point_free = |f: usize, kind: usize| self.point_free(f, kind);
-        let mut pending: Vec<(usize, Range<usize>, usize)> = Vec::new();
+        // Per point and interval: its stillest frame `a`, its place there
+        // and the frames around `a` over which the free point stays within
+        // the still radius of that place (its *still* frames).
+        struct Still {
+            kind: usize,
+            interval: Range<usize>,
+            a: usize,
+            place: DVec3,
+            still: Range<usize>,
+        }
+        let mut stills: Vec<Still> = Vec::new();
         for pc in foot.contacts.points.iter().filter(|_| foot.anchor) {
             let kind = pc.kind as usize;
             if foot.points[kind].is_none() {
@@ -473,27 +550,44 @@ impl Goals<'_, '_> {
                     .clone()
                     .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
                     .unwrap_or(r.start);
-                // Held only while the free point stays near its stillest place
-                // or nothing it could turn about is planted.
-                let Some(pa) = point_free(a, kind) else {
+                let Some(place) = point_free(a, kind) else {
                     continue;
                 };
-                // Only a ball or tip turning about a lower point of the foot
-                // that is planted then (the heel, or the ball for the tip) is
-                // let go: a foot the capture slides as a whole stays held.
-                let pivot_about = |f: usize| {
-                    foot.contacts
-                        .points
-                        .iter()
-                        .any(|q| (q.kind as usize) < kind && q.is_planted(f))
-                };
-                let near = |f: usize| {
-                    !pivot_about(f)
-                        || point_free(f, kind).is_some_and(|p| {
-                            let d = p - pa;
-                            d.x.hypot(d.z) <= foot.still_radius
-                        })
-                };
+                let within = |f: usize| self.within(f, kind, place);
+                let mut lo = a;
+                while lo > r.start && within(lo - 1) {
+                    lo -= 1;
+                }
+                let mut hi = a + 1;
+                while hi < r.end && within(hi) {
+                    hi += 1;
+                }
+                stills.push(Still {
+                    kind,
+                    interval: r,
+                    a,
+                    place,
+                    still: lo..hi,
+                });
+            }
+        }
+        // A point is held over its still frames, and beyond them as long as
+        // no other point of the foot is planted and still then: a point
+        // that turns about another one as part of the captured motion (the
+        // heel rising about a ball the foot pivots on, the ball and tip
+        // turning about a planted heel, the tip about the ball) is let go
+        // there and follows the foot the still points hold, whichever point
+        // that is; a foot the capture slides as a whole stays held.
+        let other_still = |kind: usize, f: usize| {
+            stills
+                .iter()
+                .any(|s| s.kind != kind && s.still.contains(&f))
+        };
+        stills
+            .iter()
+            .map(|s| {
+                let near = |f: usize| self.within(f, s.kind, s.place) || !other_still(s.kind, f);
+                let (r, a) = (&s.interval, s.a);
                 let mut lo = a;
                 while lo > r.start && near(lo - 1) {
                     lo -= 1;
@@ -502,10 +596,9 @@ impl Goals<'_, '_> {
                 while hi < r.end && near(hi) {
                     hi += 1;
                 }
-                pending.push((kind, lo..hi, a));
-            }
-        }
-        pending
+                (s.kind, lo..hi, a)
+            })
+            .collect()
     }
 
     /// Anchors, in the order the holds begin: each point at the stillest
@@ -532,10 +625,12 @@ impl Goals<'_, '_> {
                     + foot.clearance[kind] * (foot.clearance_scale)(a),
             );
             let contact = self.contact_of(&interval);
+            let free_at = self.point_free(a, kind).unwrap_or(anchor);
             holds.push(Hold {
                 kind,
                 interval,
                 anchor,
+                free_at,
                 contact,
             });
         }
@@ -548,131 +643,16 @@ impl Goals<'_, '_> {
 /// comes from it; any more weight would turn the foot towards `x_f`).
 const POSITION_PRIOR: f64 = 1e-6;
 
-/// The ankle pose of step 4 of the module's rule.
-///
-/// Without the ground term the minimiser is a weighted Procrustes
-/// problem, solved in closed form: with the held points and the position
-/// prior `(u = 0, x_f, 1)` as weighted pairs `(u_i, a_i, w_i)`, their
-/// weighted centroids `ū`, `ā`, and
-/// `M = Σ w_i (a_i − ā)(u_i − ū)ᵀ + Σ_axes (R_f e) eᵀ`, the rotation is
-/// `R = U·diag(1, 1, det UVᵀ)·Vᵀ` for `M = UΣVᵀ` and `x = ā − R·ū`. Where
-/// that leaves a foot point below its ground, damped Gauss–Newton steps
-/// on `(x, φ)`, `R ← R·exp(φ)`, each kept only if it lowers the whole
-/// objective, lift it.
-fn solve_ankle(
-    x_f: DVec3,
-    r_f: DQuat,
-    targets: &[(DVec3, DVec3, f64)],
-    all: &[(DVec3, f64)],
-    ground: &Ground,
-) -> (DVec3, DQuat) {
-    const GROUND_WEIGHT: f64 = 1e3;
-    let (mut x, mut r) = procrustes(x_f, r_f, targets, all);
-    let below = |x: DVec3, r: DQuat, u: DVec3, clearance: f64| {
-        let p = x + r * u;
-        (p.y - (ground.height(p.x, p.z) + clearance)).min(0.0)
-    };
-    if all.iter().all(|(u, c)| below(x, r, *u, *c) >= 0.0) {
-        return (x, r);
-    }
-    // Lengths in units of the foot's size, so the damping is unit-free.
-    let scale = all
-        .iter()
-        .map(|(u, _)| u.length())
-        .fold(0.0, f64::max)
-        .max(1e-9);
-    let cost = |x: DVec3, r: DQuat| {
-        let mut c = POSITION_PRIOR * (x - x_f).length_squared();
-        for (u, a, l) in targets {
-            c += l * (x + r * *u - *a).length_squared();
-        }
-        for e in prior_axes(all) {
-            c += (r * e - r_f * e).length_squared();
-        }
-        for (u, clearance) in all {
-            c += GROUND_WEIGHT * below(x, r, *u, *clearance).powi(2);
-        }
-        c / (scale * scale)
-    };
-    let mut best = cost(x, r);
-    let mut damping = 1e-6;
-    for _ in 0..12 {
-        let mut jtj = Matrix6::<f64>::zeros();
-        let mut jtr = Vector6::<f64>::zeros();
-        let mut add = |jx: [DVec3; 3], jp: [DVec3; 3], res: DVec3, w: f64| {
-            // Rows: the 3 components of `res`; columns x (3) then φ (3).
-            for c in 0..3 {
-                let row = |v: DVec3| v.to_array()[c];
-                let jrow = [
-                    row(jx[0]),
-                    row(jx[1]),
-                    row(jx[2]),
-                    row(jp[0]),
-                    row(jp[1]),
-                    row(jp[2]),
-                ];
-                let rr = row(res);
-                for i in 0..6 {
-                    jtr[i] += w * jrow[i] * rr;
-                    for j in 0..6 {
-                        jtj[(i, j)] += w * jrow[i] * jrow[j];
-                    }
-                }
-            }
-        };
-        let eye = [DVec3::X, DVec3::Y, DVec3::Z];
-        let zero = [DVec3::ZERO; 3];
-        // d(R·exp(δ)·u)/dδ_i = R·(e_i × u).
-        let dr = |u: DVec3| eye.map(|e| r * e.cross(u) / scale);
-        let ex = eye.map(|e| e / scale);
-        for (u, a, l) in targets {
-            add(ex, dr(*u), (x + r * *u - *a) / scale, *l);
-        }
-        add(ex, zero, (x - x_f) / scale, POSITION_PRIOR);
-        for e in prior_axes(all) {
-            add(zero, dr(e), (r * e - r_f * e) / scale, 1.0);
-        }
-        for (u, clearance) in all {
-            let b = below(x, r, *u, *clearance);
-            if b < 0.0 {
-                let pick = |v: [DVec3; 3]| v.map(|c| DVec3::new(0.0, c.y, 0.0));
-                add(
-                    pick(ex),
-                    pick(dr(*u)),
-                    DVec3::new(0.0, b / scale, 0.0),
-                    GROUND_WEIGHT,
-                );
-            }
-        }
-        let mut accepted = false;
-        for _ in 0..6 {
-            let mut a = jtj;
-            for i in 0..6 {
-                a[(i, i)] += damping * (1.0 + jtj[(i, i)]);
-            }
-            let Some(step) = a.cholesky().map(|c| c.solve(&(-jtr))) else {
-                damping *= 10.0;
-                continue;
-            };
-            let xn = x + DVec3::new(step[0], step[1], step[2]);
-            let rn =
-                (r * DQuat::from_scaled_axis(DVec3::new(step[3], step[4], step[5]))).normalize();
-            let cn = cost(xn, rn);
-            if cn.is_finite() && cn < best {
-                let small = step.norm() < 1e-10 * scale;
-                (x, r, best) = (xn, rn, cn);
-                damping = (damping * 0.3).max(1e-9);
-                accepted = !small;
-                break;
-            }
-            damping *= 10.0;
-        }
-        if !accepted {
-            break;
-        }
-    }
-    (x, r)
-}
+/// A held point's weight is divided by `1 + (d/w)²`, `d` the horizontal
+/// distance its free place has moved since its anchor's frame and `w`
+/// this fraction of the still radius ([`HoldOptions::still_radius`]).
+const STILLNESS_WIDTH: f64 = 0.03;
+
+/// The follow targets' weight is `(1 − max s·p)` times the contact's,
+/// `p = 1/(1 + (d_min/ρ)²)`, `d_min` the least horizontal distance any
+/// held point's free place has moved since its anchor's frame and `ρ`
+/// this multiple of the still radius ([`HoldOptions::still_radius`]).
+const FOLLOW_WIDTH: f64 = 1.5;
 
 /// The rotation prior's points: the ankle frame's axes scaled by the
 /// foot's size (its farthest point), so `Σ |R·e − R_f·e|²` pulls every
@@ -687,8 +667,76 @@ fn prior_axes(all: &[(DVec3, f64)]) -> [DVec3; 3] {
     [DVec3::X * size, DVec3::Y * size, DVec3::Z * size]
 }
 
-/// The closed-form minimiser of step 4 without its ground term (see
-/// [`solve_ankle`]).
+/// The ankle pose of step 4 of the module's rule: the free foot moved
+/// horizontally and turned about the vertical so that its held points
+/// come nearest their anchors, then lifted until no point of the foot is
+/// below its ground.
+///
+/// With the held points' free places `p_i = x_f + R_f·u_i`, their anchors
+/// `a_i` and weights `λ_i` (and the position prior as the pair `(x_f,
+/// x_f, ε)`), writing `h(·)` for the horizontal part, `P̄`, `Ā` for the
+/// weighted centroids of `h(p_i)`, `h(a_i)` and `P_i = h(p_i) − P̄`,
+/// `A_i = h(a_i) − Ā`, the turn `ψ` about the vertical minimises
+/// `Σ λ_i |Rot_ψ P_i − A_i|² + Σ_axes |h(Rot_ψ R_f e) − h(R_f e)|²`,
+/// in closed form
+/// `ψ = atan2(Σ λ_i (P_i,z A_i,x − P_i,x A_i,z), Σ λ_i P_i·A_i + 2 s²)`
+/// (`s` the foot's size, the axes' prior of the module's rule);
+/// then `R = Rot_ψ·R_f` and `h(x) = Rot_ψ(h(x_f) − P̄) + Ā`. The height is
+/// the free one, raised by the most any point of the foot is below its
+/// ground (its ground's height under it plus its clearance). The foot
+/// keeps the free trajectory's pitch and roll, so the captured roll of
+/// the foot (heel strike, heel-off, toe-off) stays, and held points stay
+/// where they were put in the horizontal.
+fn place_foot(
+    x_f: DVec3,
+    r_f: DQuat,
+    targets: &[(DVec3, DVec3, f64)],
+    all: &[(DVec3, f64)],
+    ground: &Ground,
+) -> (DVec3, DQuat) {
+    let size = all
+        .iter()
+        .map(|(u, _)| u.length())
+        .fold(0.0, f64::max)
+        .max(1e-9);
+    let h = |v: DVec3| DVec3::new(v.x, 0.0, v.z);
+    let mut w = POSITION_PRIOR;
+    let (mut pc, mut ac) = (h(x_f) * POSITION_PRIOR, h(x_f) * POSITION_PRIOR);
+    for (u, a, l) in targets {
+        w += l;
+        pc += h(x_f + r_f * *u) * *l;
+        ac += h(*a) * *l;
+    }
+    let (pc, ac) = (pc / w, ac / w);
+    let (mut sc, mut ss) = (2.0 * size * size, 0.0);
+    for (u, a, l) in targets {
+        let p = h(x_f + r_f * *u) - pc;
+        let q = h(*a) - ac;
+        sc += l * (p.x * q.x + p.z * q.z);
+        ss += l * (p.z * q.x - p.x * q.z);
+    }
+    let turn = DQuat::from_rotation_y(ss.atan2(sc));
+    let r = (turn * r_f).normalize();
+    let mut x = turn * (h(x_f) - pc) + ac;
+    x.y = x_f.y;
+    // Onto the ground.
+    let lift = all
+        .iter()
+        .map(|(u, c)| {
+            let p = x + r * *u;
+            ground.height(p.x, p.z) + c - p.y
+        })
+        .fold(0.0, f64::max);
+    x.y += lift;
+    (x, r)
+}
+
+/// The foot without anchors ([`HoldOptions::anchor`] off): the weighted
+/// Procrustes fit of the targets, in closed form. With the targets and
+/// the position prior `(u = 0, x_f, ε)` as weighted pairs `(u_i, a_i,
+/// w_i)`, their weighted centroids `ū`, `ā`, and `M = Σ w_i (a_i −
+/// ā)(u_i − ū)ᵀ + Σ_axes (R_f e) eᵀ`, the rotation is `R = U·diag(1, 1,
+/// det UVᵀ)·Vᵀ` for `M = UΣVᵀ` and `x = ā − R·ū`.
 fn procrustes(
     x_f: DVec3,
     r_f: DQuat,
@@ -1272,9 +1320,12 @@ mod tests {
                 assert!(p.y >= cl - 1e-3, "frame {} point {k}: {}", g.frame, p.y);
             }
         }
+        // (The capture slides this foot 0.01 per frame: as the ball eases
+        // out its anchor hands the foot over to the sliding free place,
+        // within a few frames.)
         for w in goals.windows(3) {
             let acc = w[0].position - 2.0 * w[1].position + w[2].position;
-            assert!(acc.length() < 0.01, "frame {}: {acc}", w[1].frame);
+            assert!(acc.length() < 0.04, "frame {}: {acc}", w[1].frame);
         }
     }
 
@@ -1282,17 +1333,16 @@ mod tests {
     fn one_point_leaves_the_free_rotation() {
         let n = 20;
         let (local, _) = sliding_foot(n);
-        // The heel rises (toes down about x) while the ball is held.
+        // The heel rises (toes down about x) about the ball, which the
+        // free trajectory slides along z while the ball is held.
         let free = |f: usize| {
-            (
-                DVec3::new(0.0, 0.08, 0.0),
-                DQuat::from_rotation_x(0.03 * f as f64),
-            )
+            let r = DQuat::from_rotation_x(0.03 * f as f64);
+            let ball = DVec3::new(0.0, 0.02, 0.01 * f as f64);
+            (ball - r * DVec3::new(0.0, -0.06, 0.15), r)
         };
         let c = contacts(vec![], vec![0..20]);
         // (The tip's ground is out of the way: rolling toes-down about the
-        // ball would push it into the floor, and the ground term would
-        // turn the foot back.)
+        // ball would push it into the floor, and the foot would be lifted.)
         let foot = FootInput {
             clearance: [0.08, 0.02, -1.0],
             ..foot_input(&c, &free)

@@ -175,13 +175,13 @@ fn one_frame_pops_at_contact_boundaries() {
     for clip in ["bandai2_walk_normal_001", "accad_f1_B09_walk_turn_left90"] {
         for edit in ["retarget", "terrain", "morph"] {
             let m = one(all, clip, edit);
-            assert!(pop(m) < 1.0, "{clip} {edit}: {}", m.report.summary_line());
+            assert!(pop(m) < 0.7, "{clip} {edit}: {}", m.report.summary_line());
         }
     }
     // Every walk, every one of the three edits (an `edit`'s largest pop is
     // at the dragged hand, where the file's own constraint starts and
     // ends).
-    assert_worst_pop_below(all, |m| walking(&m.clip), 1.7);
+    assert_worst_pop_below(all, |m| walking(&m.clip), 1.2);
 }
 
 /// The largest pop of the retarget, terrain and morph edits `keep`
@@ -220,9 +220,9 @@ fn a_capture_glitch_does_not_pop_the_edit() {
         ("cmu_mb_01_03", "morph"),
     ] {
         let m = one(all, clip, edit);
-        assert!(pop(m) < 1.6, "{clip} {edit}: {}", m.report.summary_line());
+        assert!(pop(m) < 1.2, "{clip} {edit}: {}", m.report.summary_line());
     }
-    assert_worst_pop_below(all, |_| true, 1.7);
+    assert_worst_pop_below(all, |_| true, 1.2);
 }
 
 /// The ball pivot of `cmu_max_131_01` (frames 230–300 turn about 100° on
@@ -251,13 +251,13 @@ fn toe_pivots_and_toe_first_landings() {
     // 0.5 % of the height beyond the capture's own (the aim), but
     // for the stylised start-walk-stop of subject 131, whose captured feet
     // slide and spin while planted (the still parts are held, the rest
-    // followed; 4.4 % left there, see docs/feet.md).
+    // followed; 1.4 % left there, see docs/feet.md).
     for m in all
         .iter()
         .filter(|m| walking(&m.clip) && (m.edit == "retarget" || m.edit == "terrain"))
     {
         let bound = if m.clip.starts_with("cmu_max_131_01") {
-            4.5
+            1.5
         } else {
             0.5
         };
@@ -280,7 +280,7 @@ fn toes_stay_out_of_the_ground() {
     for m in all.iter().filter(|m| walking(&m.clip) && m.edit != "edit") {
         let (c, b) = (depth_in_contact(m), depth_between(m));
         assert!(
-            c < 1.5 && b < 1.5,
+            c < 0.7 && b < 0.7,
             "{} {}: {}",
             m.clip,
             m.edit,
@@ -292,12 +292,12 @@ fn toes_stay_out_of_the_ground() {
 /// The morph held the ankle through the whole contact, so the toe slid
 /// through heel-off (2.3 % on `accad_f1_C05_walk_to_run`), with periodic
 /// pops where the hold ended. Now each point is held through its own
-/// contact and the heel rises: no pop above 1.6 % on any walk.
+/// contact and the heel rises: no pop above 1.2 % on any walk.
 #[test]
 fn morph_lets_the_heel_rise() {
     let Some(all) = measured() else { return };
     for m in all.iter().filter(|m| walking(&m.clip) && m.edit == "morph") {
-        assert!(pop(m) < 1.6, "{}: {}", m.clip, m.report.summary_line());
+        assert!(pop(m) < 1.2, "{}: {}", m.clip, m.report.summary_line());
     }
     let m = one(all, "accad_f1_C05_walk_to_run", "morph");
     let heel = m

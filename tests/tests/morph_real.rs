@@ -24,6 +24,15 @@ fn flat(v: DVec3) -> DVec3 {
     DVec3::new(v.x, 0.0, v.z)
 }
 
+/// The largest horizontal distance of `points` from their mean.
+fn horizontal_spread(points: &[DVec3]) -> f64 {
+    let mean = points.iter().copied().sum::<DVec3>() / points.len() as f64;
+    points
+        .iter()
+        .map(|p| flat(*p - mean).length())
+        .fold(0.0, f64::max)
+}
+
 /// Morphs `name` by `curve` on the legs, writes and re-reads it, and checks
 /// stride, heel heights, sliding and bone lengths. Returns the worst
 /// (stride %, height %, slide %).
@@ -77,8 +86,14 @@ fn check(name: &str, keys: &str) -> Option<(f64, f64, f64)> {
             let mean = outs.iter().copied().sum::<DVec3>() / len;
             let mid = (r.start + r.end - 1) / 2;
             let s = curve.at(mid as f64);
-            // Planted: no sliding over the contact.
-            let slide = outs.iter().map(|p| p.distance(mean)).fold(0.0, f64::max) / h * 100.0;
+            // Planted: no sliding over the contact beyond the capture's own
+            // (scaled): the horizontal spread about the mean place, as the
+            // quality report measures slide. (The heel may rise where the
+            // capture's does, rolling onto the ball before the contact
+            // ends; its height is checked below.)
+            let ins: Vec<DVec3> = r.clone().map(|f| ankle_world(&clip, ankle, f)).collect();
+            let slide =
+                horizontal_spread(&outs) / h * 100.0 - s * horizontal_spread(&ins) / h * 100.0;
             // At the target height: the original height above the floor, scaled.
             let dh = (mean.y - (floor + s * (orig.y - floor))).abs() / h * 100.0;
             assert!(
@@ -225,8 +240,11 @@ fn check_all(name: &str, keys: &str) {
         let ankle = contacts.foot(foot).heel_joint;
         for r in &contacts.foot(foot).heel {
             let outs: Vec<DVec3> = r.clone().map(|f| ankle_world(&back, ankle, f)).collect();
-            let mean = outs.iter().copied().sum::<DVec3>() / r.len() as f64;
-            let slide = outs.iter().map(|p| p.distance(mean)).fold(0.0, f64::max) / h * 100.0;
+            let ins: Vec<DVec3> = r.clone().map(|f| ankle_world(&clip, ankle, f)).collect();
+            let scale = curve.at(((r.start + r.end - 1) / 2) as f64);
+            // Beyond the capture's own horizontal spread, scaled (see
+            // `check`).
+            let slide = (horizontal_spread(&outs) - scale * horizontal_spread(&ins)) / h * 100.0;
             assert!(
                 slide < 1.0,
                 "{name} {} heel {r:?}: slides {slide:.3} %",
