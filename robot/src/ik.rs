@@ -179,6 +179,12 @@ impl Solver {
         self.options.max_iterations = n;
     }
 
+    /// Sets the weight of the joints' pull to the reference
+    /// ([`IkOptions::joint_prior`]).
+    pub fn set_joint_prior(&mut self, mu: f64) {
+        self.options.joint_prior = mu;
+    }
+
     /// The objective at `pose` (frames computed into `self.frames`).
     fn cost(
         &mut self,

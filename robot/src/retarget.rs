@@ -35,7 +35,20 @@
 //!    composed, `M_{k+1} = M_k ⊕ D̃`, so the trajectory is smooth by
 //!    construction. `M_0` is the robot in its zero configuration carried
 //!    by the pelvis goal.
-//! 5. **Limits.** Every joint is clamped into its position limits, then
+//! 5. **The legs' finish.** Each frame's leg joints are solved once more
+//!    for the foot holds and the ground alone, from the fitted motion and
+//!    pulled towards it with the weight
+//!    [`RetargetOptions::finish_joint_prior`] per joint (0.5, against 10⁻³
+//!    in the levels' solves); the corrections are fitted with knots
+//!    [`RetargetOptions::finish_seconds`] apart, and where a foot is held
+//!    the exact correction is blended in by how far it is held. The
+//!    stronger pull keeps the per-frame corrections continuous: a leg
+//!    that may meet its holds several ways (a toe held, the heel let go)
+//!    otherwise jumped between them from one frame to the next (a knee
+//!    by 0.33 rad in one frame at 120 fps), which the velocity limits then
+//!    cut into a lag of the held foot (7.3 cm of slide on a 30 fps walk
+//!    resampled to 120 fps; 1.1 cm now).
+//! 6. **Limits.** Every joint is clamped into its position limits, then
 //!    its per-frame change limited to `velocity · Δt` by a forward and a
 //!    backward pass (which keeps it inside the position limits), so no
 //!    output frame exceeds a URDF limit.
@@ -77,6 +90,10 @@ pub struct RetargetOptions {
     /// Knot spacing of the legs' finish, seconds (1/15: two frames at
     /// 30 fps, eight at 120).
     pub finish_seconds: f64,
+    /// The weight of each leg joint's pull to the fitted motion in the
+    /// legs' finish (0.5; the solver's own [`IkOptions::joint_prior`] in
+    /// the levels).
+    pub finish_joint_prior: f64,
     /// The per-frame solver (its iteration cap applies to the first
     /// level and the per-frame baseline).
     pub ik: IkOptions,
@@ -98,6 +115,7 @@ impl Default for RetargetOptions {
             ease_seconds: 0.1,
             crouch: 0.03,
             finish_seconds: 1.0 / 15.0,
+            finish_joint_prior: 0.5,
             ik: IkOptions::default(),
             later_iterations: 4,
             humanoid: None,
@@ -159,6 +177,12 @@ impl RetargetOptions {
                 && self.finish_seconds > 0.0
                 && self.finish_seconds <= 60.0,
             "in (0, 60]",
+        )?;
+        check(
+            "finish joint prior",
+            self.finish_joint_prior,
+            self.finish_joint_prior.is_finite() && (0.0..=1e6).contains(&self.finish_joint_prior),
+            "in [0, 1e6]",
         )
     }
 }
@@ -879,7 +903,8 @@ impl Fit {
         Ok(())
     }
 
-    /// The legs' finish (step 5 of the module docs).
+    /// The legs' finish (step 5 of the module docs; the solver's joint
+    /// prior set to [`RetargetOptions::finish_joint_prior`]).
     fn finish(
         &mut self,
         model: &RobotModel,
@@ -978,6 +1003,7 @@ pub fn retarget(
     // speed the velocity pass then cut, lagging a swing foot into the
     // ground.
     let finish_spacing = (options.finish_seconds * problem.fps).max(1.0);
+    fit.solver.set_joint_prior(options.finish_joint_prior);
     fit.finish(model, map, &problem, &mut motion, finish_spacing)?;
     levels.push((finish_spacing, held_error(model, &problem, &motion)));
     let velocity_limited = apply_limits(model, &mut motion, problem.fps);

@@ -367,12 +367,13 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
     (slide, below, float)
 }
 
-/// Two 120 fps CMU clips are held to looser bounds than the aims, and
+/// One 120 fps CMU clip is held to looser bounds than the aims, and
 /// docs/robot.md says why: the stylised start-walk-stop of subject 131
-/// (feet that slide and spin while planted) and `cmu_mb_02_01_walk`, where
-/// a flat foot still slides 2.4 cm and a toe at toe-off dips 2.2 cm.
+/// (feet that slide and spin while planted; a toe dips 2.0 cm).
+/// (`cmu_mb_02_01_walk` was one too, with a flat foot sliding 2.4 cm,
+/// until the legs' finish pulled its corrections to the fitted motion.)
 fn exception(clip: &str) -> bool {
-    clip.starts_with("cmu_max_131_01") || clip.starts_with("cmu_mb_02_01")
+    clip.starts_with("cmu_max_131_01")
 }
 
 #[test]
@@ -388,9 +389,9 @@ fn planted_feet_stay_on_the_ground_and_still() {
             m.clip
         );
         let (slide_max, below_max) = if exception(&m.clip) {
-            (3.0, 3.5)
+            (1.0, 2.5)
         } else {
-            (1.0, 2.0)
+            (0.8, 1.7)
         };
         assert!(
             slide < slide_max,
@@ -431,9 +432,9 @@ fn the_fit_is_smoother_than_per_frame_ik_on_every_walk() {
             m.clip,
             fit / pf
         );
-        let bound = if exception(&m.clip) { 0.7 } else { 0.65 };
+        // The aim: at most half the per-frame baseline's.
         assert!(
-            fit < bound * pf,
+            fit < 0.5 * pf,
             "{}: p99 {fit:.0} vs per-frame {pf:.0}",
             m.clip
         );
@@ -799,9 +800,13 @@ fn every_other_clip_keeps_the_robot_in_its_limits_and_on_its_feet() {
         );
         // The ladder's footholds are rungs above the floor, which the
         // holds put on the ground: not a clip this retarget is for yet.
-        let slide_max = if clip.contains("ladder") { 25.0 } else { 5.0 };
+        let (slide_max, float_max) = if clip.contains("ladder") {
+            (15.0, 2.0)
+        } else {
+            (3.0, 1.0)
+        };
         assert!(
-            slide < slide_max && below < 6.0 && float < 1.0,
+            slide < slide_max && below < 2.5 && float < float_max,
             "{clip}: {slide:.2} / {below:.2} / {float:.2} cm"
         );
     }
@@ -831,6 +836,7 @@ fn a_120_fps_walk_is_fitted_like_its_30_fps_self() {
         let source = read_bvh_file(&path).unwrap().clip;
         let mut depth = Vec::new();
         let mut jitter = Vec::new();
+        let mut slide = Vec::new();
         for fps in [30.0, 120.0] {
             let csv = dir.join(format!("{name}.{fps}.csv"));
             let s = Command::new(&b)
@@ -849,12 +855,23 @@ fn a_120_fps_walk_is_fitted_like_its_30_fps_self() {
                 per_frame: csv.clone(),
                 source: source.resample(fps).unwrap(),
             };
-            depth.push(feet(&m, &u, &csv).1);
+            let (sl, below, _) = feet(&m, &u, &csv);
+            depth.push(below);
+            slide.push(sl);
             jitter.push(jitter_p99(&csv, fps));
         }
         eprintln!(
-            "{name}: below ground {:.2} cm at 30 fps, {:.2} cm at 120; jitter p99 {:.0} / {:.0} rad/s²",
-            depth[0], depth[1], jitter[0], jitter[1]
+            "{name}: below ground {:.2} cm at 30 fps, {:.2} cm at 120; jitter p99 {:.0} / {:.0} rad/s²; flat-foot slide {:.2} / {:.2} cm",
+            depth[0], depth[1], jitter[0], jitter[1], slide[0], slide[1]
+        );
+        // A knee that jumped between two ways of meeting the holds, cut by
+        // the velocity limits into a lag of the held foot, made B09 at
+        // 120 fps slide 7.3 cm (1.0 at 30 fps).
+        assert!(
+            slide[1] < slide[0] + 0.5,
+            "{name}: a flat foot slides {:.2} cm at 120 fps against {:.2} at 30",
+            slide[1],
+            slide[0]
         );
         assert!(
             depth[1] < depth[0] + 1.0,
