@@ -36,7 +36,8 @@
 //!    construction. `M_0` is the robot in its zero configuration carried
 //!    by the pelvis goal.
 //! 5. **The legs' finish.** Each frame's leg joints are solved once more
-//!    for the foot holds and the ground alone, from the fitted motion and
+//!    for the foot holds, the ground and (at half its weight) the
+//!    contact's turn of the foot, from the fitted motion and
 //!    pulled towards it with the weight
 //!    [`RetargetOptions::finish_joint_prior`] per joint (0.5, against 10⁻³
 //!    in the levels' solves); the corrections are fitted with knots
@@ -803,6 +804,10 @@ fn into_motion(model: &RobotModel, fps: f64, poses: Vec<RobotPose>) -> RobotMoti
     }
 }
 
+/// The share of a contact's foot-turn goal's weight the legs' finish
+/// keeps (module docs, step 5).
+const FINISH_TURN_SHARE: f64 = 0.5;
+
 /// The fit's solver and memory.
 struct Fit {
     solver: Solver,
@@ -921,12 +926,26 @@ impl Fit {
         for (f, (m, goals)) in motion.iter().zip(&problem.goals).enumerate() {
             // The holds and the ground only: a swing foot keeps the fit's
             // smooth path (the human ankle's own noise is not brought back).
+            // And the contact's turn of the foot (the human foot's pitch at
+            // the anchor's heading) at a share of its weight: a foot held at
+            // one point is otherwise free to roll about it, and the held
+            // point slides as the leg takes up the roll.
             self.foot_goals.clear();
             self.foot_goals.extend(
                 goals
                     .iter()
                     .filter(|g| map.legs.iter().any(|l| l.lower == g.link))
-                    .filter(|g| g.floor.is_some() || g.hold),
+                    .filter_map(|g| {
+                        if g.floor.is_some() || g.hold {
+                            Some(*g)
+                        } else if g.position.is_none() {
+                            let mut g = *g;
+                            g.rotation = g.rotation.map(|(r, w)| (r, FINISH_TURN_SHARE * w));
+                            Some(g)
+                        } else {
+                            None
+                        }
+                    }),
             );
             self.answer.base = m.base;
             self.answer.q.clone_from(&m.q);
