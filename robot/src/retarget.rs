@@ -42,7 +42,9 @@
 //!    [`RetargetOptions::finish_joint_prior`] per joint (0.5, against 10⁻³
 //!    in the levels' solves); the corrections are fitted with knots
 //!    [`RetargetOptions::finish_seconds`] apart, and where a foot is held
-//!    the exact correction is blended in by how far it is held. The
+//!    the exact correction is blended in by how far it is held, and where
+//!    the fitted one leaves a foot point below the ground the exact one
+//!    takes over (half of it on the frames either side). The
 //!    stronger pull keeps the per-frame corrections continuous: a leg
 //!    that may meet its holds several ways (a toe held, the heel let go)
 //!    otherwise jumped between them from one frame to the next (a knee
@@ -808,6 +810,11 @@ fn into_motion(model: &RobotModel, fps: f64, poses: Vec<RobotPose>) -> RobotMoti
 /// keeps (module docs, step 5).
 const FINISH_TURN_SHARE: f64 = 0.5;
 
+/// How far below the ground a foot point of the fitted correction may be
+/// before the legs' finish hands its leg to the exact correction, metres
+/// (0.1 mm).
+const BELOW_TOLERANCE: f64 = 1e-4;
+
 /// The fit's solver and memory.
 struct Fit {
     solver: Solver,
@@ -818,6 +825,12 @@ struct Fit {
     eval: Vec<f64>,
     scratch: FitScratch,
     foot_goals: Vec<Goal>,
+    /// The legs' finish: world frames of one pose, a trial pose and per
+    /// frame and leg whether the fitted correction leaves a foot point
+    /// below the ground.
+    frames: Vec<Frame>,
+    trial: RobotPose,
+    below: Vec<[bool; 2]>,
 }
 
 impl Fit {
@@ -835,6 +848,12 @@ impl Fit {
             eval: vec![0.0; n * dim],
             scratch: FitScratch::new(),
             foot_goals: Vec::new(),
+            frames: Vec::new(),
+            trial: RobotPose {
+                base: Frame::IDENTITY,
+                q: model.neutral(),
+            },
+            below: Vec::with_capacity(n),
         }
     }
 
@@ -963,10 +982,46 @@ impl Fit {
                 (0..2).find(|&k| free[6 + j] && model.joints_to(map.legs[k].lower).contains(&j))
             })
             .collect();
+        // Where the fitted correction leaves a point of a foot below the
+        // ground, that leg takes the exact correction, eased over a frame
+        // on each side (half of it there).
+        self.below.clear();
+        self.below.resize(n, [false; 2]);
+        for (f, pose) in motion.iter().enumerate() {
+            self.trial.base = pose.base;
+            self.trial.q.clone_from(&pose.q);
+            for (j, q) in self.trial.q.iter_mut().enumerate() {
+                let (smooth, exact) = (self.eval[f * dim + 6 + j], self.values[f * dim + 6 + j]);
+                let lambda = leg_of[j].map_or(0.0, |k| problem.hold[f][k]);
+                *q += smooth + lambda * (exact - smooth);
+            }
+            model.clamp(&mut self.trial.q);
+            model.forward_into(&self.trial.base, &self.trial.q, &mut self.frames);
+            for (k, leg) in map.legs.iter().enumerate() {
+                self.below[f][k] = problem.goals[f].iter().any(|g| {
+                    g.link == leg.lower
+                        && g.floor.is_some_and(|(z, _)| {
+                            self.frames[g.link].apply(g.offset).z < z - BELOW_TOLERANCE
+                        })
+                });
+            }
+        }
+        let below = &self.below;
+        let lam = |f: usize, k: usize| -> f64 {
+            let near = |g: Option<usize>| g.is_some_and(|g| g < n && below[g][k]);
+            let eased = if below[f][k] {
+                1.0
+            } else if near(f.checked_sub(1)) || near(Some(f + 1)) {
+                0.5
+            } else {
+                0.0
+            };
+            problem.hold[f][k].max(eased)
+        };
         for (f, pose) in motion.iter_mut().enumerate() {
             for (j, q) in pose.q.iter_mut().enumerate() {
                 let (smooth, exact) = (self.eval[f * dim + 6 + j], self.values[f * dim + 6 + j]);
-                let lambda = leg_of[j].map_or(0.0, |k| problem.hold[f][k]);
+                let lambda = leg_of[j].map_or(0.0, |k| lam(f, k));
                 *q += smooth + lambda * (exact - smooth);
             }
             model.clamp(&mut pose.q);

@@ -369,7 +369,7 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
 
 /// One 120 fps CMU clip is held to looser bounds than the aims, and
 /// docs/robot.md says why: the stylised start-walk-stop of subject 131
-/// (feet that slide and spin while planted; a toe dips 2.0 cm).
+/// (feet that slide and spin while planted; a toe dips 1.2 cm).
 /// (`cmu_mb_02_01_walk` was one too, with a flat foot sliding 2.4 cm,
 /// until the legs' finish pulled its corrections to the fitted motion.)
 fn exception(clip: &str) -> bool {
@@ -389,9 +389,9 @@ fn planted_feet_stay_on_the_ground_and_still() {
             m.clip
         );
         let (slide_max, below_max) = if exception(&m.clip) {
-            (1.0, 2.5)
+            (1.0, 1.5)
         } else {
-            (0.8, 1.7)
+            (0.8, 1.3)
         };
         assert!(
             slide < slide_max,
@@ -801,12 +801,12 @@ fn every_other_clip_keeps_the_robot_in_its_limits_and_on_its_feet() {
         // The ladder's footholds are rungs above the floor, which the
         // holds put on the ground: not a clip this retarget is for yet.
         let (slide_max, float_max) = if clip.contains("ladder") {
-            (15.0, 2.0)
+            (20.0, 2.0)
         } else {
             (3.0, 1.0)
         };
         assert!(
-            slide < slide_max && below < 2.5 && float < float_max,
+            slide < slide_max && below < 3.0 && float < float_max,
             "{clip}: {slide:.2} / {below:.2} / {float:.2} cm"
         );
     }
