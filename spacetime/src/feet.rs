@@ -553,21 +553,13 @@ impl Goals<'_, '_> {
                 let Some(place) = point_free(a, kind) else {
                     continue;
                 };
-                let within = |f: usize| self.within(f, kind, place);
-                let mut lo = a;
-                while lo > r.start && within(lo - 1) {
-                    lo -= 1;
-                }
-                let mut hi = a + 1;
-                while hi < r.end && within(hi) {
-                    hi += 1;
-                }
+                let still = grow(&r, a, |f| self.within(f, kind, place));
                 stills.push(Still {
                     kind,
                     interval: r,
                     a,
                     place,
-                    still: lo..hi,
+                    still,
                 });
             }
         }
@@ -587,16 +579,7 @@ impl Goals<'_, '_> {
             .iter()
             .map(|s| {
                 let near = |f: usize| self.within(f, s.kind, s.place) || !other_still(s.kind, f);
-                let (r, a) = (&s.interval, s.a);
-                let mut lo = a;
-                while lo > r.start && near(lo - 1) {
-                    lo -= 1;
-                }
-                let mut hi = a + 1;
-                while hi < r.end && near(hi) {
-                    hi += 1;
-                }
-                (s.kind, lo..hi, a)
+                (s.kind, grow(&s.interval, s.a, near), s.a)
             })
             .collect()
     }
@@ -636,6 +619,20 @@ impl Goals<'_, '_> {
         }
         holds
     }
+}
+
+/// The frames of `r` around `a` (which is in `r`) reached from it
+/// through frames where `keep` holds: `lo..hi` with `a` in it.
+fn grow(r: &Range<usize>, a: usize, keep: impl Fn(usize) -> bool) -> Range<usize> {
+    let mut lo = a;
+    while lo > r.start && keep(lo - 1) {
+        lo -= 1;
+    }
+    let mut hi = a + 1;
+    while hi < r.end && keep(hi) {
+        hi += 1;
+    }
+    lo..hi
 }
 
 /// The weight of the ankle's position prior `|x − x_f|²`: small, so it
