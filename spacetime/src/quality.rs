@@ -38,13 +38,24 @@
 //! * **depth** below the ground at frame `f`: `depth(f) = (G(x, z) +
 //!   c_P·s(f) − y(f)) / H`, where for the original `G = F_o` and `s = 1`,
 //!   and for the edited clip `G = surface.height(x, z)` when a surface is
-//!   given, else its own floor `F_e` (measured on the edited clip exactly
-//!   as `F_o` is on the original), and `s(f) = |ball_e − heel_e| /
+//!   given, else its own floor `F_e`, and `s(f) = |ball_e − heel_e| /
 //!   |ball_o − heel_o|` at frame `f` (the tip where a foot has no ball; 1
 //!   without either), the edited foot's size over the original's. The
 //!   edit's own share at a frame is `depth_e(f) − max(depth_o(f), 0)`:
 //!   the edited point's depth beyond what the capture itself sank there
-//!   (never crediting the edit for a capture that floats). Maxima are
+//!   (never crediting the edit for a capture that floats). The edited
+//!   floor is the original's moved by the edit: `F_e = F_o + Δ`, over
+//!   every foot point `P` and every frame the original plants it on or
+//!   above its own ground, `Δ` the low percentile (the contacts' ground
+//!   percentile, 5) of `y_e − c_P·s(f)` less that of `y_o − c_P` (the
+//!   planted points' lowest heights less their clearances, in each clip:
+//!   the floors the points stand on); without such frames, the
+//!   floor detected on the edited clip as `F_o` is on the original. (Not
+//!   detected on the edited clip alone: an edit that lifts toes the
+//!   capture had sunk below its floor would raise that estimate, and its
+//!   other points would read as below ground: 0.56 % on the morph of
+//!   `cmu_max_131_01`, whose left toe the capture sinks 2.6 % of the
+//!   height.) Maxima are
 //!   taken over the point's contact frames and over the frames between
 //!   them separately; a negative maximum means the point stayed that far
 //!   above its ground.
@@ -83,7 +94,7 @@ use std::ops::Range;
 use glam::DVec3;
 use serde::Serialize;
 
-use crate::contacts::body_point_world;
+use crate::contacts::{body_point_world, percentile};
 use crate::ik::{BodyPoint, HeightField};
 use crate::{
     Clip, ContactOptions, Contacts, Error, Foot, FootPointKind, HumanoidMap, LimbId, PointContacts,
@@ -805,7 +816,7 @@ pub fn measure_quality(
     let he = character_height(se, Some(me));
     let (matched, matched_end_sites, unmatched_original, unmatched_edited) =
         match_points(so, se, options.end_sites);
-    let feet = Feet::new(original, edited, (ho, he), options)?;
+    let mut feet = Feet::new(original, edited, (ho, he), options)?;
     let bones: Vec<Bone> = matched
         .iter()
         .filter(|m| m.original.offset_local == DVec3::ZERO)
@@ -822,6 +833,11 @@ pub fn measure_quality(
         feet.as_ref().ok(),
         (ho, he),
     );
+    if let Ok(ft) = &mut feet
+        && let Some(floor) = edited_floor_from_shift(ft, &pass, options.contacts.ground_percentile)
+    {
+        ft.edited_floor = floor;
+    }
     let m = matched.len();
     let (pop, pop_series, glitch_frames) = pass.pop_peak(&matched);
     let accel = pass.accel_peak(&matched, (ho, he));
@@ -1084,6 +1100,34 @@ struct PointTracks<'a> {
     original: &'a [DVec3],
     edited: &'a [DVec3],
     glitch: &'a [bool],
+}
+
+/// The edited clip's floor `F_e = F_o + Δ` (module docs): over every foot
+/// point and every frame the original plants it on or above its own
+/// ground, `Δ` is the low percentile `p` (the contacts' ground
+/// percentile) of `y_e − c_P·s(f)` less that of `y_o − c_P`. `None`
+/// without such frames (then the floor detected on the edited clip
+/// stands).
+fn edited_floor_from_shift(ft: &Feet, pass: &Pass, p: f64) -> Option<f64> {
+    let floor_o = ft.contacts.floor;
+    let (mut edited, mut original): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+    for (i, pt) in ft.points.iter().enumerate() {
+        let pc = &pt.contacts;
+        let clearance = pc.ground - floor_o;
+        let s = &pass.scale[usize::from(pt.foot == Foot::Right)];
+        let (to, te) = (&pass.track_o[i], &pass.track_e[i]);
+        for r in &pc.intervals {
+            for f in r.clone().filter(|&f| f < to.len() && f < te.len()) {
+                let (e, o) = (te[f].y - clearance * s[f], to[f].y - clearance);
+                if to[f].y >= pc.ground && e.is_finite() && o.is_finite() {
+                    edited.push(e);
+                    original.push(o);
+                }
+            }
+        }
+    }
+    let shift = percentile(&mut edited, p)? - percentile(&mut original, p)?;
+    Some(floor_o + shift)
 }
 
 /// One foot point's slide and depth, from its tracks `[original, edited]`
@@ -1468,6 +1512,75 @@ mod tests {
         for p in &own.points {
             let d = p.depth_in_contact.unwrap();
             assert!(d.beyond.percent.abs() < 1e-6, "{}: {d:?}", p.label());
+        }
+    }
+
+    /// The capture sinks its toes below its own floor over a fifth of
+    /// the frames (the toe joints bent down 40°); the edit is the same
+    /// motion with the toes kept up. The edit moved no floor, and no point
+    /// of it is below the capture's: measured on the edited clip alone the
+    /// floor rose with the lifted tips and every other point read as below
+    /// it.
+    #[test]
+    fn an_edit_that_lifts_sunk_toes_is_not_below_ground() {
+        let walk = example_walk();
+        let sk = &walk.skeleton;
+        let toes: Vec<usize> = ["LeftToeBase", "RightToeBase"]
+            .iter()
+            .map(|n| sk.find(n).unwrap())
+            .collect();
+        let n = walk.motion.len();
+        let sunk_frames = |f: usize| f % 5 == 0;
+        // The bend that lowers the tip, per toe (its sign found by FK).
+        let tip_y = |c: &Clip, f: usize, toe: usize| {
+            let w = crate::forward_kinematics(
+                &c.skeleton,
+                c.motion.pose(f),
+                c.motion.frame_translations(f),
+            );
+            let off = sk.joint(toe).end_site.unwrap();
+            (w[toe].position_world + w[toe].rotation_world * off).y
+        };
+        let bend = |sign: f64| {
+            let poses: Vec<_> = (0..n)
+                .map(|f| {
+                    let mut p = walk.motion.pose(f).clone();
+                    if sunk_frames(f) {
+                        for &t in &toes {
+                            p.rotations[t] =
+                                p.rotations[t] * glam::DQuat::from_rotation_x(sign * 0.7);
+                        }
+                    }
+                    p
+                })
+                .collect();
+            Clip {
+                skeleton: sk.clone(),
+                motion: Motion::new(
+                    sk,
+                    walk.motion.frame_time(),
+                    poses,
+                    walk.motion.translations().to_vec(),
+                )
+                .unwrap(),
+            }
+        };
+        let (a, b) = (bend(1.0), bend(-1.0));
+        let sunk = if tip_y(&a, 0, toes[0]) < tip_y(&b, 0, toes[0]) {
+            a
+        } else {
+            b
+        };
+        assert!(tip_y(&sunk, 0, toes[0]) < tip_y(&walk, 0, toes[0]) - 0.01 * height(&walk));
+        let r = measure(&sunk, &walk, None);
+        let (fo, fe) = (r.original_floor.unwrap(), r.edited_floor.unwrap());
+        assert!(
+            (fe - fo).abs() < 1e-6 * height(&walk),
+            "floors {fo} and {fe}: the edit moved no floor"
+        );
+        for p in &r.points {
+            let d = p.depth_in_contact.unwrap();
+            assert!(d.beyond.percent < 1e-6, "{}: {d:?}", p.label());
         }
     }
 

@@ -273,14 +273,22 @@ fn toe_pivots_and_toe_first_landings() {
 
 /// Toes went 4.4 % of the height into the terrain, 5.4 % below the floor
 /// after retarget, with only the ankle and the toe joint kept up. Every
-/// foot point is now kept on or above the ground.
+/// foot point is now kept on or above the ground: on every walk within
+/// the aims (0.2 % in contact, by rounding; 0.5 % between), on
+/// every clip within 0.7 % (the ladder's rungs, which the terrain puts
+/// under the feet, are the worst).
 #[test]
 fn toes_stay_out_of_the_ground() {
     let Some(all) = measured() else { return };
-    for m in all.iter().filter(|m| walking(&m.clip) && m.edit != "edit") {
+    for m in all.iter().filter(|m| m.edit != "edit") {
         let (c, b) = (depth_in_contact(m), depth_between(m));
+        let (in_contact, between) = if walking(&m.clip) {
+            (0.205, 0.5)
+        } else {
+            (0.7, 0.7)
+        };
         assert!(
-            c < 0.7 && b < 0.7,
+            c < in_contact && b < between,
             "{} {}: {}",
             m.clip,
             m.edit,
