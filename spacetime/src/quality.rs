@@ -1547,8 +1547,7 @@ mod tests {
                     let mut p = walk.motion.pose(f).clone();
                     if sunk_frames(f) {
                         for &t in &toes {
-                            p.rotations[t] =
-                                p.rotations[t] * glam::DQuat::from_rotation_x(sign * 0.7);
+                            p.rotations[t] *= glam::DQuat::from_rotation_x(sign * 0.7);
                         }
                     }
                     p
