@@ -127,6 +127,9 @@ pub struct Solver {
     /// Per link, the actuated joints above it (root first).
     chains: Vec<Vec<usize>>,
     frames: Vec<Frame>,
+    /// Per link, whether the current goals need its frame (a goal's link
+    /// or an ancestor of one).
+    needed: Vec<bool>,
     jtj: DMatrix<f64>,
     packed: Vec<f64>,
     packed_rhs: Vec<f64>,
@@ -158,6 +161,7 @@ impl Solver {
                 .map(|l| model.joints_to(l))
                 .collect(),
             frames: Vec::with_capacity(model.links().len()),
+            needed: Vec::with_capacity(model.links().len()),
             jtj: DMatrix::zeros(n, n),
             packed: Vec::with_capacity(n * n),
             packed_rhs: Vec::with_capacity(n),
@@ -193,7 +197,7 @@ impl Solver {
         reference: &RobotPose,
         goals: &[Goal],
     ) -> f64 {
-        model.forward_into(&pose.base, &pose.q, &mut self.frames);
+        model.forward_some_into(&pose.base, &pose.q, &self.needed, &mut self.frames);
         let mut c = 0.0;
         for g in goals {
             let f = self.frames[g.link];
@@ -355,10 +359,23 @@ impl Solver {
         goals: &[Goal],
     ) -> f64 {
         model.clamp(&mut pose.q);
+        // Only the goals' links and their ancestors are needed.
+        self.needed.clear();
+        self.needed.resize(model.links().len(), false);
+        for g in goals {
+            let mut l = Some(g.link);
+            while let Some(i) = l {
+                if self.needed[i] {
+                    break;
+                }
+                self.needed[i] = true;
+                l = model.links()[i].parent;
+            }
+        }
         let mut cost = self.cost(model, pose, reference, goals);
         let mut lambda = 1e-3;
         for _ in 0..self.options.max_iterations {
-            model.forward_into(&pose.base, &pose.q, &mut self.frames);
+            model.forward_some_into(&pose.base, &pose.q, &self.needed, &mut self.frames);
             self.normal_equations(model, pose, reference, goals);
             let mut improved = false;
             for _ in 0..6 {

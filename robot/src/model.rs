@@ -236,6 +236,48 @@ impl RobotModel {
         }
     }
 
+    /// [`RobotModel::forward_into`] for the links `needed` marks only (a
+    /// mask closed under parents, one entry per link); the other entries
+    /// of `out` are left as they are (resized to the link count with the
+    /// identity).
+    ///
+    /// # Panics
+    /// When `q` has fewer entries than the robot has joints or `needed`
+    /// fewer than it has links.
+    pub fn forward_some_into(
+        &self,
+        base: &Frame,
+        q: &[f64],
+        needed: &[bool],
+        out: &mut Vec<Frame>,
+    ) {
+        assert!(q.len() >= self.joints.len(), "one position per joint");
+        assert!(needed.len() >= self.links.len(), "one flag per link");
+        out.resize(self.links.len(), Frame::IDENTITY);
+        for (l, link) in self.links.iter().enumerate() {
+            if !needed[l] {
+                continue;
+            }
+            let parent = match link.parent {
+                Some(p) => out[p],
+                None => *base,
+            };
+            let mut f = parent.mul(&link.origin);
+            if let Some(j) = link.joint {
+                let joint = &self.joints[j];
+                match joint.kind {
+                    JointKind::Revolute | JointKind::Continuous => {
+                        f.rotation *= DQuat::from_axis_angle(joint.axis, q[j]);
+                    }
+                    JointKind::Prismatic => {
+                        f.translation += f.rotation * (joint.axis * q[j]);
+                    }
+                }
+            }
+            out[l] = f;
+        }
+    }
+
     /// [`RobotModel::forward_into`] into a new vector.
     #[must_use]
     pub fn forward(&self, base: &Frame, q: &[f64]) -> Vec<Frame> {
