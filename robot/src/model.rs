@@ -216,24 +216,26 @@ impl RobotModel {
         assert!(q.len() >= self.joints.len(), "one position per joint");
         out.clear();
         for link in &self.links {
-            let parent = match link.parent {
-                Some(p) => out[p],
-                None => *base,
-            };
-            let mut f = parent.mul(&link.origin);
-            if let Some(j) = link.joint {
-                let joint = &self.joints[j];
-                match joint.kind {
-                    JointKind::Revolute | JointKind::Continuous => {
-                        f.rotation *= DQuat::from_axis_angle(joint.axis, q[j]);
-                    }
-                    JointKind::Prismatic => {
-                        f.translation += f.rotation * (joint.axis * q[j]);
-                    }
+            let parent = link.parent.map_or(*base, |p| out[p]);
+            out.push(self.link_frame(link, &parent, q));
+        }
+    }
+
+    /// `link`'s world frame from its parent's and the joint positions.
+    fn link_frame(&self, link: &Link, parent: &Frame, q: &[f64]) -> Frame {
+        let mut f = parent.mul(&link.origin);
+        if let Some(j) = link.joint {
+            let joint = &self.joints[j];
+            match joint.kind {
+                JointKind::Revolute | JointKind::Continuous => {
+                    f.rotation *= DQuat::from_axis_angle(joint.axis, q[j]);
+                }
+                JointKind::Prismatic => {
+                    f.translation += f.rotation * (joint.axis * q[j]);
                 }
             }
-            out.push(f);
         }
+        f
     }
 
     /// [`RobotModel::forward_into`] for the links `needed` marks only (a
@@ -258,23 +260,8 @@ impl RobotModel {
             if !needed[l] {
                 continue;
             }
-            let parent = match link.parent {
-                Some(p) => out[p],
-                None => *base,
-            };
-            let mut f = parent.mul(&link.origin);
-            if let Some(j) = link.joint {
-                let joint = &self.joints[j];
-                match joint.kind {
-                    JointKind::Revolute | JointKind::Continuous => {
-                        f.rotation *= DQuat::from_axis_angle(joint.axis, q[j]);
-                    }
-                    JointKind::Prismatic => {
-                        f.translation += f.rotation * (joint.axis * q[j]);
-                    }
-                }
-            }
-            out[l] = f;
+            let parent = link.parent.map_or(*base, |p| out[p]);
+            out[l] = self.link_frame(link, &parent, q);
         }
     }
 
