@@ -482,6 +482,7 @@ struct FootPoint {
 /// points of both clips.
 struct Feet {
     contacts: Contacts,
+    /// Set once the pass has the tracks ([`edited_floor_from_shift`]).
     edited_floor: f64,
     points: Vec<FootPoint>,
     /// Per foot, the heel and the size point (ball, else tip) of each
@@ -539,14 +540,6 @@ impl Feet {
             heights.0,
             &options.contacts,
         )?;
-        let edited_floor = detect_contacts_with_height(
-            &edited.skeleton,
-            &edited.motion,
-            &map_e,
-            heights.1,
-            &options.contacts,
-        )?
-        .floor;
         let mut points = Vec::new();
         let mut sizes = [None, None];
         for (k, foot) in Foot::BOTH.into_iter().enumerate() {
@@ -574,7 +567,7 @@ impl Feet {
         }
         Ok(Ok(Feet {
             contacts,
-            edited_floor,
+            edited_floor: f64::NAN,
             points,
             sizes,
         }))
@@ -833,10 +826,23 @@ pub fn measure_quality(
         feet.as_ref().ok(),
         (ho, he),
     );
-    if let Ok(ft) = &mut feet
-        && let Some(floor) = edited_floor_from_shift(ft, &pass, options.contacts.ground_percentile)
-    {
-        ft.edited_floor = floor;
+    if let Ok(ft) = &mut feet {
+        ft.edited_floor =
+            match edited_floor_from_shift(ft, &pass, options.contacts.ground_percentile) {
+                Some(floor) => floor,
+                // No frame to measure the shift on: the floor detected on the
+                // edited clip as the original's is.
+                None => {
+                    detect_contacts_with_height(
+                        &edited.skeleton,
+                        &edited.motion,
+                        &HumanoidMap::detect(&edited.skeleton),
+                        he,
+                        &options.contacts,
+                    )?
+                    .floor
+                }
+            };
     }
     let m = matched.len();
     let (pop, pop_series, glitch_frames) = pass.pop_peak(&matched);
@@ -1273,29 +1279,24 @@ mod tests {
     use crate::ik::FlatGround;
     use crate::{Joint, Motion, example_walk};
 
-    /// `clip` with the root moved by `shift(f)` at every frame `f`.
-    fn shifted(clip: &Clip, shift: impl Fn(usize) -> DVec3) -> Clip {
-        let m = &clip.motion;
-        let poses = m
-            .poses()
-            .iter()
-            .enumerate()
-            .map(|(f, p)| {
-                let mut p = p.clone();
-                p.root_position += shift(f);
+    /// `clip` with each frame's pose changed by `change(f, pose)`.
+    fn with_poses(clip: &Clip, change: impl Fn(usize, &mut quatmap::Pose)) -> Clip {
+        let poses = (0..clip.motion.len())
+            .map(|f| {
+                let mut p = clip.motion.pose(f).clone();
+                change(f, &mut p);
                 p
             })
             .collect();
         Clip {
             skeleton: clip.skeleton.clone(),
-            motion: Motion::new(
-                &clip.skeleton,
-                m.frame_time(),
-                poses,
-                m.translations().to_vec(),
-            )
-            .unwrap(),
+            motion: clip.motion.with_poses(&clip.skeleton, poses).unwrap(),
         }
+    }
+
+    /// `clip` with the root moved by `shift(f)` at every frame `f`.
+    fn shifted(clip: &Clip, shift: impl Fn(usize) -> DVec3) -> Clip {
+        with_poses(clip, |f, p| p.root_position += shift(f))
     }
 
     fn measure(a: &Clip, b: &Clip, surface: Option<&dyn HeightField>) -> QualityReport {
@@ -1529,7 +1530,6 @@ mod tests {
             .iter()
             .map(|n| sk.find(n).unwrap())
             .collect();
-        let n = walk.motion.len();
         let sunk_frames = |f: usize| f % 5 == 0;
         // The bend that lowers the tip, per toe (its sign found by FK).
         let tip_y = |c: &Clip, f: usize, toe: usize| {
@@ -1542,27 +1542,13 @@ mod tests {
             (w[toe].position_world + w[toe].rotation_world * off).y
         };
         let bend = |sign: f64| {
-            let poses: Vec<_> = (0..n)
-                .map(|f| {
-                    let mut p = walk.motion.pose(f).clone();
-                    if sunk_frames(f) {
-                        for &t in &toes {
-                            p.rotations[t] *= glam::DQuat::from_rotation_x(sign * 0.7);
-                        }
+            with_poses(&walk, |f, p| {
+                if sunk_frames(f) {
+                    for &t in &toes {
+                        p.rotations[t] *= glam::DQuat::from_rotation_x(sign * 0.7);
                     }
-                    p
-                })
-                .collect();
-            Clip {
-                skeleton: sk.clone(),
-                motion: Motion::new(
-                    sk,
-                    walk.motion.frame_time(),
-                    poses,
-                    walk.motion.translations().to_vec(),
-                )
-                .unwrap(),
-            }
+                }
+            })
         };
         let (a, b) = (bend(1.0), bend(-1.0));
         let sunk = if tip_y(&a, 0, toes[0]) < tip_y(&b, 0, toes[0]) {

@@ -19,15 +19,15 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// The clip with its root moved by `shift` at every frame.
-fn shifted(clip: &Clip, shift: DVec3) -> Clip {
+/// The clip with each frame's pose changed by `change`.
+fn with_poses(clip: &Clip, change: impl Fn(&mut quatmap::Pose)) -> Clip {
     let poses = clip
         .motion
         .poses()
         .iter()
         .map(|p| {
             let mut p = p.clone();
-            p.root_position += shift;
+            change(&mut p);
             p
         })
         .collect();
@@ -35,6 +35,11 @@ fn shifted(clip: &Clip, shift: DVec3) -> Clip {
         skeleton: clip.skeleton.clone(),
         motion: clip.motion.with_poses(&clip.skeleton, poses).unwrap(),
     }
+}
+
+/// The clip with its root moved by `shift` at every frame.
+fn shifted(clip: &Clip, shift: DVec3) -> Clip {
+    with_poses(clip, |p| p.root_position += shift)
 }
 
 /// The bones drawn per frame, counted from the rest offsets: every
@@ -468,21 +473,10 @@ fn render_leaves_out_the_still_root_link() {
 /// origin (its root position and orientation rotated at every frame).
 fn turned(clip: &Clip, angle: f64) -> Clip {
     let r = glam::DQuat::from_rotation_y(angle);
-    let poses = clip
-        .motion
-        .poses()
-        .iter()
-        .map(|p| {
-            let mut p = p.clone();
-            p.root_position = r * p.root_position;
-            p.rotations[0] = (r * p.rotations[0]).normalize();
-            p
-        })
-        .collect();
-    Clip {
-        skeleton: clip.skeleton.clone(),
-        motion: clip.motion.with_poses(&clip.skeleton, poses).unwrap(),
-    }
+    with_poses(clip, |p| {
+        p.root_position = r * p.root_position;
+        p.rotations[0] = (r * p.rotations[0]).normalize();
+    })
 }
 
 /// The extent of `xs`.
