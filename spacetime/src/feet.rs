@@ -14,9 +14,8 @@
 //!    capture's foot moved onto the new character or ground) at the
 //!    interval's stillest frame — or, where other points of the foot are
 //!    held by then, its place in the foot those holds give, so the anchors
-//!    of one foot fit its rigid shape — raised where it is below its
-//!    ground (the ground's height under it plus the point's clearance, its
-//!    planted height above the floor).
+//!    of one foot fit its rigid shape. Only its horizontal place is held
+//!    (step 4); the height is the free foot's, lifted onto the ground.
 //! 2. **Hold weight** `s(f)`: 1 through the interval, eased in over the
 //!    `k` frames before it and out over the `k` after it by the smooth
 //!    step `3t² − 2t³` (`k` = [`HoldOptions::ease_seconds`] at the clip's
@@ -445,9 +444,8 @@ impl Goals<'_, '_> {
             .filter(|((h, u), _)| h.is_some() && u.is_some())
             .map(|(_, d)| d)
             .fold(f64::INFINITY, f64::min);
-        let rho = FOLLOW_WIDTH * foot.still_radius;
-        let pinned = if moved_least.is_finite() && rho > 0.0 {
-            1.0 / (1.0 + (moved_least / rho).powi(2))
+        let pinned = if moved_least.is_finite() {
+            falloff(moved_least, FOLLOW_WIDTH * foot.still_radius)
         } else {
             1.0
         };
@@ -471,12 +469,7 @@ impl Goals<'_, '_> {
         let width = STILLNESS_WIDTH * foot.still_radius;
         for ((h, u), d) in held.iter().zip(local[f]).zip(moved) {
             if let (Some((s, a)), Some(u)) = (*h, u) {
-                let still = if width > 0.0 {
-                    1.0 / (1.0 + (d / width).powi(2))
-                } else {
-                    1.0
-                };
-                targets[nt] = (u, a, lambda(s) * still);
+                targets[nt] = (u, a, lambda(s) * falloff(d, width));
                 nt += 1;
             }
         }
@@ -588,25 +581,20 @@ impl Goals<'_, '_> {
     /// frame of each of its intervals (in the free trajectory), where the
     /// holds begun before it put it then (so a ball landing while the heel
     /// is held lands where the held foot brings it, not where the sliding
-    /// capture had it), raised onto its ground where it is below.
+    /// capture had it).
     fn anchor(&self, mut pending: Vec<(usize, Range<usize>, usize)>) -> Vec<Hold> {
-        let (foot, local, ground) = (self.foot, self.local, self.ground);
+        let local = self.local;
         let mut holds: Vec<Hold> = Vec::new();
         pending.sort_by_key(|(kind, r, _)| (r.start, *kind));
         for (kind, interval, a) in pending {
             let Some(u) = local[a][kind] else { continue };
-            let mut anchor = match self.at(a, &holds) {
+            let anchor = match self.at(a, &holds) {
                 Some(g) => g.position + g.orientation * u,
                 None => match self.point_free(a, kind) {
                     Some(p) => p,
                     None => continue,
                 },
             };
-            // Never below its ground.
-            anchor.y = anchor.y.max(
-                ground.height(anchor.x, anchor.z)
-                    + foot.clearance[kind] * (foot.clearance_scale)(a),
-            );
             let contact = self.contact_of(&interval);
             let free_at = self.point_free(a, kind).unwrap_or(anchor);
             holds.push(Hold {
@@ -618,6 +606,15 @@ impl Goals<'_, '_> {
             });
         }
         holds
+    }
+}
+
+/// `1/(1 + (d/w)²)`: 1 at `d = 0`, ½ at `d = w`; 1 for `w = 0`.
+fn falloff(d: f64, w: f64) -> f64 {
+    if w > 0.0 {
+        1.0 / (1.0 + (d / w).powi(2))
+    } else {
+        1.0
     }
 }
 
