@@ -990,11 +990,11 @@ impl Fit {
         for (f, pose) in motion.iter().enumerate() {
             self.trial.base = pose.base;
             self.trial.q.clone_from(&pose.q);
-            for (j, q) in self.trial.q.iter_mut().enumerate() {
-                let (smooth, exact) = (self.eval[f * dim + 6 + j], self.values[f * dim + 6 + j]);
-                let lambda = leg_of[j].map_or(0.0, |k| problem.hold[f][k]);
-                *q += smooth + lambda * (exact - smooth);
-            }
+            let rows = (
+                &self.eval[f * dim + 6..(f + 1) * dim],
+                &self.values[f * dim + 6..(f + 1) * dim],
+            );
+            blend(&mut self.trial.q, rows, &leg_of, |k| problem.hold[f][k]);
             model.clamp(&mut self.trial.q);
             model.forward_into(&self.trial.base, &self.trial.q, &mut self.frames);
             for (k, leg) in map.legs.iter().enumerate() {
@@ -1019,14 +1019,31 @@ impl Fit {
             problem.hold[f][k].max(eased)
         };
         for (f, pose) in motion.iter_mut().enumerate() {
-            for (j, q) in pose.q.iter_mut().enumerate() {
-                let (smooth, exact) = (self.eval[f * dim + 6 + j], self.values[f * dim + 6 + j]);
-                let lambda = leg_of[j].map_or(0.0, |k| lam(f, k));
-                *q += smooth + lambda * (exact - smooth);
-            }
+            let rows = (
+                &self.eval[f * dim + 6..(f + 1) * dim],
+                &self.values[f * dim + 6..(f + 1) * dim],
+            );
+            blend(&mut pose.q, rows, &leg_of, |k| lam(f, k));
             model.clamp(&mut pose.q);
         }
         Ok(())
+    }
+}
+
+/// Adds the legs' finish correction to joint positions `q`: per joint
+/// `j` the fitted correction `smooth[j]`, moved towards the exact one
+/// `exact[j]` by `weight(k)` for the leg `k` the joint belongs to
+/// (`leg_of`; the other joints take the fitted one, zero since only leg
+/// joints are solved).
+fn blend(
+    q: &mut [f64],
+    (smooth, exact): (&[f64], &[f64]),
+    leg_of: &[Option<usize>],
+    weight: impl Fn(usize) -> f64,
+) {
+    for (j, q) in q.iter_mut().enumerate() {
+        let lambda = leg_of[j].map_or(0.0, &weight);
+        *q += smooth[j] + lambda * (exact[j] - smooth[j]);
     }
 }
 
