@@ -62,16 +62,28 @@
 //!
 //! # Whole-body measures
 //!
-//! With `d(f) = p_e(f) − p_o(f)` per matched joint (and End Site):
+//! With `D[x](f) = |x(f) − ½(x(f−1) + x(f+1))|`, a point's deviation
+//! from the mean of its neighbouring frames, per matched joint (and End
+//! Site):
 //!
-//! * **pop** `(f) = |d(f) − ½(d(f−1) + d(f+1))| / H_e`, the edit's
-//!   deviation from the mean of its neighbouring frames: a change that is
-//!   locally linear in time pops nothing, a one-frame jump `δ` at frame
-//!   `f` pops `|δ|` there and `|δ|/2` at `f ± 1`. Zero at the first and
+//! * **pop** `(f) = max(0, D[p_e](f) − s(f)·D[p_o](f)) / H_e`, the pop
+//!   the edit introduces: how much more the edited point deviates than
+//!   the capture did, at the edited figure's scale `s` (for a point on a
+//!   leg the edited legs' length over the original's at that frame, thigh
+//!   plus shin, as the travel and every foot's swing scale with the legs;
+//!   for the other points, or without two legs in both clips, `H_e/H_o`).
+//!   A one-frame jump `δ` at frame `f` of a clip that is smooth there pops
+//!   `|δ|` at `f` and `|δ|/2` at `f ± 1`; a figure scaled as a whole pops
+//!   nothing, and nor does an edit that takes a captured jump out;
+//! * **displacement pop** `(f) = |d(f) − ½(d(f−1) + d(f+1))| / H_e` with
+//!   `d = p_e − p_o`, reported beside it: at least the pop where the
+//!   heights agree, it also counts the capture's own jumps that the edit
+//!   removed, and `s − 1` times those it scaled. Both are zero at the first and
 //!   last frame, and within a frame of a capture glitch at that point
 //!   (the original itself deviating from the mean of its neighbours by
 //!   more than 5 % of its height: a synthetic T-pose frame, a marker
-//!   swap; counted in [`QualityReport::pop_glitch_frames`]);
+//!   swap; counted in [`QualityReport::pop_glitch_frames`]). The pop does
+//!   not see an edit that turns a captured jump without growing it;
 //! * **acceleration ratio** per joint: `(mean_f |Δ²p_e(f)| / H_e) /
 //!   (mean_f |Δ²p_o(f)| / H_o)` with `Δ²p(f) = p(f+1) − 2p(f) + p(f−1)`;
 //!   joints whose original mean is below `1e-9·H_o` per frame² (still) are
@@ -267,8 +279,11 @@ pub struct WorstFeet {
 /// Per-frame series for plotting, one value per frame, % of the height.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct QualitySeries {
-    /// The pop, max over joints (0 at the first and last frame).
+    /// The pop the edit introduces, max over joints (0 at the first and
+    /// last frame).
     pub pop: Vec<f64>,
+    /// The displacement's pop, max over joints.
+    pub displacement_pop: Vec<f64>,
     /// The edited clip's largest planted-point slide speed, % of `H_e`
     /// per frame (0 at frame 0).
     pub slide_speed_edited: Vec<f64>,
@@ -317,9 +332,14 @@ pub struct QualityReport {
     /// judged there, as the edit carries its neighbours' displacement
     /// across such frames and leaves the glitch as captured.
     pub foot_glitch_frames: usize,
-    /// The largest pop (`None` without matched joints or with fewer than 3
-    /// frames).
+    /// The largest pop the edit introduces (`None` without matched joints
+    /// or with fewer than 3 frames).
     pub pop: Option<JointPeak>,
+    /// The largest pop of the displacement `d = p_e − p_o` (see the
+    /// module): at least [`pop`](Self::pop) where the heights agree, and
+    /// also counting the capture's own jitter that the edit removed or
+    /// scaled.
+    pub displacement_pop: Option<JointPeak>,
     /// The largest acceleration ratio (`None` when every joint is still
     /// or there are fewer than 3 frames).
     pub accel: Option<AccelRatio>,
@@ -334,7 +354,7 @@ impl QualityReport {
     /// The report in one line:
     ///
     /// ```text
-    /// quality: pop 0.31 % (RightLeg @ 134), slide +0.12 % (left ball), below ground 0.05 % in contact / 0.20 % between, accel x1.08 (LeftFoot), bone drift 0.00 %
+    /// quality: pop 0.31 % (RightLeg @ 134; displacement 0.48 % @ 134), slide +0.12 % (left ball), below ground 0.05 % in contact / 0.20 % between, accel x1.08 (LeftFoot), bone drift 0.00 %
     /// ```
     ///
     /// *slide* is the largest slide beyond the capture's (negative when the
@@ -344,9 +364,12 @@ impl QualityReport {
     /// acceleration ratio.
     #[must_use]
     pub fn summary_line(&self) -> String {
-        let pop = match &self.pop {
-            Some(p) => format!("pop {:.2} % ({} @ {})", p.percent, p.joint, p.frame),
-            None => "pop -".to_owned(),
+        let pop = match (&self.pop, &self.displacement_pop) {
+            (Some(p), Some(d)) => format!(
+                "pop {:.2} % ({} @ {}; displacement {:.2} % @ {})",
+                p.percent, p.joint, p.frame, d.percent, d.frame
+            ),
+            _ => "pop -".to_owned(),
         };
         let feet = match (&self.feet_note, &self.worst.slide_beyond) {
             (Some(note), _) => format!("feet not measured ({note})"),
@@ -819,11 +842,13 @@ pub fn measure_quality(
         })
         .collect();
 
+    let legs = Legs::new([so, se], &matched);
     let pass = Pass::run(
         [original, edited],
         &matched,
         &bones,
         feet.as_ref().ok(),
+        legs.as_ref(),
         (ho, he),
     );
     if let Ok(ft) = &mut feet {
@@ -845,11 +870,14 @@ pub fn measure_quality(
             };
     }
     let m = matched.len();
-    let (pop, pop_series, glitch_frames) = pass.pop_peak(&matched);
+    let (pop, pop_series, glitch_frames) = pass.pop_peak(&pass.pops, &matched);
+    let (displacement_pop, displacement_pop_series, _) =
+        pass.pop_peak(&pass.displacement_pops, &matched);
     let accel = pass.accel_peak(&matched, (ho, he));
     let bone_drift = pass.bone_drift(se, &bones, ho, he);
     let mut series = QualitySeries {
         pop: pop_series,
+        displacement_pop: displacement_pop_series,
         slide_speed_edited: vec![0.0; n],
         slide_speed_original: vec![0.0; n],
     };
@@ -891,10 +919,58 @@ pub fn measure_quality(
         pop_glitch_frames: glitch_frames,
         foot_glitch_frames,
         pop,
+        displacement_pop,
         accel,
         bone_drift,
         series,
     })
+}
+
+/// The legs of both clips, for the pop's scale: per leg its upper,
+/// middle and lower joint in the original, then in the edit, and per
+/// matched point whether it is on a leg (at or below an edited upper leg
+/// joint).
+struct Legs {
+    chains: [[[usize; 3]; 2]; 2],
+    on_leg: Vec<bool>,
+}
+
+impl Legs {
+    fn new([so, se]: [&Skeleton; 2], matched: &[Matched]) -> Option<Legs> {
+        let (map_o, map_e) = (HumanoidMap::detect(so), HumanoidMap::detect(se));
+        let chain = |map: &HumanoidMap, foot: Foot| {
+            map.limb(foot.leg())
+                .map(|l| [l.upper(), l.middle(), l.lower()])
+        };
+        let chains = [
+            [chain(&map_o, Foot::Left)?, chain(&map_o, Foot::Right)?],
+            [chain(&map_e, Foot::Left)?, chain(&map_e, Foot::Right)?],
+        ];
+        let on_leg = matched
+            .iter()
+            .map(|m| {
+                chains[1]
+                    .iter()
+                    .any(|c| se.is_ancestor_or_self(c[0], m.edited.joint))
+            })
+            .collect();
+        Some(Legs { chains, on_leg })
+    }
+
+    /// The edited legs' length over the original's at one frame (thigh
+    /// plus shin, both legs), `None` where a leg has no length.
+    fn scale(&self, wo: &[WorldTransform], we: &[WorldTransform]) -> Option<f64> {
+        let length = |w: &[WorldTransform], c: &[[usize; 3]; 2]| -> f64 {
+            c.iter()
+                .map(|&[a, b, k]| {
+                    w[a].position_world.distance(w[b].position_world)
+                        + w[b].position_world.distance(w[k].position_world)
+                })
+                .sum()
+        };
+        let (lo, le) = (length(wo, &self.chains[0]), length(we, &self.chains[1]));
+        (lo > 0.0 && le.is_finite()).then(|| le / lo)
+    }
 }
 
 /// The bones measured for drift: `(joint, parent)` in the original, then
@@ -909,10 +985,12 @@ struct Pass {
     /// Frames and matched points.
     n: usize,
     m: usize,
-    /// Per frame and point (`f·m + j`): the edit's pop (% of the edited
-    /// height) and whether the original itself jumps there by more than
-    /// [`GLITCH_PERCENT`] (a synthetic T-pose frame, a marker swap).
+    /// Per frame and point (`f·m + j`): the pop the edit introduces and
+    /// the displacement's pop (% of the height), and whether the original
+    /// itself jumps there by more than [`GLITCH_PERCENT`] (a synthetic
+    /// T-pose frame, a marker swap).
     pops: Vec<f64>,
+    displacement_pops: Vec<f64>,
     glitch: Vec<bool>,
     /// Per point, `Σ |x(f+1) − 2x(f) + x(f−1)|` of each clip.
     acc_o: Vec<f64>,
@@ -932,6 +1010,7 @@ impl Pass {
         matched: &[Matched],
         bones: &[Bone],
         feet: Option<&Feet>,
+        legs: Option<&Legs>,
         (ho, he): (f64, f64),
     ) -> Pass {
         let (so, se) = (&original.skeleton, &edited.skeleton);
@@ -945,11 +1024,14 @@ impl Pass {
             vec![DVec3::ZERO; m],
         ];
         let mut ring_e = ring_o.clone();
+        // The edited legs' length over the original's, same frames.
+        let mut leg_scale = [1.0; 3];
         let foot_count = feet.map_or(0, |f| f.points.len());
         let mut out = Pass {
             n,
             m,
             pops: vec![0.0; n * m],
+            displacement_pops: vec![0.0; n * m],
             glitch: vec![false; n * m],
             acc_o: vec![0.0; m],
             acc_e: vec![0.0; m],
@@ -970,6 +1052,7 @@ impl Pass {
             forward_kinematics_into(so, mo.pose(f), mo.frame_translations(f), &mut wo);
             forward_kinematics_into(se, me.pose(f), me.frame_translations(f), &mut we);
             let slot = f % 3;
+            leg_scale[slot] = legs.and_then(|l| l.scale(&wo, &we)).unwrap_or(he / ho);
             for (j, p) in matched.iter().enumerate() {
                 ring_o[slot][j] = body_point_world(&wo, p.original);
                 ring_e[slot][j] = body_point_world(&we, p.edited);
@@ -978,8 +1061,17 @@ impl Pass {
                 let (a, c, b) = ((f - 2) % 3, (f - 1) % 3, slot);
                 for j in 0..m {
                     let d = |s: usize| ring_e[s][j] - ring_o[s][j];
-                    out.pops[(f - 1) * m + j] = 100.0 * (d(c) - 0.5 * (d(a) + d(b))).length() / he;
-                    let jump = (ring_o[c][j] - 0.5 * (ring_o[a][j] + ring_o[b][j])).length();
+                    out.displacement_pops[(f - 1) * m + j] =
+                        100.0 * (d(c) - 0.5 * (d(a) + d(b))).length() / he;
+                    let dev = |r: &[Vec<DVec3>; 3]| (r[c][j] - 0.5 * (r[a][j] + r[b][j])).length();
+                    let jump = dev(&ring_o);
+                    // The original's deviation at the edited figure's scale.
+                    let scale = match legs {
+                        Some(l) if l.on_leg[j] => leg_scale[c],
+                        _ => he / ho,
+                    };
+                    out.pops[(f - 1) * m + j] =
+                        f64::max(0.0, 100.0 * (dev(&ring_e) - scale * jump) / he);
                     out.glitch[(f - 1) * m + j] = 100.0 * jump / ho > GLITCH_PERCENT;
                     let acc = |r: &[Vec<DVec3>; 3]| (r[b][j] - 2.0 * r[c][j] + r[a][j]).length();
                     out.acc_o[j] += acc(&ring_o);
@@ -1017,7 +1109,7 @@ impl Pass {
     /// The largest pop, the per-frame series (max over points) and the
     /// number of frames left out next to a capture glitch (the pops within
     /// a frame of one are not judged).
-    fn pop_peak(&self, matched: &[Matched]) -> (Option<JointPeak>, Vec<f64>, usize) {
+    fn pop_peak(&self, pops: &[f64], matched: &[Matched]) -> (Option<JointPeak>, Vec<f64>, usize) {
         let (n, m) = (self.n, self.m);
         let mut glitch_frames = 0;
         let mut pop_series = vec![0.0; n];
@@ -1035,7 +1127,7 @@ impl Pass {
                     skipped = true;
                     continue;
                 }
-                let pop = self.pops[f * m + j];
+                let pop = pops[f * m + j];
                 *series = f64::max(*series, pop);
                 if pop_max.is_none_or(|(_, _, v)| pop > v) {
                     pop_max = Some((j, f, pop));
@@ -1388,6 +1480,65 @@ mod tests {
         assert!(r.pop.as_ref().unwrap().percent > 9.0, "{:?}", r.pop);
     }
 
+    /// A figure scaled as a whole (offsets and travel) moves as the
+    /// capture did at its own size: its displacement `p_e − p_o = (s −
+    /// 1)·p_o` has the capture's own deviations times `s − 1`, but it pops
+    /// nothing.
+    #[test]
+    fn a_scaled_figure_pops_nothing() {
+        let walk = example_walk();
+        let s = 1.3;
+        let skeleton = walk.skeleton.scaled(s);
+        let poses = walk
+            .motion
+            .poses()
+            .iter()
+            .map(|p| {
+                let mut p = p.clone();
+                p.root_position *= s;
+                p
+            })
+            .collect();
+        let big = Clip {
+            motion: walk.motion.with_poses(&skeleton, poses).unwrap(),
+            skeleton,
+        };
+        let r = measure(&walk, &big, None);
+        let shown = r.displacement_pop.as_ref().unwrap().percent;
+        assert!(shown > 0.05, "{}", r.summary_line());
+        assert!(
+            r.pop.as_ref().unwrap().percent < 1e-9,
+            "{}",
+            r.summary_line()
+        );
+    }
+
+    /// An edit that takes a jump out of the capture introduces no pop,
+    /// though its displacement jumps there; putting the jump back in is a
+    /// pop of the jump's size.
+    #[test]
+    fn an_edit_that_smooths_a_captured_jump_pops_nothing() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let k = 100;
+        let jumpy = shifted(&walk, |f| {
+            if f == k {
+                DVec3::new(0.0, 0.01 * h, 0.0)
+            } else {
+                DVec3::ZERO
+            }
+        });
+        let smoothed = measure(&jumpy, &walk, None);
+        let shown = smoothed.displacement_pop.as_ref().unwrap();
+        assert_eq!(shown.frame, k);
+        assert!((shown.percent - 1.0).abs() < 1e-9, "{shown:?}");
+        assert!(smoothed.pop.as_ref().unwrap().percent < 0.5 * shown.percent);
+        let back = measure(&walk, &jumpy, None);
+        let pop = back.pop.as_ref().unwrap();
+        assert_eq!(pop.frame, k);
+        assert!(pop.percent > 0.5 && pop.percent <= 1.0 + 1e-9, "{pop:?}");
+    }
+
     #[test]
     fn a_one_frame_jump_is_a_pop_of_its_size_at_its_frame() {
         let walk = example_walk();
@@ -1408,8 +1559,12 @@ mod tests {
         assert!((r.series.pop[k + 1] - 1.0).abs() < 1e-9);
         assert!(r.series.pop[k - 2] < 1e-9 && r.series.pop[k + 2] < 1e-9);
         assert!(
+            r.summary_line().contains(&format!(
+                "pop 2.00 % ({} @ {k}; displacement 2.00 % @ {k})",
+                pop.joint
+            )),
+            "{}",
             r.summary_line()
-                .contains(&format!("pop 2.00 % ({} @ {k})", pop.joint))
         );
         // A jump of the whole figure stretches no bone.
         assert!(r.bone_drift.unwrap().percent < 1e-9);
@@ -1767,7 +1922,9 @@ mod tests {
         );
         assert!(r.points.is_empty() && r.edited_floor.is_none());
         assert_eq!(r.unmatched_original.len(), 8);
-        assert_eq!(r.pop.as_ref().unwrap().percent, 0.0);
+        // The legs' scale is unknown, so the pop compares the deviations at
+        // the heights' ratio; the matched joints did not move.
+        assert_eq!(r.displacement_pop.as_ref().unwrap().percent, 0.0);
         assert!(
             r.summary_line().contains("feet not measured"),
             "{}",

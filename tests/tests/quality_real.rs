@@ -92,10 +92,14 @@ fn a_translated_pelvis_pops_but_is_not_a_bone() {
         motion: Motion::new(sk, m.frame_time(), m.poses().to_vec(), translations).unwrap(),
     };
     let r = measure_quality(&clip, &edited, None, &QualityOptions::default()).unwrap();
-    let pop = r.pop.as_ref().unwrap();
+    let shown = r.displacement_pop.as_ref().unwrap();
     // The root's rotation turns the translation: the jump's size is kept.
-    assert_eq!(pop.frame, k, "{pop:?}");
-    assert!((pop.percent - 2.0).abs() < 1e-6, "{pop:?}");
+    assert_eq!(shown.frame, k, "{shown:?}");
+    assert!((shown.percent - 2.0).abs() < 1e-6, "{shown:?}");
+    // Against the capture's own deviation there the edit pops at most by
+    // the jump.
+    let pop = r.pop.as_ref().unwrap();
+    assert!(pop.percent > 1.0 && pop.percent <= 2.0 + 1e-6, "{pop:?}");
     // The root–Hips "bone" stretched by 10 %, but it is no bone.
     assert!(
         r.bone_drift.as_ref().unwrap().percent < 1e-9,
