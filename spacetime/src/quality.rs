@@ -33,8 +33,13 @@
 //!
 //! * **slide** over an interval `I`: `slide(I) = max_{a,b ∈ I} |xz(p(a)) −
 //!   xz(p(b))| / H`, the diameter of the point's horizontal track, in the
-//!   original and in the edited clip; the edit's own share is
-//!   `slide_e(I) − slide_o(I)` (*beyond the capture's*);
+//!   original and in the edited clip; the edit's own share (*beyond the
+//!   capture's*) is `(D_e(I) − s̄(I)·D_o(I)) / H_e`, `D` the diameters
+//!   and `s̄(I)` the mean over `I` of the edited foot's size over the
+//!   original's (`s(f)` below): the capture's own slide at the edited
+//!   foot's size, so that a foot pivoting as captured on a longer foot
+//!   slides no more than the capture did (`slide_e(I) − slide_o(I)`
+//!   where the sizes and heights agree);
 //! * **depth** below the ground at frame `f`: `depth(f) = (G(x, z) +
 //!   c_P·s(f) − y(f)) / H`, where for the original `G = F_o` and `s = 1`,
 //!   and for the edited clip `G = surface.height(x, z)` when a surface is
@@ -737,8 +742,8 @@ fn depth_peaks(
 /// `(edited, original, beyond)`.
 fn slide_peaks(
     intervals: &[Range<usize>],
-    track_o: &[DVec3],
-    track_e: &[DVec3],
+    [track_o, track_e]: [&[DVec3]; 2],
+    scale: &[f64],
     heights: (f64, f64),
 ) -> [Option<SlidePeak>; 3] {
     let mut out: [Option<SlidePeak>; 3] = [None; 3];
@@ -754,6 +759,8 @@ fn slide_peaks(
         let (de, ae, be) = xz_diameter(&track_e[r.clone()]);
         let (dor, ao, bo) = xz_diameter(&track_o[r.clone()]);
         let (pe, po) = (100.0 * de / heights.1, 100.0 * dor / heights.0);
+        // The capture's slide at the edited foot's size.
+        let s = scale[r.clone()].iter().sum::<f64>() / r.len() as f64;
         let interval = [r.start, r.end];
         let frames_e = [r.start + ae, r.start + be];
         keep(
@@ -775,7 +782,7 @@ fn slide_peaks(
         keep(
             2,
             SlidePeak {
-                percent: pe - po,
+                percent: 100.0 * (de - s * dor) / heights.1,
                 interval,
                 frames: frames_e,
             },
@@ -1259,7 +1266,8 @@ fn point_quality(
         })
         .collect();
     let planted = |f: usize| pc.is_planted(f);
-    let [slide_edited, slide_original, slide_beyond] = slide_peaks(&pc.intervals, to, te, (ho, he));
+    let [slide_edited, slide_original, slide_beyond] =
+        slide_peaks(&pc.intervals, [to, te], s, (ho, he));
     for r in &pc.intervals {
         for f in r.start + 1..r.end.min(n) {
             let step =
@@ -1478,6 +1486,32 @@ mod tests {
         // Without the glitch in the original the same edit pops there.
         let r = measure(&walk, &edited, None);
         assert!(r.pop.as_ref().unwrap().percent > 9.0, "{:?}", r.pop);
+    }
+
+    /// A captured slide repeated on a foot 1.3 times the size, 1.3 times
+    /// as long, is no slide beyond the capture's; on a foot of the same
+    /// size it is the difference.
+    #[test]
+    fn a_captured_slide_on_a_bigger_foot_is_no_slide_beyond() {
+        let n = 20;
+        let track = |k: f64| -> Vec<DVec3> {
+            (0..n)
+                .map(|f| DVec3::new(k * 0.01 * f as f64, 0.0, 0.0))
+                .collect()
+        };
+        let (o, e) = (track(1.0), track(1.3));
+        let heights = (1.0, 1.0);
+        let contact = [Range { start: 0, end: n }];
+        let peaks = |s: f64| slide_peaks(&contact[..], [&o, &e], &vec![s; n], heights);
+        let [edited, original, beyond] = peaks(1.3);
+        assert!((original.unwrap().percent - 19.0).abs() < 1e-9);
+        assert!((edited.unwrap().percent - 1.3 * 19.0).abs() < 1e-9);
+        assert!(beyond.unwrap().percent.abs() < 1e-9, "{beyond:?}");
+        let [_, _, beyond] = peaks(1.0);
+        assert!(
+            (beyond.unwrap().percent - 0.3 * 19.0).abs() < 1e-9,
+            "{beyond:?}"
+        );
     }
 
     /// A figure scaled as a whole (offsets and travel) moves as the
