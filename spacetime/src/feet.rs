@@ -26,9 +26,13 @@
 //!    the capture slides or spins the whole foot) the foot follows its free
 //!    trajectory: every point gets its free place as a target, with the
 //!    weight the holds leave, `(1 − p·max s)` times the contact's own
-//!    eased weight, where `p = 1/(1 + (d/ρ)²)` falls as even the stillest
-//!    held point's free place moves away from its anchor (`d` the least
-//!    such horizontal distance, `ρ` 1.5 times the still radius): a foot
+//!    eased weight, where `p = max_P (s_P / max s)·1/(1 + (d_P/ρ)²)` falls
+//!    as even the stillest held point's free place moves away from its
+//!    anchor (`d_P` that horizontal distance, `ρ` 1.5 times the still
+//!    radius; each point counted as far as it is held, so one let go
+//!    stops pinning the foot as smoothly as its hold eases out: counted
+//!    in full to its last eased frame, it made the foot jump over to
+//!    following, 1.1 % of the height on `cmu_max_131_01`): a foot
 //!    the capture slides farther than that while planted eases over to
 //!    following the slide instead of being pinned through it and
 //!    catching up in the few frames after the contact.
@@ -473,18 +477,20 @@ impl Goals<'_, '_> {
         // from their anchors (the capture slides the planted foot), the
         // foot eases over to following the capture, so it is not pinned
         // through the slide only to catch up when the contact ends.
-        let moved_least = held
+        // How pinned the foot is: its stillest held point's stillness, each
+        // point's counted as far as it is held (so a point let go
+        // smoothly stops counting smoothly, not at its last frame).
+        let pinned = held
             .iter()
             .zip(local[f])
             .zip(moved)
-            .filter(|((h, u), _)| h.is_some() && u.is_some())
-            .map(|(_, d)| d)
-            .fold(f64::INFINITY, f64::min);
-        let pinned = if moved_least.is_finite() {
-            falloff(moved_least, FOLLOW_WIDTH * foot.still_radius)
-        } else {
-            1.0
-        };
+            .filter_map(|((h, u), d)| {
+                let (s, _) = (*h)?;
+                u?;
+                Some(s / held_max * falloff(d, FOLLOW_WIDTH * foot.still_radius))
+            })
+            .reduce(f64::max)
+            .unwrap_or(1.0);
         let follow = in_contact * (1.0 - held_max * pinned);
         let smax = held_max.max(follow);
         if smax <= 0.0 {
@@ -681,9 +687,10 @@ const POSITION_PRIOR: f64 = 1e-6;
 const STILLNESS_WIDTH: f64 = 0.03;
 
 /// The follow targets' weight is `(1 − max s·p)` times the contact's,
-/// `p = 1/(1 + (d_min/ρ)²)`, `d_min` the least horizontal distance any
-/// held point's free place has moved since its anchor's frame and `ρ`
-/// this multiple of the still radius ([`HoldOptions::still_radius`]).
+/// `p = max_P (s_P / max s)/(1 + (d_P/ρ)²)`, `d_P` the horizontal
+/// distance held point `P`'s free place has moved since its anchor's
+/// frame and `ρ` this multiple of the still radius
+/// ([`HoldOptions::still_radius`]).
 const FOLLOW_WIDTH: f64 = 1.5;
 
 /// The rotation prior's points: the ankle frame's axes scaled by the
@@ -1374,6 +1381,42 @@ mod tests {
             .map(|w| (w[1] - w[0]).abs())
             .fold(0.0, f64::max);
         assert!(step < 0.01 * 0.5, "{step}: {lifted:?}");
+    }
+
+    /// A foot the capture slides while its ball is let go and its heel
+    /// held: the goal moves smoothly through the frames where the ball's
+    /// hold ends (its stillness had counted in full to its last frame, so
+    /// the foot jumped over to following the capture there).
+    #[test]
+    fn letting_a_point_go_moves_the_goal_smoothly() {
+        let n = 60;
+        let local = vec![
+            [
+                Some(DVec3::ZERO),
+                Some(DVec3::new(0.0, -0.06, 0.15)),
+                Some(DVec3::new(0.0, -0.08, 0.2)),
+            ];
+            n
+        ];
+        let free = |f: usize| (DVec3::new(0.0, 0.08, 0.04 * f as f64), DQuat::IDENTITY);
+        let c = contacts(vec![10..50], vec![8..30]);
+        let foot = foot_input(&c, &free);
+        let goals = ankle_goals(&foot, &local, &Ground::Flat(0.0), 8);
+        let offset = |f: usize| {
+            let g = goals.iter().find(|g| g.frame == f).unwrap();
+            g.position - free(f).0
+        };
+        // From the heel's taking over (frame 31, a step of the strongest
+        // hold's handoff) through the ball's ease-out (frames 30..38) to
+        // the heel's release: the foot was pinned by the ball's stillness
+        // to its last eased frame and jumped 0.3 after it.
+        let worst = (32..49)
+            .map(|f| (offset(f) - 0.5 * (offset(f - 1) + offset(f + 1))).length())
+            .fold(0.0, f64::max);
+        let series: Vec<String> = (30..50)
+            .map(|f| format!("{f}:{:.3}", offset(f).z))
+            .collect();
+        assert!(worst < 0.02, "{worst} {series:?}");
     }
 
     #[test]
