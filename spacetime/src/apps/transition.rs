@@ -83,7 +83,8 @@ pub struct TransitionOptions {
     pub b_start: Option<usize>,
     /// The fitter's options (default: the paper's 4 levels from 16 frames
     /// per knot, with [`FitOptions::exact_finish`] on so that every heel
-    /// target is met at its frame).
+    /// target is met at its frame, and IK at every frame of every level,
+    /// [`FitOptions::samples_per_knot`] 0).
     pub fit: FitOptions,
     /// Contact detection on both clips and on the blend.
     pub contacts: ContactOptions,
@@ -100,7 +101,14 @@ impl Default for TransitionOptions {
             at: None,
             window: None,
             b_start: None,
-            fit: FitOptions::default().exact_finish(true),
+            // IK at every frame of every level: a transition's window is a
+            // few knots long, so sampling the coarse levels saves little,
+            // and the joints' speed through it is what it is judged by
+            // (sampled, the worst joint turned 1.55 times the inputs'
+            // fastest on B01 -> B09, against 1.40).
+            fit: FitOptions::default()
+                .exact_finish(true)
+                .samples_per_knot(0.0),
             contacts: ContactOptions::default(),
             limits: Some(HumanoidLimitOptions::default()),
         }

@@ -87,6 +87,12 @@ impl Answers {
         self.dim
     }
 
+    /// Room for `frames` answers: the rows resized (a level that solves a
+    /// subset of the constrained frames has fewer).
+    pub(super) fn reshape(&mut self, frames: usize) {
+        self.rows.resize(frames * self.dim, 0.0);
+    }
+
     /// Starts a level of `frames` constrained frames: nothing to solve yet,
     /// every error zero.
     pub(super) fn begin(&mut self, frames: usize) {

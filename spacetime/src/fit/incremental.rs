@@ -84,6 +84,9 @@ pub(super) struct LevelDone<'a> {
     pub(super) level: usize,
     pub(super) spacing: f64,
     pub(super) frames: &'a [usize],
+    /// The constrained frames its errors are of: every one (`frames` is
+    /// a subset of them on a level that subsamples its IK).
+    pub(super) error_frames: &'a [usize],
     pub(super) answers: &'a mut Answers,
     /// Every frame's pose after the level.
     pub(super) poses: &'a Vec<Pose>,
@@ -164,9 +167,12 @@ struct LevelCache {
     output: Vec<Pose>,
     /// The level's displacement map.
     spline: Option<UniformSpline>,
-    /// Per constrained frame, its errors before and after the level.
+    /// Per constrained frame the level solved, its errors before it; per
+    /// constrained frame (every one), its errors after it and the
+    /// constraint stamps they are of.
     input_errors: Vec<FrameErrors>,
     errors: Vec<FrameErrors>,
+    error_stamps: Vec<u64>,
     /// Which fit stored this level ([`FitCache::fits`] then).
     fit: u64,
 }
@@ -463,7 +469,9 @@ impl LevelMemory for Cached<'_> {
         self.prev
             .as_ref()
             .filter(|c| {
-                self.incremental && !self.moved[f] && c.stamps[j] == self.constraints.stamp(f)
+                self.incremental
+                    && !self.moved[f]
+                    && c.error_stamps.get(j) == Some(&self.constraints.stamp(f))
             })
             .and_then(|c| c.errors.get(j).copied())
     }
@@ -478,6 +486,7 @@ impl LevelMemory for Cached<'_> {
             level,
             spacing,
             frames,
+            error_frames,
             answers,
             poses,
             mut errors,
@@ -492,6 +501,9 @@ impl LevelMemory for Cached<'_> {
         lc.stamps.clear();
         lc.stamps
             .extend(frames.iter().map(|&f| self.constraints.stamp(f)));
+        lc.error_stamps.clear();
+        lc.error_stamps
+            .extend(error_frames.iter().map(|&f| self.constraints.stamp(f)));
         if lc.rows.len() == answers.rows.len() {
             // The next level overwrites every row it uses.
             std::mem::swap(&mut lc.rows, &mut answers.rows);

@@ -164,22 +164,47 @@ fn fit_levels(
     report: &mut FitReport,
 ) -> Result<(), Error> {
     let (len, dim) = (poses.len(), 3 * (p.skeleton.len() + 1));
-    let params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
+    let all_params: Vec<f64> = frames.iter().map(|&f| f as f64).collect();
     let mut answers = Answers::new(frames.len(), dim);
     let mut scratch = LevelScratch::default();
     let levels = p.options.levels + usize::from(p.options.exact_finish);
-    // Whether the level above's errors after it are left to this level's
-    // IK, which measures them at its reference poses anyway.
+    let samples_at = |level: usize| {
+        (level < levels)
+            .then(|| {
+                p.options
+                    .level_samples(frames, level_spacing(p.options, level))
+            })
+            .flatten()
+    };
+    // The constrained frames a subsampled level solves, and their
+    // parameters (reused from level to level).
+    let (mut level_frames, mut level_params) = (Vec::new(), Vec::new());
     let mut deferred = false;
     for level in 0..levels {
         let t_level = Instant::now();
         let spacing = level_spacing(p.options, level);
         let knots = Knots::new(Domain::frames(len), KnotSpacing::new(spacing)?)?;
-        // 1–2. IK at every constrained frame from m_{k−1}: d^{t_j}.
-        let reused = memory.recall(level, spacing, frames, poses, &mut answers);
-        let work = answers.solve(p, poses, frames)?;
+        let sampled = samples_at(level);
+        let (ik_frames, params): (&[usize], &[f64]) = match &sampled {
+            Some(idx) => {
+                level_frames.clear();
+                level_frames.extend(idx.iter().map(|&j| frames[j]));
+                level_params.clear();
+                level_params.extend(idx.iter().map(|&j| all_params[j]));
+                (&level_frames, &level_params)
+            }
+            None => (frames, &all_params),
+        };
+        answers.reshape(ik_frames.len());
+        let reused = memory.recall(level, spacing, ik_frames, poses, &mut answers);
+        let work = answers.solve(p, poses, ik_frames)?;
         if level == 0 {
-            let e = aggregate_errors(&answers.input_errors, frames, p.height);
+            let e = if sampled.is_some() {
+                let before = errors_at(p, poses, frames, |_, _| None);
+                aggregate_errors(&before, frames, p.height)
+            } else {
+                aggregate_errors(&answers.input_errors, frames, p.height)
+            };
             report.initial_max_error_percent = e.max_percent;
             report.initial_max_error_frame = e.max_frame;
         } else if deferred {
@@ -188,16 +213,17 @@ fn fit_levels(
             }
             memory.errors_above(level, &answers.input_errors);
         }
-        // 3–4. d_k fitted to every d^{t_j} (Eq. 2); m_k = m_{k−1} ⊕ d_k.
         let samples = Samples {
-            params: &params,
+            params,
             rows: &answers.rows,
             dim,
         };
         let map = memory.fit_and_compose(knots, samples, &answers, poses, &mut scratch)?;
-        // The errors after the level: measured now after the last level,
-        // or when the tolerance may stop the fit; else by the next level.
-        deferred = level + 1 < levels && p.options.tolerance_percent <= 0.0;
+        // The next level's IK measures this level's errors at every frame
+        // when it solves every frame.
+        deferred = level + 1 < levels
+            && p.options.tolerance_percent <= 0.0
+            && samples_at(level + 1).is_none();
         let errors = if deferred {
             Vec::new()
         } else {
@@ -213,7 +239,8 @@ fn fit_levels(
         let done = LevelDone {
             level,
             spacing,
-            frames,
+            frames: ik_frames,
+            error_frames: frames,
             answers: &mut answers,
             poses,
             errors,
@@ -226,11 +253,6 @@ fn fit_levels(
     Ok(())
 }
 
-/// Level `level`'s knot spacing (from 0): the coarsest halved per level,
-/// and [`FINEST_SPACING`] for the exact finish and at the finest. (Never
-/// finer than that: finer levels only add knots; `"levels": 30` halves 16
-/// frames per knot to 3e-8, billions of knots, and the allocation aborted
-/// the process.)
 fn level_spacing(options: &FitOptions, level: usize) -> f64 {
     if level >= options.levels {
         // The exact finish: ¼ frame per knot interpolates data at distinct

@@ -79,6 +79,18 @@ pub struct FitOptions {
     /// Keep each level's displacement map `d_k` in
     /// [`FitReport::level_maps`](super::FitReport::level_maps) (off).
     pub keep_levels: bool,
+    /// How many IK answers per knot interval a level needs (4). A level of
+    /// `s` frames per knot solves IK at every `⌊s/n⌋`-th constrained frame
+    /// and at the first and last frame of every run of constrained frames
+    /// (every isolated constraint included), so the coarse levels, whose
+    /// spline cannot follow a frame's answer anyway, solve a few per knot
+    /// instead of all `s`; levels of at most `2n` frames per knot solve
+    /// every frame, and each level's errors are measured at every
+    /// constrained frame. 0 solves every frame at every level (the paper's
+    /// procedure): on the terrain walk of `cmu_max_131_01` that is 123 M
+    /// instructions against 82 M, at the same level-4 error (0.3350 %
+    /// against 0.3348 % of the height; docs/table1.md).
+    pub samples_per_knot: f64,
 }
 
 impl Default for FitOptions {
@@ -95,6 +107,7 @@ impl Default for FitOptions {
             exact_finish: false,
             parallel: true,
             keep_levels: false,
+            samples_per_knot: 4.0,
         }
     }
 }
@@ -173,6 +186,40 @@ impl FitOptions {
     pub fn keep_levels(mut self, on: bool) -> Self {
         self.keep_levels = on;
         self
+    }
+    /// Sets the IK answers per knot interval (0: every frame).
+    #[must_use]
+    pub fn samples_per_knot(mut self, n: f64) -> Self {
+        self.samples_per_knot = n;
+        self
+    }
+
+    /// The constrained frames (indices into `frames`, ascending) a level
+    /// of `spacing` frames per knot solves IK at
+    /// ([`FitOptions::samples_per_knot`]); `None` when it is every one.
+    #[must_use]
+    pub(crate) fn level_samples(&self, frames: &[usize], spacing: f64) -> Option<Vec<usize>> {
+        if self.samples_per_knot <= 0.0 {
+            return None;
+        }
+        let step = (spacing / self.samples_per_knot).floor();
+        if step < 2.0 {
+            return None;
+        }
+        let step = step as usize;
+        let n = frames.len();
+        Some(
+            (0..n)
+                .filter(|&j| {
+                    let f = frames[j];
+                    f % step == 0
+                        || j == 0
+                        || j + 1 == n
+                        || frames[j - 1] + 1 != f
+                        || frames[j + 1] != f + 1
+                })
+                .collect(),
+        )
     }
 
     /// Sets the humanoid map the hybrid solver uses, and the
@@ -260,6 +307,13 @@ pub(super) fn validate(
             "levels",
             options.levels as f64,
             "a count from 1 to 30",
+        ));
+    }
+    if !(options.samples_per_knot.is_finite() && options.samples_per_knot >= 0.0) {
+        return Err(Error::out_of_range(
+            "IK answers per knot interval",
+            options.samples_per_knot,
+            "a non-negative number (0: every frame)",
         ));
     }
     if !(options.tolerance_percent.is_finite() && options.tolerance_percent >= 0.0) {
