@@ -69,3 +69,48 @@ fn terrain_scenario_on_a_real_walk_meets_table1() {
         assert!(2 * l.iterated_frames < s.constrained_frames);
     }
 }
+
+/// The Table 1 terrain walk on every walking clip of the shared set (the
+/// names that say walk or crouch) and the built-in example: within the
+/// paper's 1.06 % of the height after 4 levels. On a walk the fitter had
+/// not been tuned on it was 1.72 % (a 464-frame 30 fps walk), and 1.29 %
+/// on B02 (its third frame, the clip's jerky start) before the lift onto
+/// the ground was eased.
+#[test]
+fn table1_on_every_walk_of_the_shared_set() {
+    let options = BenchOptions {
+        runs: 1,
+        baseline: false,
+        ..BenchOptions::default()
+    };
+    let mut clips: Vec<(String, spacetime::Clip)> =
+        vec![("built-in example".into(), spacetime::example_walk())];
+    for path in tests::mocap_clips() {
+        let name = tests::clip_name(&path);
+        if name.contains("walk") || name.contains("crouch") {
+            clips.push((name, read_bvh_file(&path).unwrap().clip));
+        }
+    }
+    if clips.len() == 1 && std::env::var_os("CI").is_none() {
+        eprintln!("only the built-in example: no mocap clips (set SPACETIME_MOCAP_DIR)");
+    }
+    for (name, clip) in &clips {
+        let s = terrain_walk(clip, name, &options).unwrap();
+        let last = s.levels.last().unwrap();
+        eprintln!(
+            "{name}: level {} max {:.4} % at frame {:?}",
+            s.levels.len(),
+            last.max_error_percent,
+            last.max_error_frame
+        );
+        assert_eq!(s.levels.len(), 4, "{name}");
+        assert!(
+            last.max_error_percent <= 1.06,
+            "{name}: {} % after 4 levels (Table 1: 1.06 %)",
+            last.max_error_percent
+        );
+    }
+    if std::env::var_os("CI").is_some() {
+        assert!(clips.len() >= 12, "{} walks", clips.len());
+    }
+}

@@ -175,13 +175,13 @@ fn one_frame_pops_at_contact_boundaries() {
     for clip in ["bandai2_walk_normal_001", "accad_f1_B09_walk_turn_left90"] {
         for edit in ["retarget", "terrain", "morph"] {
             let m = one(all, clip, edit);
-            assert!(pop(m) < 0.7, "{clip} {edit}: {}", m.report.summary_line());
+            assert!(pop(m) < 0.5, "{clip} {edit}: {}", m.report.summary_line());
         }
     }
-    // Every walk, every one of the three edits (an `edit`'s largest pop is
-    // at the dragged hand, where the file's own constraint starts and
-    // ends).
-    assert_worst_pop_below(all, |m| walking(&m.clip), 1.2);
+    // Every clip, every one of the three edits, within the 0.5 %
+    // (an `edit`'s largest pop is at the dragged hand, where the file's
+    // own constraint starts and ends).
+    assert_worst_pop_below(all, |_| true, 0.5);
 }
 
 /// The largest pop of the retarget, terrain and morph edits `keep`
@@ -220,9 +220,8 @@ fn a_capture_glitch_does_not_pop_the_edit() {
         ("cmu_mb_01_03", "morph"),
     ] {
         let m = one(all, clip, edit);
-        assert!(pop(m) < 1.2, "{clip} {edit}: {}", m.report.summary_line());
+        assert!(pop(m) < 0.5, "{clip} {edit}: {}", m.report.summary_line());
     }
-    assert_worst_pop_below(all, |_| true, 1.2);
 }
 
 /// The ball pivot of `cmu_max_131_01` (frames 230–300 turn about 100° on
@@ -247,20 +246,15 @@ fn toe_pivots_and_toe_first_landings() {
             }
         }
     }
-    // Every walk's retarget and terrain: no planted point slides more than
-    // 0.5 % of the height beyond the capture's own (the aim), but
-    // for the stylised start-walk-stop of subject 131, whose captured feet
-    // slide and spin while planted (the still parts are held, the rest
-    // followed; 1.4 % left there, see docs/feet.md).
-    for m in all
-        .iter()
-        .filter(|m| walking(&m.clip) && (m.edit == "retarget" || m.edit == "terrain"))
-    {
-        let bound = if m.clip.starts_with("cmu_max_131_01") {
-            1.5
-        } else {
-            0.5
-        };
+    // Every walk, every one of the three edits: no planted point slides
+    // more than 0.5 % of the height beyond the capture's own (the issue's
+    // aim; the stylised start-walk-stop of subject 131 slid 1.35 % on
+    // retarget and 2.08 % on morph before a point let go stopped pinning
+    // the foot smoothly). The other clips within 1.2 %: the boxing's
+    // shuffles, the dances' sliding pivots and the ladder's morph miss the
+    // aim (docs/feet.md).
+    for m in all.iter().filter(|m| m.edit != "edit") {
+        let bound = if walking(&m.clip) { 0.5 } else { 1.2 };
         assert!(
             slide_beyond(m) < bound,
             "{} {}: {}",
@@ -273,22 +267,17 @@ fn toe_pivots_and_toe_first_landings() {
 
 /// Toes went 4.4 % of the height into the terrain, 5.4 % below the floor
 /// after retarget, with only the ankle and the toe joint kept up. Every
-/// foot point is now kept on or above the ground: on every walk within
-/// the aims (0.2 % in contact, by rounding; 0.5 % between), on
-/// every clip within 0.7 % (the ladder's rungs, which the terrain puts
-/// under the feet, are the worst).
+/// foot point is now kept on or above the ground: on every clip within
+/// the aims (0.2 % in contact, by rounding; 0.5 % between; the
+/// ladder's terrain had 0.62 / 0.68 % before the lift onto the ground was
+/// eased).
 #[test]
 fn toes_stay_out_of_the_ground() {
     let Some(all) = measured() else { return };
     for m in all.iter().filter(|m| m.edit != "edit") {
         let (c, b) = (depth_in_contact(m), depth_between(m));
-        let (in_contact, between) = if walking(&m.clip) {
-            (0.205, 0.5)
-        } else {
-            (0.7, 0.7)
-        };
         assert!(
-            c < in_contact && b < between,
+            c < 0.205 && b < 0.5,
             "{} {}: {}",
             m.clip,
             m.edit,
@@ -300,12 +289,12 @@ fn toes_stay_out_of_the_ground() {
 /// The morph held the ankle through the whole contact, so the toe slid
 /// through heel-off (2.3 % on `accad_f1_C05_walk_to_run`), with periodic
 /// pops where the hold ended. Now each point is held through its own
-/// contact and the heel rises: no pop above 1.2 % on any walk.
+/// contact and the heel rises: no pop above 0.5 % on any walk.
 #[test]
 fn morph_lets_the_heel_rise() {
     let Some(all) = measured() else { return };
     for m in all.iter().filter(|m| walking(&m.clip) && m.edit == "morph") {
-        assert!(pop(m) < 1.2, "{}: {}", m.clip, m.report.summary_line());
+        assert!(pop(m) < 0.5, "{}: {}", m.clip, m.report.summary_line());
     }
     let m = one(all, "accad_f1_C05_walk_to_run", "morph");
     let heel = m
