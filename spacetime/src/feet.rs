@@ -28,7 +28,7 @@
 //!    weight the holds leave, `(1 − p·max s)` times the contact's own
 //!    eased weight, where `p = max_P (s_P / max s)·1/(1 + (d_P/ρ)²)` falls
 //!    as even the stillest held point's free place moves away from its
-//!    anchor (`d_P` that horizontal distance, `ρ` 1.5 times the still
+//!    anchor (`d_P` that horizontal distance, `ρ` 1.25 times the still
 //!    radius; each point counted as far as it is held, so one let go
 //!    stops pinning the foot as smoothly as its hold eases out: counted
 //!    in full to its last eased frame, it made the foot jump over to
@@ -118,7 +118,7 @@ pub struct HoldOptions {
     /// motion (the heel rising about the ball, the ball and tip about a
     /// planted heel, the tip about the ball) is let go there and follows
     /// the foot the still points hold; a foot the capture slides as a
-    /// whole stays held until the capture has slid it about 1.5 times
+    /// whole stays held until the capture has slid it about 1.25 times
     /// this far, then eases over to following the capture (the module's
     /// rule, steps 3 and 4).
     pub still_radius: f64,
@@ -691,7 +691,7 @@ const STILLNESS_WIDTH: f64 = 0.03;
 /// distance held point `P`'s free place has moved since its anchor's
 /// frame and `ρ` this multiple of the still radius
 /// ([`HoldOptions::still_radius`]).
-const FOLLOW_WIDTH: f64 = 1.5;
+const FOLLOW_WIDTH: f64 = 1.25;
 
 /// The rotation prior's points: the ankle frame's axes scaled by the
 /// foot's size (its farthest point), so `Σ |R·e − R_f·e|²` pulls every
