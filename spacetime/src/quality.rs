@@ -1514,39 +1514,6 @@ mod tests {
         );
     }
 
-    /// A figure scaled as a whole (offsets and travel) moves as the
-    /// capture did at its own size: its displacement `p_e − p_o = (s −
-    /// 1)·p_o` has the capture's own deviations times `s − 1`, but it pops
-    /// nothing.
-    #[test]
-    fn a_scaled_figure_pops_nothing() {
-        let walk = example_walk();
-        let s = 1.3;
-        let skeleton = walk.skeleton.scaled(s);
-        let poses = walk
-            .motion
-            .poses()
-            .iter()
-            .map(|p| {
-                let mut p = p.clone();
-                p.root_position *= s;
-                p
-            })
-            .collect();
-        let big = Clip {
-            motion: walk.motion.with_poses(&skeleton, poses).unwrap(),
-            skeleton,
-        };
-        let r = measure(&walk, &big, None);
-        let shown = r.displacement_pop.as_ref().unwrap().percent;
-        assert!(shown > 0.05, "{}", r.summary_line());
-        assert!(
-            r.pop.as_ref().unwrap().percent < 1e-9,
-            "{}",
-            r.summary_line()
-        );
-    }
-
     /// An edit that takes a jump out of the capture introduces no pop,
     /// though its displacement jumps there; putting the jump back in is a
     /// pop of the jump's size.
@@ -1813,8 +1780,17 @@ mod tests {
             let d = p.depth_in_contact.unwrap();
             assert!(d.beyond.percent.abs() < 1e-6, "{}: {d:?}", p.label());
         }
-        assert!((r.accel.unwrap().ratio - 1.0).abs() < 1e-9);
-        assert!(r.bone_drift.unwrap().percent < 1e-9);
+        assert!((r.accel.as_ref().unwrap().ratio - 1.0).abs() < 1e-9);
+        assert!(r.bone_drift.as_ref().unwrap().percent < 1e-9);
+        // It pops nothing, though its displacement `p_e − p_o = (s −
+        // 1)·p_o` has the capture's own deviations times `s − 1`.
+        let shown = r.displacement_pop.as_ref().unwrap().percent;
+        assert!(shown > 0.05, "{}", r.summary_line());
+        assert!(
+            r.pop.as_ref().unwrap().percent < 1e-9,
+            "{}",
+            r.summary_line()
+        );
     }
 
     #[test]
