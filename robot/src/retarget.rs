@@ -44,7 +44,14 @@
 //!    [`RetargetOptions::finish_seconds`] apart, and where a foot is held
 //!    the exact correction is blended in by how far it is held, and where
 //!    the fitted one leaves a foot point below the ground the exact one
-//!    takes over (half of it on the frames either side). The
+//!    takes over (half of it on the frames either side). A frame whose
+//!    exact answer still puts a sole point under the ground is solved
+//!    again without the foot's turn, the holds and the floor alone
+//!    placing the foot: the turn (the human foot's pitch) had given way
+//!    to the floor penalty only part of the way and rolled the sole in
+//!    (0.77 cm on C20 at toe-off, 1.12 cm on `cmu_mb_02_01_walk`; 0.43
+//!    and 0.17 now), and the held point slid as the leg took up the roll
+//!    (`cmu_max_131_01` 1.62 → 0.50 cm). The
 //!    stronger pull keeps the per-frame corrections continuous: a leg
 //!    that may meet its holds several ways (a toe held, the heel let go)
 //!    otherwise jumped between them from one frame to the next (a knee
@@ -939,6 +946,15 @@ impl Fit {
     ) -> Result<(), Error> {
         let (n, dim) = (motion.len(), self.dim);
         let free = leg_unknowns(model, map);
+        // Forward kinematics of the feet and their ancestors only: the
+        // ground checks read the feet alone.
+        let feet: Vec<bool> = (0..model.links().len())
+            .map(|l| {
+                map.legs
+                    .iter()
+                    .any(|leg| model.is_ancestor_or_self(l, leg.lower))
+            })
+            .collect();
         self.params.clear();
         self.values.clear();
         self.values.resize(n * dim, 0.0);
@@ -970,6 +986,23 @@ impl Fit {
             self.answer.q.clone_from(&m.q);
             self.solver
                 .solve_some(model, &mut self.answer, m, &self.foot_goals, &free);
+            // Where the answer puts a sole point under the ground, the
+            // foot's turn gave way to the floor only part of the way (the
+            // human foot's pitch at toe-off or heel strike rolls the
+            // robot's sole into the ground): solved again without the turn,
+            // the holds and the floor alone place the foot.
+            model.forward_some_into(&self.answer.base, &self.answer.q, &feet, &mut self.frames);
+            if under_ground(&self.frames, &self.foot_goals) {
+                for g in &mut self.foot_goals {
+                    if g.position.is_none() && g.floor.is_none() {
+                        g.rotation = None;
+                    }
+                }
+                self.answer.base = m.base;
+                self.answer.q.clone_from(&m.q);
+                self.solver
+                    .solve_some(model, &mut self.answer, m, &self.foot_goals, &free);
+            }
             self.params.push(f as f64);
             Self::displacement(&self.answer, m, &mut self.values[f * dim..(f + 1) * dim]);
             self.values[f * dim..f * dim + 6].fill(0.0);
@@ -996,13 +1029,10 @@ impl Fit {
             );
             blend(&mut self.trial.q, rows, &leg_of, |k| problem.hold[f][k]);
             model.clamp(&mut self.trial.q);
-            model.forward_into(&self.trial.base, &self.trial.q, &mut self.frames);
+            model.forward_some_into(&self.trial.base, &self.trial.q, &feet, &mut self.frames);
             for (k, leg) in map.legs.iter().enumerate() {
                 self.below[f][k] = problem.goals[f].iter().any(|g| {
-                    g.link == leg.lower
-                        && g.floor.is_some_and(|(z, _)| {
-                            self.frames[g.link].apply(g.offset).z < z - BELOW_TOLERANCE
-                        })
+                    g.link == leg.lower && under_ground(&self.frames, std::slice::from_ref(g))
                 });
             }
         }
@@ -1028,6 +1058,15 @@ impl Fit {
         }
         Ok(())
     }
+}
+
+/// Whether a point of `goals` with a floor is under it, by more than
+/// [`BELOW_TOLERANCE`], at the world frames `frames`.
+fn under_ground(frames: &[Frame], goals: &[Goal]) -> bool {
+    goals.iter().any(|g| {
+        g.floor
+            .is_some_and(|(z, _)| frames[g.link].apply(g.offset).z < z - BELOW_TOLERANCE)
+    })
 }
 
 /// Adds the legs' finish correction to joint positions `q`: per joint

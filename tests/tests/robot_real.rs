@@ -367,9 +367,9 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
     (slide, below, float)
 }
 
-/// One 120 fps CMU clip is held to looser bounds than the aims, and
+/// One 120 fps CMU clip is held to a looser bound than the aims, and
 /// docs/robot.md says why: the stylised start-walk-stop of subject 131
-/// (feet that slide and spin while planted; a toe dips 1.2 cm).
+/// (feet that slide and spin while planted; a toe dips 0.61 cm).
 /// (`cmu_mb_02_01_walk` was one too, with a flat foot sliding 2.4 cm,
 /// until the legs' finish pulled its corrections to the fitted motion.)
 fn exception(clip: &str) -> bool {
@@ -388,10 +388,14 @@ fn planted_feet_stay_on_the_ground_and_still() {
             "{}: flat-foot slide {slide:.2} cm, deepest {below:.2} cm below, float {float:.2} cm",
             m.clip
         );
+        // The 0.5 cm below the ground (1.12 cm on
+        // `cmu_mb_02_01_walk` and 0.77 on C20 before the finish re-solved
+        // a frame whose sole went under without the foot's turn); 0.61 cm
+        // on the exception.
         let (slide_max, below_max) = if exception(&m.clip) {
-            (1.0, 1.5)
+            (0.5, 0.7)
         } else {
-            (0.8, 1.3)
+            (0.5, 0.5)
         };
         assert!(
             slide < slide_max,
