@@ -548,23 +548,21 @@ fn feet_points(
 impl Feet {
     /// The foot set-up, or why there is none.
     fn new(
-        original: &Clip,
-        edited: &Clip,
+        [original, edited]: [&Clip; 2],
+        [map_o, map_e]: [&HumanoidMap; 2],
         heights: (f64, f64),
         options: &QualityOptions,
     ) -> Result<Result<Feet, String>, Error> {
-        let map_o = HumanoidMap::detect(&original.skeleton);
-        let map_e = HumanoidMap::detect(&edited.skeleton);
-        if !both_legs(&map_o) {
+        if !both_legs(map_o) {
             return Ok(Err("the original has no two legs".into()));
         }
-        let Some(pts_e) = feet_points(&edited.skeleton, &map_e) else {
+        let Some(pts_e) = feet_points(&edited.skeleton, map_e) else {
             return Ok(Err("the edited clip has no two legs".into()));
         };
         let contacts = detect_contacts_with_height(
             &original.skeleton,
             &original.motion,
-            &map_o,
+            map_o,
             heights.0,
             &options.contacts,
         )?;
@@ -839,7 +837,9 @@ pub fn measure_quality(
     let he = character_height(se, Some(me));
     let (matched, matched_end_sites, unmatched_original, unmatched_edited) =
         match_points(so, se, options.end_sites);
-    let mut feet = Feet::new(original, edited, (ho, he), options)?;
+    // Each clip's humanoid map, for the feet and the pops' leg scale.
+    let maps = [HumanoidMap::detect(so), HumanoidMap::detect(se)];
+    let mut feet = Feet::new([original, edited], [&maps[0], &maps[1]], (ho, he), options)?;
     let bones: Vec<Bone> = matched
         .iter()
         .filter(|m| m.original.offset_local == DVec3::ZERO)
@@ -849,7 +849,7 @@ pub fn measure_quality(
         })
         .collect();
 
-    let legs = Legs::new([so, se], &matched);
+    let legs = Legs::new(se, [&maps[0], &maps[1]], &matched);
     let pass = Pass::run(
         [original, edited],
         &matched,
@@ -868,7 +868,7 @@ pub fn measure_quality(
                     detect_contacts_with_height(
                         &edited.skeleton,
                         &edited.motion,
-                        &HumanoidMap::detect(&edited.skeleton),
+                        &maps[1],
                         he,
                         &options.contacts,
                     )?
@@ -943,15 +943,14 @@ struct Legs {
 }
 
 impl Legs {
-    fn new([so, se]: [&Skeleton; 2], matched: &[Matched]) -> Option<Legs> {
-        let (map_o, map_e) = (HumanoidMap::detect(so), HumanoidMap::detect(se));
+    fn new(se: &Skeleton, [map_o, map_e]: [&HumanoidMap; 2], matched: &[Matched]) -> Option<Legs> {
         let chain = |map: &HumanoidMap, foot: Foot| {
             map.limb(foot.leg())
                 .map(|l| [l.upper(), l.middle(), l.lower()])
         };
         let chains = [
-            [chain(&map_o, Foot::Left)?, chain(&map_o, Foot::Right)?],
-            [chain(&map_e, Foot::Left)?, chain(&map_e, Foot::Right)?],
+            [chain(map_o, Foot::Left)?, chain(map_o, Foot::Right)?],
+            [chain(map_e, Foot::Left)?, chain(map_e, Foot::Right)?],
         ];
         let on_leg = matched
             .iter()
