@@ -168,24 +168,27 @@ fn fit_levels(
     let mut answers = Answers::new(frames.len(), dim);
     let mut scratch = LevelScratch::default();
     let levels = p.options.levels + usize::from(p.options.exact_finish);
-    let samples_at = |level: usize| {
-        (level < levels)
-            .then(|| {
-                p.options
-                    .level_samples(frames, level_spacing(p.options, level))
-            })
-            .flatten()
-    };
+    // Per level the constrained frames (indices) its IK solves, `None`
+    // for every one (`FitOptions::samples_per_knot`).
+    let samples: Vec<Option<Vec<usize>>> = (0..levels)
+        .map(|level| {
+            p.options
+                .level_samples(frames, level_spacing(p.options, level))
+        })
+        .collect();
     // The constrained frames a subsampled level solves, and their
     // parameters (reused from level to level).
     let (mut level_frames, mut level_params) = (Vec::new(), Vec::new());
+    // Whether the level above's errors after it are left to this level's
+    // IK, which measures them at its reference poses anyway.
     let mut deferred = false;
     for level in 0..levels {
         let t_level = Instant::now();
         let spacing = level_spacing(p.options, level);
         let knots = Knots::new(Domain::frames(len), KnotSpacing::new(spacing)?)?;
-        let sampled = samples_at(level);
-        let (ik_frames, params): (&[usize], &[f64]) = match &sampled {
+        // 1–2. IK at the level's constrained frames from m_{k−1}: d^{t_j}.
+        let sampled = &samples[level];
+        let (ik_frames, params): (&[usize], &[f64]) = match sampled {
             Some(idx) => {
                 level_frames.clear();
                 level_frames.extend(idx.iter().map(|&j| frames[j]));
@@ -213,17 +216,19 @@ fn fit_levels(
             }
             memory.errors_above(level, &answers.input_errors);
         }
-        let samples = Samples {
+        // 3–4. d_k fitted to the level's d^{t_j} (Eq. 2); m_k = m_{k−1} ⊕ d_k.
+        let data = Samples {
             params,
             rows: &answers.rows,
             dim,
         };
-        let map = memory.fit_and_compose(knots, samples, &answers, poses, &mut scratch)?;
-        // The next level's IK measures this level's errors at every frame
-        // when it solves every frame.
+        let map = memory.fit_and_compose(knots, data, &answers, poses, &mut scratch)?;
+        // The errors after the level: measured now after the last level,
+        // when the tolerance may stop the fit, or when the next level does
+        // not solve every frame; else by the next level's IK.
         deferred = level + 1 < levels
             && p.options.tolerance_percent <= 0.0
-            && samples_at(level + 1).is_none();
+            && samples[level + 1].is_none();
         let errors = if deferred {
             Vec::new()
         } else {
@@ -253,6 +258,11 @@ fn fit_levels(
     Ok(())
 }
 
+/// Level `level`'s knot spacing (from 0): the coarsest halved per level,
+/// and [`FINEST_SPACING`] for the exact finish and at the finest. (Never
+/// finer than that: finer levels only add knots; `"levels": 30` halves 16
+/// frames per knot to 3e-8, billions of knots, and the allocation aborted
+/// the process.)
 fn level_spacing(options: &FitOptions, level: usize) -> f64 {
     if level >= options.levels {
         // The exact finish: ¼ frame per knot interpolates data at distinct

@@ -90,8 +90,10 @@ fn coarse_levels_sample_every_few_frames_and_keep_every_run_end() {
 
 /// Solving IK at a few frames per knot on the coarse levels ends where
 /// solving every frame does: the same level-4 errors within 0.01 % of the
-/// height, after fewer IK solves; a sampled level still measures its
-/// errors at every constrained frame.
+/// height, after fewer IK solves, and from the same initial errors (that
+/// a sampled level's errors are those of every constrained frame is
+/// `errors_measured_by_the_next_level_are_those_measured_after_it`, whose
+/// default fit samples its first two levels). Bad counts are refused.
 #[test]
 fn sampled_coarse_levels_end_where_every_frame_does() {
     let clip = crate::example_walk();
@@ -117,9 +119,6 @@ fn sampled_coarse_levels_end_where_every_frame_does() {
         sampled.initial_max_error_percent.to_bits(),
         every.initial_max_error_percent.to_bits()
     );
-    for (x, y) in sampled.levels.iter().zip(&every.levels) {
-        assert!(x.max_error_percent > 0.0 && y.max_error_percent > 0.0);
-    }
     for bad in [f64::NAN, -1.0, f64::INFINITY] {
         let opts = FitOptions::default().samples_per_knot(bad);
         let e = fit_motion(sk, m, &p.constraints, &[], p.height, &opts).unwrap_err();
