@@ -992,7 +992,7 @@ impl Fit {
             // robot's sole into the ground): solved again without the turn,
             // the holds and the floor alone place the foot.
             model.forward_some_into(&self.answer.base, &self.answer.q, &feet, &mut self.frames);
-            if under_ground(&self.frames, &self.foot_goals) {
+            if self.foot_goals.iter().any(|g| under_floor(&self.frames, g)) {
                 for g in &mut self.foot_goals {
                     if g.position.is_none() && g.floor.is_none() {
                         g.rotation = None;
@@ -1031,9 +1031,9 @@ impl Fit {
             model.clamp(&mut self.trial.q);
             model.forward_some_into(&self.trial.base, &self.trial.q, &feet, &mut self.frames);
             for (k, leg) in map.legs.iter().enumerate() {
-                self.below[f][k] = problem.goals[f].iter().any(|g| {
-                    g.link == leg.lower && under_ground(&self.frames, std::slice::from_ref(g))
-                });
+                self.below[f][k] = problem.goals[f]
+                    .iter()
+                    .any(|g| g.link == leg.lower && under_floor(&self.frames, g));
             }
         }
         let below = &self.below;
@@ -1060,13 +1060,11 @@ impl Fit {
     }
 }
 
-/// Whether a point of `goals` with a floor is under it, by more than
+/// Whether goal `g` has a floor and its point is under it, by more than
 /// [`BELOW_TOLERANCE`], at the world frames `frames`.
-fn under_ground(frames: &[Frame], goals: &[Goal]) -> bool {
-    goals.iter().any(|g| {
-        g.floor
-            .is_some_and(|(z, _)| frames[g.link].apply(g.offset).z < z - BELOW_TOLERANCE)
-    })
+fn under_floor(frames: &[Frame], g: &Goal) -> bool {
+    g.floor
+        .is_some_and(|(z, _)| frames[g.link].apply(g.offset).z < z - BELOW_TOLERANCE)
 }
 
 /// Adds the legs' finish correction to joint positions `q`: per joint
