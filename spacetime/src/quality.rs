@@ -1398,6 +1398,11 @@ mod tests {
         with_poses(clip, |f, p| p.root_position += shift(f))
     }
 
+    /// `by` at frame `k`, zero elsewhere: a one-frame jump for [`shifted`].
+    fn jump_at(k: usize, by: DVec3) -> impl Fn(usize) -> DVec3 {
+        move |f| if f == k { by } else { DVec3::ZERO }
+    }
+
     fn measure(a: &Clip, b: &Clip, surface: Option<&dyn HeightField>) -> QualityReport {
         measure_quality(a, b, surface, &QualityOptions::default()).unwrap()
     }
@@ -1460,22 +1465,10 @@ mod tests {
         let k = 100;
         // The capture jumps 8 % of the height at frame k; the edit jumps
         // 9.6 % there (it scaled the glitch) and 2 % at frame 150.
-        let at = |f: usize, x: f64| {
-            if f == k {
-                DVec3::new(x * h, 0.0, 0.0)
-            } else {
-                DVec3::ZERO
-            }
-        };
-        let original = shifted(&walk, |f| at(f, 0.08));
-        let edited = shifted(&walk, |f| {
-            at(f, 0.096)
-                + if f == 150 {
-                    DVec3::new(0.0, 0.02 * h, 0.0)
-                } else {
-                    DVec3::ZERO
-                }
-        });
+        let at = |x: f64| jump_at(k, DVec3::new(x * h, 0.0, 0.0));
+        let original = shifted(&walk, at(0.08));
+        let (glitch, other) = (at(0.096), jump_at(150, DVec3::new(0.0, 0.02 * h, 0.0)));
+        let edited = shifted(&walk, |f| glitch(f) + other(f));
         let r = measure(&original, &edited, None);
         let pop = r.pop.as_ref().unwrap();
         assert_eq!(pop.frame, 150, "{pop:?}");
@@ -1521,13 +1514,7 @@ mod tests {
         let walk = example_walk();
         let h = height(&walk);
         let k = 100;
-        let jumpy = shifted(&walk, |f| {
-            if f == k {
-                DVec3::new(0.0, 0.01 * h, 0.0)
-            } else {
-                DVec3::ZERO
-            }
-        });
+        let jumpy = shifted(&walk, jump_at(k, DVec3::new(0.0, 0.01 * h, 0.0)));
         let smoothed = measure(&jumpy, &walk, None);
         let shown = smoothed.displacement_pop.as_ref().unwrap();
         assert_eq!(shown.frame, k);
@@ -1544,13 +1531,7 @@ mod tests {
         let walk = example_walk();
         let h = height(&walk);
         let k = 100;
-        let jump = shifted(&walk, |f| {
-            if f == k {
-                DVec3::new(0.02 * h, 0.0, 0.0)
-            } else {
-                DVec3::ZERO
-            }
-        });
+        let jump = shifted(&walk, jump_at(k, DVec3::new(0.02 * h, 0.0, 0.0)));
         let r = measure(&walk, &jump, None);
         let pop = r.pop.as_ref().unwrap();
         assert_eq!(pop.frame, k);
