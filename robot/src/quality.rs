@@ -11,9 +11,11 @@
 //!   the foot is flat (float, cm);
 //! - **jitter**: joint angular acceleration `(q(f+1) − 2q(f) + q(f−1))·fps²`,
 //!   its 99th percentile and maximum over all joints and frames (rad/s²);
-//! - **tracking**: the distance of the feet (ankle links) and hands (wrist
-//!   links) from their goals, the scaled human motion, in cm (mean and
-//!   max; feet over held frames only).
+//! - **tracking**: the distance of the feet (ankle links), knees and hands
+//!   (wrist links) from their goals, the scaled human motion, in cm (mean
+//!   and max; feet over held frames only). A knee far from the human's
+//!   (a leg twisted round at its hip, the knee bending the other way) is
+//!   a leg the eye sees wrong at once, whatever the feet do.
 
 use glam::DVec3;
 use spacetime::{Clip, ContactOptions, Foot, FootPointKind};
@@ -43,6 +45,8 @@ pub struct RobotQuality {
     pub jitter_max: f64,
     /// Mean / max distance of a held foot from its goal, cm.
     pub feet_error_cm: (f64, f64),
+    /// Mean / max distance of a knee from its goal, cm.
+    pub knees_error_cm: (f64, f64),
     /// Mean / max distance of a hand from its goal, cm.
     pub hands_error_cm: (f64, f64),
 }
@@ -53,7 +57,7 @@ impl RobotQuality {
     pub fn summary_line(&self) -> String {
         format!(
             "limits +{:.2e} rad, +{:.2e} rad/s; feet slide {:.2} cm, below ground {:.2} cm, float {:.2} cm; \
-             jitter p99 {:.0} rad/s² (max {:.0}); feet {:.2}/{:.2} cm, hands {:.1}/{:.1} cm from goal (mean/max)",
+             jitter p99 {:.0} rad/s² (max {:.0}); feet {:.2}/{:.2} cm, knees {:.1}/{:.1} cm, hands {:.1}/{:.1} cm from goal (mean/max)",
             self.limit_excess,
             self.velocity_excess,
             self.slide_cm,
@@ -63,6 +67,8 @@ impl RobotQuality {
             self.jitter_max,
             self.feet_error_cm.0,
             self.feet_error_cm.1,
+            self.knees_error_cm.0,
+            self.knees_error_cm.1,
             self.hands_error_cm.0,
             self.hands_error_cm.1,
         )
@@ -210,6 +216,7 @@ pub fn measure(
         (sum / count.max(1) as f64, max)
     };
     q.feet_error_cm = stats([map.legs[0].lower, map.legs[1].lower], true);
+    q.knees_error_cm = stats([map.legs[0].middle, map.legs[1].middle], false);
     q.hands_error_cm = stats([map.arms[0].lower, map.arms[1].lower], false);
     Ok(q)
 }

@@ -89,7 +89,7 @@ pub(crate) fn run(urdf: &Path, clips: &[PathBuf], runs: usize, json: bool) -> Re
         runs.max(1)
     );
     println!(
-        "{:<34} {:>6} {:>15} {:>11} {:>13} {:>13} {:>15} {:>13} {:>11}",
+        "{:<34} {:>6} {:>15} {:>11} {:>13} {:>13} {:>15} {:>13} {:>13} {:>11}",
         "clip",
         "frames",
         "frames/s",
@@ -98,10 +98,11 @@ pub(crate) fn run(urdf: &Path, clips: &[PathBuf], runs: usize, json: bool) -> Re
         "below cm",
         "jitter p99",
         "feet cm",
+        "knees cm",
         "hands cm"
     );
     println!(
-        "{:<34} {:>6} {:>15} {:>11} {:>13} {:>13} {:>15} {:>13} {:>11}",
+        "{:<34} {:>6} {:>15} {:>11} {:>13} {:>13} {:>15} {:>13} {:>13} {:>11}",
         "",
         "",
         "fit / per-frame",
@@ -110,11 +111,12 @@ pub(crate) fn run(urdf: &Path, clips: &[PathBuf], runs: usize, json: bool) -> Re
         "fit / pf",
         "fit / pf",
         "fit / pf",
+        "fit / pf",
         "fit / pf"
     );
     for r in &rows {
         println!(
-            "{:<34} {:>6} {:>7.0} / {:>5.0} {:>5.0e}/{:<5.0e} {:>5.2} / {:>5.2} {:>5.2} / {:>5.2} {:>6.0} / {:>6.0} {:>5.2} / {:>5.2} {:>4.1} / {:>4.1}",
+            "{:<34} {:>6} {:>7.0} / {:>5.0} {:>5.0e}/{:<5.0e} {:>5.2} / {:>5.2} {:>5.2} / {:>5.2} {:>6.0} / {:>6.0} {:>5.2} / {:>5.2} {:>5.1} / {:>5.1} {:>4.1} / {:>4.1}",
             r.clip,
             r.frames,
             r.fit_fps,
@@ -129,6 +131,8 @@ pub(crate) fn run(urdf: &Path, clips: &[PathBuf], runs: usize, json: bool) -> Re
             r.per_frame.jitter_p99,
             r.fit.feet_error_cm.1,
             r.per_frame.feet_error_cm.1,
+            r.fit.knees_error_cm.1,
+            r.per_frame.knees_error_cm.1,
             r.fit.hands_error_cm.0,
             r.per_frame.hands_error_cm.0,
         );
