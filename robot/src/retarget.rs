@@ -17,7 +17,13 @@
 //!    right, level), the torso as the human shoulders over the hips, the
 //!    wrists and elbows at the placed hands and elbows, and each foot at
 //!    the scaled ankle, turned to the human foot's heading and its pitch
-//!    relative to the human's own flat foot.
+//!    relative to the human's own flat foot. The heading is that of the
+//!    foot's lateral axis (found in the ankle joint's frame from the frames
+//!    the foot is flat), which stays level as the foot pitches; the pitch
+//!    is heel to ball about it. Taken from the heel-to-ball direction
+//!    alone, the heading turned half a turn whenever a toe-off pointed the
+//!    toe down past the vertical, and the robot's leg followed it round to
+//!    its hip yaw limit (±2.76 rad on five of the thirteen walks).
 //! 3. **Feet held.** Through each foot contact of the human clip (the foot
 //!    model of [`spacetime::detect_contacts`]) the robot's foot has one
 //!    anchor: the scaled ankle's place and the foot's heading at the
@@ -34,7 +40,9 @@
 //!    with knot spacing halving each level ([`bspline_ml`], Eq. 2) and
 //!    composed, `M_{k+1} = M_k ⊕ D̃`, so the trajectory is smooth by
 //!    construction. `M_0` is the robot in its zero configuration carried
-//!    by the pelvis goal.
+//!    by the pelvis goal. Levels with knots closer than
+//!    [`RetargetOptions::legs_only_seconds`] fit the base and the legs
+//!    alone: the arms and waist keep the coarser levels' smoothness.
 //! 5. **The legs' finish.** Each frame's leg joints are solved once more
 //!    for the foot holds, the ground and (at half its weight) the
 //!    contact's turn of the foot, from the fitted motion and
@@ -42,9 +50,10 @@
 //!    [`RetargetOptions::finish_joint_prior`] per joint (0.5, against 10⁻³
 //!    in the levels' solves); the corrections are fitted with knots
 //!    [`RetargetOptions::finish_seconds`] apart, and where a foot is held
-//!    the exact correction is blended in by how far it is held, and where
-//!    the fitted one leaves a foot point below the ground the exact one
-//!    takes over (half of it on the frames either side). A frame whose
+//!    the exact correction is blended in by how far it is held. Where a
+//!    point of a foot is still under the ground after that, the leg is
+//!    lifted onto it by the least change (its held points kept where they
+//!    are at the hold's weight). A frame whose
 //!    exact answer still puts a sole point under the ground is solved
 //!    again without the foot's turn, the holds and the floor alone
 //!    placing the foot: the turn (the human foot's pitch) had given way
@@ -110,6 +119,10 @@ pub struct RetargetOptions {
     /// The iteration cap of the later levels and the finish, which start
     /// from a motion already near the goals (4).
     pub later_iterations: usize,
+    /// Levels whose knots are closer than this (seconds, 0.1) fit the base
+    /// and the legs alone; the arms and waist keep the coarser levels'
+    /// smoothness. 0: every level fits every joint.
+    pub legs_only_seconds: f64,
     /// Humanoid-map overrides for the human clip (`--humanoid`), for rigs
     /// whose joint names detection misses; `None`: detected.
     pub humanoid: Option<spacetime::HumanoidNames>,
@@ -128,6 +141,7 @@ impl Default for RetargetOptions {
             finish_joint_prior: 0.5,
             ik: IkOptions::default(),
             later_iterations: 4,
+            legs_only_seconds: 0.1,
             humanoid: None,
         }
     }
@@ -187,6 +201,12 @@ impl RetargetOptions {
                 && self.finish_seconds > 0.0
                 && self.finish_seconds <= 60.0,
             "in (0, 60]",
+        )?;
+        check(
+            "legs-only knot spacing (s)",
+            self.legs_only_seconds,
+            self.legs_only_seconds.is_finite() && (0.0..=60.0).contains(&self.legs_only_seconds),
+            "in [0, 60]",
         )?;
         check(
             "finish joint prior",
@@ -493,7 +513,8 @@ pub(crate) fn problem(
     let mut held = vec![false; n];
     let mut hold = vec![[0.0; 2]; n];
     let mut base0 = Vec::with_capacity(n);
-    // The human foot's heading and pitch (robot axes) per frame and foot.
+    // The human foot's direction, heel to ball (robot axes), per frame and
+    // foot.
     let foot_dir = |f: usize, k: usize| -> Option<DVec3> {
         let fc = contacts.foot(Foot::BOTH[k]);
         let front = toe_kind(fc);
@@ -502,17 +523,68 @@ pub(crate) fn problem(
         let b = w.position_world + w.rotation_world * ball.point.offset_local;
         Some(c(b - human.at(f, fc.heel_joint)))
     };
-    let mut pitch0 = [0.0; 2];
-    let mut ankle_lift = [0.0; 2];
+    // Each foot's lateral axis in the frame of its ankle joint, from the
+    // frames the foot is flat (level, square to the foot's direction
+    // there): it stays level as the foot pitches, so the heading it gives
+    // holds when the toe points down past the vertical at a toe-off, where
+    // the direction's own heading turns half a turn (and the robot's leg
+    // twisted round at its hip yaw limit to follow it).
+    let mut lateral = [None; 2];
+    let mut flat_frames: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
     for k in 0..2 {
         let fc = contacts.foot(Foot::BOTH[k]);
         let planted = |kind: FootPointKind, f: usize| {
             fc.points.iter().any(|p| p.kind == kind && p.is_planted(f))
         };
-        let mut flat: Vec<f64> = (0..n)
+        flat_frames[k] = (0..n)
             .filter(|&f| planted(FootPointKind::Heel, f) && planted(toe_kind(fc), f))
-            .filter_map(|f| foot_dir(f, k))
-            .map(|d| d.z.atan2(d.truncate().length()))
+            .collect();
+        // A foot never flat (a run on its balls): the frames any of its
+        // points is planted, the lateral axis level and square to the
+        // foot's direction there too while the foot does not roll.
+        let planted_any: Vec<usize>;
+        let frames = if flat_frames[k].is_empty() {
+            planted_any = (0..n)
+                .filter(|&f| fc.points.iter().any(|p| p.is_planted(f)))
+                .collect();
+            &planted_any
+        } else {
+            &flat_frames[k]
+        };
+        let sum: DVec3 = frames
+            .iter()
+            .filter_map(|&f| {
+                let l = DVec3::Z.cross(foot_dir(f, k)?).try_normalize()?;
+                // Robot axes back to the clip's, then into the ankle's frame.
+                let clip = DVec3::new(l.y, l.z, l.x);
+                Some(human.worlds[f][fc.heel_joint].rotation_world.conjugate() * clip)
+            })
+            .sum();
+        lateral[k] = sum.try_normalize();
+    }
+    // The foot's heading (yaw of its level forward direction) and pitch
+    // (of heel to ball, about the lateral axis: past ±90° as the toe turns
+    // under), robot axes.
+    let heading_pitch = |f: usize, k: usize| -> (f64, f64) {
+        let d = foot_dir(f, k).unwrap_or(DVec3::X);
+        let fc = contacts.foot(Foot::BOTH[k]);
+        let forward = lateral[k]
+            .and_then(|l| {
+                let l = c(human.worlds[f][fc.heel_joint].rotation_world * l);
+                DVec3::new(l.x, l.y, 0.0).try_normalize()
+            })
+            .map(|l| l.cross(DVec3::Z))
+            .or_else(|| DVec3::new(d.x, d.y, 0.0).try_normalize())
+            .unwrap_or(DVec3::X);
+        (forward.y.atan2(forward.x), d.z.atan2(d.dot(forward)))
+    };
+    let mut pitch0 = [0.0; 2];
+    let mut ankle_lift = [0.0; 2];
+    for k in 0..2 {
+        let fc = contacts.foot(Foot::BOTH[k]);
+        let mut flat: Vec<f64> = flat_frames[k]
+            .iter()
+            .map(|&f| heading_pitch(f, k).1)
             .collect();
         flat.sort_by(f64::total_cmp);
         pitch0[k] = flat.get(flat.len() / 2).copied().unwrap_or(0.0);
@@ -524,9 +596,9 @@ pub(crate) fn problem(
         ankle_lift[k] = feet[k].ankle_height - leg_scale * heel_clear;
     }
     let foot_turn = |f: usize, k: usize, heading: Option<f64>| -> DQuat {
-        let d = foot_dir(f, k).unwrap_or(DVec3::X);
-        let yaw = heading.unwrap_or_else(|| d.y.atan2(d.x));
-        let pitch = d.z.atan2(d.truncate().length()) - pitch0[k];
+        let (yaw, pitch) = heading_pitch(f, k);
+        let yaw = heading.unwrap_or(yaw);
+        let pitch = pitch - pitch0[k];
         (DQuat::from_rotation_z(yaw) * DQuat::from_rotation_y(-pitch) * feet[k].offset).normalize()
     };
     for (f, g) in goals.iter_mut().enumerate() {
@@ -601,11 +673,10 @@ pub(crate) fn problem(
                 .clone()
                 .min_by(|&x, &y| speed(x).total_cmp(&speed(y)))
                 .unwrap_or(r.start);
-            let d = foot_dir(a, k).unwrap_or(DVec3::X);
             let p = ankle_free(a);
             anchors.push((
                 DVec3::new(p.x, p.y, ground + foot.ankle_height),
-                d.y.atan2(d.x),
+                heading_pitch(a, k).0,
             ));
         }
         for f in 0..n {
@@ -817,9 +888,8 @@ fn into_motion(model: &RobotModel, fps: f64, poses: Vec<RobotPose>) -> RobotMoti
 /// keeps (module docs, step 5).
 const FINISH_TURN_SHARE: f64 = 0.5;
 
-/// How far below the ground a foot point of the fitted correction may be
-/// before the legs' finish hands its leg to the exact correction, metres
-/// (0.1 mm).
+/// How far below the ground a foot point may be before the legs' finish
+/// solves again or lifts the leg, metres (0.1 mm).
 const BELOW_TOLERANCE: f64 = 1e-4;
 
 /// The fit's solver and memory.
@@ -832,12 +902,11 @@ struct Fit {
     eval: Vec<f64>,
     scratch: FitScratch,
     foot_goals: Vec<Goal>,
-    /// The legs' finish: world frames of one pose, a trial pose and per
-    /// frame and leg whether the fitted correction leaves a foot point
-    /// below the ground.
+    /// The legs' finish: world frames of one pose and a trial pose.
     frames: Vec<Frame>,
     trial: RobotPose,
-    below: Vec<[bool; 2]>,
+    /// The unknowns the current level fits (`None`: all).
+    only: Option<Vec<bool>>,
 }
 
 impl Fit {
@@ -860,7 +929,7 @@ impl Fit {
                 base: Frame::IDENTITY,
                 q: model.neutral(),
             },
-            below: Vec::with_capacity(n),
+            only: None,
         }
     }
 
@@ -913,12 +982,29 @@ impl Fit {
         for &f in &frames {
             self.answer.base = motion[f].base;
             self.answer.q.clone_from(&motion[f].q);
-            self.solver
-                .solve(model, &mut self.answer, &motion[f], &problem.goals[f]);
+            match &self.only {
+                Some(free) => self.solver.solve_some(
+                    model,
+                    &mut self.answer,
+                    &motion[f],
+                    &problem.goals[f],
+                    free,
+                ),
+                None => self
+                    .solver
+                    .solve(model, &mut self.answer, &motion[f], &problem.goals[f]),
+            };
             self.params.push(f as f64);
             let k = self.values.len();
             self.values.resize(k + dim, 0.0);
             Self::displacement(&self.answer, &motion[f], &mut self.values[k..]);
+            if let Some(only) = &self.only {
+                for (x, keep) in self.values[k..].iter_mut().zip(only) {
+                    if !keep {
+                        *x = 0.0;
+                    }
+                }
+            }
         }
         self.fit_values(n, spacing)?;
         for (f, pose) in motion.iter_mut().enumerate() {
@@ -1015,46 +1101,58 @@ impl Fit {
                 (0..2).find(|&k| free[6 + j] && model.joints_to(map.legs[k].lower).contains(&j))
             })
             .collect();
-        // Where the fitted correction leaves a point of a foot below the
-        // ground, that leg takes the exact correction, eased over a frame
-        // on each side (half of it there).
-        self.below.clear();
-        self.below.resize(n, [false; 2]);
-        for (f, pose) in motion.iter().enumerate() {
-            self.trial.base = pose.base;
-            self.trial.q.clone_from(&pose.q);
-            let rows = (
-                &self.eval[f * dim + 6..(f + 1) * dim],
-                &self.values[f * dim + 6..(f + 1) * dim],
-            );
-            blend(&mut self.trial.q, rows, &leg_of, |k| problem.hold[f][k]);
-            model.clamp(&mut self.trial.q);
-            model.forward_some_into(&self.trial.base, &self.trial.q, &feet, &mut self.frames);
-            for (k, leg) in map.legs.iter().enumerate() {
-                self.below[f][k] = problem.goals[f]
-                    .iter()
-                    .any(|g| g.link == leg.lower && under_floor(&self.frames, g));
+        // The fitted correction, the exact one blended in by how far each
+        // foot is held; then where a point of a foot is still under the
+        // ground, that leg is lifted onto it by the least change (the floor,
+        // and the held points kept where they are at the hold's weight).
+        // Taking the exact correction there instead (the holds' pull at
+        // full strength where their ease had let go) put a step into the
+        // leg at every toe-off: jitter of 0.55x per-frame IK's on a walk.
+        let mut leg_free = [vec![false; dim], vec![false; dim]];
+        for (j, l) in leg_of.iter().enumerate() {
+            if let Some(k) = *l {
+                leg_free[k][6 + j] = true;
             }
         }
-        let below = &self.below;
-        let lam = |f: usize, k: usize| -> f64 {
-            let near = |g: Option<usize>| g.is_some_and(|g| g < n && below[g][k]);
-            let eased = if below[f][k] {
-                1.0
-            } else if near(f.checked_sub(1)) || near(Some(f + 1)) {
-                0.5
-            } else {
-                0.0
-            };
-            problem.hold[f][k].max(eased)
-        };
         for (f, pose) in motion.iter_mut().enumerate() {
             let rows = (
                 &self.eval[f * dim + 6..(f + 1) * dim],
                 &self.values[f * dim + 6..(f + 1) * dim],
             );
-            blend(&mut pose.q, rows, &leg_of, |k| lam(f, k));
+            blend(&mut pose.q, rows, &leg_of, |k| problem.hold[f][k]);
             model.clamp(&mut pose.q);
+            model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
+            for (k, leg) in map.legs.iter().enumerate() {
+                let goals = &problem.goals[f];
+                if !goals
+                    .iter()
+                    .any(|g| g.link == leg.lower && under_floor(&self.frames, g))
+                {
+                    continue;
+                }
+                self.foot_goals.clear();
+                for g in goals.iter().filter(|g| g.link == leg.lower) {
+                    if g.floor.is_some() {
+                        self.foot_goals.push(*g);
+                    } else if g.hold && g.position.is_some() && problem.hold[f][k] > 0.0 {
+                        let here = self.frames[g.link].apply(g.offset);
+                        self.foot_goals.push(
+                            Goal::on(g.link, g.offset).at(here, w::HOLD * problem.hold[f][k]),
+                        );
+                    }
+                }
+                self.trial.base = pose.base;
+                self.trial.q.clone_from(&pose.q);
+                self.solver.solve_some(
+                    model,
+                    &mut self.trial,
+                    pose,
+                    &self.foot_goals,
+                    &leg_free[k],
+                );
+                pose.q.clone_from(&self.trial.q);
+                model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
+            }
         }
         Ok(())
     }
@@ -1119,6 +1217,15 @@ pub fn retarget(
         // interval (eight per control point) are plenty for a spline that
         // coarse.
         let step = ((spacing / 2.0).floor() as usize).max(1);
+        // Knots finer than `legs_only_seconds` apart fit the base and the
+        // legs alone: the arms and the waist keep the coarser levels'
+        // smoothness (at 30 fps the finest level brought back the per-frame
+        // answers' wrist jitter), the legs' holds need the fine knots.
+        fit.only = (spacing / problem.fps < options.legs_only_seconds).then(|| {
+            let mut free = leg_unknowns(model, map);
+            free[..6].fill(true);
+            free
+        });
         fit.level(model, &problem, &mut motion, spacing, step)?;
         levels.push((spacing, held_error(model, &problem, &motion)));
         if spacing <= 1.0 {
