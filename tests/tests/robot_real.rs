@@ -190,6 +190,27 @@ fn out_dir(name: &str) -> PathBuf {
     d
 }
 
+/// `spacetime robot INPUT --urdf URDF -o OUT --force EXTRA…`, which must
+/// succeed (`what` names the run if it does not).
+fn robot(b: &Path, input: &Path, urdf: &Path, out: &Path, extra: &[&str], what: &str) {
+    let s = Command::new(b)
+        .arg("robot")
+        .arg(input)
+        .arg("--urdf")
+        .arg(urdf)
+        .arg("-o")
+        .arg(out)
+        .arg("--force")
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        s.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&s.stderr)
+    );
+}
+
 /// The walking and running clips of the shared set, and the built-in example.
 fn walks() -> Vec<(String, PathBuf)> {
     let mut v: Vec<(String, PathBuf)> = tests::mocap_clips()
@@ -233,24 +254,8 @@ fn measured() -> Option<&'static [Measured]> {
         for (name, path) in walks() {
             let csv = dir.join(format!("{name}.csv"));
             let pf = dir.join(format!("{name}.pf.csv"));
-            for (o, extra) in [(&csv, None), (&pf, Some("--per-frame"))] {
-                let mut c = Command::new(&b);
-                c.arg("robot")
-                    .arg(&path)
-                    .arg("--urdf")
-                    .arg(&urdf)
-                    .arg("-o")
-                    .arg(o)
-                    .arg("--force");
-                if let Some(e) = extra {
-                    c.arg(e);
-                }
-                let s = c.output().unwrap();
-                assert!(
-                    s.status.success(),
-                    "{name}: {}",
-                    String::from_utf8_lossy(&s.stderr)
-                );
+            for (o, extra) in [(&csv, &[][..]), (&pf, &["--per-frame"][..])] {
+                robot(&b, &path, &urdf, o, extra, &name);
             }
             out.push(Measured {
                 clip: name,
@@ -607,17 +612,7 @@ fn a_toe_pointing_down_past_the_vertical_does_not_turn_the_leg_round() {
     let bvh = dir.join("walk.bvh");
     let frames = walk_with_a_toe_turned_under(&bvh);
     let csv = dir.join("walk.csv");
-    let s = Command::new(b)
-        .arg("robot")
-        .arg(&bvh)
-        .arg("--urdf")
-        .arg(&urdf)
-        .arg("-o")
-        .arg(&csv)
-        .arg("--force")
-        .output()
-        .unwrap();
-    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    robot(&b, &bvh, &urdf, &csv, &[], "toe under");
     let t = Trajectory::read(&csv);
     let yaw = t
         .names
@@ -655,21 +650,7 @@ fn csv_json_npz_and_bvh_carry_the_same_motion() {
     let Some(b) = bin() else { return };
     let dir = out_dir("formats");
     for ext in ["csv", "json", "npz", "bvh"] {
-        let s = Command::new(&b)
-            .arg("robot")
-            .arg(&clip)
-            .arg("--urdf")
-            .arg(&urdf)
-            .arg("-o")
-            .arg(dir.join(format!("m.{ext}")))
-            .arg("--force")
-            .output()
-            .unwrap();
-        assert!(
-            s.status.success(),
-            "{ext}: {}",
-            String::from_utf8_lossy(&s.stderr)
-        );
+        robot(&b, &clip, &urdf, &dir.join(format!("m.{ext}")), &[], ext);
     }
     let fps = read_bvh_file(&clip).unwrap().clip.motion.fps();
     let csv = read_csv(
@@ -969,21 +950,7 @@ fn every_other_clip_keeps_the_robot_in_its_limits_and_on_its_feet() {
             continue;
         }
         let csv = dir.join(format!("{clip}.csv"));
-        let s = Command::new(&b)
-            .arg("robot")
-            .arg(&path)
-            .arg("--urdf")
-            .arg(&urdf)
-            .arg("-o")
-            .arg(&csv)
-            .arg("--force")
-            .output()
-            .unwrap();
-        assert!(
-            s.status.success(),
-            "{clip}: {}",
-            String::from_utf8_lossy(&s.stderr)
-        );
+        robot(&b, &path, &urdf, &csv, &[], &clip);
         let t = Trajectory::read(&csv);
         for row in &t.rows {
             for (name, x) in t.names[7..].iter().zip(&row[7..]) {
@@ -1042,16 +1009,7 @@ fn a_120_fps_walk_is_fitted_like_its_30_fps_self() {
         let mut slide = Vec::new();
         for fps in [30.0, 120.0] {
             let csv = dir.join(format!("{name}.{fps}.csv"));
-            let s = Command::new(&b)
-                .arg("robot")
-                .arg(&path)
-                .arg("--urdf")
-                .arg(&urdf)
-                .args(["--fps", &fps.to_string(), "--force", "-o"])
-                .arg(&csv)
-                .output()
-                .unwrap();
-            assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+            robot(&b, &path, &urdf, &csv, &["--fps", &fps.to_string()], name);
             let m = Measured {
                 clip: name.into(),
                 csv: csv.clone(),
