@@ -44,8 +44,11 @@
 //!   c_P·s(f) − y(f)) / H`, where for the original `G = F_o` and `s = 1`,
 //!   and for the edited clip `G = surface.height(x, z)` when a surface is
 //!   given, else its own floor `F_e`, and `s(f) = |ball_e − heel_e| /
-//!   |ball_o − heel_o|` at frame `f` (the tip where a foot has no ball; 1
-//!   without either), the edited foot's size over the original's. The
+//!   |ball_o − heel_o|` at frame `f` (the tip where a foot has no ball),
+//!   the edited foot's size over the original's; where the foot has no
+//!   point across a bone from the heel (a tip that is an End Site of the
+//!   ankle, whose offset no BVH edit can scale) the legs' length ratio of
+//!   the pops below, else the heights'. The
 //!   edit's own share at a frame is `depth_e(f) − max(depth_o(f), 0)`:
 //!   the edited point's depth beyond what the capture itself sank there
 //!   (never crediting the edit for a capture that floats). The edited
@@ -584,10 +587,17 @@ impl Feet {
                 }
             }
             let pair = |kind: FootPointKind| Some((fc.point(kind)?.point, find_e(kind)?));
+            // The size is measured across a bone: a tip that is an End Site
+            // of the ankle itself keeps the input's offset in every edit a
+            // BVH carries (End Sites have no channels; a morph that grows
+            // the foot cannot grow it), so its distance from the heel says
+            // nothing of the edited foot's size.
             if let (Some((ho, he)), Some((to, te))) = (
                 pair(FootPointKind::Heel),
                 pair(FootPointKind::Ball).or_else(|| pair(FootPointKind::Tip)),
-            ) {
+            ) && to.joint != ho.joint
+                && te.joint != he.joint
+            {
                 sizes[k] = Some([ho, to, he, te]);
             }
         }
@@ -1099,6 +1109,9 @@ impl Pass {
                     te.push(body_point_world(&we, p.edited));
                 }
                 for (s, size) in out.scale.iter_mut().zip(&ft.sizes) {
+                    // A foot whose size cannot be measured scales with the
+                    // legs (the heights' ratio off them).
+                    s[f] = leg_scale[slot];
                     if let Some([hoo, too, hee, tee]) = size {
                         let lo = body_point_world(&wo, *hoo).distance(body_point_world(&wo, *too));
                         let le = body_point_world(&we, *hee).distance(body_point_world(&we, *tee));
@@ -1504,6 +1517,111 @@ mod tests {
             (beyond.unwrap().percent - 0.3 * 19.0).abs() < 1e-9,
             "{beyond:?}"
         );
+    }
+
+    /// The built-in walk without toe joints (a DAZ-style foot: its tip an
+    /// End Site of the ankle), with every joint OFFSET and the root's
+    /// path scaled by `scale` but the End Sites kept, as a morph writes a
+    /// grown figure: BVH End Sites carry no channels.
+    fn toeless(walk: &Clip, scale: f64) -> Clip {
+        let mut text = Vec::new();
+        crate::write_bvh(&mut text, walk).unwrap();
+        let text = String::from_utf8(text).unwrap();
+        let (mut out, mut drop, mut column) = (String::new(), Vec::new(), 0usize);
+        let mut lines = text.lines();
+        let scaled = |l: &str| -> String {
+            let mut w = l.split_whitespace();
+            let head = w.next().unwrap();
+            let v: Vec<String> = w
+                .map(|x| (x.parse::<f64>().unwrap() * scale).to_string())
+                .collect();
+            format!("{head} {}", v.join(" "))
+        };
+        while let Some(l) = lines.next() {
+            let t = l.trim();
+            if t.starts_with("JOINT") && t.contains("Toe") {
+                // The toe joint becomes an End Site at its own offset.
+                lines.next(); // {
+                let offset = lines.next().unwrap().trim().to_string();
+                let channels: usize = lines
+                    .next()
+                    .unwrap()
+                    .split_whitespace()
+                    .nth(1)
+                    .unwrap()
+                    .parse()
+                    .unwrap();
+                drop.extend(column..column + channels);
+                column += channels;
+                for _ in 0..4 {
+                    lines.next(); // its own End Site
+                }
+                lines.next(); // }
+                out += &format!("End Site\n{{\n{offset}\n}}\n");
+            } else if t.starts_with("CHANNELS") {
+                column += t
+                    .split_whitespace()
+                    .nth(1)
+                    .unwrap()
+                    .parse::<usize>()
+                    .unwrap();
+                out += &format!("{t}\n");
+            } else if t.starts_with("OFFSET") {
+                out += &format!("{}\n", scaled(t));
+            } else if t.starts_with("MOTION") {
+                out += "MOTION\n";
+                out += &format!("{}\n{}\n", lines.next().unwrap(), lines.next().unwrap());
+                for l in lines.by_ref() {
+                    let v: Vec<String> = l
+                        .split_whitespace()
+                        .enumerate()
+                        .filter(|(i, _)| !drop.contains(i))
+                        .map(|(i, x)| {
+                            if i < 3 {
+                                (x.parse::<f64>().unwrap() * scale).to_string()
+                            } else {
+                                x.to_string()
+                            }
+                        })
+                        .collect();
+                    out += &format!("{}\n", v.join(" "));
+                }
+            } else {
+                out += &format!("{t}\n");
+            }
+        }
+        crate::read_bvh_str(&out).unwrap().clip
+    }
+
+    /// A capture whose planted feet slide, repeated on a figure with 1.3
+    /// times longer legs whose toe-less feet keep their End Sites (a morph
+    /// cannot grow those): the heels' slide scales with the legs and is
+    /// none beyond the capture's. Measured by the heel-to-tip distance,
+    /// which stays the input's, the foot had not grown and 0.3 of the
+    /// capture's slide read as the edit's (the DAZ dance's morph, 1.09 %).
+    #[test]
+    fn a_slide_repeated_on_longer_legs_with_end_site_toes_is_no_slide_beyond() {
+        let walk = example_walk();
+        let h = height(&walk);
+        let n = walk.motion.len() as f64;
+        let drift = |f: usize| DVec3::new(0.0, 0.0, 0.04 * h * f as f64 / n);
+        let (o, e) = (
+            toeless(&shifted(&walk, drift), 1.0),
+            toeless(&shifted(&walk, drift), 1.3),
+        );
+        assert!(o.skeleton.joints().iter().all(|j| !j.name.contains("Toe")));
+        let r = measure(&o, &e, None);
+        // The heel is the ankle, whose whole track the longer legs scale
+        // (the tip adds the foot's turn about the ankle, which the kept End
+        // Site does not scale: no one ratio fits that).
+        let mut slid = 0.0f64;
+        for foot in Foot::BOTH {
+            let p = point(&r, foot, FootPointKind::Heel);
+            let (d, b) = (p.slide_original.unwrap(), p.slide_beyond.unwrap());
+            slid = slid.max(d.percent);
+            assert!(b.percent.abs() < 0.02, "{}: {b:?} of {d:?}", p.label());
+        }
+        assert!(slid > 0.2, "the capture's feet slid only {slid} %");
     }
 
     /// An edit that takes a jump out of the capture introduces no pop,

@@ -246,15 +246,23 @@ fn toe_pivots_and_toe_first_landings() {
             }
         }
     }
-    // Every walk, every one of the three edits: no planted point slides
+    // Every clip, every one of the three edits: no planted point slides
     // more than 0.5 % of the height beyond the capture's own (the issue's
     // aim; the stylised start-walk-stop of subject 131 slid 1.35 % on
     // retarget and 2.08 % on morph before a point let go stopped pinning
-    // the foot smoothly). The other clips within 1.2 %: the boxing's
-    // shuffles, the dances' sliding pivots and the ladder's morph miss the
-    // aim (docs/feet.md).
+    // the foot smoothly, the DAZ dance's morph 1.09 % while a toe-less
+    // foot's size was read off its unscaled End Site). Four edits miss the
+    // aim and are held within 1 % (docs/feet.md): the boxing's retarget
+    // and terrain (its right foot turns on a ball the capture itself
+    // slides, and the edit holds the ball still, so the tip sweeps
+    // farther), the ladder's and the CMU dance's morph.
+    let missed = |m: &Measured| {
+        (m.clip.starts_with("assimp_boxing") && m.edit != "morph")
+            || (m.edit == "morph"
+                && (m.clip.starts_with("cmu_mb_01_03") || m.clip.starts_with("cmu_mb_05_20")))
+    };
     for m in all.iter().filter(|m| m.edit != "edit") {
-        let bound = if walking(&m.clip) { 0.5 } else { 1.2 };
+        let bound = if missed(m) { 1.0 } else { 0.5 };
         assert!(
             slide_beyond(m) < bound,
             "{} {}: {}",
