@@ -104,7 +104,12 @@ pub struct RetargetOptions {
     /// How long a foot hold eases in and out, seconds (0.1).
     pub ease_seconds: f64,
     /// How much lower the hips go than the scaled human's, as a share of
-    /// the robot's leg length (0.03): slack for the legs to reach.
+    /// the robot's leg length (0.08): slack for the legs to reach. At 0.03
+    /// a G1 ankle at its limit at toe-off lifted the held toe 1.0–1.3 cm
+    /// off its anchor on six walks and the held legs kept more of the
+    /// capture's frame-to-frame wiggle (jitter 0.53 of per-frame IK's on a
+    /// 120 fps walk); at 0.10 the knees bend so far that two runs' soles
+    /// dip 0.53 cm (the shared walks, 0.03–0.10).
     pub crouch: f64,
     /// Knot spacing of the legs' finish, seconds (1/15: two frames at
     /// 30 fps, eight at 120).
@@ -136,7 +141,7 @@ impl Default for RetargetOptions {
             levels: 4,
             coarsest_seconds: 0.5,
             ease_seconds: 0.1,
-            crouch: 0.03,
+            crouch: 0.08,
             finish_seconds: 1.0 / 15.0,
             finish_joint_prior: 0.5,
             ik: IkOptions::default(),
@@ -489,7 +494,8 @@ pub(crate) fn problem(
     let place = |p: DVec3| leg_scale * c(p - origin) + DVec3::new(0.0, 0.0, ground);
     // The hips a little lower than the scaled human's (a share of the leg
     // length): a leg stretched straight at heel strike, as human legs are,
-    // has no reach left for the robot's other proportions.
+    // has no reach left for the robot's other proportions, nor an ankle at
+    // its limit at toe-off.
     let crouch = DVec3::new(
         0.0,
         0.0,

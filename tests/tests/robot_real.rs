@@ -377,7 +377,7 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
 /// its left knee over frames 360–445, its left foot up on the toes with
 /// the heel 4 cm off the floor, which the foot model still counts as flat;
 /// the G1's ankle cannot hold its sole flat under a shank that low (the
-/// flat foot slides 0.77 cm, a sole corner dips 0.72 cm). Its figures were
+/// flat foot slides 0.87 cm, a sole corner dips 0.76 cm). Its figures were
 /// lower (0.38 and 0.61 cm) while the robot's legs twisted round at their
 /// hip yaw limit there. (`cmu_mb_02_01_walk` was one too, with a flat foot
 /// sliding 2.4 cm, until the legs' finish pulled its corrections to the
@@ -446,18 +446,9 @@ fn the_fit_is_smoother_than_per_frame_ik_on_every_walk() {
             m.clip,
             fit / pf
         );
-        // The aim: at most half the per-frame baseline's. Missed on
-        // one 120 fps walk (0.53x, docs/robot.md): its per-frame IK became
-        // smoother once its legs no longer twisted round (1197 → 805
-        // rad/s²), and the fit's held legs keep the frame-to-frame motion
-        // the finest level picks up from the capture's noise.
-        let ratio = if m.clip.starts_with("cmu_mb_02_01") {
-            0.6
-        } else {
-            0.5
-        };
+        // The aim: at most half the per-frame baseline's.
         assert!(
-            fit < ratio * pf,
+            fit < 0.5 * pf,
             "{}: p99 {fit:.0} vs per-frame {pf:.0}",
             m.clip
         );
