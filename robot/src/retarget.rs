@@ -548,14 +548,12 @@ pub(crate) fn problem(
         // A foot never flat (a run on its balls): the frames any of its
         // points is planted, the lateral axis level and square to the
         // foot's direction there too while the foot does not roll.
-        let planted_any: Vec<usize>;
-        let frames = if flat_frames[k].is_empty() {
-            planted_any = (0..n)
+        let frames: Vec<usize> = if flat_frames[k].is_empty() {
+            (0..n)
                 .filter(|&f| fc.points.iter().any(|p| p.is_planted(f)))
-                .collect();
-            &planted_any
+                .collect()
         } else {
-            &flat_frames[k]
+            flat_frames[k].clone()
         };
         let sum: DVec3 = frames
             .iter()
@@ -1003,14 +1001,9 @@ impl Fit {
             self.params.push(f as f64);
             let k = self.values.len();
             self.values.resize(k + dim, 0.0);
+            // (`solve_some` keeps the other unknowns at `motion[f]`'s, so
+            // their displacements are zero.)
             Self::displacement(&self.answer, &motion[f], &mut self.values[k..]);
-            if let Some(only) = &self.only {
-                for (x, keep) in self.values[k..].iter_mut().zip(only) {
-                    if !keep {
-                        *x = 0.0;
-                    }
-                }
-            }
         }
         self.fit_values(n, spacing)?;
         for (f, pose) in motion.iter_mut().enumerate() {
