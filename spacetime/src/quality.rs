@@ -1528,6 +1528,7 @@ mod tests {
         crate::write_bvh(&mut text, walk).unwrap();
         let text = String::from_utf8(text).unwrap();
         let (mut out, mut drop, mut column) = (String::new(), Vec::new(), 0usize);
+        let mut in_end_site = false;
         let mut lines = text.lines();
         let scaled = |l: &str| -> String {
             let mut w = l.split_whitespace();
@@ -1567,7 +1568,14 @@ mod tests {
                     .unwrap();
                 out += &format!("{t}\n");
             } else if t.starts_with("OFFSET") {
-                out += &format!("{}\n", scaled(t));
+                // An End Site's offset is kept, a joint's scaled.
+                let l = if in_end_site {
+                    t.to_string()
+                } else {
+                    scaled(t)
+                };
+                in_end_site = false;
+                out += &format!("{l}\n");
             } else if t.starts_with("MOTION") {
                 out += "MOTION\n";
                 out += &format!("{}\n{}\n", lines.next().unwrap(), lines.next().unwrap());
@@ -1587,6 +1595,7 @@ mod tests {
                     out += &format!("{}\n", v.join(" "));
                 }
             } else {
+                in_end_site |= t == "End Site";
                 out += &format!("{t}\n");
             }
         }

@@ -84,8 +84,8 @@ pub struct FitOptions {
     /// and at the first and last frame of every run of constrained frames
     /// (every isolated constraint included), so the coarse levels, whose
     /// spline cannot follow a frame's answer anyway, solve a few per knot
-    /// instead of all `s`; levels of at most `2n` frames per knot solve
-    /// every frame, and each level's errors are measured at every
+    /// instead of all `s`; levels of fewer than `2n` frames per knot
+    /// solve every frame, and each level's errors are measured at every
     /// constrained frame. 0 solves every frame at every level (the paper's
     /// procedure): on the terrain walk of `cmu_max_131_01` that is 123 M
     /// instructions against 82 M, at the same level-4 error (0.3350 %
@@ -187,6 +187,7 @@ impl FitOptions {
         self.keep_levels = on;
         self
     }
+
     /// Sets the IK answers per knot interval (0: every frame).
     #[must_use]
     pub fn samples_per_knot(mut self, n: f64) -> Self {

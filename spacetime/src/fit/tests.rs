@@ -66,8 +66,8 @@ fn errors_measured_by_the_next_level_are_those_measured_after_it() {
 }
 
 /// A coarse level solves every `⌊s/n⌋`-th constrained frame and both ends
-/// of every run (an isolated constraint is a run of one); a level of at
-/// most `2n` frames per knot, or `n = 0`, solves them all.
+/// of every run (an isolated constraint is a run of one); a level of
+/// fewer than `2n` frames per knot, or `n = 0`, solves them all.
 #[test]
 fn coarse_levels_sample_every_few_frames_and_keep_every_run_end() {
     let frames: Vec<usize> = (3..40).chain([50]).chain(60..70).collect();
