@@ -525,6 +525,8 @@ fn the_robot_knees_bend_the_way_the_human_knees_do() {
                 "{} ({what}): {away} of {bent} bent knees turned away from the human's (first at {first:?})",
                 m.clip
             );
+            // Every walk bends its knees (the check is not empty).
+            assert!(bent > 20, "{} ({what}): {bent} bent-knee frames", m.clip);
             // A leg that follows a toe-off's toe round past the vertical
             // turns at its hip yaw limit and bends its knee backwards.
             if away > 0 {
