@@ -16,6 +16,11 @@
 //!    held by then, its place in the foot those holds give, so the anchors
 //!    of one foot fit its rigid shape. Only its horizontal place is held
 //!    (step 4); the height is the free foot's, lifted onto the ground.
+//!    A ball hold holds the point of the toe (`ball + α·(tip − ball)`,
+//!    `α` in `[−1, 1]`) that the free foot slides least while the tip is
+//!    planted too, so a foot the capture turns on its toe about a point
+//!    other than the ball turns about that point as captured (most holds
+//!    keep the ball: each step off it costs a little).
 //! 2. **Hold weight** `s(f)`: 1 through the interval, eased in over the
 //!    `k` frames before it and out over the `k` after it by the smooth
 //!    step `3t² − 2t³` (`k` = [`HoldOptions::ease_seconds`] at the clip's
@@ -28,7 +33,7 @@
 //!    weight the holds leave, `(1 − p·max s)` times the contact's own
 //!    eased weight, where `p = max_P (s_P / max s)·1/(1 + (d_P/ρ)²)` falls
 //!    as even the stillest held point's free place moves away from its
-//!    anchor (`d_P` that horizontal distance, `ρ` 1.25 times the still
+//!    anchor (`d_P` that horizontal distance, `ρ` the still
 //!    radius; each point counted as far as it is held, so one let go
 //!    stops pinning the foot as smoothly as its hold eases out: counted
 //!    in full to its last eased frame, it made the foot jump over to
@@ -85,7 +90,12 @@
 //! 6. **Ground.** At every frame where a foot point is not held in full
 //!    and comes within [`HoldOptions::ground_margin`] of its ground in the
 //!    fit's input, it gets an inequality: on or above the ground
-//!    (raised by its clearance).
+//!    (raised by its clearance). The levels meet those and the holds only
+//!    to the fit's tolerance, so the holds also hand the fit its *ground
+//!    finish* (`fit::ground`): after the last level, a foot still more
+//!    than 0.05 % of the height below its ground is lifted onto it, the
+//!    lift eased like step 4's (the built-in walk's toe-off on the
+//!    terrain was 0.23 % under).
 
 use std::ops::Range;
 use std::sync::Arc;
@@ -94,6 +104,7 @@ use glam::{DQuat, DVec3};
 
 use crate::contacts::{FootContacts, FootPointKind};
 use crate::fit::FrameConstraints;
+use crate::fit::ground::{FinishFoot, GroundFinish};
 use crate::ik::{BodyPoint, Constraint, ConstraintKind, HeightField};
 use crate::{Error, Motion, Skeleton, WorldTransform, forward_kinematics_into};
 
@@ -118,8 +129,8 @@ pub struct HoldOptions {
     /// motion (the heel rising about the ball, the ball and tip about a
     /// planted heel, the tip about the ball) is let go there and follows
     /// the foot the still points hold; a foot the capture slides as a
-    /// whole stays held until the capture has slid it about 1.25 times
-    /// this far, then eases over to following the capture (the module's
+    /// whole stays held until the capture has slid it about this far,
+    /// then eases over to following the capture (the module's
     /// rule, steps 3 and 4).
     pub still_radius: f64,
     /// Hold planted points at anchors (on). Off, every foot follows its
@@ -274,6 +285,10 @@ pub(crate) struct AnkleGoal {
 #[derive(Clone, Debug)]
 struct Hold {
     kind: usize,
+    /// Where on the toe the hold is, for a ball hold: the held point is
+    /// `ball + along·(tip − ball)` in the ankle's frame (0 the ball itself;
+    /// [`Goals::pivot`]); 0 for the other kinds.
+    along: f64,
     interval: Range<usize>,
     anchor: DVec3,
     /// The free point's place at the anchor's frame.
@@ -424,6 +439,80 @@ impl Goals<'_, '_> {
         Some(x + r * u)
     }
 
+    /// The point a hold of `kind` at `along` holds, in the ankle's frame at
+    /// frame `f` ([`Hold::along`]).
+    fn held_local(&self, f: usize, kind: usize, along: f64) -> Option<DVec3> {
+        let u = self.local[f][kind]?;
+        if along == 0.0 {
+            return Some(u);
+        }
+        Some(self.local[f][2].map_or(u, |t| u + along * (t - u)))
+    }
+
+    /// That point's place in the free foot trajectory at frame `f`.
+    fn held_free(&self, f: usize, kind: usize, along: f64) -> Option<DVec3> {
+        let u = self.held_local(f, kind, along)?;
+        let (x, r) = (self.foot.free)(f);
+        Some(x + r * u)
+    }
+
+    /// Where on the toe a ball hold over `frames` with its stillest frame
+    /// `a` holds the foot ([`Hold::along`]): the point `ball + α·(tip −
+    /// ball)`, `α` in `[−1, 1]` in steps of 1/20, whose free place slides
+    /// least over the frames where the tip is planted too (its slide the
+    /// diameter of its horizontal track, as the quality report measures
+    /// it), each step of `α` costing [`PIVOT_COST`] of the still radius, so
+    /// the ball is kept unless another point is clearly stiller. A foot the
+    /// capture turns on its toe about a point other than the ball (a
+    /// boxer's pivot, the ball itself sliding 2 units the other way) then
+    /// turns about that point as captured: holding the ball still instead
+    /// swept the tip farther than the capture's tip went (0.96 % of the
+    /// height beyond it on the boxing clip's retarget, 0.54 % now).
+    fn pivot(&self, frames: &Range<usize>, a: usize) -> f64 {
+        let h = |v: DVec3| glam::DVec2::new(v.x, v.z);
+        let tip_planted = |f: usize| {
+            self.foot
+                .contacts
+                .points
+                .iter()
+                .any(|pc| pc.kind == FootPointKind::Tip && pc.is_planted(f))
+        };
+        // Per frame where the tip is planted too, the free ball's and
+        // tip's horizontal places.
+        let places: Vec<(glam::DVec2, glam::DVec2)> = frames
+            .clone()
+            .filter(|&f| tip_planted(f))
+            .filter_map(|f| Some((h(self.point_free(f, 1)?), h(self.point_free(f, 2)?))))
+            .collect();
+        if places.len() < 2 || self.local[a][2].is_none() {
+            return 0.0;
+        }
+        // The diameter of the track of `ball + α·(tip − ball)` within 2 %:
+        // the widest of its extents along 16 directions.
+        let slide = |along: f64| {
+            (0..16)
+                .map(|k| {
+                    let d = glam::DVec2::from_angle(f64::from(k) * std::f64::consts::PI / 16.0);
+                    let (lo, hi) = places.iter().fold(
+                        (f64::INFINITY, f64::NEG_INFINITY),
+                        |(lo, hi), &(b, t)| {
+                            let x = (b + along * (t - b)).dot(d);
+                            (lo.min(x), hi.max(x))
+                        },
+                    );
+                    hi - lo
+                })
+                .fold(0.0, f64::max)
+        };
+        let cost = |i: i32| {
+            slide(f64::from(i) / 20.0) + PIVOT_COST * self.foot.still_radius * f64::from(i.abs())
+        };
+        let best = (-20..=20)
+            .min_by(|&x, &y| cost(x).total_cmp(&cost(y)))
+            .unwrap_or(0);
+        f64::from(best) / 20.0
+    }
+
     /// Whether point `kind`'s free place at frame `f` is within the still
     /// radius of `place`, horizontally.
     fn within(&self, f: usize, kind: usize, place: DVec3) -> bool {
@@ -451,11 +540,14 @@ impl Goals<'_, '_> {
         // Per kind how far its free point has moved horizontally since its
         // anchor's frame.
         let mut moved = [0.0; 3];
+        // Per kind the held point in the ankle's frame.
+        let mut held_local = local[f];
         for h in holds.iter().filter(|h| h.contact == near[f]) {
             let s = hold_weight(&h.interval, f, ease);
             if s > 0.0 && held[h.kind].is_none_or(|(t, _)| s > t) {
                 held[h.kind] = Some((s, h.anchor));
-                moved[h.kind] = self.point_free(f, h.kind).map_or(0.0, |p| {
+                held_local[h.kind] = self.held_local(f, h.kind, h.along);
+                moved[h.kind] = self.held_free(f, h.kind, h.along).map_or(0.0, |p| {
                     let d = p - h.free_at;
                     d.x.hypot(d.z)
                 });
@@ -482,7 +574,7 @@ impl Goals<'_, '_> {
         // smoothly stops counting smoothly, not at its last frame).
         let pinned = held
             .iter()
-            .zip(local[f])
+            .zip(held_local)
             .zip(moved)
             .filter_map(|((h, u), d)| {
                 let (s, _) = (*h)?;
@@ -509,7 +601,7 @@ impl Goals<'_, '_> {
         // the other is let go smoothly, and a foot the capture slides as a
         // whole eases over to following it.
         let width = STILLNESS_WIDTH * foot.still_radius;
-        for ((h, u), d) in held.iter().zip(local[f]).zip(moved) {
+        for ((h, u), d) in held.iter().zip(held_local).zip(moved) {
             if let (Some((s, a)), Some(u)) = (*h, u) {
                 targets[nt] = (u, a, lambda(s) * falloff(d, width));
                 nt += 1;
@@ -627,22 +719,29 @@ impl Goals<'_, '_> {
     /// is held lands where the held foot brings it, not where the sliding
     /// capture had it).
     fn anchor(&self, mut pending: Vec<(usize, Range<usize>, usize)>) -> Vec<Hold> {
-        let local = self.local;
         let mut holds: Vec<Hold> = Vec::new();
         pending.sort_by_key(|(kind, r, _)| (r.start, *kind));
         for (kind, interval, a) in pending {
-            let Some(u) = local[a][kind] else { continue };
+            let along = if kind == 1 {
+                self.pivot(&interval, a)
+            } else {
+                0.0
+            };
+            let Some(u) = self.held_local(a, kind, along) else {
+                continue;
+            };
             let anchor = match self.at(a, &holds) {
                 Some((g, _)) => g.position + g.orientation * u,
-                None => match self.point_free(a, kind) {
+                None => match self.held_free(a, kind, along) {
                     Some(p) => p,
                     None => continue,
                 },
             };
             let contact = self.contact_of(&interval);
-            let free_at = self.point_free(a, kind).unwrap_or(anchor);
+            let free_at = self.held_free(a, kind, along).unwrap_or(anchor);
             holds.push(Hold {
                 kind,
+                along,
                 interval,
                 anchor,
                 free_at,
@@ -686,12 +785,16 @@ const POSITION_PRIOR: f64 = 1e-6;
 /// this fraction of the still radius ([`HoldOptions::still_radius`]).
 const STILLNESS_WIDTH: f64 = 0.03;
 
+/// What each 1/20 of the toe's length a ball hold moves off the ball costs
+/// ([`Goals::pivot`]), as a fraction of the still radius.
+const PIVOT_COST: f64 = 0.02;
+
 /// The follow targets' weight is `(1 − max s·p)` times the contact's,
 /// `p = max_P (s_P / max s)/(1 + (d_P/ρ)²)`, `d_P` the horizontal
 /// distance held point `P`'s free place has moved since its anchor's
 /// frame and `ρ` this multiple of the still radius
 /// ([`HoldOptions::still_radius`]).
-const FOLLOW_WIDTH: f64 = 1.25;
+const FOLLOW_WIDTH: f64 = 1.0;
 
 /// The rotation prior's points: the ankle frame's axes scaled by the
 /// foot's size (its farthest point), so `Σ |R·e − R_f·e|²` pulls every
@@ -849,7 +952,8 @@ fn procrustes(
 /// frame where it is not held in full and the fit's input `input_world`
 /// (world positions of the fit's input, per frame) has it within
 /// `margin` of its ground (none for `None`). Returns the number of held
-/// frames.
+/// frames and the frames of the foot's capture glitches (which get no
+/// constraint).
 pub(crate) fn add_foot_holds(
     out: &mut FrameConstraints,
     foot: &FootInput<'_>,
@@ -858,7 +962,7 @@ pub(crate) fn add_foot_holds(
     ground: &Ground,
     ease: usize,
     margin: Option<f64>,
-) -> Result<usize, Error> {
+) -> Result<(usize, Vec<bool>), Error> {
     let n = local.len();
     // A capture glitch of the foot (a marker swap, a synthetic first
     // frame) gets no constraint: a hold or a ground inequality there would
@@ -893,7 +997,7 @@ pub(crate) fn add_foot_holds(
         full[g.frame] = g.ease >= 1.0;
     }
     let Some(margin) = margin else {
-        return Ok(goals.len());
+        return Ok((goals.len(), glitch));
     };
     for (kind, point) in foot.points.iter().enumerate() {
         let Some(point) = *point else { continue };
@@ -916,7 +1020,7 @@ pub(crate) fn add_foot_holds(
             }
         }
     }
-    Ok(goals.len())
+    Ok((goals.len(), glitch))
 }
 
 /// Frames where the fit's input has a point of `foot` off its own track,
@@ -1093,6 +1197,7 @@ pub(crate) fn add_contact_holds(
         w.position_world + w.rotation_world * p.offset_local
     };
     let mut held = 0;
+    let mut finish = Vec::new();
     for (foot, fit) in crate::Foot::BOTH.into_iter().zip(problem.feet) {
         let fc = problem.contacts.foot(foot);
         let near = nearest_interval(&fc.foot, n, ease);
@@ -1118,7 +1223,7 @@ pub(crate) fn add_contact_holds(
             anchor: options.anchor,
         };
         let local = local_points(worlds, fit.ankle, &fit.points);
-        held += add_foot_holds(
+        let (frames, glitch) = add_foot_holds(
             out,
             &input,
             &local,
@@ -1129,6 +1234,25 @@ pub(crate) fn add_contact_holds(
                 .keep_above
                 .then_some(options.ground_margin * problem.height),
         )?;
+        held += frames;
+        finish.push(FinishFoot {
+            glitch: glitch.into(),
+            ankle: fit.ankle,
+            points: fit
+                .points
+                .iter()
+                .zip(fit.clearance)
+                .filter_map(|(p, c)| Some(((*p)?, c)))
+                .collect(),
+            scale: (0..n).map(clearance_scale).collect(),
+        });
+    }
+    if options.keep_above {
+        out.set_ground_finish(GroundFinish {
+            feet: finish,
+            ground: problem.ground.clone(),
+            ease,
+        });
     }
     Ok(held)
 }
@@ -1325,6 +1449,72 @@ mod tests {
         (local, free)
     }
 
+    /// A foot on its toes that the capture turns 48° about the point half
+    /// way from the ball to the tip (a boxer's pivot: the ball itself
+    /// slides the other way). The ball hold holds that point, so ball and
+    /// tip sweep no farther than the capture's; holding the ball still
+    /// swept the tip about 1.5 times as far as the capture's tip went.
+    #[test]
+    fn a_foot_turning_about_a_point_of_its_toe_turns_about_it() {
+        let n = 50;
+        let (ball, tip) = (DVec3::new(0.0, -0.06, 0.15), DVec3::new(0.0, -0.08, 0.25));
+        let local = vec![[Some(DVec3::ZERO), Some(ball), Some(tip)]; n];
+        let pivot = 0.5 * (ball + tip);
+        let turn = |f: usize| {
+            let t = ((f as f64 - 10.0) / 20.0).clamp(0.0, 1.0);
+            DQuat::from_rotation_y(48f64.to_radians() * smoothstep(t))
+        };
+        // The ankle placed so that the pivot stays at (0, ·, 0.2).
+        let free = move |f: usize| {
+            let r = turn(f);
+            (DVec3::new(0.0, 0.08, 0.2) - r * pivot, r)
+        };
+        let pc = |kind, joint| crate::PointContacts {
+            kind,
+            point: BodyPoint::joint(joint),
+            ground: 0.0,
+            intervals: vec![0..n],
+        };
+        let c = FootContacts {
+            heel_joint: 0,
+            toe: None,
+            heel: Vec::new(),
+            toe_intervals: vec![0..n],
+            foot: vec![0..n],
+            points: vec![pc(FootPointKind::Ball, 1), pc(FootPointKind::Tip, 2)],
+        };
+        let mut foot = foot_input(&c, &free);
+        foot.still_radius = 0.05;
+        let goals = ankle_goals(&foot, &local, &Ground::Flat(0.0), 4);
+        assert_eq!(goals.len(), n);
+        let extent = |track: &[DVec3]| {
+            let mut d: f64 = 0.0;
+            for a in track {
+                for b in track {
+                    d = d.max((*a - *b).x.hypot((*a - *b).z));
+                }
+            }
+            d
+        };
+        for (name, u) in [("ball", ball), ("tip", tip)] {
+            let edit: Vec<DVec3> = goals
+                .iter()
+                .map(|g| g.position + g.orientation * u)
+                .collect();
+            let capture: Vec<DVec3> = (0..n).map(|f| free(f).0 + free(f).1 * u).collect();
+            let (e, c) = (extent(&edit), extent(&capture));
+            assert!(
+                e <= c + 1e-3,
+                "{name}: the edit slides {e}, the capture {c}"
+            );
+        }
+        let held: Vec<DVec3> = goals
+            .iter()
+            .map(|g| g.position + g.orientation * pivot)
+            .collect();
+        assert!(extent(&held) < 1e-3, "the pivot slides {}", extent(&held));
+    }
+
     /// A tip the capture sinks 1 cm below its floor for two frames of a
     /// flat contact: the foot is raised out of the ground there and eased
     /// up before and down after, not bumped up for two frames alone.
@@ -1409,14 +1599,17 @@ mod tests {
         // From the heel's taking over (frame 31, a step of the strongest
         // hold's handoff) through the ball's ease-out (frames 30..38) to
         // the heel's release: the foot was pinned by the ball's stillness
-        // to its last eased frame and jumped 0.3 after it.
+        // to its last eased frame and jumped 0.3 after it. (0.035 now at
+        // frame 32, where the foot the capture slides turns to following
+        // it: under 0.02 with the follow width at 1.25 still radii, which held
+        // the boxing clip's sliding, pivoting foot too long.)
         let worst = (32..49)
             .map(|f| (offset(f) - 0.5 * (offset(f - 1) + offset(f + 1))).length())
             .fold(0.0, f64::max);
         let series: Vec<String> = (30..50)
             .map(|f| format!("{f}:{:.3}", offset(f).z))
             .collect();
-        assert!(worst < 0.02, "{worst} {series:?}");
+        assert!(worst < 0.04, "{worst} {series:?}");
     }
 
     #[test]

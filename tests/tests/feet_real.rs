@@ -251,16 +251,12 @@ fn toe_pivots_and_toe_first_landings() {
     // aim; the stylised start-walk-stop of subject 131 slid 1.35 % on
     // retarget and 2.08 % on morph before a point let go stopped pinning
     // the foot smoothly, the DAZ dance's morph 1.09 % while a toe-less
-    // foot's size was read off its unscaled End Site). Four edits miss the
-    // aim and are held within 1 % (docs/feet.md): the boxing's retarget
-    // and terrain (its right foot turns on a ball the capture itself
-    // slides, and the edit holds the ball still, so the tip sweeps
-    // farther), the ladder's and the CMU dance's morph.
-    let missed = |m: &Measured| {
-        (m.clip.starts_with("assimp_boxing") && m.edit != "morph")
-            || (m.edit == "morph"
-                && (m.clip.starts_with("cmu_mb_01_03") || m.clip.starts_with("cmu_mb_05_20")))
-    };
+    // foot's size was read off its unscaled End Site, the boxing's
+    // retarget and terrain 0.96 / 0.94 % while its ball holds held the
+    // ball rather than the point its foot turns about). One edit misses
+    // the aim and is held within 1 % (docs/feet.md): the ladder's morph,
+    // whose foot the capture slides at the end of a contact on a rung.
+    let missed = |m: &Measured| m.edit == "morph" && m.clip.starts_with("cmu_mb_01_03");
     for m in all.iter().filter(|m| m.edit != "edit") {
         let bound = if missed(m) { 1.0 } else { 0.5 };
         assert!(
@@ -286,6 +282,27 @@ fn toes_stay_out_of_the_ground() {
         let (c, b) = (depth_in_contact(m), depth_between(m));
         assert!(
             c < 0.205 && b < 0.5,
+            "{} {}: {}",
+            m.clip,
+            m.edit,
+            m.report.summary_line()
+        );
+    }
+}
+
+/// The levels meet the holds and ground inequalities only to the fit's
+/// tolerance: the built-in walk's left tip went 0.23 % of the height into
+/// the terrain at a toe-off (frame 173), and the walks' feet up to 0.27 %
+/// between contacts (B15). The fit's ground finish lifts every foot still
+/// more than 0.05 % under: on the terrain, whose surface the report knows
+/// exactly, no foot point of any clip is more than that under it.
+#[test]
+fn a_foot_the_levels_leave_under_the_terrain_is_lifted_onto_it() {
+    let Some(all) = measured() else { return };
+    for m in all.iter().filter(|m| m.edit == "terrain") {
+        let (c, b) = (depth_in_contact(m), depth_between(m));
+        assert!(
+            c < 0.06 && b < 0.06,
             "{} {}: {}",
             m.clip,
             m.edit,

@@ -971,4 +971,53 @@ mod tests {
             door.height()
         );
     }
+
+    /// The built-in walk on the terrain the feet tests use: every foot
+    /// point of the output (its own forward kinematics, against the
+    /// scene's terrain raised by the point's planted height) is on or
+    /// above the terrain to the ground finish's tolerance, 0.05 % of the
+    /// height. Without the finish the left tip went 0.23 % under at the
+    /// toe-off of frame 173.
+    #[test]
+    fn example_walk_on_terrain_keeps_every_foot_point_on_it() {
+        let clip = crate::example_walk();
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let options = TerrainEditOptions {
+            terrain: TerrainSource::Random {
+                amplitude: 0.15,
+                spacing: None,
+                seed: 7,
+            },
+            ..TerrainEditOptions::default()
+        };
+        let (out, report, info) = terrain_edit(&clip, &options).unwrap();
+        let map = HumanoidMap::detect(sk);
+        let h = character_height(sk, Some(m));
+        let contacts =
+            detect_contacts_with_height(sk, m, &map, h, &ContactOptions::default()).unwrap();
+        let terrain = &info.scene.terrain;
+        let mut worst = f64::NEG_INFINITY;
+        for f in 0..out.motion.len() {
+            let w = crate::forward_kinematics(
+                &out.skeleton,
+                out.motion.pose(f),
+                out.motion.frame_translations(f),
+            );
+            for foot in Foot::BOTH {
+                for p in &contacts.foot(foot).points {
+                    let q = world_point(&w, p.point);
+                    let ground = terrain.height(q.x, q.z) + (p.ground - contacts.floor).max(0.0);
+                    worst = worst.max(100.0 * (ground - q.y) / h);
+                }
+            }
+        }
+        assert!(
+            worst < 0.05 + 1e-9,
+            "a foot point {worst} % of the height under"
+        );
+        assert!(
+            report.lifted_frames > 0,
+            "nothing lifted: the test checks nothing"
+        );
+    }
 }

@@ -2,8 +2,12 @@
 
 use std::collections::BTreeMap;
 
+use std::sync::Arc;
+
 use crate::Error;
 use crate::ik::Constraint;
+
+use super::ground::GroundFinish;
 
 /// Constraints keyed by frame: what the edited motion must meet.
 ///
@@ -15,6 +19,9 @@ use crate::ik::Constraint;
 #[derive(Clone, Debug, Default)]
 pub struct FrameConstraints {
     by_frame: BTreeMap<usize, (u64, Vec<Constraint>)>,
+    /// The feet the fit lifts onto the ground after its levels (the foot
+    /// holds set it; [`super::ground`]).
+    ground_finish: Option<Arc<GroundFinish>>,
 }
 
 /// Stamps are unique across every `FrameConstraints` of the process.
@@ -102,6 +109,16 @@ impl FrameConstraints {
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.by_frame.is_empty()
+    }
+
+    /// The feet to lift onto the ground after the levels, if any.
+    pub(crate) fn ground_finish(&self) -> Option<&GroundFinish> {
+        self.ground_finish.as_deref()
+    }
+
+    /// Sets the feet to lift onto the ground after the levels.
+    pub(crate) fn set_ground_finish(&mut self, finish: GroundFinish) {
+        self.ground_finish = Some(Arc::new(finish));
     }
 
     /// Iterates `(frame, constraints)` ascending.

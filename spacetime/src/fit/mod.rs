@@ -21,6 +21,7 @@
 
 mod constraints;
 mod frames;
+pub(crate) mod ground;
 mod incremental;
 mod initial_guess;
 mod level;
@@ -151,6 +152,10 @@ fn fit_motion_with(
     // only at the constrained ones (after the memory took the last level's
     // output, so an incremental refit does the same).
     crate::ik::clamp_twists(&mut poses, limits);
+    // The feet the levels left below the ground lifted onto it.
+    if let Some(finish) = constraints.ground_finish() {
+        report.lifted_frames = ground::lift_feet(&p, finish, &mut poses)?;
+    }
     Ok((motion.with_poses(skeleton, poses)?, report))
 }
 

@@ -67,6 +67,10 @@ pub struct FitReport {
     /// after the initial guess. Empty otherwise.
     #[serde(skip)]
     pub level_maps: Vec<UniformSpline>,
+    /// Frames the ground finish changed after the levels: feet the levels
+    /// left below the ground lifted onto it (the foot holds' edits only;
+    /// 0 for a fit without them).
+    pub lifted_frames: usize,
 }
 
 impl LevelReport {
@@ -101,6 +105,7 @@ impl FitReport {
             preprocessing_seconds: 0.0,
             levels: Vec::new(),
             level_maps: Vec::new(),
+            lifted_frames: 0,
         }
     }
 
