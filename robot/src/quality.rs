@@ -18,7 +18,7 @@
 //!   a leg the eye sees wrong at once, whatever the feet do.
 
 use glam::DVec3;
-use spacetime::{Clip, ContactOptions, Foot, FootPointKind};
+use spacetime::{Clip, Foot, FootPointKind};
 
 use crate::map::RobotMap;
 use crate::model::{Frame, RobotModel};
@@ -140,8 +140,13 @@ pub fn measure(
     let (sk, m) = (&clip.skeleton, &clip.motion);
     let hmap = crate::retarget::human_map(sk, options)?;
     let h = spacetime::character_height(sk, Some(m));
-    let contacts =
-        spacetime::detect_contacts_with_height(sk, m, &hmap, h, &ContactOptions::default())?;
+    let contacts = spacetime::detect_contacts_with_height(
+        sk,
+        m,
+        &hmap,
+        h,
+        &crate::retarget::contact_options(),
+    )?;
     let ground = options.ground;
     for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let rf = crate::retarget::robot_foot(model, map, k);

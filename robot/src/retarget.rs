@@ -472,7 +472,7 @@ pub(crate) fn problem(
     };
     let h = spacetime::character_height(sk, Some(m));
     let contacts =
-        spacetime::detect_contacts_with_height(sk, m, &human.map, h, &ContactOptions::default())?;
+        spacetime::detect_contacts_with_height(sk, m, &human.map, h, &contact_options())?;
     let rest = model.forward(&Frame::IDENTITY, &model.neutral());
     let rpos = |l: usize| rest[l].translation;
     let rlen = |l: &crate::map::Limb| {
@@ -763,6 +763,18 @@ pub(crate) fn problem(
         contacts: counts,
         origin,
     })
+}
+
+/// The options the robot detects the human clip's foot contacts with:
+/// the defaults, but a heel near its ground stays planted however far its
+/// foot stands on its toes ([`ContactOptions::toe_stand_degrees`] off).
+/// The robot's sole is rigid and has no toe to stand on: a human toe
+/// stand (the kneel of `cmu_max_131_01`) is held as a flat foot, the
+/// support a robot can stand on. (Held on its front edge instead, the
+/// G1's sole slid 1.55 cm and went 0.99 cm under the floor there, its
+/// ankle at its limit.)
+pub(crate) fn contact_options() -> ContactOptions {
+    ContactOptions::default().toe_stand_degrees(180.0)
 }
 
 /// The human foot point the robot's toe follows: the ball (toe joint), or

@@ -50,6 +50,14 @@ pub struct ContactOptions {
     /// 120 fps, none at 30 fps, where a running stance lasts only 3–5
     /// frames).
     pub smoothing: f64,
+    /// A heel is not planted where its foot is pitched toe-down more than
+    /// this many degrees beyond its flat pitch (the heel-to-ball line's
+    /// median slope over the frames heel and ball are both planted): the
+    /// foot stands on its toes, as in a kneel, however close the heel is
+    /// to its ground. Default 40 (on the shared clips a planted heel's
+    /// foot pitches at most 22° toe-down, a boxer's turn once 37°; the
+    /// kneel of `cmu_max_131_01` 53°).
+    pub toe_stand_degrees: f64,
 }
 
 impl Default for ContactOptions {
@@ -62,6 +70,7 @@ impl Default for ContactOptions {
             max_gap: 0.1,
             min_duration: 0.05,
             smoothing: 0.03,
+            toe_stand_degrees: 40.0,
         }
     }
 }
@@ -116,6 +125,13 @@ impl ContactOptions {
         self
     }
 
+    /// Sets [`ContactOptions::toe_stand_degrees`].
+    #[must_use]
+    pub fn toe_stand_degrees(mut self, v: f64) -> Self {
+        self.toe_stand_degrees = v;
+        self
+    }
+
     fn validate(&self) -> Result<(), Error> {
         let checks = [
             (
@@ -137,6 +153,11 @@ impl ContactOptions {
             ("max_gap", self.max_gap, self.max_gap >= 0.0),
             ("min_duration", self.min_duration, self.min_duration >= 0.0),
             ("smoothing", self.smoothing, self.smoothing >= 0.0),
+            (
+                "toe_stand_degrees",
+                self.toe_stand_degrees,
+                self.toe_stand_degrees > 0.0 && self.toe_stand_degrees <= 180.0,
+            ),
         ];
         for (name, v, ok) in checks {
             if !(v.is_finite() && ok) {
@@ -464,7 +485,9 @@ impl Contacts {
 ///    height above its ground is below `height_tolerance · H` and its speed
 ///    below `speed_tolerance · H` per second (`H` the
 ///    [`character_height`](crate::character_height)); it stays planted
-///    while both are below `hysteresis` times those values.
+///    while both are below `hysteresis` times those values. A heel is
+///    not planted where its foot stands on its toes
+///    ([`ContactOptions::toe_stand_degrees`]).
 /// 5. **Clean-up.** Gaps shorter than [`ContactOptions::max_gap`] between
 ///    two planted intervals are closed, then intervals shorter than
 ///    [`ContactOptions::min_duration`] (and than 3 frames) are dropped. The
@@ -558,7 +581,7 @@ pub fn detect_contacts_with_height(
         .iter()
         .zip(&tracks)
         .map(|((heel, toe, points), tracks)| {
-            let points: Vec<PointContacts> = points
+            let mut points: Vec<PointContacts> = points
                 .iter()
                 .zip(tracks)
                 .map(|((kind, point), track)| {
@@ -571,6 +594,7 @@ pub fn detect_contacts_with_height(
                     }
                 })
                 .collect();
+            release_toe_stands(&mut points, tracks, options.toe_stand_degrees, min_len);
             foot_contacts(*heel, *toe, points, max_gap, min_len)
         });
     let (Some(left), Some(right)) = (out.next(), out.next()) else {
@@ -796,6 +820,57 @@ pub(crate) fn percentile(v: &mut [f64], p: f64) -> Option<f64> {
     let i = x.floor() as usize;
     let j = (i + 1).min(v.len() - 1);
     Some(v[i] + (v[j] - v[i]) * (x - i as f64))
+}
+
+/// The heel's intervals without the frames where the foot stands on its
+/// toes ([`ContactOptions::toe_stand_degrees`]): its heel-to-ball line
+/// pitched toe-down more than `degrees` beyond its flat pitch, the median
+/// over the frames heel and ball are both planted (the rig's own, so a
+/// foot modelled with a high ankle is flat at its own slope). Pieces
+/// shorter than `min_len` frames are dropped. Nothing changes on a foot
+/// without a ball or with no frame where both are planted.
+fn release_toe_stands(
+    points: &mut [PointContacts],
+    tracks: &[Vec<DVec3>],
+    degrees: f64,
+    min_len: usize,
+) {
+    let index = |kind: FootPointKind| points.iter().position(|p| p.kind == kind);
+    let (Some(h), Some(b)) = (index(FootPointKind::Heel), index(FootPointKind::Ball)) else {
+        return;
+    };
+    let (heel, ball) = (&tracks[h], &tracks[b]);
+    let pitch = |f: usize| {
+        let d = heel[f] - ball[f];
+        d.y.atan2(d.x.hypot(d.z))
+    };
+    let n = heel.len().min(ball.len());
+    let mut both: Vec<f64> = (0..n)
+        .filter(|&f| points[h].is_planted(f) && points[b].is_planted(f))
+        .map(pitch)
+        .collect();
+    let Some(flat) = percentile(&mut both, 50.0) else {
+        return;
+    };
+    let limit = flat + degrees.to_radians();
+    let mut kept = Vec::with_capacity(points[h].intervals.len());
+    for r in &points[h].intervals {
+        let mut start = None;
+        for f in r.start..r.end.min(n) {
+            match (pitch(f) <= limit, start) {
+                (true, None) => start = Some(f),
+                (false, Some(s)) => {
+                    kept.push(s..f);
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        if let Some(s) = start {
+            kept.push(s..r.end.min(n));
+        }
+    }
+    points[h].intervals = clean(kept, 0, min_len);
 }
 
 /// Planted frames by height and speed thresholds with hysteresis.

@@ -115,3 +115,80 @@ fn contacts_on_every_clip() {
         );
     }
 }
+
+/// The kneel of `cmu_max_131_01` (left knee down over frames 370–445, the
+/// left foot on its toes, pitched 53° toe-down beyond flat) had its heel
+/// planted: 4 cm off the floor, within the height tolerance, so the edits
+/// held it as a flat foot. A heel is now planted only while its foot is
+/// pitched at most `toe_stand_degrees` (40°) toe-down beyond its flat
+/// pitch: on every clip, measured here from the clip's own forward
+/// kinematics (2° of slack for the detector's smoothing), and the kneel's
+/// heel is let go while its ball stays planted.
+#[test]
+fn a_foot_on_its_toes_has_no_planted_heel() {
+    let clips = tests::mocap_clips();
+    let mut released = 0;
+    for path in &clips {
+        let name = tests::clip_name(path);
+        let clip = read_bvh_file(path).unwrap().clip;
+        let (sk, m) = (&clip.skeleton, &clip.motion);
+        let map = HumanoidMap::detect(sk);
+        let options = ContactOptions::default();
+        let c = detect_contacts(sk, m, &map, &options).unwrap();
+        let off = detect_contacts(sk, m, &map, &options.toe_stand_degrees(180.0)).unwrap();
+        let worlds: Vec<_> = (0..m.len())
+            .map(|f| spacetime::forward_kinematics(sk, m.pose(f), m.frame_translations(f)))
+            .collect();
+        for foot in Foot::BOTH {
+            let fc = c.foot(foot);
+            let (Some(heel), Some(ball)) = (
+                fc.point(spacetime::FootPointKind::Heel),
+                fc.point(spacetime::FootPointKind::Ball),
+            ) else {
+                continue;
+            };
+            let at = |f: usize, p: spacetime::ik::BodyPoint| {
+                let w = worlds[f][p.joint];
+                w.position_world + w.rotation_world * p.offset_local
+            };
+            let pitch = |f: usize| {
+                let d = at(f, heel.point) - at(f, ball.point);
+                d.y.atan2(d.x.hypot(d.z)).to_degrees()
+            };
+            let mut both: Vec<f64> = (0..m.len())
+                .filter(|&f| heel.is_planted(f) && ball.is_planted(f))
+                .map(pitch)
+                .collect();
+            both.sort_by(f64::total_cmp);
+            let Some(&flat) = both.get(both.len() / 2) else {
+                continue;
+            };
+            for r in &heel.intervals {
+                for f in r.clone() {
+                    assert!(
+                        pitch(f) - flat <= options.toe_stand_degrees + 2.0,
+                        "{name} {} heel planted at frame {f}, its foot {:.0}° beyond flat",
+                        foot.name(),
+                        pitch(f) - flat
+                    );
+                }
+            }
+            let heel_off = off
+                .foot(foot)
+                .point(spacetime::FootPointKind::Heel)
+                .unwrap();
+            let frames =
+                |p: &spacetime::PointContacts| p.intervals.iter().map(|r| r.len()).sum::<usize>();
+            released += frames(heel_off) - frames(heel);
+            if name.starts_with("cmu_max_131_01") && foot == Foot::Left {
+                assert!((380..425).all(|f| !heel.is_planted(f) && ball.is_planted(f)));
+            }
+        }
+    }
+    if !clips.is_empty() {
+        assert!(
+            released >= 40,
+            "{released} heel frames let go: the test checks nothing"
+        );
+    }
+}
