@@ -53,7 +53,11 @@
 //!    the exact correction is blended in by how far it is held. Where a
 //!    point of a foot is still under the ground after that, the leg is
 //!    lifted onto it by the least change (its held points kept where they
-//!    are at the hold's weight). A frame whose
+//!    are at the hold's weight), and where the leg alone cannot (its
+//!    ankle at a limit), the base and both legs are, both feet's held
+//!    points kept where they are but not under the floor: soles went
+//!    0.76 cm under on `cmu_max_131_01`'s kneel and 0.46 cm on C05's
+//!    toe-offs, 0.28 and 0.01 now. A frame whose
 //!    exact answer still puts a sole point under the ground is solved
 //!    again without the foot's turn, the holds and the floor alone
 //!    placing the foot: the turn (the human foot's pitch) had given way
@@ -1115,10 +1119,13 @@ impl Fit {
         // The fitted correction, the exact one blended in by how far each
         // foot is held; then where a point of a foot is still under the
         // ground, that leg is lifted onto it by the least change (the floor,
-        // and the held points kept where they are at the hold's weight).
+        // and the held points kept where they are at the hold's weight), and
+        // where the leg alone cannot, the base and both legs are.
         // Taking the exact correction there instead (the holds' pull at
         // full strength where their ease had let go) put a step into the
         // leg at every toe-off: jitter of 0.55x per-frame IK's on a walk.
+        let mut free_base = free.clone();
+        free_base[..6].fill(true);
         let mut leg_free = [vec![false; dim], vec![false; dim]];
         for (j, l) in leg_of.iter().enumerate() {
             if let Some(k) = *l {
@@ -1164,6 +1171,41 @@ impl Fit {
                 pose.q.clone_from(&self.trial.q);
                 model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
             }
+            // A sole the legs alone cannot lift onto the floor (the held
+            // points pin it, the ankle at its limit: a kneeling shank, a
+            // toe-off): the base and both legs, both feet's floors and held
+            // points (kept where they are, but not under the floor). The
+            // legs alone left soles up to 0.76 cm under (`cmu_max_131_01`'s
+            // kneel; 0.46 cm at C05's toe-offs); 0.28 and 0.01 now.
+            let goals = &problem.goals[f];
+            if !goals.iter().any(|g| under_floor(&self.frames, g)) {
+                continue;
+            }
+            self.foot_goals.clear();
+            for (k, leg) in map.legs.iter().enumerate() {
+                let floor = goals
+                    .iter()
+                    .filter(|g| g.link == leg.lower)
+                    .filter_map(|g| g.floor.map(|(z, _)| z))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                for g in goals.iter().filter(|g| g.link == leg.lower) {
+                    if g.floor.is_some() {
+                        self.foot_goals.push(*g);
+                    } else if g.hold && g.position.is_some() && problem.hold[f][k] > 0.0 {
+                        let mut here = self.frames[g.link].apply(g.offset);
+                        here.z = here.z.max(floor);
+                        self.foot_goals.push(
+                            Goal::on(g.link, g.offset).at(here, w::HOLD * problem.hold[f][k]),
+                        );
+                    }
+                }
+            }
+            self.trial.base = pose.base;
+            self.trial.q.clone_from(&pose.q);
+            self.solver
+                .solve_some(model, &mut self.trial, pose, &self.foot_goals, &free_base);
+            pose.base = self.trial.base;
+            pose.q.clone_from(&self.trial.q);
         }
         Ok(())
     }

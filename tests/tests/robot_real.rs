@@ -372,20 +372,6 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
     (slide, below, float)
 }
 
-/// One 120 fps CMU clip is held to a looser bound than the aims, and
-/// docs/robot.md says why: the start-walk-stop of subject 131 kneels on
-/// its left knee over frames 360–445, its left foot up on the toes with
-/// the heel 4 cm off the floor, which the foot model still counts as flat;
-/// the G1's ankle cannot hold its sole flat under a shank that low (the
-/// flat foot slides 0.87 cm, a sole corner dips 0.76 cm). Its figures were
-/// lower (0.38 and 0.61 cm) while the robot's legs twisted round at their
-/// hip yaw limit there. (`cmu_mb_02_01_walk` was one too, with a flat foot
-/// sliding 2.4 cm, until the legs' finish pulled its corrections to the
-/// fitted motion.)
-fn exception(clip: &str) -> bool {
-    clip.starts_with("cmu_max_131_01")
-}
-
 #[test]
 fn planted_feet_stay_on_the_ground_and_still() {
     let (Some(all), Some(urdf)) = (measured(), tests::g1_urdf()) else {
@@ -400,23 +386,13 @@ fn planted_feet_stay_on_the_ground_and_still() {
         );
         // The 0.5 cm below the ground (1.12 cm on
         // `cmu_mb_02_01_walk` and 0.77 on C20 before the finish re-solved
-        // a frame whose sole went under without the foot's turn); 0.61 cm
-        // on the exception.
-        let (slide_max, below_max) = if exception(&m.clip) {
-            (1.0, 0.8)
-        } else {
-            (0.5, 0.5)
-        };
-        assert!(
-            slide < slide_max,
-            "{}: a flat foot slid {slide:.2} cm",
-            m.clip
-        );
-        assert!(
-            below < below_max,
-            "{}: {below:.2} cm below the ground",
-            m.clip
-        );
+        // a frame whose sole went under without the foot's turn), on every
+        // walk: `cmu_max_131_01`'s kneel, its left foot on its toes under a
+        // shank the G1's ankle cannot follow, slid its flat foot 0.87 cm
+        // and dipped a sole corner 0.76 cm until the finish lifted a sole
+        // the leg alone could not with the base as well (0.19 / 0.28 cm).
+        assert!(slide < 0.5, "{}: a flat foot slid {slide:.2} cm", m.clip);
+        assert!(below < 0.5, "{}: {below:.2} cm below the ground", m.clip);
         assert!(float < 1.0, "{}: a flat foot floats {float:.2} cm", m.clip);
     }
 }
