@@ -855,22 +855,33 @@ fn release_toe_stands(
     let limit = flat + degrees.to_radians();
     let mut kept = Vec::with_capacity(points[h].intervals.len());
     for r in &points[h].intervals {
-        let mut start = None;
-        for f in r.start..r.end.min(n) {
-            match (pitch(f) <= limit, start) {
-                (true, None) => start = Some(f),
-                (false, Some(s)) => {
-                    kept.push(s..f);
-                    start = None;
-                }
-                _ => {}
-            }
-        }
-        if let Some(s) = start {
-            kept.push(s..r.end.min(n));
-        }
+        runs(r.start..r.end.min(n), |f, _| pitch(f) <= limit, &mut kept);
     }
     points[h].intervals = clean(kept, 0, min_len);
+}
+
+/// Appends to `out` the runs of `frames` where `on(frame, in_run)` holds
+/// (`in_run`: whether the frame before is in a run), each `start..end`.
+fn runs(
+    frames: Range<usize>,
+    mut on: impl FnMut(usize, bool) -> bool,
+    out: &mut Vec<Range<usize>>,
+) {
+    let end = frames.end;
+    let mut start = None;
+    for f in frames {
+        match (on(f, start.is_some()), start) {
+            (true, None) => start = Some(f),
+            (false, Some(s)) => {
+                out.push(s..f);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push(s..end);
+    }
 }
 
 /// Planted frames by height and speed thresholds with hysteresis.
@@ -891,26 +902,15 @@ fn threshold(
         track[b].distance(track[a]) * fps / (b - a) as f64
     };
     let mut out = Vec::new();
-    let mut start = None;
-    for (i, p) in track.iter().enumerate() {
-        let h = p.y - ground;
-        let v = speed(i);
-        let on = match start {
-            None => h < h_on && v < v_on,
-            Some(_) => h < h_on * hyst && v < v_on * hyst,
-        };
-        match (on, start) {
-            (true, None) => start = Some(i),
-            (false, Some(s)) => {
-                out.push(s..i);
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(s) = start {
-        out.push(s..n);
-    }
+    runs(
+        0..n,
+        |i, planted| {
+            let (h, v) = (track[i].y - ground, speed(i));
+            let k = if planted { hyst } else { 1.0 };
+            h < h_on * k && v < v_on * k
+        },
+        &mut out,
+    );
     out
 }
 

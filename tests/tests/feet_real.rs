@@ -278,10 +278,22 @@ fn toe_pivots_and_toe_first_landings() {
 #[test]
 fn toes_stay_out_of_the_ground() {
     let Some(all) = measured() else { return };
-    for m in all.iter().filter(|m| m.edit != "edit") {
+    assert_depths_below(all, |m| m.edit != "edit", 0.205, 0.5);
+}
+
+/// Every edit `keep` picks is at most `in_contact` % below the ground
+/// during its contacts and `between` % beyond the capture's own between
+/// them.
+fn assert_depths_below(
+    all: &[Measured],
+    keep: impl Fn(&Measured) -> bool,
+    in_contact: f64,
+    between: f64,
+) {
+    for m in all.iter().filter(|m| keep(m)) {
         let (c, b) = (depth_in_contact(m), depth_between(m));
         assert!(
-            c < 0.205 && b < 0.5,
+            c < in_contact && b < between,
             "{} {}: {}",
             m.clip,
             m.edit,
@@ -299,16 +311,7 @@ fn toes_stay_out_of_the_ground() {
 #[test]
 fn a_foot_the_levels_leave_under_the_terrain_is_lifted_onto_it() {
     let Some(all) = measured() else { return };
-    for m in all.iter().filter(|m| m.edit == "terrain") {
-        let (c, b) = (depth_in_contact(m), depth_between(m));
-        assert!(
-            c < 0.06 && b < 0.06,
-            "{} {}: {}",
-            m.clip,
-            m.edit,
-            m.report.summary_line()
-        );
-    }
+    assert_depths_below(all, |m| m.edit == "terrain", 0.06, 0.06);
 }
 
 /// The morph held the ankle through the whole contact, so the toe slid
