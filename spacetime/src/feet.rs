@@ -321,6 +321,33 @@ pub fn hold_weight(r: &Range<usize>, f: usize, k: usize) -> f64 {
     }
 }
 
+/// The eased envelope of per-frame lifts `values` (each at least 0) with
+/// `k` frames of easing, into `out` (resized to `values`' length):
+/// `out(f) = max_g values(g)·(1 − smoothstep(|f − g| / (k + 1)))` over the
+/// frames `g` within `k` of `f`. So `out ≥ values`, and a lift needed at
+/// one frame rises and falls by the smooth step around it instead of
+/// stepping in and out (the holds' lifts onto the ground, the fit's
+/// ground finish and `spacetime-robot`'s base lift are eased by it).
+pub fn eased_envelope(values: &[f64], k: usize, out: &mut Vec<f64>) {
+    let n = values.len();
+    let kk = (k + 1) as f64;
+    out.clear();
+    out.resize(n, 0.0);
+    for (g, &l) in values.iter().enumerate() {
+        if l <= 0.0 {
+            continue;
+        }
+        for (f, o) in out
+            .iter_mut()
+            .enumerate()
+            .take((g + k + 1).min(n))
+            .skip(g.saturating_sub(k))
+        {
+            *o = o.max(l * (1.0 - smoothstep(f.abs_diff(g) as f64 / kk)));
+        }
+    }
+}
+
 /// The points of every frame in the ankle's frame, per kind, from the
 /// world transforms of each frame of the fit's input.
 pub(crate) fn local_points(
@@ -401,20 +428,16 @@ pub(crate) fn ankle_goals(
 /// down within them: near a straight knee such a bump of the ankle swings
 /// the knee several times as far.
 fn ease_lifts(raw: Vec<(AnkleGoal, f64)>, k: usize) -> Vec<AnkleGoal> {
-    let kk = (k + 1) as f64;
-    (0..raw.len())
-        .map(|i| {
-            let (mut goal, own) = raw[i];
-            let near = |j: &usize| raw[*j].0.frame.abs_diff(goal.frame) <= k;
-            let lo = (i.saturating_sub(k)..i).find(near).unwrap_or(i);
-            let eased = (lo..raw.len())
-                .take_while(near)
-                .map(|j| {
-                    let t = raw[j].0.frame.abs_diff(goal.frame) as f64 / kk;
-                    raw[j].1 * (1.0 - smoothstep(t))
-                })
-                .fold(own, f64::max);
-            goal.position.y += eased - own;
+    let n = raw.last().map_or(0, |(g, _)| g.frame + 1);
+    let mut lifts = vec![0.0; n];
+    for (g, l) in &raw {
+        lifts[g.frame] = *l;
+    }
+    let mut eased = Vec::new();
+    eased_envelope(&lifts, k, &mut eased);
+    raw.into_iter()
+        .map(|(mut goal, own)| {
+            goal.position.y += eased[goal.frame].max(own) - own;
             goal
         })
         .collect()
@@ -434,9 +457,7 @@ struct Goals<'a, 'b> {
 impl Goals<'_, '_> {
     /// Point `kind`'s place in the free foot trajectory at frame `f`.
     fn point_free(&self, f: usize, kind: usize) -> Option<DVec3> {
-        let u = self.local[f][kind]?;
-        let (x, r) = (self.foot.free)(f);
-        Some(x + r * u)
+        self.held_free(f, kind, 0.0)
     }
 
     /// The point a hold of `kind` at `along` holds, in the ankle's frame at
@@ -467,7 +488,7 @@ impl Goals<'_, '_> {
     /// boxer's pivot, the ball itself sliding 2 units the other way) then
     /// turns about that point as captured: holding the ball still instead
     /// swept the tip farther than the capture's tip went (0.96 % of the
-    /// height beyond it on the boxing clip's retarget, 0.54 % now).
+    /// height beyond it on the boxing clip's retarget, 0.50 % now).
     fn pivot(&self, frames: &Range<usize>, a: usize) -> f64 {
         let h = |v: DVec3| glam::DVec2::new(v.x, v.z);
         let tip_planted = |f: usize| {
@@ -1453,7 +1474,7 @@ mod tests {
     /// way from the ball to the tip (a boxer's pivot: the ball itself
     /// slides the other way). The ball hold holds that point, so ball and
     /// tip sweep no farther than the capture's; holding the ball still
-    /// swept the tip about 1.5 times as far as the capture's tip went.
+    /// swept the tip 1.4 times as far as the capture's tip went.
     #[test]
     fn a_foot_turning_about_a_point_of_its_toe_turns_about_it() {
         let n = 50;

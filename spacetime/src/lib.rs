@@ -48,7 +48,7 @@ pub use contacts::{
 };
 pub use error::Error;
 pub use example::{ExampleWalkOptions, example_skeleton, example_walk, example_walk_with};
-pub use feet::{Ground, HoldOptions, hold_weight, nearest_interval};
+pub use feet::{Ground, HoldOptions, eased_envelope, hold_weight, nearest_interval};
 pub use fit::{
     FitOptions, FitReport, FrameConstraints, IkBackend, IncrementalFitter, InitialGuess,
     LevelReport, fit_motion,

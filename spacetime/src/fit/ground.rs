@@ -64,12 +64,6 @@ pub(crate) struct FinishFoot {
 /// 0.03 and 0.1 % under).
 const LIFT_TOLERANCE: f64 = 5e-4;
 
-/// The smooth step `3t² − 2t³` on `[0, 1]`.
-fn smoothstep(t: f64) -> f64 {
-    let t = t.clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
-}
-
 /// The ground finish of the module docs on `poses`. Returns the number of
 /// frames it changed.
 pub(super) fn lift_feet(
@@ -84,12 +78,12 @@ pub(super) fn lift_feet(
     }
     let tolerance = LIFT_TOLERANCE * p.height;
     let mut world: Vec<WorldTransform> = Vec::new();
-    // Per frame and foot the lift, and the ankles' world poses.
-    let mut lift = vec![0.0; n * nf];
+    // Per foot and frame the lift.
+    let mut lift = vec![vec![0.0; n]; nf];
     let mut any = false;
     for (f, pose) in poses.iter().enumerate() {
         forward_kinematics_into(p.skeleton, pose, p.motion.frame_translations(f), &mut world);
-        for (k, foot) in finish.feet.iter().enumerate() {
+        for (foot, lift) in finish.feet.iter().zip(&mut lift) {
             if foot.glitch.get(f).copied().unwrap_or(false) {
                 continue;
             }
@@ -104,7 +98,7 @@ pub(super) fn lift_feet(
                 })
                 .fold(0.0, f64::max);
             if l > tolerance && l.is_finite() {
-                lift[f * nf + k] = l;
+                lift[f] = l;
                 any = true;
             }
         }
@@ -114,22 +108,14 @@ pub(super) fn lift_feet(
     }
     // Eased: each frame raised by the most any frame within the ease
     // needed, times one less the smooth step of the distance.
-    let k = finish.ease;
-    let kk = (k + 1) as f64;
-    let mut eased = vec![0.0; n * nf];
-    for g in 0..n {
-        for j in 0..nf {
-            let l = lift[g * nf + j];
-            if l <= 0.0 {
-                continue;
-            }
-            for f in g.saturating_sub(k)..(g + k + 1).min(n) {
-                let e = l * (1.0 - smoothstep(f.abs_diff(g) as f64 / kk));
-                let v = &mut eased[f * nf + j];
-                *v = f64::max(*v, e);
-            }
-        }
-    }
+    let eased: Vec<Vec<f64>> = lift
+        .iter()
+        .map(|l| {
+            let mut e = Vec::new();
+            crate::feet::eased_envelope(l, finish.ease, &mut e);
+            e
+        })
+        .collect();
     // The numerical solver whatever the fit's backend: near a straight
     // knee the closed-form limbs' swivel is ill-defined, and a lift of a
     // hundredth of a unit turned a hanging leg's knee round (a 2 % pop on
@@ -148,8 +134,7 @@ pub(super) fn lift_feet(
     let mut constraints: Vec<Constraint> = Vec::with_capacity(2 * nf);
     let mut changed = 0;
     for f in 0..n {
-        let row = &eased[f * nf..(f + 1) * nf];
-        if row.iter().all(|&l| l <= 0.0) {
+        if eased.iter().all(|e| e[f] <= 0.0) {
             continue;
         }
         forward_kinematics_into(
@@ -159,8 +144,8 @@ pub(super) fn lift_feet(
             &mut world,
         );
         constraints.clear();
-        for (foot, &l) in finish.feet.iter().zip(row) {
-            let w = world[foot.ankle];
+        for (foot, e) in finish.feet.iter().zip(&eased) {
+            let (w, l) = (world[foot.ankle], e[f]);
             constraints.push(Constraint::position(
                 BodyPoint::joint(foot.ankle),
                 w.position_world + DVec3::Y * l,
