@@ -136,17 +136,8 @@ pub fn measure(
     let frames: Vec<Vec<Frame>> = (0..n)
         .map(|f| model.forward(&motion.base[f], &motion.q[f]))
         .collect();
-    // Feet.
-    let (sk, m) = (&clip.skeleton, &clip.motion);
-    let hmap = crate::retarget::human_map(sk, options)?;
-    let h = spacetime::character_height(sk, Some(m));
-    let contacts = spacetime::detect_contacts_with_height(
-        sk,
-        m,
-        &hmap,
-        h,
-        &crate::retarget::contact_options(),
-    )?;
+    // Feet, over the human contacts the retarget held.
+    let contacts = &problem.human_contacts;
     let ground = options.ground;
     for (k, foot) in Foot::BOTH.into_iter().enumerate() {
         let rf = crate::retarget::robot_foot(model, map, k);

@@ -54,10 +54,14 @@
 //!    point of a foot is still under the ground after that, the leg is
 //!    lifted onto it by the least change (its held points kept where they
 //!    are at the hold's weight), and where the leg alone cannot (its
-//!    ankle at a limit), the base and both legs are, both feet's held
-//!    points kept where they are but not under the floor: soles went
-//!    0.76 cm under on `cmu_max_131_01`'s kneel and 0.46 cm on C05's
-//!    toe-offs, 0.28 and 0.01 now. A frame whose
+//!    ankle at a limit), the base is raised: by how far a solve of the
+//!    base and both legs (both feet's floors, their held points kept
+//!    where they are but not under the floor) would raise it, eased over
+//!    the holds' ease like the human fit's ground finish, each leg then
+//!    solved again for its floor and held points. Soles went 0.76 cm
+//!    under on `cmu_max_131_01`'s kneel and 0.46 cm at C05's toe-offs,
+//!    0.53 and 0.15 now; raised frame by frame as solved, the base jumped
+//!    up to 1.8 cm in one frame. A frame whose
 //!    exact answer still puts a sole point under the ground is solved
 //!    again without the foot's turn, the holds and the floor alone
 //!    placing the foot: the turn (the human foot's pitch) had given way
@@ -310,7 +314,11 @@ pub(crate) struct Problem {
     pub(crate) leg_scale: f64,
     pub(crate) arm_scale: f64,
     pub(crate) contacts: [usize; 2],
+    /// The human clip's foot contacts ([`contact_options`]).
+    pub(crate) human_contacts: spacetime::Contacts,
     pub(crate) origin: DVec3,
+    /// The holds' ease, frames.
+    pub(crate) ease: usize,
 }
 
 /// The body frame with `left` as its Y axis and `up` as near its Z axis
@@ -765,7 +773,9 @@ pub(crate) fn problem(
         leg_scale,
         arm_scale,
         contacts: counts,
+        human_contacts: contacts,
         origin,
+        ease,
     })
 }
 
@@ -808,6 +818,13 @@ fn ready_pose(model: &RobotModel, map: &RobotMap) -> Vec<f64> {
         }
     }
     q
+}
+
+/// [`leg_unknowns`] and the base's six.
+fn base_and_leg_unknowns(model: &RobotModel, map: &RobotMap) -> Vec<bool> {
+    let mut free = leg_unknowns(model, map);
+    free[..6].fill(true);
+    free
 }
 
 /// The unknowns of the legs' joints (the joints between the pelvis and
@@ -927,6 +944,9 @@ struct Fit {
     trial: RobotPose,
     /// The unknowns the current level fits (`None`: all).
     only: Option<Vec<bool>>,
+    /// The finish's base lift per frame, as solved and eased.
+    lift: Vec<f64>,
+    eased: Vec<f64>,
 }
 
 impl Fit {
@@ -950,6 +970,8 @@ impl Fit {
                 q: model.neutral(),
             },
             only: None,
+            lift: Vec::with_capacity(n),
+            eased: Vec::with_capacity(n),
         }
     }
 
@@ -1124,14 +1146,15 @@ impl Fit {
         // Taking the exact correction there instead (the holds' pull at
         // full strength where their ease had let go) put a step into the
         // leg at every toe-off: jitter of 0.55x per-frame IK's on a walk.
-        let mut free_base = free.clone();
-        free_base[..6].fill(true);
+        let free_base = base_and_leg_unknowns(model, map);
         let mut leg_free = [vec![false; dim], vec![false; dim]];
         for (j, l) in leg_of.iter().enumerate() {
             if let Some(k) = *l {
                 leg_free[k][6 + j] = true;
             }
         }
+        self.lift.clear();
+        self.lift.resize(n, 0.0);
         for (f, pose) in motion.iter_mut().enumerate() {
             let rows = (
                 &self.eval[f * dim + 6..(f + 1) * dim],
@@ -1140,74 +1163,124 @@ impl Fit {
             blend(&mut pose.q, rows, &leg_of, |k| problem.hold[f][k]);
             model.clamp(&mut pose.q);
             model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
-            for (k, leg) in map.legs.iter().enumerate() {
-                let goals = &problem.goals[f];
+            let goals = &problem.goals[f];
+            for (k, free) in leg_free.iter().enumerate() {
+                let link = map.legs[k].lower;
                 if !goals
                     .iter()
-                    .any(|g| g.link == leg.lower && under_floor(&self.frames, g))
+                    .any(|g| g.link == link && under_floor(&self.frames, g))
                 {
                     continue;
                 }
                 self.foot_goals.clear();
-                for g in goals.iter().filter(|g| g.link == leg.lower) {
-                    if g.floor.is_some() {
-                        self.foot_goals.push(*g);
-                    } else if g.hold && g.position.is_some() && problem.hold[f][k] > 0.0 {
-                        let here = self.frames[g.link].apply(g.offset);
-                        self.foot_goals.push(
-                            Goal::on(g.link, g.offset).at(here, w::HOLD * problem.hold[f][k]),
-                        );
-                    }
-                }
+                // The held points where they were (kept above the floor
+                // too, C20's held foot went 1.06–1.13 cm off its anchor).
+                lift_goals(
+                    goals,
+                    link,
+                    problem.hold[f][k],
+                    &self.frames,
+                    false,
+                    &mut self.foot_goals,
+                );
                 self.trial.base = pose.base;
                 self.trial.q.clone_from(&pose.q);
-                self.solver.solve_some(
-                    model,
-                    &mut self.trial,
-                    pose,
-                    &self.foot_goals,
-                    &leg_free[k],
-                );
+                self.solver
+                    .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
                 pose.q.clone_from(&self.trial.q);
                 model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
             }
             // A sole the legs alone cannot lift onto the floor (the held
             // points pin it, the ankle at its limit: a kneeling shank, a
-            // toe-off): the base and both legs, both feet's floors and held
-            // points (kept where they are, but not under the floor). The
-            // legs alone left soles up to 0.76 cm under (`cmu_max_131_01`'s
-            // kneel; 0.46 cm at C05's toe-offs); 0.28 and 0.01 now.
-            let goals = &problem.goals[f];
+            // toe-off): how far the base would rise, solved with both legs
+            // for both feet's floors and held points (kept where they are,
+            // but not under the floor).
             if !goals.iter().any(|g| under_floor(&self.frames, g)) {
                 continue;
             }
             self.foot_goals.clear();
-            for (k, leg) in map.legs.iter().enumerate() {
-                let floor = goals
-                    .iter()
-                    .filter(|g| g.link == leg.lower)
-                    .filter_map(|g| g.floor.map(|(z, _)| z))
-                    .fold(f64::NEG_INFINITY, f64::max);
-                for g in goals.iter().filter(|g| g.link == leg.lower) {
-                    if g.floor.is_some() {
-                        self.foot_goals.push(*g);
-                    } else if g.hold && g.position.is_some() && problem.hold[f][k] > 0.0 {
-                        let mut here = self.frames[g.link].apply(g.offset);
-                        here.z = here.z.max(floor);
-                        self.foot_goals.push(
-                            Goal::on(g.link, g.offset).at(here, w::HOLD * problem.hold[f][k]),
-                        );
-                    }
-                }
+            for k in 0..2 {
+                let link = map.legs[k].lower;
+                lift_goals(
+                    goals,
+                    link,
+                    problem.hold[f][k],
+                    &self.frames,
+                    true,
+                    &mut self.foot_goals,
+                );
             }
             self.trial.base = pose.base;
             self.trial.q.clone_from(&pose.q);
             self.solver
                 .solve_some(model, &mut self.trial, pose, &self.foot_goals, &free_base);
-            pose.base = self.trial.base;
-            pose.q.clone_from(&self.trial.q);
+            self.lift[f] = (self.trial.base.translation.z - pose.base.translation.z).max(0.0);
+        }
+        // The base raised by those lifts, eased over the holds' ease as the
+        // human fit's ground finish eases its own (`max_g L(g)·(1 −
+        // smoothstep(|f − g|/(k + 1)))`), and each leg solved again for its
+        // floor and held points at the raised base: applied frame by frame
+        // as solved, the base jumped up to 1.8 cm in one frame
+        // (`cmu_max_131_01`'s kneel).
+        spacetime::eased_envelope(&self.lift, problem.ease, &mut self.eased);
+        for (f, pose) in motion.iter_mut().enumerate() {
+            let up = self.eased[f];
+            if up <= 0.0 {
+                continue;
+            }
+            let goals = &problem.goals[f];
+            model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
+            pose.base.translation.z += up;
+            for (k, free) in leg_free.iter().enumerate() {
+                let link = map.legs[k].lower;
+                self.foot_goals.clear();
+                // The held points where they were (kept above the floor
+                // too, C20's held foot went 1.06–1.13 cm off its anchor).
+                lift_goals(
+                    goals,
+                    link,
+                    problem.hold[f][k],
+                    &self.frames,
+                    false,
+                    &mut self.foot_goals,
+                );
+                self.trial.base = pose.base;
+                self.trial.q.clone_from(&pose.q);
+                self.solver
+                    .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
+                pose.q.clone_from(&self.trial.q);
+            }
         }
         Ok(())
+    }
+}
+
+/// The goals that lift foot `link` onto the floor by the least change,
+/// appended to `out`: its floors, and its held points kept where
+/// `frames` has them (weight `HOLD` times the foot's hold `hold`; with
+/// `above`, not under the floor either).
+fn lift_goals(
+    goals: &[Goal],
+    link: usize,
+    hold: f64,
+    frames: &[Frame],
+    above: bool,
+    out: &mut Vec<Goal>,
+) {
+    let mine = || goals.iter().filter(|g| g.link == link);
+    let floor = mine()
+        .filter_map(|g| g.floor.map(|(z, _)| z))
+        .fold(f64::NEG_INFINITY, f64::max);
+    for g in mine() {
+        if g.floor.is_some() {
+            out.push(*g);
+        } else if g.hold && g.position.is_some() && hold > 0.0 {
+            let mut here = frames[g.link].apply(g.offset);
+            if above {
+                here.z = here.z.max(floor);
+            }
+            out.push(Goal::on(g.link, g.offset).at(here, w::HOLD * hold));
+        }
     }
 }
 
@@ -1274,11 +1347,8 @@ pub fn retarget(
         // legs alone: the arms and the waist keep the coarser levels'
         // smoothness (at 30 fps the finest level brought back the per-frame
         // answers' wrist jitter), the legs' holds need the fine knots.
-        fit.only = (spacing / problem.fps < options.legs_only_seconds).then(|| {
-            let mut free = leg_unknowns(model, map);
-            free[..6].fill(true);
-            free
-        });
+        fit.only = (spacing / problem.fps < options.legs_only_seconds)
+            .then(|| base_and_leg_unknowns(model, map));
         fit.level(model, &problem, &mut motion, spacing, step)?;
         levels.push((spacing, held_error(model, &problem, &motion)));
         if spacing <= 1.0 {
