@@ -1059,6 +1059,27 @@ impl Fit {
 
     /// The legs' finish (step 5 of the module docs; the solver's joint
     /// prior set to [`RetargetOptions::finish_joint_prior`]).
+    /// Solves the leg ending in foot `link` (its unknowns `free`) of
+    /// `pose` for the foot's floors and its held points kept where
+    /// `self.frames` has them ([`lift_goals`], not raised above the floor).
+    fn lift_leg(
+        &mut self,
+        model: &RobotModel,
+        goals: &[Goal],
+        link: usize,
+        hold: f64,
+        free: &[bool],
+        pose: &mut RobotPose,
+    ) {
+        self.foot_goals.clear();
+        lift_goals(goals, link, hold, &self.frames, false, &mut self.foot_goals);
+        self.trial.base = pose.base;
+        self.trial.q.clone_from(&pose.q);
+        self.solver
+            .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
+        pose.q.clone_from(&self.trial.q);
+    }
+
     fn finish(
         &mut self,
         model: &RobotModel,
@@ -1172,22 +1193,7 @@ impl Fit {
                 {
                     continue;
                 }
-                self.foot_goals.clear();
-                // The held points where they were (kept above the floor
-                // too, C20's held foot went 1.06–1.13 cm off its anchor).
-                lift_goals(
-                    goals,
-                    link,
-                    problem.hold[f][k],
-                    &self.frames,
-                    false,
-                    &mut self.foot_goals,
-                );
-                self.trial.base = pose.base;
-                self.trial.q.clone_from(&pose.q);
-                self.solver
-                    .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
-                pose.q.clone_from(&self.trial.q);
+                self.lift_leg(model, goals, link, problem.hold[f][k], free, pose);
                 model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
             }
             // A sole the legs alone cannot lift onto the floor (the held
@@ -1232,23 +1238,11 @@ impl Fit {
             model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
             pose.base.translation.z += up;
             for (k, free) in leg_free.iter().enumerate() {
+                // The held points where they were before the raise (kept
+                // above the floor too, C20's held foot went 1.06–1.13 cm
+                // off its anchor).
                 let link = map.legs[k].lower;
-                self.foot_goals.clear();
-                // The held points where they were (kept above the floor
-                // too, C20's held foot went 1.06–1.13 cm off its anchor).
-                lift_goals(
-                    goals,
-                    link,
-                    problem.hold[f][k],
-                    &self.frames,
-                    false,
-                    &mut self.foot_goals,
-                );
-                self.trial.base = pose.base;
-                self.trial.q.clone_from(&pose.q);
-                self.solver
-                    .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
-                pose.q.clone_from(&self.trial.q);
+                self.lift_leg(model, goals, link, problem.hold[f][k], free, pose);
             }
         }
         Ok(())
