@@ -253,19 +253,38 @@ fn toe_pivots_and_toe_first_landings() {
     // the foot smoothly, the DAZ dance's morph 1.09 % while a toe-less
     // foot's size was read off its unscaled End Site, the boxing's
     // retarget and terrain 0.96 / 0.94 % while its ball holds held the
-    // ball rather than the point its foot turns about). One edit misses
-    // the aim and is held within 1 % (docs/feet.md): the ladder's morph,
-    // whose foot the capture slides at the end of a contact on a rung.
-    let missed = |m: &Measured| m.edit == "morph" && m.clip.starts_with("cmu_mb_01_03");
+    // ball rather than the point its foot turns about, the ladder's morph
+    // 0.61 % while a foot rolling on its tip rolled about the place of an
+    // unscaled End Site).
     for m in all.iter().filter(|m| m.edit != "edit") {
-        let bound = if missed(m) { 1.0 } else { 0.5 };
         assert!(
-            slide_beyond(m) < bound,
+            slide_beyond(m) < 0.5,
             "{} {}: {}",
             m.clip,
             m.edit,
             m.report.summary_line()
         );
+    }
+}
+
+/// A morphed foot that rolled on its tip rolled about the wrong point: the
+/// morph scales the foot's bones, but a tip that is an End Site keeps its
+/// input offset, so the free tip of a foot rolling on it (the heel rising
+/// at the end of a contact) moved 1.45 times the capture's tip on the
+/// ladder clip's morph (legs at 1.275; its right tip slid 0.61 % of the
+/// height beyond the capture's over frames 1722–1835). On every clip's
+/// morph, each tip now slides within 0.5 % of the height of the capture's
+/// own over every contact (the ladder's 0.35 %, the boxing's 0.45 %, was
+/// 0.49 %).
+#[test]
+fn a_morphed_foot_rolling_on_its_tip_rolls_about_it() {
+    let Some(all) = measured() else { return };
+    for m in all.iter().filter(|m| m.edit == "morph") {
+        for p in m.report.points.iter().filter(|p| p.label().contains("tip")) {
+            if let Some(s) = &p.slide_beyond {
+                assert!(s.percent < 0.5, "{} {}: {s:?}", m.clip, p.label());
+            }
+        }
     }
 }
 

@@ -48,8 +48,10 @@
 //! 5. **Feet.** Through each contact, and the eased frames around it, the
 //!    foot's free trajectory is the input ankle scaled by the foot's
 //!    scale `g(f)` about `P_c` and placed at `Q_c` (its height above the
-//!    floor scaled by `g(f)` too), with the input's rotation; each foot
-//!    point is then held through its own contacts, eased in and out,
+//!    floor scaled by `g(f)` too), with the input's rotation, shifted
+//!    where the foot rolls on a tip the morph cannot scale (an End Site)
+//!    so that the tip rolls about its own scaled place ([`tip_roll`]);
+//!    each foot point is then held through its own contacts, eased in and out,
 //!    every point kept above the floor by its clearance times `g(f)`
 //!    ([`crate::feet`]), so the heel rises and the foot rolls over its
 //!    ball as captured.
@@ -818,6 +820,16 @@ fn hold_feet(
         ..
     } = *input;
     let feet = Foot::BOTH.map(|f| FitFoot::of_contacts(contacts, f));
+    let worlds_out = crate::feet::all_worlds(out_sk, scaled_motion);
+    let rolls = Foot::BOTH.map(|foot| {
+        let k = usize::from(foot == Foot::Right);
+        tip_roll(
+            contacts.foot(foot),
+            [worlds_in, &worlds_out],
+            &prints.nears[k],
+            |f| curves.of_foot(k, f),
+        )
+    });
     let ankle = |foot: Foot, f: usize| {
         let k = usize::from(foot == Foot::Right);
         let w = worlds_in[f][feet[k].ankle];
@@ -827,7 +839,7 @@ fn hold_feet(
             Some(c) => {
                 let (p, q) = prints.prints[k][c];
                 let d = DVec3::new(x.x, 0.0, x.z) - p;
-                DVec3::new(q.x + s * d.x, floor + s * (x.y - floor), q.z + s * d.z)
+                DVec3::new(q.x + s * d.x, floor + s * (x.y - floor), q.z + s * d.z) + rolls[k][f]
             }
             None => x,
         };
@@ -839,7 +851,6 @@ fn hold_feet(
         to: DVec3::ZERO,
     };
     let foot_scale = |foot: Foot, f: usize| curves.of_foot(usize::from(foot == Foot::Right), f);
-    let worlds_out = crate::feet::all_worlds(out_sk, scaled_motion);
     let mut constraints = FrameConstraints::new();
     add_contact_holds(
         &mut constraints,
@@ -857,6 +868,57 @@ fn hold_feet(
         holds,
     )?;
     Ok(constraints)
+}
+
+/// The shift of one foot's free ankle (step 5) that makes a foot rolling
+/// on its tip roll about the tip's scaled place, per frame (zero away from
+/// the contacts).
+///
+/// The free ankle is the input ankle scaled by the foot's scale `g` about
+/// the footprint, and so is every point whose offset from the ankle the
+/// morph scales by `g` (the heel, the ball); a tip that is an End Site
+/// keeps its input offset, as a BVH End Site has no channels. So where the
+/// capture's foot rolls on its tip (the tip planted, the ball not: the
+/// heel rising at the end of a contact), the free tip moved
+/// `g·Δt_in − Δt_out` more than the capture's scaled tip, `t = tip − ball`
+/// in the input and the scaled motion: on the ladder clip's morph, legs
+/// at 1.275, the rolling tip moved 1.45 times the capture's. Through each
+/// contact the shift adds up `g(f)·Δt_in(f) − Δt_out(f)` over the frames
+/// where the tip rolls, so the tip's free place is the capture's scaled
+/// about the footprint, and is constant elsewhere (a foot flat on the
+/// ground is not shifted; it starts at zero at each contact's first
+/// eased frame). A tip the morph scales (a joint) gives no shift.
+fn tip_roll(
+    fc: &crate::FootContacts,
+    [input, scaled]: [&[Vec<WorldTransform>]; 2],
+    near: &[Option<usize>],
+    scale: impl Fn(usize) -> f64,
+) -> Vec<DVec3> {
+    use crate::FootPointKind as K;
+    let n = near.len().min(input.len()).min(scaled.len());
+    let mut out = vec![DVec3::ZERO; n];
+    let (Some(ball), Some(tip)) = (fc.point(K::Ball), fc.point(K::Tip)) else {
+        return out;
+    };
+    let toe = |w: &[WorldTransform]| {
+        crate::contacts::body_point_world(w, tip.point)
+            - crate::contacts::body_point_world(w, ball.point)
+    };
+    let mut acc = DVec3::ZERO;
+    for f in 0..n {
+        if near[f].is_none() {
+            continue;
+        }
+        if f == 0 || near[f - 1] != near[f] {
+            acc = DVec3::ZERO;
+        } else if tip.is_planted(f) && tip.is_planted(f - 1) && !ball.is_planted(f) {
+            let d_in = toe(&input[f]) - toe(&input[f - 1]);
+            let d_out = toe(&scaled[f]) - toe(&scaled[f - 1]);
+            acc += scale(f) * d_in - d_out;
+        }
+        out[f] = acc;
+    }
+    out
 }
 
 #[cfg(test)]
