@@ -291,13 +291,13 @@ fn a_morphed_foot_rolling_on_its_tip_rolls_about_it() {
 /// Toes went 4.4 % of the height into the terrain, 5.4 % below the floor
 /// after retarget, with only the ankle and the toe joint kept up. Every
 /// foot point is now kept on or above the ground: on every clip within
-/// the aims (0.2 % in contact, by rounding; 0.5 % between; the
+/// the aims (0.2 % in contact; 0.5 % between; the
 /// ladder's terrain had 0.62 / 0.68 % before the lift onto the ground was
 /// eased).
 #[test]
 fn toes_stay_out_of_the_ground() {
     let Some(all) = measured() else { return };
-    assert_depths_below(all, |m| m.edit != "edit", 0.205, 0.5);
+    assert_depths_below(all, |m| m.edit != "edit", 0.2, 0.5);
 }
 
 /// Every edit `keep` picks is at most `in_contact` % below the ground
