@@ -51,7 +51,22 @@
 //!    in the levels' solves); the corrections are fitted with knots
 //!    [`RetargetOptions::finish_seconds`] apart, and where a foot is held
 //!    the exact correction is blended in by how far it is held. Where a
-//!    point of a foot is still under the ground after that, the leg is
+//!    fully held foot is then still more than 5 mm off its anchors for a
+//!    quarter of a second or longer (the leg cannot reach them at the base
+//!    the levels gave: on `cmu_max_131_01` the performer kneels, and the
+//!    G1's ankle, its pitch and roll at their limits, cannot keep the
+//!    foot flat under so low a shank), the base is moved as a solve of
+//!    the base and both legs for the anchors would move it (on the kneel
+//!    up to 8 cm, nearly all of it horizontal: the pelvis over the front
+//!    foot, the back shank steeper), that move fitted by a spline 0.2 s
+//!    apart, zero from a knot spacing beyond the frames that need it, and
+//!    each leg solved again for its anchors at the moved base: the held
+//!    heel was 2–2.5 cm off its anchor through the kneel, 0.3 cm now, and
+//!    a held point 2.65 cm at worst, 0.89 now. The walks' feet are off
+//!    that far only at toe-offs, for at most 0.1 s, and are left to the
+//!    legs (moving the body for them raised `cmu_mb_02_01_walk`'s slide
+//!    from 0.79 to 1.08 cm). Where a point of a foot is still under the
+//!    ground after that, the leg is
 //!    lifted onto it by the least change (its held points kept where they
 //!    are at the hold's weight), and where the leg alone cannot (its
 //!    ankle at a limit), the base is raised: by how far a solve of the
@@ -60,7 +75,7 @@
 //!    the holds' ease like the human fit's ground finish, each leg then
 //!    solved again for its floor and held points. Soles went 0.76 cm
 //!    under on `cmu_max_131_01`'s kneel and 0.46 cm at C05's toe-offs,
-//!    0.53 and 0.15 now; raised frame by frame as solved, the base jumped
+//!    0.28 and 0.15 now; raised frame by frame as solved, the base jumped
 //!    up to 1.8 cm in one frame. A frame whose
 //!    exact answer still puts a sole point under the ground is solved
 //!    again without the foot's turn, the holds and the floor alone
@@ -929,6 +944,35 @@ const FINISH_TURN_SHARE: f64 = 0.5;
 /// solves again or lifts the leg, metres (0.1 mm).
 const BELOW_TOLERANCE: f64 = 1e-4;
 
+/// Held points farther than this from their anchors after the legs'
+/// finish start to be pulled there by a move of the base, metres.
+const REACH_FROM: f64 = 0.005;
+/// ... and are pulled all the way from this far, metres.
+const REACH_TO: f64 = 0.010;
+
+/// The share of the way to its anchors the finish pulls a held foot
+/// whose points are `off` metres from them: a smooth step from
+/// [`REACH_FROM`] to [`REACH_TO`].
+fn reach_share(off: f64) -> f64 {
+    let t = ((off - REACH_FROM) / (REACH_TO - REACH_FROM)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// A held foot is pulled to its anchors by a move of the base only where
+/// it is off them this long, seconds. The shared walks' feet are off for
+/// at most 0.10 s (a toe-off, the ankle at its limit: the legs' to take
+/// up; moving the whole body for it raised `cmu_mb_02_01_walk`'s slide
+/// from 0.79 to 1.08 cm); the kneel of `cmu_max_131_01` for 0.56 s.
+const REACH_MIN_SECONDS: f64 = 0.25;
+
+/// The knot spacing of the base's reach move, seconds.
+const REACH_SPACING_SECONDS: f64 = 0.2;
+
+/// The knot spacing of the base's reach move, frames.
+fn reach_spacing(problem: &Problem) -> f64 {
+    (REACH_SPACING_SECONDS * problem.fps).max(1.0)
+}
+
 /// The fit's solver and memory.
 struct Fit {
     solver: Solver,
@@ -947,6 +991,9 @@ struct Fit {
     /// The finish's base lift per frame, as solved and eased.
     lift: Vec<f64>,
     eased: Vec<f64>,
+    /// Per frame and foot, the share of the way the finish pulls a held
+    /// foot the leg could not bring to its anchors ([`reach_share`]).
+    pull: Vec<[f64; 2]>,
 }
 
 impl Fit {
@@ -972,6 +1019,7 @@ impl Fit {
             only: None,
             lift: Vec::with_capacity(n),
             eased: Vec::with_capacity(n),
+            pull: Vec::with_capacity(n),
         }
     }
 
@@ -1067,12 +1115,19 @@ impl Fit {
         model: &RobotModel,
         goals: &[Goal],
         link: usize,
-        hold: f64,
+        (hold, toward): (f64, f64),
         free: &[bool],
         pose: &mut RobotPose,
     ) {
         self.foot_goals.clear();
-        lift_goals(goals, link, hold, &self.frames, false, &mut self.foot_goals);
+        lift_goals(
+            goals,
+            link,
+            (hold, toward),
+            &self.frames,
+            false,
+            &mut self.foot_goals,
+        );
         self.trial.base = pose.base;
         self.trial.q.clone_from(&pose.q);
         self.solver
@@ -1183,6 +1238,9 @@ impl Fit {
             );
             blend(&mut pose.q, rows, &leg_of, |k| problem.hold[f][k]);
             model.clamp(&mut pose.q);
+        }
+        self.reach(model, map, problem, motion, (&feet, &leg_free, &free_base))?;
+        for (f, pose) in motion.iter_mut().enumerate() {
             model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
             let goals = &problem.goals[f];
             for (k, free) in leg_free.iter().enumerate() {
@@ -1193,7 +1251,7 @@ impl Fit {
                 {
                     continue;
                 }
-                self.lift_leg(model, goals, link, problem.hold[f][k], free, pose);
+                self.lift_leg(model, goals, link, (problem.hold[f][k], 0.0), free, pose);
                 model.forward_some_into(&pose.base, &pose.q, &feet, &mut self.frames);
             }
             // A sole the legs alone cannot lift onto the floor (the held
@@ -1210,7 +1268,7 @@ impl Fit {
                 lift_goals(
                     goals,
                     link,
-                    problem.hold[f][k],
+                    (problem.hold[f][k], 0.0),
                     &self.frames,
                     true,
                     &mut self.foot_goals,
@@ -1242,10 +1300,152 @@ impl Fit {
                 // above the floor too, C20's held foot went 1.06–1.13 cm
                 // off its anchor).
                 let link = map.legs[k].lower;
-                self.lift_leg(model, goals, link, problem.hold[f][k], free, pose);
+                self.lift_leg(model, goals, link, (problem.hold[f][k], 0.0), free, pose);
             }
         }
         Ok(())
+    }
+
+    /// Where a fully held foot is still off its anchors for a while (the
+    /// leg cannot reach them at the base the levels gave: its ankle at a
+    /// limit under a kneeling shank), the base is moved as a solve of the
+    /// base and both legs for the anchors would move it, that move (its
+    /// translation and the log of its rotation) fitted by a uniform cubic
+    /// B-spline [`REACH_SPACING_SECONDS`] apart over the whole clip, zero
+    /// from a knot spacing beyond the frames that need it, and each leg
+    /// solved again for its anchors at the moved base (step 5 of the
+    /// module docs).
+    fn reach(
+        &mut self,
+        model: &RobotModel,
+        map: &RobotMap,
+        problem: &Problem,
+        motion: &mut [RobotPose],
+        (feet, leg_free, free_base): (&[bool], &[Vec<bool>; 2], &[bool]),
+    ) -> Result<(), Error> {
+        const D: usize = 6;
+        let n = motion.len();
+        self.pull.clear();
+        for (f, pose) in motion.iter().enumerate() {
+            model.forward_some_into(&pose.base, &pose.q, feet, &mut self.frames);
+            let share = |k: usize| {
+                let held = problem.hold[f][k] >= 1.0;
+                let off = held_off(&problem.goals[f], map.legs[k].lower, &self.frames);
+                if held { reach_share(off) } else { 0.0 }
+            };
+            self.pull.push([share(0), share(1)]);
+        }
+        let min_run = (REACH_MIN_SECONDS * problem.fps).ceil() as usize;
+        drop_short_runs(&mut self.pull, min_run);
+        let pulled = |p: &[f64; 2]| *p != [0.0; 2];
+        if !self.pull.iter().any(pulled) {
+            return Ok(());
+        }
+        // The move's samples: the solved move where a foot is pulled, zero
+        // farther than a knot spacing from every such frame (none between,
+        // so the move eases in and out past the frames that need it).
+        let spacing = reach_spacing(problem);
+        let gap = spacing.ceil() as usize;
+        let mut near = vec![false; n];
+        for (f, p) in self.pull.iter().enumerate() {
+            if pulled(p) {
+                near[f.saturating_sub(gap)..(f + gap + 1).min(n)].fill(true);
+            }
+        }
+        self.params.clear();
+        self.values.clear();
+        for (f, pose) in motion.iter().enumerate() {
+            if !pulled(&self.pull[f]) {
+                if !near[f] {
+                    self.params.push(f as f64);
+                    self.values.extend([0.0; D]);
+                }
+                continue;
+            }
+            model.forward_some_into(&pose.base, &pose.q, feet, &mut self.frames);
+            self.foot_goals.clear();
+            for k in 0..2 {
+                lift_goals(
+                    &problem.goals[f],
+                    map.legs[k].lower,
+                    (problem.hold[f][k], self.pull[f][k]),
+                    &self.frames,
+                    true,
+                    &mut self.foot_goals,
+                );
+            }
+            self.trial.base = pose.base;
+            self.trial.q.clone_from(&pose.q);
+            self.solver
+                .solve_some(model, &mut self.trial, pose, &self.foot_goals, free_base);
+            let dt = self.trial.base.translation - pose.base.translation;
+            let dr = quatmap::log(self.trial.base.rotation * pose.base.rotation.conjugate());
+            self.params.push(f as f64);
+            self.values.extend(dt.to_array());
+            self.values.extend(dr.to_array());
+        }
+        let knots = Knots::new(
+            Domain::frames(n),
+            KnotSpacing::new(spacing).map_err(spline_error)?,
+        )
+        .map_err(spline_error)?;
+        let spline =
+            UniformSpline::fit_with(knots, D, &self.params, &self.values, &mut self.scratch)
+                .map_err(spline_error)?;
+        self.eased.clear();
+        self.eased.resize(n * D, 0.0);
+        spline.eval_frames_into(0..n, &mut self.eased);
+        for (f, pose) in motion.iter_mut().enumerate() {
+            let d = &self.eased[f * D..(f + 1) * D];
+            if d.iter().all(|x| x.abs() < 1e-12) {
+                continue;
+            }
+            // The held points pulled from where they are before the move.
+            model.forward_some_into(&pose.base, &pose.q, feet, &mut self.frames);
+            pose.base.translation += DVec3::new(d[0], d[1], d[2]);
+            pose.base.rotation =
+                (quatmap::exp(DVec3::new(d[3], d[4], d[5])) * pose.base.rotation).normalize();
+            for (k, free) in leg_free.iter().enumerate() {
+                let hold = (problem.hold[f][k], self.pull[f][k]);
+                self.lift_leg(
+                    model,
+                    &problem.goals[f],
+                    map.legs[k].lower,
+                    hold,
+                    free,
+                    pose,
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How far the points of foot `link` held at full weight are from their
+/// anchors at the world frames `frames`, metres (the farthest; 0 when
+/// none is).
+fn held_off(goals: &[Goal], link: usize, frames: &[Frame]) -> f64 {
+    goals
+        .iter()
+        .filter(|g| g.link == link && g.hold)
+        .filter_map(|g| g.position.map(|(p, w)| (g.offset, p, w)))
+        .filter(|&(_, _, w)| w >= HOLD_WEIGHT)
+        .map(|(u, p, _)| frames[link].apply(u).distance(p))
+        .fold(0.0, f64::max)
+}
+
+/// Clears the runs of frames with a nonzero pull shorter than `min_run`.
+fn drop_short_runs(pull: &mut [[f64; 2]], min_run: usize) {
+    let mut f = 0;
+    while f < pull.len() {
+        let start = f;
+        while f < pull.len() && pull[f] != [0.0; 2] {
+            f += 1;
+        }
+        if f - start < min_run {
+            pull[start..f].fill([0.0; 2]);
+        }
+        f += 1;
     }
 }
 
@@ -1256,7 +1456,7 @@ impl Fit {
 fn lift_goals(
     goals: &[Goal],
     link: usize,
-    hold: f64,
+    (hold, toward): (f64, f64),
     frames: &[Frame],
     above: bool,
     out: &mut Vec<Goal>,
@@ -1268,8 +1468,10 @@ fn lift_goals(
     for g in mine() {
         if g.floor.is_some() {
             out.push(*g);
-        } else if g.hold && g.position.is_some() && hold > 0.0 {
+        } else if let (true, Some((goal, w)), true) = (g.hold, g.position, hold > 0.0) {
             let mut here = frames[g.link].apply(g.offset);
+            // A point whose hold eases in or out is pulled by its share.
+            here += toward * (w / HOLD_WEIGHT).min(1.0) * (goal - here);
             if above {
                 here.z = here.z.max(floor);
             }

@@ -304,8 +304,12 @@ fn no_output_frame_exceeds_a_urdf_position_or_velocity_limit() {
 
 /// Per human foot contact where heel and ball are both planted (the foot
 /// flat): the robot foot's contact points (its collision spheres'
-/// bottoms), by the test's FK, stay put and on the ground.
-fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
+/// bottoms), by the test's FK, stay put and on the ground: the largest
+/// slide, depth below the ground and float, cm. And the held slide: per
+/// contact, the horizontal extent of the robot's heel points (its
+/// rearmost spheres) over the frames the human heel is planted and of its
+/// toe points (the frontmost) over the frames the human ball is.
+fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64, f64) {
     let t = Trajectory::read(path);
     let sk = &m.source.skeleton;
     let hmap = HumanoidMap::detect(sk);
@@ -321,7 +325,7 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
     let worlds: Vec<_> = (0..t.rows.len())
         .map(|f| u.fk(t.base(f), &t.joints(f)))
         .collect();
-    let (mut slide, mut below, mut float) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let (mut slide, mut below, mut float, mut held) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
     for (foot, link) in [
         (Foot::Left, "left_ankle_roll_link"),
         (Foot::Right, "right_ankle_roll_link"),
@@ -367,9 +371,39 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64) {
                     slide = slide.max(100.0 * ext(|p| p.0).hypot(ext(|p| p.1)));
                 }
             }
+            // The rearmost and frontmost spheres (within 1 cm along the
+            // foot link's x, the G1's forward), each over its own point's
+            // planted frames.
+            let xs = || pts.iter().map(|p| p.x);
+            let (lo, hi) = (
+                xs().fold(f64::INFINITY, f64::min),
+                xs().fold(f64::NEG_INFINITY, f64::max),
+            );
+            for (kind, back) in [(FootPointKind::Heel, true), (toe, false)] {
+                let frames: Vec<usize> = (r.start..r.end.min(t.rows.len()))
+                    .filter(|&f| planted(kind, f))
+                    .collect();
+                for p in pts.iter().filter(|p| {
+                    if back {
+                        p.x <= lo + 0.01
+                    } else {
+                        p.x >= hi - 0.01
+                    }
+                }) {
+                    let (mut a, mut b) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                    for &f in &frames {
+                        let w = worlds[f][link] * p;
+                        a = [a[0].min(w.x), a[1].min(w.y)];
+                        b = [b[0].max(w.x), b[1].max(w.y)];
+                    }
+                    if frames.len() > 1 {
+                        held = held.max(100.0 * (b[0] - a[0]).hypot(b[1] - a[1]));
+                    }
+                }
+            }
         }
     }
-    (slide, below, float)
+    (slide, below, float, held)
 }
 
 #[test]
@@ -379,31 +413,45 @@ fn planted_feet_stay_on_the_ground_and_still() {
     };
     let u = Urdf::read(&urdf);
     for m in all {
-        let (slide, below, float) = feet(m, &u, &m.csv);
+        let (slide, below, float, held) = feet(m, &u, &m.csv);
         eprintln!(
-            "{}: flat-foot slide {slide:.2} cm, deepest {below:.2} cm below, float {float:.2} cm",
+            "{}: flat-foot slide {slide:.2} cm, deepest {below:.2} cm below, float {float:.2} cm, held points slide {held:.2} cm",
             m.clip
         );
-        // The 0.5 cm below the ground (1.12 cm on
+        // The 0.5 cm below the ground on every walk (1.12 cm on
         // `cmu_mb_02_01_walk` and 0.77 on C20 before the finish re-solved
-        // a frame whose sole went under without the foot's turn), on every
-        // walk but `cmu_max_131_01`'s kneel: its left foot on its toes
-        // under a shank the G1's ankle cannot follow slid its flat foot
-        // 0.87 cm and dipped a sole corner 0.76 cm until the finish raised
-        // the base where the leg alone could not lift the sole (0.20 /
-        // 0.53 cm; docs/robot.md).
-        let below_max = if m.clip.starts_with("cmu_max_131_01") {
-            0.6
-        } else {
-            0.5
-        };
+        // a frame whose sole went under without the foot's turn;
+        // `cmu_max_131_01`'s kneel 0.76, then 0.53 cm, until the finish
+        // moved the base where a held foot's leg cannot reach: 0.28).
         assert!(slide < 0.5, "{}: a flat foot slid {slide:.2} cm", m.clip);
+        assert!(below < 0.5, "{}: {below:.2} cm below the ground", m.clip);
+        assert!(float < 1.0, "{}: a flat foot floats {float:.2} cm", m.clip);
+    }
+}
+
+/// `cmu_max_131_01` kneels on its left knee over a foot the G1's ankle
+/// cannot keep flat under so low a shank (its pitch and roll at their
+/// limits): the held foot was left where the leg could put it, its heel
+/// 2–2.5 cm off its anchor for half a second, and its heel and toe slid
+/// 1.52 cm over their planted frames (1.25 cm by the bench's measure, a
+/// held point 2.65 cm off its anchor). The finish now moves the base
+/// where a held foot stays off its anchors that long. On every walk the
+/// robot's heel points stay within 1 cm over the frames the human heel
+/// is planted, and its toe points over the frames the ball is (the
+/// issue's planted-foot slide; the kneel 0.70 cm).
+#[test]
+fn a_kneeling_leg_keeps_its_foot_where_it_was_planted() {
+    let (Some(all), Some(urdf)) = (measured(), tests::g1_urdf()) else {
+        return;
+    };
+    let u = Urdf::read(&urdf);
+    for m in all {
+        let (_, _, _, held) = feet(m, &u, &m.csv);
         assert!(
-            below < below_max,
-            "{}: {below:.2} cm below the ground",
+            held < 1.0,
+            "{}: a held foot point slid {held:.2} cm",
             m.clip
         );
-        assert!(float < 1.0, "{}: a flat foot floats {float:.2} cm", m.clip);
     }
 }
 
@@ -943,7 +991,7 @@ fn every_other_clip_keeps_the_robot_in_its_limits_and_on_its_feet() {
             per_frame: csv.clone(),
             source: read_bvh_file(&path).unwrap().clip,
         };
-        let (slide, below, float) = feet(&m, &u, &csv);
+        let (slide, below, float, _) = feet(&m, &u, &csv);
         eprintln!(
             "{clip}: flat-foot slide {slide:.2} cm, deepest {below:.2} cm below, float {float:.2} cm"
         );
@@ -995,7 +1043,7 @@ fn a_120_fps_walk_is_fitted_like_its_30_fps_self() {
                 per_frame: csv.clone(),
                 source: source.resample(fps).unwrap(),
             };
-            let (sl, below, _) = feet(&m, &u, &csv);
+            let (sl, below, _, _) = feet(&m, &u, &csv);
             depth.push(below);
             slide.push(sl);
             jitter.push(jitter_p99(&csv, fps));
