@@ -50,7 +50,7 @@
 //!    scale `g(f)` about `P_c` and placed at `Q_c` (its height above the
 //!    floor scaled by `g(f)` too), with the input's rotation, shifted
 //!    where the foot rolls on a tip the morph cannot scale (an End Site)
-//!    so that the tip rolls about its own scaled place ([`tip_roll`]);
+//!    so that the tip rolls about its own scaled place (`tip_roll`);
 //!    each foot point is then held through its own contacts, eased in and out,
 //!    every point kept above the floor by its clearance times `g(f)`
 //!    ([`crate::feet`]), so the heel rises and the foot rolls over its
