@@ -1135,6 +1135,39 @@ impl Fit {
         pose.q.clone_from(&self.trial.q);
     }
 
+    /// Solves the base and both legs of `pose` (unknowns `free`) into
+    /// `self.trial` for both feet's floors and held points, the points
+    /// kept where `self.frames` has them but not under the floor, each
+    /// foot's pulled the share `pull[k]` of the way to its anchors
+    /// ([`lift_goals`]), at frame `f` of `problem`.
+    fn solve_base_and_legs(
+        &mut self,
+        model: &RobotModel,
+        map: &RobotMap,
+        (problem, f): (&Problem, usize),
+        pull: [f64; 2],
+        pose: &RobotPose,
+        free: &[bool],
+    ) {
+        self.foot_goals.clear();
+        for (k, leg) in map.legs.iter().enumerate() {
+            let hold = (problem.hold[f][k], pull[k]);
+            let goals = &problem.goals[f];
+            lift_goals(
+                goals,
+                leg.lower,
+                hold,
+                &self.frames,
+                true,
+                &mut self.foot_goals,
+            );
+        }
+        self.trial.base = pose.base;
+        self.trial.q.clone_from(&pose.q);
+        self.solver
+            .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
+    }
+
     fn finish(
         &mut self,
         model: &RobotModel,
@@ -1262,22 +1295,7 @@ impl Fit {
             if !goals.iter().any(|g| under_floor(&self.frames, g)) {
                 continue;
             }
-            self.foot_goals.clear();
-            for k in 0..2 {
-                let link = map.legs[k].lower;
-                lift_goals(
-                    goals,
-                    link,
-                    (problem.hold[f][k], 0.0),
-                    &self.frames,
-                    true,
-                    &mut self.foot_goals,
-                );
-            }
-            self.trial.base = pose.base;
-            self.trial.q.clone_from(&pose.q);
-            self.solver
-                .solve_some(model, &mut self.trial, pose, &self.foot_goals, &free_base);
+            self.solve_base_and_legs(model, map, (problem, f), [0.0; 2], pose, &free_base);
             self.lift[f] = (self.trial.base.translation.z - pose.base.translation.z).max(0.0);
         }
         // The base raised by those lifts, eased over the holds' ease as the
@@ -1363,21 +1381,8 @@ impl Fit {
                 continue;
             }
             model.forward_some_into(&pose.base, &pose.q, feet, &mut self.frames);
-            self.foot_goals.clear();
-            for k in 0..2 {
-                lift_goals(
-                    &problem.goals[f],
-                    map.legs[k].lower,
-                    (problem.hold[f][k], self.pull[f][k]),
-                    &self.frames,
-                    true,
-                    &mut self.foot_goals,
-                );
-            }
-            self.trial.base = pose.base;
-            self.trial.q.clone_from(&pose.q);
-            self.solver
-                .solve_some(model, &mut self.trial, pose, &self.foot_goals, free_base);
+            let pull = self.pull[f];
+            self.solve_base_and_legs(model, map, (problem, f), pull, pose, free_base);
             let dt = self.trial.base.translation - pose.base.translation;
             let dr = quatmap::log(self.trial.base.rotation * pose.base.rotation.conjugate());
             self.params.push(f as f64);

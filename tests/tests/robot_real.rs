@@ -309,7 +309,7 @@ fn no_output_frame_exceeds_a_urdf_position_or_velocity_limit() {
 /// contact, the horizontal extent of the robot's heel points (its
 /// rearmost spheres) over the frames the human heel is planted and of its
 /// toe points (the frontmost) over the frames the human ball is.
-fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64, f64) {
+fn feet(m: &Measured, u: &Urdf, path: &Path) -> FeetMeasures {
     let t = Trajectory::read(path);
     let sk = &m.source.skeleton;
     let hmap = HumanoidMap::detect(sk);
@@ -406,14 +406,23 @@ fn feet(m: &Measured, u: &Urdf, path: &Path) -> (f64, f64, f64, f64) {
     (slide, below, float, held)
 }
 
-#[test]
-fn planted_feet_stay_on_the_ground_and_still() {
+/// [`feet`]'s measures: slide, below, float and held slide, cm.
+type FeetMeasures = (f64, f64, f64, f64);
+
+/// Every walk's fitted trajectory with its [`feet`] measures (`None`
+/// where the data is missing and the tests skip).
+fn walks_feet() -> Option<Vec<(&'static Measured, FeetMeasures)>> {
     let (Some(all), Some(urdf)) = (measured(), tests::g1_urdf()) else {
-        return;
+        return None;
     };
     let u = Urdf::read(&urdf);
-    for m in all {
-        let (slide, below, float, held) = feet(m, &u, &m.csv);
+    Some(all.iter().map(|m| (m, feet(m, &u, &m.csv))).collect())
+}
+
+#[test]
+fn planted_feet_stay_on_the_ground_and_still() {
+    let Some(all) = walks_feet() else { return };
+    for (m, (slide, below, float, held)) in all {
         eprintln!(
             "{}: flat-foot slide {slide:.2} cm, deepest {below:.2} cm below, float {float:.2} cm, held points slide {held:.2} cm",
             m.clip
@@ -441,12 +450,8 @@ fn planted_feet_stay_on_the_ground_and_still() {
 /// issue's planted-foot slide; the kneel 0.70 cm).
 #[test]
 fn a_kneeling_leg_keeps_its_foot_where_it_was_planted() {
-    let (Some(all), Some(urdf)) = (measured(), tests::g1_urdf()) else {
-        return;
-    };
-    let u = Urdf::read(&urdf);
-    for m in all {
-        let (_, _, _, held) = feet(m, &u, &m.csv);
+    let Some(all) = walks_feet() else { return };
+    for (m, (_, _, _, held)) in all {
         assert!(
             held < 1.0,
             "{}: a held foot point slid {held:.2} cm",
