@@ -1456,8 +1456,11 @@ fn drop_short_runs(pull: &mut [[f64; 2]], min_run: usize) {
 
 /// The goals that lift foot `link` onto the floor by the least change,
 /// appended to `out`: its floors, and its held points kept where
-/// `frames` has them (weight `HOLD` times the foot's hold `hold`; with
-/// `above`, not under the floor either).
+/// `frames` has them, or moved the share `toward` of the way to their
+/// anchors (times each point's own share of the full hold weight, so a
+/// point whose hold eases in or out is pulled less), at weight `HOLD`
+/// times the foot's hold `hold`; with `above`, not under the floor
+/// either.
 fn lift_goals(
     goals: &[Goal],
     link: usize,
