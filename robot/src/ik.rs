@@ -166,6 +166,9 @@ pub struct Solver {
     fixed: Vec<bool>,
     /// Unknowns [`Solver::solve_some`] keeps (empty: none).
     held: Vec<bool>,
+    /// Per joint the bounds the solves keep it in (empty: its position
+    /// limits; [`Solver::set_bounds`]).
+    bounds: Vec<(f64, f64)>,
     trial: RobotPose,
 }
 
@@ -227,6 +230,7 @@ impl Solver {
             delta: vec![0.0; n],
             fixed: Vec::with_capacity(n),
             held: Vec::with_capacity(n),
+            bounds: Vec::with_capacity(joints.len()),
             trial: RobotPose {
                 base: Frame::IDENTITY,
                 q: model.neutral(),
@@ -237,6 +241,32 @@ impl Solver {
     /// Sets the iteration cap of the next solves.
     pub fn set_max_iterations(&mut self, n: usize) {
         self.options.max_iterations = n;
+    }
+
+    /// Keeps the joints of the next solves inside `bounds` (per joint
+    /// `(lower, upper)`, each inside the joint's position limits: a box
+    /// the caller narrows, to its velocity limits about the neighbouring
+    /// frames, say) instead of their position limits; an empty slice
+    /// restores the position limits.
+    pub fn set_bounds(&mut self, bounds: &[(f64, f64)]) {
+        self.bounds.clear();
+        self.bounds.extend_from_slice(bounds);
+    }
+
+    /// Clamps `q` into the bounds of the solves.
+    fn clamp(&self, model: &RobotModel, q: &mut [f64]) {
+        model.clamp(q);
+        for (x, &(lo, hi)) in q.iter_mut().zip(&self.bounds) {
+            *x = x.clamp(lo, hi);
+        }
+    }
+
+    /// Joint `j`'s bounds in the solves.
+    fn bound(&self, model: &RobotModel, j: usize) -> (f64, f64) {
+        self.bounds.get(j).copied().unwrap_or_else(|| {
+            let joint = &model.joints()[j];
+            (joint.lower, joint.upper)
+        })
     }
 
     /// Sets the weight of the joints' pull to the reference
@@ -409,7 +439,7 @@ impl Solver {
         reference: &RobotPose,
         goals: &[Goal],
     ) -> f64 {
-        model.clamp(&mut pose.q);
+        self.clamp(model, &mut pose.q);
         // Only the goals' links and their ancestors are needed.
         self.needed.clear();
         self.needed.resize(model.links().len(), false);
@@ -443,7 +473,9 @@ impl Solver {
                 self.trial
                     .q
                     .extend(pose.q.iter().zip(d.iter().skip(6)).map(|(q, d)| q + d));
-                model.clamp(&mut self.trial.q);
+                let mut q = std::mem::take(&mut self.trial.q);
+                self.clamp(model, &mut q);
+                self.trial.q = q;
                 let step = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 let trial = std::mem::replace(&mut self.trial, RobotPose::EMPTY);
                 let c = self.cost(model, &trial, reference, goals);
@@ -514,11 +546,12 @@ impl Solver {
                 return false;
             }
             let mut more = false;
-            for (j, joint) in model.joints().iter().enumerate() {
+            for (j, &x) in q.iter().enumerate().take(model.joints().len()) {
                 let i = 6 + j;
                 let d = self.delta[i];
-                let at_low = q[j] <= joint.lower && d < 0.0;
-                let at_high = q[j] >= joint.upper && d > 0.0;
+                let (lower, upper) = self.bound(model, j);
+                let at_low = x <= lower && d < 0.0;
+                let at_high = x >= upper && d > 0.0;
                 if !self.fixed[i] && (at_low || at_high) {
                     self.fixed[i] = true;
                     more = true;
@@ -933,5 +966,25 @@ mod tests {
         for (q, j) in pose.q.iter().zip(m.joints()) {
             assert!(*q >= j.lower && *q <= j.upper, "{} {q}", j.name);
         }
+        // Bounds narrower than the limits (a velocity box) hold too: the
+        // reachable goal, with the knee kept in [0.2, 0.4], is missed (it
+        // needs the knee near 1.3) but no joint leaves its box, and the
+        // limits come back once the bounds are cleared.
+        let bounds = [(-2.0, 2.0), (0.2, 0.4), (-0.1, 0.1)];
+        solver.set_bounds(&bounds);
+        let mut pose = reference.clone();
+        pose.q[1] = 0.3;
+        solver.solve(&m, &mut pose, &reference, &goals);
+        for (q, (lo, hi)) in pose.q.iter().zip(bounds) {
+            assert!(*q >= lo && *q <= hi, "{q} outside [{lo}, {hi}]");
+        }
+        let f = m.forward(&pose.base, &pose.q);
+        assert!(f[3].translation.distance(target) > 1e-2);
+        solver.set_bounds(&[]);
+        let mut pose = reference.clone();
+        pose.q[1] = 0.3;
+        solver.solve(&m, &mut pose, &reference, &goals);
+        let f = m.forward(&pose.base, &pose.q);
+        assert!(f[3].translation.distance(target) < 1e-3);
     }
 }

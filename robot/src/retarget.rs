@@ -93,7 +93,12 @@
 //! 6. **Limits.** Every joint is clamped into its position limits, then
 //!    its per-frame change limited to `velocity · Δt` by a forward and a
 //!    backward pass (which keeps it inside the position limits), so no
-//!    output frame exceeds a URDF limit.
+//!    output frame exceeds a URDF limit. Where that pass cut a joint at a
+//!    frame and a foot point is under the ground there (a knee flexing
+//!    faster than its limit leaves the foot low: 1.12 cm under on
+//!    `cmu_max_131_01` at 50 fps), the leg is lifted onto the floor again
+//!    with its joints kept inside their limits and within their velocity
+//!    limits of the frames before and after (0.31 cm now).
 //!
 //! [`per_frame`] is the baseline the robotics tools use: the same goals
 //! solved frame after frame, each from the last answer, without the fit.
@@ -892,10 +897,20 @@ fn held_error(model: &RobotModel, problem: &Problem, poses: &[RobotPose]) -> f64
 
 /// Limits: clamp into the position limits, then the per-frame change to
 /// `velocity/fps` (forward, then backward). Returns the joint-frames the
-/// velocity pass changed.
-fn apply_limits(model: &RobotModel, poses: &mut [RobotPose], fps: f64) -> usize {
+/// velocity pass changed; `cut`, when given, is set per frame to whether
+/// it changed a joint there.
+fn apply_limits(
+    model: &RobotModel,
+    poses: &mut [RobotPose],
+    fps: f64,
+    mut cut: Option<&mut Vec<bool>>,
+) -> usize {
     for p in poses.iter_mut() {
         model.clamp(&mut p.q);
+    }
+    if let Some(c) = cut.as_deref_mut() {
+        c.clear();
+        c.resize(poses.len(), false);
     }
     let mut changed = 0;
     for (j, joint) in model.joints().iter().enumerate() {
@@ -911,6 +926,9 @@ fn apply_limits(model: &RobotModel, poses: &mut [RobotPose], fps: f64) -> usize 
             if y != *x {
                 changed += 1;
                 *x = y;
+                if let Some(c) = cut.as_deref_mut() {
+                    c[f] = true;
+                }
             }
         }
         for f in (0..poses.len().saturating_sub(1)).rev() {
@@ -920,6 +938,9 @@ fn apply_limits(model: &RobotModel, poses: &mut [RobotPose], fps: f64) -> usize 
             if y != *x {
                 changed += 1;
                 *x = y;
+                if let Some(c) = cut.as_deref_mut() {
+                    c[f] = true;
+                }
             }
         }
     }
@@ -994,6 +1015,8 @@ struct Fit {
     /// Per frame and foot, the share of the way the finish pulls a held
     /// foot the leg could not bring to its anchors ([`reach_share`]).
     pull: Vec<[f64; 2]>,
+    /// Per joint, the bounds of a solve after the velocity pass.
+    bounds: Vec<(f64, f64)>,
 }
 
 impl Fit {
@@ -1020,6 +1043,7 @@ impl Fit {
             lift: Vec::with_capacity(n),
             eased: Vec::with_capacity(n),
             pull: Vec::with_capacity(n),
+            bounds: Vec::with_capacity(model.joints().len()),
         }
     }
 
@@ -1324,6 +1348,79 @@ impl Fit {
         Ok(())
     }
 
+    /// Where the velocity pass ([`apply_limits`]) cut a joint at a frame
+    /// (`cut`) and a point of a foot is under the ground there (a knee that flexed faster than its limit, cut to
+    /// it, left the foot low: 0.85 cm under on `cmu_max_131_01` at 60 fps,
+    /// 1.12 at 50), that leg is lifted onto the floor again by the least
+    /// change, its held points kept where they are, each joint kept
+    /// inside its position limits and within its velocity limit of the
+    /// frames before (already lifted) and after: so no limit is broken
+    /// again.
+    fn velocity_dips(
+        &mut self,
+        model: &RobotModel,
+        map: &RobotMap,
+        problem: &Problem,
+        motion: &mut [RobotPose],
+        cut: &[bool],
+    ) {
+        let n = motion.len();
+        let dim = self.dim;
+        let feet: Vec<bool> = (0..model.links().len())
+            .map(|l| {
+                map.legs
+                    .iter()
+                    .any(|leg| model.is_ancestor_or_self(l, leg.lower))
+            })
+            .collect();
+        let mut leg_free = [vec![false; dim], vec![false; dim]];
+        for (k, leg) in map.legs.iter().enumerate() {
+            for j in model.joints_to(leg.lower) {
+                leg_free[k][6 + j] = true;
+            }
+        }
+        for f in (0..n).filter(|&f| cut.get(f) == Some(&true)) {
+            model.forward_some_into(&motion[f].base, &motion[f].q, &feet, &mut self.frames);
+            let goals = &problem.goals[f];
+            for (k, free) in leg_free.iter().enumerate() {
+                let link = map.legs[k].lower;
+                if !goals
+                    .iter()
+                    .any(|g| g.link == link && under_floor(&self.frames, g))
+                {
+                    continue;
+                }
+                self.bounds.clear();
+                for (j, joint) in model.joints().iter().enumerate() {
+                    let m = joint.velocity / problem.fps * (1.0 - 1e-12);
+                    let (mut lo, mut hi) = (joint.lower, joint.upper);
+                    for g in [f.checked_sub(1), (f + 1 < n).then_some(f + 1)]
+                        .into_iter()
+                        .flatten()
+                    {
+                        let x = motion[g].q[j];
+                        (lo, hi) = (lo.max(x - m), hi.min(x + m));
+                    }
+                    // (The frame's own value is inside the box: the velocity
+                    // pass put it there.)
+                    let x = motion[f].q[j];
+                    self.bounds.push((lo.min(x), hi.max(x)));
+                }
+                self.solver.set_bounds(&self.bounds);
+                self.lift_leg(
+                    model,
+                    goals,
+                    link,
+                    (problem.hold[f][k], 0.0),
+                    free,
+                    &mut motion[f],
+                );
+                self.solver.set_bounds(&[]);
+                model.forward_some_into(&motion[f].base, &motion[f].q, &feet, &mut self.frames);
+            }
+        }
+    }
+
     /// Where a fully held foot is still off its anchors for a while (the
     /// leg cannot reach them at the base the levels gave: its ankle at a
     /// limit under a kneeling shank), the base is moved as a solve of the
@@ -1568,7 +1665,11 @@ pub fn retarget(
     fit.solver.set_joint_prior(options.finish_joint_prior);
     fit.finish(model, map, &problem, &mut motion, finish_spacing)?;
     levels.push((finish_spacing, held_error(model, &problem, &motion)));
-    let velocity_limited = apply_limits(model, &mut motion, problem.fps);
+    let mut cut = Vec::new();
+    let velocity_limited = apply_limits(model, &mut motion, problem.fps, Some(&mut cut));
+    if velocity_limited > 0 {
+        fit.velocity_dips(model, map, &problem, &mut motion, &cut);
+    }
     let report = RetargetReport {
         leg_scale: problem.leg_scale,
         arm_scale: problem.arm_scale,
@@ -1636,7 +1737,7 @@ pub fn per_frame(
         solver.solve(model, &mut pose, &reference, goals);
         poses.push(pose.clone());
     }
-    apply_limits(model, &mut poses, problem.fps);
+    apply_limits(model, &mut poses, problem.fps, None);
     Ok(into_motion(model, problem.fps, poses))
 }
 

@@ -269,6 +269,30 @@ fn measured() -> Option<&'static [Measured]> {
     .as_deref()
 }
 
+/// Asserts that no frame of the trajectory at `path` (`fps` frames per
+/// second) is outside a URDF position limit or moves a joint faster than
+/// its velocity limit, by the test's own reading of the URDF.
+fn assert_within_limits(u: &Urdf, path: &Path, fps: f64, clip: &str) {
+    let t = Trajectory::read(path);
+    assert_eq!(t.names.len(), 7 + u.limits.len(), "{clip}");
+    for f in 0..t.rows.len() {
+        for (j, (name, x)) in t.names[7..].iter().zip(&t.rows[f][7..]).enumerate() {
+            let (lo, hi, v) = u.limits[name.as_str()];
+            assert!(
+                *x >= lo && *x <= hi,
+                "{clip} frame {f}: {name} = {x} outside [{lo}, {hi}]"
+            );
+            if f > 0 {
+                let speed = (x - t.rows[f - 1][7 + j]).abs() * fps;
+                assert!(
+                    speed <= v * (1.0 + 1e-9),
+                    "{clip} frame {f}: {name} at {speed} rad/s > {v}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn no_output_frame_exceeds_a_urdf_position_or_velocity_limit() {
     let (Some(all), Some(urdf)) = (measured(), tests::g1_urdf()) else {
@@ -277,28 +301,45 @@ fn no_output_frame_exceeds_a_urdf_position_or_velocity_limit() {
     let u = Urdf::read(&urdf);
     for m in all {
         for path in [&m.csv, &m.per_frame] {
-            let t = Trajectory::read(path);
-            let fps = m.source.motion.fps();
-            assert_eq!(t.names.len(), 7 + u.limits.len(), "{}", m.clip);
-            for f in 0..t.rows.len() {
-                for (j, (name, x)) in t.names[7..].iter().zip(&t.rows[f][7..]).enumerate() {
-                    let (lo, hi, v) = u.limits[name.as_str()];
-                    assert!(
-                        *x >= lo && *x <= hi,
-                        "{} frame {f}: {name} = {x} outside [{lo}, {hi}]",
-                        m.clip
-                    );
-                    if f > 0 {
-                        let speed = (x - t.rows[f - 1][7 + j]).abs() * fps;
-                        assert!(
-                            speed <= v * (1.0 + 1e-9),
-                            "{} frame {f}: {name} at {speed} rad/s > {v}",
-                            m.clip
-                        );
-                    }
-                }
-            }
+            assert_within_limits(&u, path, m.source.motion.fps(), &m.clip);
         }
+    }
+}
+
+/// Resampled to 50 or 60 fps (`--fps`, the rates robot controllers run
+/// at), `cmu_max_131_01`'s right knee flexes faster than its velocity
+/// limit for three frames; the velocity pass cut it and left the foot
+/// low: 1.12 cm under the ground at 50 fps, 0.85 at 60. The legs are now
+/// lifted again where the pass cut a joint and a sole is under, inside
+/// both limits: no frame breaks a limit and no sole is 0.5 cm under.
+#[test]
+fn a_knee_cut_to_its_velocity_limit_leaves_no_foot_under_the_ground() {
+    let (Some(urdf), Some(b)) = (tests::g1_urdf(), bin()) else {
+        return;
+    };
+    let name = "cmu_max_131_01_start_walk_stop.bvh";
+    let Some(path) = tests::mocap_clip(name) else {
+        return;
+    };
+    let u = Urdf::read(&urdf);
+    let dir = out_dir("velocity");
+    let source = read_bvh_file(&path).unwrap().clip;
+    for fps in [50.0, 60.0] {
+        let csv = dir.join(format!("{name}.{fps}.csv"));
+        robot(&b, &path, &urdf, &csv, &["--fps", &fps.to_string()], name);
+        assert_within_limits(&u, &csv, fps, name);
+        let m = Measured {
+            clip: name.into(),
+            csv: csv.clone(),
+            per_frame: csv.clone(),
+            source: source.resample(fps).unwrap(),
+        };
+        let (_, below, _, _) = feet(&m, &u, &csv);
+        eprintln!("{name} at {fps} fps: deepest {below:.2} cm below the ground");
+        assert!(
+            below < 0.5,
+            "{name} at {fps} fps: {below:.2} cm below the ground"
+        );
     }
 }
 
