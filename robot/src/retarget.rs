@@ -159,6 +159,12 @@ pub struct RetargetOptions {
     /// Humanoid-map overrides for the human clip (`--humanoid`), for rigs
     /// whose joint names detection misses; `None`: detected.
     pub humanoid: Option<spacetime::HumanoidNames>,
+    /// Where a fully held foot stays more than 5 mm off its anchors for
+    /// this long or longer (seconds, 0.25), the finish moves the base so
+    /// that the leg reaches them (step 5 of the module docs: the feet
+    /// before the pelvis's tracking, as a robot stands on its feet);
+    /// `None`: the base stays where the levels put it.
+    pub reach_seconds: Option<f64>,
 }
 
 impl Default for RetargetOptions {
@@ -176,6 +182,7 @@ impl Default for RetargetOptions {
             later_iterations: 4,
             legs_only_seconds: 0.1,
             humanoid: None,
+            reach_seconds: Some(REACH_MIN_SECONDS),
         }
     }
 }
@@ -227,6 +234,14 @@ impl RetargetOptions {
             self.ease_seconds.is_finite() && (0.0..=10.0).contains(&self.ease_seconds),
             "in [0, 10]",
         )?;
+        if let Some(r) = self.reach_seconds {
+            check(
+                "reach duration (s)",
+                r,
+                r.is_finite() && (0.0..=60.0).contains(&r),
+                "in [0, 60]",
+            )?;
+        }
         check(
             "finish knot spacing (s)",
             self.finish_seconds,
@@ -339,6 +354,8 @@ pub(crate) struct Problem {
     pub(crate) origin: DVec3,
     /// The holds' ease, frames.
     pub(crate) ease: usize,
+    /// [`RetargetOptions::reach_seconds`].
+    pub(crate) reach_seconds: Option<f64>,
 }
 
 /// The body frame with `left` as its Y axis and `up` as near its Z axis
@@ -796,6 +813,7 @@ pub(crate) fn problem(
         human_contacts: contacts,
         origin,
         ease,
+        reach_seconds: options.reach_seconds,
     })
 }
 
@@ -979,8 +997,9 @@ fn reach_share(off: f64) -> f64 {
     t * t * (3.0 - 2.0 * t)
 }
 
-/// A held foot is pulled to its anchors by a move of the base only where
-/// it is off them this long, seconds. The shared walks' feet are off for
+/// By default ([`RetargetOptions::reach_seconds`]) a held foot is pulled
+/// to its anchors by a move of the base only where it is off them this
+/// long, seconds. The shared walks' feet are off for
 /// at most 0.10 s (a toe-off, the ankle at its limit: the legs' to take
 /// up; moving the whole body for it raised `cmu_mb_02_01_walk`'s slide
 /// from 0.79 to 1.08 cm); the kneel of `cmu_max_131_01` for 0.56 s.
@@ -1439,6 +1458,9 @@ impl Fit {
         (feet, leg_free, free_base): (&[bool], &[Vec<bool>; 2], &[bool]),
     ) -> Result<(), Error> {
         const D: usize = 6;
+        let Some(reach_seconds) = problem.reach_seconds else {
+            return Ok(());
+        };
         let n = motion.len();
         self.pull.clear();
         for (f, pose) in motion.iter().enumerate() {
@@ -1450,7 +1472,7 @@ impl Fit {
             };
             self.pull.push([share(0), share(1)]);
         }
-        let min_run = (REACH_MIN_SECONDS * problem.fps).ceil() as usize;
+        let min_run = ((reach_seconds * problem.fps).ceil() as usize).max(1);
         drop_short_runs(&mut self.pull, min_run);
         let pulled = |p: &[f64; 2]| *p != [0.0; 2];
         if !self.pull.iter().any(pulled) {

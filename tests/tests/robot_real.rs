@@ -488,17 +488,41 @@ fn planted_feet_stay_on_the_ground_and_still() {
 /// where a held foot stays off its anchors that long. On every walk the
 /// robot's heel points stay within 1 cm over the frames the human heel
 /// is planted, and its toe points over the frames the ball is (the
-/// issue's planted-foot slide; the kneel 0.70 cm).
+/// issue's planted-foot slide; the kneel 0.70 cm). With the base left
+/// where the levels put it (`RetargetOptions::reach_seconds` off) the
+/// kneel slides as before.
 #[test]
 fn a_kneeling_leg_keeps_its_foot_where_it_was_planted() {
     let Some(all) = walks_feet() else { return };
-    for (m, (_, _, _, held)) in all {
+    for &(m, (_, _, _, held)) in &all {
         assert!(
             held < 1.0,
             "{}: a held foot point slid {held:.2} cm",
             m.clip
         );
     }
+    let (Some(urdf), Some(m)) = (
+        tests::g1_urdf(),
+        all.iter()
+            .map(|(m, _)| *m)
+            .find(|m| m.clip.starts_with("cmu_max_131_01")),
+    ) else {
+        panic!("the kneel clip is one of the walks");
+    };
+    let model = RobotModel::from_urdf_file(&urdf).unwrap();
+    let map = RobotMap::detect(&model).unwrap();
+    let opts = RetargetOptions {
+        reach_seconds: None,
+        ..RetargetOptions::default()
+    };
+    let (motion, _) = spacetime_robot::retarget(&m.source, &model, &map, &opts).unwrap();
+    let csv = out_dir("reach").join("kneel_without_reach.csv");
+    std::fs::write(&csv, spacetime_robot::output::to_csv(&motion)).unwrap();
+    let (_, _, _, held) = feet(m, &Urdf::read(&urdf), &csv);
+    assert!(
+        held > 1.0,
+        "without the base's move the kneel slid {held:.2} cm"
+    );
 }
 
 /// Joint angular acceleration `(q(f+1) − 2q(f) + q(f−1))·fps²`, its 99th
