@@ -880,6 +880,30 @@ fn leg_unknowns(model: &RobotModel, map: &RobotMap) -> Vec<bool> {
     free
 }
 
+/// Per leg, its unknowns of [`leg_unknowns`].
+fn each_leg_unknowns(model: &RobotModel, map: &RobotMap) -> [Vec<bool>; 2] {
+    let all = leg_unknowns(model, map);
+    let mut out = [vec![false; all.len()], vec![false; all.len()]];
+    for (leg, mine) in map.legs.iter().zip(&mut out) {
+        for j in model.joints_to(leg.lower) {
+            mine[6 + j] = all[6 + j];
+        }
+    }
+    out
+}
+
+/// The links the feet's ground checks read: the feet and their
+/// ancestors (for [`RobotModel::forward_some_into`]).
+fn foot_links(model: &RobotModel, map: &RobotMap) -> Vec<bool> {
+    (0..model.links().len())
+        .map(|l| {
+            map.legs
+                .iter()
+                .any(|leg| model.is_ancestor_or_self(l, leg.lower))
+        })
+        .collect()
+}
+
 pub(crate) fn resampled(
     clip: &Clip,
     fps: Option<f64>,
@@ -1223,13 +1247,7 @@ impl Fit {
         let free = leg_unknowns(model, map);
         // Forward kinematics of the feet and their ancestors only: the
         // ground checks read the feet alone.
-        let feet: Vec<bool> = (0..model.links().len())
-            .map(|l| {
-                map.legs
-                    .iter()
-                    .any(|leg| model.is_ancestor_or_self(l, leg.lower))
-            })
-            .collect();
+        let feet = foot_links(model, map);
         self.params.clear();
         self.values.clear();
         self.values.resize(n * dim, 0.0);
@@ -1299,12 +1317,7 @@ impl Fit {
         // full strength where their ease had let go) put a step into the
         // leg at every toe-off: jitter of 0.55x per-frame IK's on a walk.
         let free_base = base_and_leg_unknowns(model, map);
-        let mut leg_free = [vec![false; dim], vec![false; dim]];
-        for (j, l) in leg_of.iter().enumerate() {
-            if let Some(k) = *l {
-                leg_free[k][6 + j] = true;
-            }
-        }
+        let leg_free = each_leg_unknowns(model, map);
         self.lift.clear();
         self.lift.resize(n, 0.0);
         for (f, pose) in motion.iter_mut().enumerate() {
@@ -1384,20 +1397,8 @@ impl Fit {
         cut: &[bool],
     ) {
         let n = motion.len();
-        let dim = self.dim;
-        let feet: Vec<bool> = (0..model.links().len())
-            .map(|l| {
-                map.legs
-                    .iter()
-                    .any(|leg| model.is_ancestor_or_self(l, leg.lower))
-            })
-            .collect();
-        let mut leg_free = [vec![false; dim], vec![false; dim]];
-        for (k, leg) in map.legs.iter().enumerate() {
-            for j in model.joints_to(leg.lower) {
-                leg_free[k][6 + j] = true;
-            }
-        }
+        let feet = foot_links(model, map);
+        let leg_free = each_leg_unknowns(model, map);
         for f in (0..n).filter(|&f| cut.get(f) == Some(&true)) {
             model.forward_some_into(&motion[f].base, &motion[f].q, &feet, &mut self.frames);
             let goals = &problem.goals[f];
