@@ -1186,20 +1186,30 @@ impl Fit {
         free: &[bool],
         pose: &mut RobotPose,
     ) {
+        self.solve_feet(model, goals, &[(link, (hold, toward))], false, pose, free);
+        pose.q.clone_from(&self.trial.q);
+    }
+
+    /// Solves `pose`'s unknowns `free` into `self.trial` for the floors
+    /// and held points of the feet `feet` (`(link, (hold, toward))` each,
+    /// [`lift_goals`] with `above`) among `goals`.
+    fn solve_feet(
+        &mut self,
+        model: &RobotModel,
+        goals: &[Goal],
+        feet: &[(usize, (f64, f64))],
+        above: bool,
+        pose: &RobotPose,
+        free: &[bool],
+    ) {
         self.foot_goals.clear();
-        lift_goals(
-            goals,
-            link,
-            (hold, toward),
-            &self.frames,
-            false,
-            &mut self.foot_goals,
-        );
+        for &(link, hold) in feet {
+            lift_goals(goals, link, hold, &self.frames, above, &mut self.foot_goals);
+        }
         self.trial.base = pose.base;
         self.trial.q.clone_from(&pose.q);
         self.solver
             .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
-        pose.q.clone_from(&self.trial.q);
     }
 
     /// Solves the base and both legs of `pose` (unknowns `free`) into
@@ -1216,23 +1226,8 @@ impl Fit {
         pose: &RobotPose,
         free: &[bool],
     ) {
-        self.foot_goals.clear();
-        for (k, leg) in map.legs.iter().enumerate() {
-            let hold = (problem.hold[f][k], pull[k]);
-            let goals = &problem.goals[f];
-            lift_goals(
-                goals,
-                leg.lower,
-                hold,
-                &self.frames,
-                true,
-                &mut self.foot_goals,
-            );
-        }
-        self.trial.base = pose.base;
-        self.trial.q.clone_from(&pose.q);
-        self.solver
-            .solve_some(model, &mut self.trial, pose, &self.foot_goals, free);
+        let feet = [0, 1].map(|k| (map.legs[k].lower, (problem.hold[f][k], pull[k])));
+        self.solve_feet(model, &problem.goals[f], &feet, true, pose, free);
     }
 
     fn finish(
@@ -1334,10 +1329,7 @@ impl Fit {
             let goals = &problem.goals[f];
             for (k, free) in leg_free.iter().enumerate() {
                 let link = map.legs[k].lower;
-                if !goals
-                    .iter()
-                    .any(|g| g.link == link && under_floor(&self.frames, g))
-                {
+                if !foot_under_floor(goals, link, &self.frames) {
                     continue;
                 }
                 self.lift_leg(model, goals, link, (problem.hold[f][k], 0.0), free, pose);
@@ -1404,10 +1396,7 @@ impl Fit {
             let goals = &problem.goals[f];
             for (k, free) in leg_free.iter().enumerate() {
                 let link = map.legs[k].lower;
-                if !goals
-                    .iter()
-                    .any(|g| g.link == link && under_floor(&self.frames, g))
-                {
+                if !foot_under_floor(goals, link, &self.frames) {
                     continue;
                 }
                 self.bounds.clear();
@@ -1606,6 +1595,14 @@ fn lift_goals(
             out.push(Goal::on(g.link, g.offset).at(here, w::HOLD * hold));
         }
     }
+}
+
+/// Whether a goal of foot `link` has a floor its point is under
+/// ([`under_floor`]) at the world frames `frames`.
+fn foot_under_floor(goals: &[Goal], link: usize, frames: &[Frame]) -> bool {
+    goals
+        .iter()
+        .any(|g| g.link == link && under_floor(frames, g))
 }
 
 /// Whether goal `g` has a floor and its point is under it, by more than
