@@ -49,11 +49,7 @@ fn measure_all(name: &str, clip: &Clip) -> Vec<Measured> {
         report: measure_quality(clip, &through_file(&r), None, &q).unwrap(),
     });
     let options = TerrainEditOptions {
-        terrain: TerrainSource::Random {
-            amplitude: 0.15,
-            spacing: None,
-            seed: 7,
-        },
+        terrain: TerrainSource::seeded(7),
         ..TerrainEditOptions::default()
     };
     let (t, _, info) = terrain_edit(clip, &options).unwrap();

@@ -217,11 +217,7 @@ fn no_edit_bends_a_knee_or_elbow_backwards() {
         let t = Instant::now();
         let run_terrain = |limits: Option<HumanoidLimitOptions>| {
             let o = TerrainEditOptions {
-                terrain: TerrainSource::Random {
-                    amplitude: 0.15,
-                    spacing: None,
-                    seed: 7,
-                },
+                terrain: TerrainSource::seeded(7),
                 limits,
                 ..TerrainEditOptions::default()
             };

@@ -306,6 +306,29 @@ fn no_output_frame_exceeds_a_urdf_position_or_velocity_limit() {
     }
 }
 
+/// `spacetime robot` on the clip at `path` (read as `source`) resampled
+/// to `fps` (`--fps`), its CSV in `dir`: the fit, as [`Measured`] (its
+/// per-frame trajectory the same file).
+fn robot_at_fps(
+    b: &Path,
+    (path, source): (&Path, &Clip),
+    urdf: &Path,
+    dir: &Path,
+    fps: f64,
+) -> Measured {
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let csv = dir.join(format!("{name}.{fps}.csv"));
+    robot(b, path, urdf, &csv, &["--fps", &fps.to_string()], &name);
+    Measured {
+        clip: name,
+        csv: csv.clone(),
+        per_frame: csv,
+        source: source.resample(fps).unwrap(),
+    }
+}
+
 /// Resampled to 50 or 60 fps (`--fps`, the rates robot controllers run
 /// at), `cmu_max_131_01`'s right knee flexes faster than its velocity
 /// limit for three frames; the velocity pass cut it and left the foot
@@ -325,16 +348,9 @@ fn a_knee_cut_to_its_velocity_limit_leaves_no_foot_under_the_ground() {
     let dir = out_dir("velocity");
     let source = read_bvh_file(&path).unwrap().clip;
     for fps in [50.0, 60.0] {
-        let csv = dir.join(format!("{name}.{fps}.csv"));
-        robot(&b, &path, &urdf, &csv, &["--fps", &fps.to_string()], name);
-        assert_within_limits(&u, &csv, fps, name);
-        let m = Measured {
-            clip: name.into(),
-            csv: csv.clone(),
-            per_frame: csv.clone(),
-            source: source.resample(fps).unwrap(),
-        };
-        let (_, below, _, _) = feet(&m, &u, &csv);
+        let m = robot_at_fps(&b, (&path, &source), &urdf, &dir, fps);
+        assert_within_limits(&u, &m.csv, fps, name);
+        let (_, below, _, _) = feet(&m, &u, &m.csv);
         eprintln!("{name} at {fps} fps: deepest {below:.2} cm below the ground");
         assert!(
             below < 0.5,
@@ -1105,18 +1121,11 @@ fn a_120_fps_walk_is_fitted_like_its_30_fps_self() {
         let mut jitter = Vec::new();
         let mut slide = Vec::new();
         for fps in [30.0, 120.0] {
-            let csv = dir.join(format!("{name}.{fps}.csv"));
-            robot(&b, &path, &urdf, &csv, &["--fps", &fps.to_string()], name);
-            let m = Measured {
-                clip: name.into(),
-                csv: csv.clone(),
-                per_frame: csv.clone(),
-                source: source.resample(fps).unwrap(),
-            };
-            let (sl, below, _, _) = feet(&m, &u, &csv);
+            let m = robot_at_fps(&b, (&path, &source), &urdf, &dir, fps);
+            let (sl, below, _, _) = feet(&m, &u, &m.csv);
             depth.push(below);
             slide.push(sl);
-            jitter.push(jitter_p99(&csv, fps));
+            jitter.push(jitter_p99(&m.csv, fps));
         }
         eprintln!(
             "{name}: below ground {:.2} cm at 30 fps, {:.2} cm at 120; jitter p99 {:.0} / {:.0} rad/s²; flat-foot slide {:.2} / {:.2} cm",

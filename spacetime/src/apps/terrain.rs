@@ -236,13 +236,23 @@ pub enum TerrainSource {
     },
 }
 
-impl Default for TerrainSource {
-    fn default() -> Self {
+impl TerrainSource {
+    /// The random terrain of `spacetime terrain --seed SEED` with the
+    /// default amplitude (15 % of the height) and spacing (the paper's
+    /// 80 % of the height).
+    #[must_use]
+    pub fn seeded(seed: u64) -> TerrainSource {
         TerrainSource::Random {
             amplitude: 0.15,
             spacing: None,
-            seed: 1,
+            seed,
         }
+    }
+}
+
+impl Default for TerrainSource {
+    fn default() -> Self {
+        TerrainSource::seeded(1)
     }
 }
 
@@ -983,11 +993,7 @@ mod tests {
         let clip = crate::example_walk();
         let (sk, m) = (&clip.skeleton, &clip.motion);
         let options = TerrainEditOptions {
-            terrain: TerrainSource::Random {
-                amplitude: 0.15,
-                spacing: None,
-                seed: 7,
-            },
+            terrain: TerrainSource::seeded(7),
             ..TerrainEditOptions::default()
         };
         let (out, report, info) = terrain_edit(&clip, &options).unwrap();
