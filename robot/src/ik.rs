@@ -17,8 +17,9 @@
 //! Cholesky factorisation inside each row's envelope, the unknowns in an
 //! order that keeps the factor as sparse as the tree: [`Solver`]); a step that
 //! does not lower the objective is retried with a larger `λ`. After every
-//! step the joints are clamped into `[lower, upper]`, so every answer is
-//! inside the limits. The solver keeps its matrices between calls: a
+//! step the joints are clamped into `[lower, upper]` (or narrower bounds
+//! the caller sets, [`Solver::set_bounds`]), so every answer is inside
+//! the limits. The solver keeps its matrices between calls: a
 //! solve allocates nothing.
 
 use glam::{DQuat, DVec3};

@@ -597,12 +597,14 @@ pub(crate) fn problem(
         // A foot never flat (a run on its balls): the frames any of its
         // points is planted, the lateral axis level and square to the
         // foot's direction there too while the foot does not roll.
-        let frames: Vec<usize> = if flat_frames[k].is_empty() {
-            (0..n)
+        let planted_any: Vec<usize>;
+        let frames = if flat_frames[k].is_empty() {
+            planted_any = (0..n)
                 .filter(|&f| fc.points.iter().any(|p| p.is_planted(f)))
-                .collect()
+                .collect();
+            &planted_any
         } else {
-            flat_frames[k].clone()
+            &flat_frames[k]
         };
         let sum: DVec3 = frames
             .iter()
@@ -1052,7 +1054,8 @@ struct Fit {
     trial: RobotPose,
     /// The unknowns the current level fits (`None`: all).
     only: Option<Vec<bool>>,
-    /// The finish's base lift per frame, as solved and eased.
+    /// The finish's base lift per frame, as solved and eased (`eased`
+    /// also holds the reach move's spline, six values per frame).
     lift: Vec<f64>,
     eased: Vec<f64>,
     /// Per frame and foot, the share of the way the finish pulls a held
@@ -1172,11 +1175,10 @@ impl Fit {
         Ok(())
     }
 
-    /// The legs' finish (step 5 of the module docs; the solver's joint
-    /// prior set to [`RetargetOptions::finish_joint_prior`]).
     /// Solves the leg ending in foot `link` (its unknowns `free`) of
     /// `pose` for the foot's floors and its held points kept where
-    /// `self.frames` has them ([`lift_goals`], not raised above the floor).
+    /// `self.frames` has them, or pulled the share `toward` of the way to
+    /// their anchors ([`lift_goals`], not raised above the floor).
     fn lift_leg(
         &mut self,
         model: &RobotModel,
@@ -1230,6 +1232,8 @@ impl Fit {
         self.solve_feet(model, &problem.goals[f], &feet, true, pose, free);
     }
 
+    /// The legs' finish (step 5 of the module docs; the solver's joint
+    /// prior set to [`RetargetOptions::finish_joint_prior`]).
     fn finish(
         &mut self,
         model: &RobotModel,
@@ -1304,10 +1308,12 @@ impl Fit {
             })
             .collect();
         // The fitted correction, the exact one blended in by how far each
-        // foot is held; then where a point of a foot is still under the
-        // ground, that leg is lifted onto it by the least change (the floor,
-        // and the held points kept where they are at the hold's weight), and
-        // where the leg alone cannot, the base and both legs are.
+        // foot is held; then the base moved where a held foot's leg cannot
+        // reach its anchors ([`Fit::reach`]); then where a point of a foot
+        // is still under the ground, that leg is lifted onto it by the
+        // least change (the floor, and the held points kept where they are
+        // at the hold's weight), and where the leg alone cannot, the base
+        // and both legs are.
         // Taking the exact correction there instead (the holds' pull at
         // full strength where their ease had let go) put a step into the
         // leg at every toe-off: jitter of 0.55x per-frame IK's on a walk.
